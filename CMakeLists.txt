@@ -23,6 +23,7 @@ find_package(Protobuf REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
+find_package(Torch REQUIRED)
 
 # Warnings apply to our own targets only; third-party headers come in as system includes.
 function(mixture_target_defaults target)
@@ -32,6 +33,7 @@ endfunction()
 
 add_subdirectory(common)
 add_subdirectory(envs)
+add_subdirectory(learner)
 add_subdirectory(tools)
 
 if(MIXTURE_BUILD_TESTS)

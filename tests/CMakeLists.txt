@@ -6,3 +6,18 @@ function(mixture_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
+
+# One test binary per *_test.cc file of a folder, linked against that folder's libraries.
+function(mixture_add_folder_tests folder)
+  file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc)
+  foreach(src ${tests})
+    get_filename_component(name ${src} NAME_WE)
+    mixture_add_test(${name} SOURCES ${src} LIBS ${ARGN})
+  endforeach()
+endfunction()
+
+mixture_add_folder_tests(common mixture_common mixture_proto)
+mixture_add_folder_tests(envs mixture_envs)
+if(TARGET mixture_learner)
+  mixture_add_folder_tests(learner mixture_learner)
+endif()

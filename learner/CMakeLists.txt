@@ -1,0 +1,8 @@
+# LibTorch models, losses and the training iteration. Every .cc in this folder belongs to the
+# library; <torch/torch.h> stays inside this folder's .cc files and model headers.
+file(GLOB MIXTURE_LEARNER_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+if(MIXTURE_LEARNER_SRCS)
+  add_library(mixture_learner STATIC ${MIXTURE_LEARNER_SRCS})
+  mixture_target_defaults(mixture_learner)
+  target_link_libraries(mixture_learner PUBLIC mixture_envs ${TORCH_LIBRARIES})
+endif()
