@@ -1,4 +1,4 @@
-add_library(mixture_common STATIC status.cc logging.cc file_util.cc text_proto.cc)
+add_library(mixture_common STATIC status.cc logging.cc file_util.cc text_proto.cc json.cc)
 mixture_target_defaults(mixture_common)
 target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf Threads::Threads)
 

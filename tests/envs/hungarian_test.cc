@@ -1,11 +1,11 @@
 #include "envs/hungarian.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <limits>
 #include <set>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "common/rng.h"
 
@@ -36,8 +36,7 @@ double BruteForce(const std::vector<double>& cost, int rows, int cols) {
 }
 
 // Checks that `a` is a valid assignment and returns its cost.
-double CheckedCost(const std::vector<double>& cost, int rows, int cols,
-                   const std::vector<int>& a) {
+double CheckedCost(const std::vector<double>& cost, int rows, int cols, const std::vector<int>& a) {
   EXPECT_EQ(static_cast<int>(a.size()), rows);
   std::set<int> cols_used;
   double total = 0.0;

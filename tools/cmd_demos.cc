@@ -1,0 +1,135 @@
+// `mixture demos generate|inspect|validate`: heuristic demonstration files (§4.5).
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/json.h"
+#include "common/logging.h"
+#include "envs/demo_gen.h"
+#include "envs/demo_io.h"
+#include "envs/kmeans.h"
+#include "envs/policy_stats.h"
+#include "tools/commands.h"
+
+namespace mixture::tools {
+namespace {
+
+struct GenerateFlags {
+  EnvFlags env;
+  int64_t steps = 10000;
+  uint64_t seed = 0;
+  bool with_comm = false;
+  std::string out;
+};
+
+Status RunGenerate(const GenerateFlags& f) {
+  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
+  if (f.steps <= 0) return InvalidArgumentError("--steps must be > 0");
+  auto progress = [](int64_t steps, int64_t episodes) {
+    std::fprintf(stderr, "\r%lld steps, %lld episodes", static_cast<long long>(steps),
+                 static_cast<long long>(episodes));
+  };
+  ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, f.steps, f.seed, progress));
+  std::fprintf(stderr, "\n");
+  auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", f.seed,
+                                     f.with_comm ? envs::kCommSize : 0);
+  if (f.with_comm) {
+    LOG_INFO("clustering heuristic messages (K = {})", envs::kCommSize);
+    RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, f.seed));
+    header.set_generator("heuristic+kmeans");
+  }
+  RETURN_IF_ERROR(envs::WriteDemoFile(f.out, header, episodes));
+  int64_t total = 0;
+  for (const auto& e : episodes) total += e.length();
+  std::printf("wrote %s: %zu episodes, %lld steps\n", f.out.c_str(), episodes.size(),
+              static_cast<long long>(total));
+  return Status::Ok();
+}
+
+Status RunInspect(const std::string& path, bool json) {
+  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path));
+  const auto& h = demos.header;
+  std::vector<double> lengths;
+  int wins = 0;
+  for (const auto& e : demos.episodes) {
+    lengths.push_back(e.length());
+    wins += e.won();
+  }
+  const envs::LengthStats s = envs::Summarize(lengths);
+  const double won = lengths.empty() ? 0.0 : static_cast<double>(wins) / lengths.size();
+  if (json) {
+    JsonObject classes;
+    for (const auto& c : h.classes()) {
+      classes.Add(c.name(), JsonObject()
+                                .Add("count", c.count())
+                                .Add("obs_size", c.obs_size())
+                                .Add("num_actions", c.num_actions()));
+    }
+    JsonObject out;
+    out.Add("file", path).Add("preset", h.preset()).Add("source",
+        proto::DemoSource_Name(h.source())).Add("with_comm", h.with_comm());
+    out.Add("episodes", static_cast<long long>(h.num_episodes()))
+        .Add("steps", static_cast<long long>(h.num_steps()));
+    out.Add("mean", s.mean).Add("std", s.std).Add("median", s.median).Add("max", s.max);
+    out.Add("won_fraction", won).Add("max_steps", h.max_steps()).Add("classes", classes);
+    std::printf("%s\n", out.ToString().c_str());
+    return Status::Ok();
+  }
+  std::printf("%s: preset %s, source %s, %s, cap %d\n", path.c_str(), h.preset().c_str(),
+              proto::DemoSource_Name(h.source()).c_str(),
+              h.with_comm() ? "with comm (K = 26)" : "no comm", h.max_steps());
+  std::printf("  %lld episodes, %lld steps; episode length mean %.3f std %.3f median %.1f "
+              "max %.0f; won %.3f\n", static_cast<long long>(h.num_episodes()),
+              static_cast<long long>(h.num_steps()), s.mean, s.std, s.median, s.max, won);
+  for (const auto& c : h.classes()) {
+    std::printf("  class %s x %d: obs %d, actions %d\n", c.name().c_str(), c.count(),
+                c.obs_size(), c.num_actions());
+  }
+  return Status::Ok();
+}
+
+Status RunValidate(const std::string& path, const std::string& preset) {
+  std::shared_ptr<const envs::EnvSpec> spec;
+  if (!preset.empty()) {
+    ASSIGN_OR_RETURN(spec, envs::MakeEnvSpec(preset));
+  }
+  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path, spec.get()));
+  std::printf("%s: OK (%lld episodes, %lld steps)\n", path.c_str(),
+              static_cast<long long>(demos.header.num_episodes()),
+              static_cast<long long>(demos.header.num_steps()));
+  return Status::Ok();
+}
+
+}  // namespace
+
+void RegisterDemosCommand(CLI::App& app, Status* result) {
+  auto* demos = app.add_subcommand("demos", "generate, inspect and validate demonstration files");
+  demos->require_subcommand(1);
+
+  auto gen = std::make_shared<GenerateFlags>();
+  auto* g = demos->add_subcommand("generate", "record heuristic demonstrations (whole episodes)");
+  AddEnvFlags(g, &gen->env);
+  g->add_option("--steps", gen->steps, "collect whole episodes until at least this many steps")
+      ->capture_default_str();
+  g->add_option("--seed", gen->seed, "base seed")->capture_default_str();
+  g->add_flag("--with-comm", gen->with_comm, "add K-means heuristic messages (K = 26, §4.4)");
+  g->add_option("--out", gen->out, "output file")->required();
+  g->callback([gen, result] { *result = RunGenerate(*gen); });
+
+  auto inspect_path = std::make_shared<std::string>();
+  auto inspect_json = std::make_shared<bool>(false);
+  auto* i = demos->add_subcommand("inspect", "print a demonstration file's summary");
+  i->add_option("file", *inspect_path, "demonstration file")->required();
+  i->add_flag("--json", *inspect_json, "print one JSON object");
+  i->callback([=] { *result = RunInspect(*inspect_path, *inspect_json); });
+
+  auto validate_path = std::make_shared<std::string>();
+  auto validate_preset = std::make_shared<std::string>();
+  auto* v = demos->add_subcommand("validate", "check a demonstration file end to end");
+  v->add_option("file", *validate_path, "demonstration file")->required();
+  v->add_option("--env", *validate_preset, "also require this preset's layout");
+  v->callback([=] { *result = RunValidate(*validate_path, *validate_preset); });
+}
+
+}  // namespace mixture::tools

@@ -1,0 +1,40 @@
+// `mixture`: the one CLI. Subcommands: envs, demos, bench (see `mixture --help`).
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "common/logging.h"
+#include "tools/commands.h"
+
+int main(int argc, char** argv) {
+  mixture::InitLogging();
+  CLI::App app{"mixture: mixed-initiative multi-agent apprenticeship learning (MixTURE)"};
+  app.require_subcommand(1);
+  std::string log_level = "info";
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")
+      ->capture_default_str();
+  mixture::Status result;
+  app.parse_complete_callback([&] {
+    mixture::Status st = mixture::SetLogLevel(log_level);
+    if (!st.ok()) throw CLI::ValidationError("--log-level", st.message());
+  });
+  mixture::tools::RegisterEnvsCommand(app, &result);
+  mixture::tools::RegisterDemosCommand(app, &result);
+  mixture::tools::RegisterBenchCommand(app, &result);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "mixture: %s (see --help)\n", e.what());
+    return 2;
+  }
+  if (!result.ok()) {
+    std::fprintf(stderr, "mixture: %s\n", result.message().c_str());
+    return 1;
+  }
+  return 0;
+}
