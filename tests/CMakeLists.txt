@@ -21,3 +21,7 @@ mixture_add_folder_tests(envs mixture_envs)
 if(TARGET mixture_learner)
   mixture_add_folder_tests(learner mixture_learner)
 endif()
+
+mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
+target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
+add_dependencies(cli_test mixture)

@@ -1,0 +1,104 @@
+// End-to-end checks of the `mixture` binary: --help everywhere, one-line errors with a non-zero
+// exit on bad input, JSON outputs with the documented keys, and generate -> inspect -> validate.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+std::string TempDir() {
+  auto dir = std::filesystem::temp_directory_path() / ("mixture_cli_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+Result RunCli(const std::string& args) {
+  const std::string err_path = TempDir() + "/stderr.txt";
+  const std::string cmd = std::string(MIXTURE_BIN) + " " + args + " 2>" + err_path;
+  Result r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof(buf), pipe)) > 0) r.out.append(buf, n);
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream in(err_path);
+  r.err.assign(std::istreambuf_iterator<char>(in), {});
+  return r;
+}
+
+int Lines(const std::string& s) {
+  int lines = 0;
+  for (char c : s) lines += c == '\n';
+  return lines;
+}
+
+TEST(Cli, EverySubcommandHasHelp) {
+  for (const char* cmd : {"", "envs", "envs stats", "envs list", "demos", "demos generate",
+                          "demos inspect", "demos validate", "bench", "bench envs"}) {
+    Result r = RunCli(std::string(cmd) + " --help");
+    EXPECT_EQ(r.code, 0) << cmd;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;
+  }
+}
+
+TEST(Cli, BadInputIsOneLineAndNonZero) {
+  for (const char* args : {"envs stats --env nowhere", "envs stats --env pp_easy --policy smart",
+                           "envs stats --env pp_easy --episodes 0", "demos inspect /no/such/file",
+                           "bench envs --env pp_easy --seconds -1", "frobnicate",
+                           "envs stats --env pp_easy --n-fires 2", "--log-level loud envs list"}) {
+    Result r = RunCli(args);
+    EXPECT_NE(r.code, 0) << args;
+    EXPECT_EQ(Lines(r.err), 1) << args << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("mixture: ", 0), 0u) << r.err;
+  }
+}
+
+TEST(Cli, EnvStatsJsonHasTheDocumentedKeys) {
+  Result r = RunCli("envs stats --env fc_easy --policy stay --episodes 20 --seed 3 --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* key : {"\"env\"", "\"policy\"", "\"episodes\"", "\"mean\"", "\"std\"",
+                          "\"median\"", "\"max\"", "\"won_fraction\"", "\"burning_cells\"",
+                          "\"t1\"", "\"t80\""}) {
+    EXPECT_NE(r.out.find(key), std::string::npos) << key << " in " << r.out;
+  }
+  Result pp = RunCli("envs stats --env pp_easy --policy random --episodes 20 --json");
+  EXPECT_EQ(pp.out.find("burning_cells"), std::string::npos);
+}
+
+TEST(Cli, GenerateInspectValidate) {
+  const std::string file = TempDir() + "/pcp.demo";
+  Result g = RunCli("demos generate --env pcp_easy --steps 500 --seed 4 --with-comm --out " + file);
+  ASSERT_EQ(g.code, 0) << g.err;
+  Result i = RunCli("demos inspect " + file + " --json");
+  ASSERT_EQ(i.code, 0) << i.err;
+  EXPECT_NE(i.out.find("\"preset\": \"pcp_easy\""), std::string::npos) << i.out;
+  EXPECT_NE(i.out.find("\"with_comm\": true"), std::string::npos) << i.out;
+  EXPECT_EQ(RunCli("demos validate " + file).code, 0);
+  EXPECT_EQ(RunCli("demos validate " + file + " --env pcp_easy").code, 0);
+  Result wrong = RunCli("demos validate " + file + " --env pp_easy");
+  EXPECT_NE(wrong.code, 0);
+  EXPECT_NE(wrong.err.find(file), std::string::npos) << wrong.err;
+  // Truncate: validate fails naming the file.
+  const auto size = std::filesystem::file_size(file);
+  std::filesystem::resize_file(file, size - 7);
+  Result cut = RunCli("demos validate " + file);
+  EXPECT_NE(cut.code, 0);
+  EXPECT_EQ(Lines(cut.err), 1) << cut.err;
+  EXPECT_NE(cut.err.find(file), std::string::npos) << cut.err;
+}
+
+}  // namespace
