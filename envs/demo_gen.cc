@@ -12,9 +12,9 @@ namespace {
 Status CheckActions(const EnvSpec& spec, const int32_t* actions, int64_t episode, int t) {
   for (int i = 0; i < spec.num_agents(); ++i) {
     if (actions[i] >= 0 && actions[i] < spec.num_actions(i)) continue;
-    return InternalError(spec.preset + " heuristic: episode " + std::to_string(episode) +
-                         " step " + std::to_string(t) + " agent " + spec.agent_ids[i] +
-                         ": action " + std::to_string(actions[i]) + " outside [0, " +
+    return InternalError(spec.preset + " heuristic: episode " + std::to_string(episode) + " step " +
+                         std::to_string(t) + " agent " + spec.agent_ids[i] + ": action " +
+                         std::to_string(actions[i]) + " outside [0, " +
                          std::to_string(spec.num_actions(i)) + ")");
   }
   return Status::Ok();

@@ -13,7 +13,7 @@ namespace {
 using proto::DemoEpisode;
 using proto::DemoHeader;
 
-constexpr size_t kPreambleSize = kDemoMagicSize + 4;  // magic + fixed32 version
+constexpr size_t kPreambleSize = kDemoMagicSize + 4;    // magic + fixed32 version
 constexpr uint64_t kMaxRecordSize = uint64_t{1} << 30;  // well below protobuf's 2 GiB limit
 constexpr int kMaxVarintBytes = 10;
 
@@ -164,8 +164,8 @@ Status ReadPreambleAndHeader(const std::string& path, std::string_view data, siz
   }
   const uint32_t version = LoadFixed32(data.data() + kDemoMagicSize);
   if (version != kDemoFormatVersion) {
-    return DataLossError(path + ": unsupported format version " + std::to_string(version) +
-                         " at " + Offset(kDemoMagicSize) + " (this build reads version " +
+    return DataLossError(path + ": unsupported format version " + std::to_string(version) + " at " +
+                         Offset(kDemoMagicSize) + " (this build reads version " +
                          std::to_string(kDemoFormatVersion) + ")");
   }
   *pos = kPreambleSize;
@@ -313,8 +313,8 @@ Status CheckDemoHeaderMatchesSpec(const proto::DemoHeader& header, const EnvSpec
   for (int c = 0; c < spec.num_classes(); ++c) {
     const proto::AgentClassInfo& got = header.classes(c);
     const AgentClass& want = spec.classes[c];
-    if (got.name() != want.name || got.count() != want.count ||
-        got.obs_size() != want.obs_size || got.num_actions() != want.num_actions) {
+    if (got.name() != want.name || got.count() != want.count || got.obs_size() != want.obs_size ||
+        got.num_actions() != want.num_actions) {
       return InvalidArgumentError(
           "class " + std::to_string(c) + " is " + got.name() + " x" + std::to_string(got.count()) +
           " (obs " + std::to_string(got.obs_size()) + ", actions " +
@@ -337,8 +337,8 @@ Status WriteDemoFile(const std::string& path, const proto::DemoHeader& header,
   if (!st.ok()) return InvalidArgumentError(path + ": header: " + st.message());
   for (size_t k = 0; k < episodes.size(); ++k) {
     st = ValidateDemoEpisode(filled, episodes[k]);
-    if (!st.ok()) return InvalidArgumentError(path + ": episode " + std::to_string(k) + ": " +
-                                              st.message());
+    if (!st.ok())
+      return InvalidArgumentError(path + ": episode " + std::to_string(k) + ": " + st.message());
   }
   std::string data(kDemoMagic, kDemoMagicSize);
   AppendFixed32(kDemoFormatVersion, &data);
@@ -346,8 +346,8 @@ Status WriteDemoFile(const std::string& path, const proto::DemoHeader& header,
   if (!st.ok()) return InvalidArgumentError(path + ": header: " + st.message());
   for (size_t k = 0; k < episodes.size(); ++k) {
     st = AppendRecord(episodes[k], &data);
-    if (!st.ok()) return InvalidArgumentError(path + ": episode " + std::to_string(k) + ": " +
-                                              st.message());
+    if (!st.ok())
+      return InvalidArgumentError(path + ": episode " + std::to_string(k) + ": " + st.message());
   }
   return WriteFileAtomically(path, data);
 }

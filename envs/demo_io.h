@@ -28,8 +28,7 @@ struct Demonstrations {
 // A header describing `spec` (preset, classes, map, vision, cap, fires) with zero counts;
 // with_comm is set when `comm_size` > 0.
 proto::DemoHeader MakeDemoHeader(const EnvSpec& spec, proto::DemoSource source,
-                                 const std::string& generator, uint64_t seed,
-                                 int comm_size = 0);
+                                 const std::string& generator, uint64_t seed, int comm_size = 0);
 
 // Checks the header on its own: preset, classes, cap, comm settings, counts >= 0.
 Status ValidateDemoHeader(const proto::DemoHeader& header);

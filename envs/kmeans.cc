@@ -1,12 +1,11 @@
 #include "envs/kmeans.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <numeric>
 #include <string>
-
-#include <Eigen/Dense>
 
 #include "common/logging.h"
 #include "common/rng.h"
@@ -105,7 +104,8 @@ RowMatrix UpdateCenters(const RowMatrix& x, const std::vector<int>& labels,
   }
   RowMatrix centers = old_centers;
   for (int c = 0; c < k; ++c) {
-    if (counts[c] > 0) centers.row(c) = (sums.row(c) / static_cast<double>(counts[c])).cast<float>();
+    if (counts[c] > 0)
+      centers.row(c) = (sums.row(c) / static_cast<double>(counts[c])).cast<float>();
   }
   return centers;
 }
@@ -168,8 +168,8 @@ Status CheckEpisodeLayout(const EnvSpec& spec, const proto::DemoEpisode& e, size
       e.actions_size() == t * spec.num_agents()) {
     return Status::Ok();
   }
-  return InvalidArgumentError("episode " + std::to_string(index) + " (length " +
-                              std::to_string(t) + ", " + std::to_string(e.obs_size()) +
+  return InvalidArgumentError("episode " + std::to_string(index) + " (length " + std::to_string(t) +
+                              ", " + std::to_string(e.obs_size()) +
                               " obs values) does not have the layout of " + spec.preset);
 }
 
@@ -211,8 +211,7 @@ Status AddHeuristicComm(const EnvSpec& spec, std::vector<proto::DemoEpisode>* ep
     KMeansOptions options;
     options.num_clusters = kCommSize;
     options.seed = Rng::DeriveSeed(seed, cls);
-    const KMeansResult km =
-        KMeans(features.data(), rows, 2 * spec.classes[cls].obs_size, options);
+    const KMeansResult km = KMeans(features.data(), rows, 2 * spec.classes[cls].obs_size, options);
     int64_t row = 0;
     for (auto& e : *episodes) {
       for (int t = 0; t < e.length(); ++t) {

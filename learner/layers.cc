@@ -110,11 +110,23 @@ torch::Tensor FlattenClasses(const std::vector<torch::Tensor>& blocks) {
   return flat.size() == 1 ? flat[0] : torch::cat(flat, -1);
 }
 
+torch::Tensor ClassSlice(const torch::Tensor& x, int64_t offset, int64_t count, int64_t size) {
+  return x.narrow(-1, offset, count * size).reshape(WithTail(x, {count, size}));
+}
+
 torch::Tensor ClassObservation(const TeamLayout& layout, const torch::Tensor& obs, int c) {
   const ClassLayout& cl = layout.cls(c);
   MIXTURE_CHECK(obs.size(-1) == layout.team_obs_size());
-  return obs.narrow(-1, cl.obs_offset, static_cast<int64_t>(cl.count) * cl.obs_size)
-      .reshape(WithTail(obs, {cl.count, cl.obs_size}));
+  return ClassSlice(obs, cl.obs_offset, cl.count, cl.obs_size);
+}
+
+torch::Tensor MaskedMean(const torch::Tensor& x, const torch::Tensor& mask) {
+  std::vector<int64_t> dims(x.dim() - 1);
+  for (int64_t d = 0; d < x.dim() - 1; ++d) dims[d] = d;
+  if (!mask.defined()) return x.mean(dims);
+  MIXTURE_CHECK(mask.dim() == x.dim() - 1);
+  const torch::Tensor m = mask.to(x.dtype()).unsqueeze(-1);
+  return (x * m).sum(dims) / m.sum().clamp_min(1.0);
 }
 
 }  // namespace mixture::learner

@@ -3,6 +3,7 @@
 // concatenation. Includes <torch/torch.h>: include only from learner model files.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -74,7 +75,14 @@ torch::Tensor GatherFeatures(const torch::Tensor& x, const std::vector<int64_t>&
 // Flattens per-class blocks [..., n_c, S_c] into [..., sum n_c S_c] (class-major, env order).
 torch::Tensor FlattenClasses(const std::vector<torch::Tensor>& blocks);
 
-// Per class, the block [..., n_c, obs_c] of a team observation [..., F] (a view).
+// x [..., F] -> [..., count, size] holding x[..., offset : offset + count * size].
+torch::Tensor ClassSlice(const torch::Tensor& x, int64_t offset, int64_t count, int64_t size);
+
+// Per class, the block [..., n_c, obs_c] of a team observation [..., F].
 torch::Tensor ClassObservation(const TeamLayout& layout, const torch::Tensor& obs, int c);
+
+// Mean over every dimension but the last, counting only rows where `mask` (shape of x without
+// its last dimension, float or bool; undefined = all rows) is set: x [..., N] -> [N].
+torch::Tensor MaskedMean(const torch::Tensor& x, const torch::Tensor& mask);
 
 }  // namespace mixture::learner

@@ -6,6 +6,8 @@
 
 #include "common/json.h"
 #include "common/logging.h"
+#include "common/text_proto.h"
+#include "config.pb.h"
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
 #include "envs/kmeans.h"
@@ -21,7 +23,26 @@ struct GenerateFlags {
   uint64_t seed = 0;
   bool with_comm = false;
   std::string out;
+  std::string config;
 };
+
+// Fills flags that were not given on the command line from a DemoGenConfig file.
+Status ApplyConfig(const CLI::App& cmd, GenerateFlags* f) {
+  if (f->config.empty()) return Status::Ok();
+  proto::DemoGenConfig config;
+  RETURN_IF_ERROR(LoadTextProto(f->config, &config));
+  auto unset = [&](const char* name) { return cmd.get_option(name)->count() == 0; };
+  if (unset("--env")) f->env.preset = config.env().preset();
+  if (unset("--n-fires")) f->env.n_fires = config.env().n_fires();
+  if (unset("--max-steps")) f->env.max_steps = config.env().max_steps();
+  if (unset("--steps") && config.steps() != 0) f->steps = config.steps();
+  if (unset("--seed")) f->seed = config.seed();
+  if (unset("--with-comm")) f->with_comm = config.with_comm();
+  if (f->env.preset.empty()) {
+    return InvalidArgumentError(f->config + ": env.preset is required (or pass --env)");
+  }
+  return Status::Ok();
+}
 
 Status RunGenerate(const GenerateFlags& f) {
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
@@ -109,13 +130,20 @@ void RegisterDemosCommand(CLI::App& app, Status* result) {
 
   auto gen = std::make_shared<GenerateFlags>();
   auto* g = demos->add_subcommand("generate", "record heuristic demonstrations (whole episodes)");
-  AddEnvFlags(g, &gen->env);
+  AddEnvFlags(g, &gen->env, /*required=*/false);
+  g->add_option("--config", gen->config, "DemoGenConfig text proto (flags given override it)");
   g->add_option("--steps", gen->steps, "collect whole episodes until at least this many steps")
       ->capture_default_str();
   g->add_option("--seed", gen->seed, "base seed")->capture_default_str();
   g->add_flag("--with-comm", gen->with_comm, "add K-means heuristic messages (K = 26, §4.4)");
   g->add_option("--out", gen->out, "output file")->required();
-  g->callback([gen, result] { *result = RunGenerate(*gen); });
+  g->callback([g, gen, result] {
+    *result = ApplyConfig(*g, gen.get());
+    if (result->ok() && gen->env.preset.empty()) {
+      *result = InvalidArgumentError("--env or --config is required");
+    }
+    if (result->ok()) *result = RunGenerate(*gen);
+  });
 
   auto inspect_path = std::make_shared<std::string>();
   auto inspect_json = std::make_shared<bool>(false);

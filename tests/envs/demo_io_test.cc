@@ -1,5 +1,6 @@
 #include "envs/demo_io.h"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -7,8 +8,6 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-
-#include <gtest/gtest.h>
 
 #include "common/file_util.h"
 #include "common/rng.h"
@@ -82,8 +81,7 @@ std::string RawFile(const DemoHeader& h, const std::vector<DemoEpisode>& episode
 class DemoIoTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("demo_io_test." + std::to_string(::getpid()));
+    dir_ = std::filesystem::temp_directory_path() / ("demo_io_test." + std::to_string(::getpid()));
     std::filesystem::create_directories(dir_);
     path_ = (dir_ / "pp_easy.demo").string();
     spec_ = Spec("pp_easy");

@@ -1,8 +1,8 @@
 #include "envs/kmeans.h"
 
-#include <set>
-
 #include <gtest/gtest.h>
+
+#include <set>
 
 #include "common/rng.h"
 #include "envs/env.h"

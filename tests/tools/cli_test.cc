@@ -101,4 +101,18 @@ TEST(Cli, GenerateInspectValidate) {
   EXPECT_NE(cut.err.find(file), std::string::npos) << cut.err;
 }
 
+TEST(Cli, GenerateFromAConfigFileAndReportBadFields) {
+  const std::string dir = TempDir();
+  std::ofstream(dir + "/gen.pbtxt") << "env { preset: \"fc_easy\" }\nsteps: 300\nseed: 9\n";
+  Result ok = RunCli("demos generate --config " + dir + "/gen.pbtxt --out " + dir + "/fc.demo");
+  ASSERT_EQ(ok.code, 0) << ok.err;
+  EXPECT_NE(RunCli("demos inspect " + dir + "/fc.demo").out.find("fc_easy"), std::string::npos);
+  std::ofstream(dir + "/bad.pbtxt") << "env { preset: \"fc_easy\" }\nstep: 300\n";
+  Result bad = RunCli("demos generate --config " + dir + "/bad.pbtxt --out " + dir + "/x.demo");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("bad.pbtxt:2:"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("step"), std::string::npos) << bad.err;
+  EXPECT_EQ(Lines(bad.err), 1) << bad.err;
+}
+
 }  // namespace

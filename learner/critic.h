@@ -1,0 +1,35 @@
+// Critic: the centralised per-class value functions (§5.7), shared by the class's agents.
+// V_i = MLP_c([o_j, onehot(a_j)] for the other agents j in a fresh within-class-permuted
+// sorted order, then o_i), MLP = Linear(in -> H) - ReLU - Linear(H, H) - ReLU - Linear(H -> 1)
+// with the last weight x 0.01. Not thread-safe (draws permutations).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "envs/env_spec.h"
+#include "learner/layers.h"
+#include "learner/model_config.h"
+#include "learner/team_layout.h"
+
+namespace mixture::learner {
+
+class Critic : public torch::nn::Module {
+ public:
+  Critic(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t seed = 0);
+
+  // obs [..., F], actions / messages [..., N] int64 (messages undefined without comm)
+  // -> values [..., N], env order. One permutation per target agent and call.
+  torch::Tensor Forward(const torch::Tensor& obs, const torch::Tensor& actions,
+                        const torch::Tensor& messages = {});
+
+  const TeamLayout& layout() const { return layout_; }
+  void Seed(uint64_t seed) { permuter_.Seed(seed); }
+
+ private:
+  TeamLayout layout_;
+  WithinClassPermuter permuter_;
+  std::vector<Mlp> mlps_;  // per class
+};
+
+}  // namespace mixture::learner
