@@ -33,7 +33,6 @@ VectorEnv::VectorEnv(std::shared_ptr<const EnvSpec> spec, int num_envs, uint64_t
 }
 
 void VectorEnv::Reset() {
-  std::fill(episode_index_.begin(), episode_index_.end(), 0);
   for (int e = 0; e < num_envs(); ++e) ResetEnv(e);
 }
 
@@ -87,9 +86,14 @@ Status VectorEnv::ValidateActions(const int32_t* actions, const int32_t* message
   return Status::Ok();
 }
 
-void VectorEnv::Step(const int32_t* actions, const int32_t* messages) {
+void VectorEnv::Step(const int32_t* actions, const int32_t* messages, const uint8_t* active) {
   const int n = num_agents();
   for (int e = 0; e < num_envs(); ++e) {
+    if (active != nullptr && !active[e]) {
+      std::fill_n(rewards_.begin() + static_cast<size_t>(e) * n, n, 0.0f);
+      dones_[e] = wons_[e] = 0;
+      continue;
+    }
     const StepResult r = envs_[e]->Step(actions + static_cast<size_t>(e) * n,
                                         rewards_.data() + static_cast<size_t>(e) * n);
     dones_[e] = r.done;

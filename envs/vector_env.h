@@ -30,11 +30,14 @@ class VectorEnv {
   int agent_obs_offset(int agent) const { return agent_offset_[agent]; }
   int agent_obs_size(int agent) const { return agent_size_[agent]; }
 
-  // Resets every env (episode counters restart at 0).
+  // Starts a new episode in every env (episode counters keep counting, so seeds never repeat).
   void Reset();
   // `actions`: E x N env actions; `messages`: E x N symbols in [0, comm_size) or nullptr when
   // comm is off. Actions out of range abort; call ValidateActions on untrusted input.
-  void Step(const int32_t* actions, const int32_t* messages = nullptr);
+  // `active` (E flags, nullptr = all): envs whose flag is 0 are not stepped; their rewards,
+  // done and won read 0 and their observation is unchanged.
+  void Step(const int32_t* actions, const int32_t* messages = nullptr,
+            const uint8_t* active = nullptr);
   Status ValidateActions(const int32_t* actions, const int32_t* messages) const;
 
   const float* observations() const { return obs_.data(); }  // E x team_obs_size

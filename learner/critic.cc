@@ -8,7 +8,7 @@ Critic::Critic(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t se
   for (int c = 0; c < layout_.num_classes(); ++c) {
     const ClassLayout& cl = layout_.cls(c);
     const int64_t in = layout_.team_obs_size() + layout_.team_logits() - cl.num_logits;
-    mlps_.push_back(register_module(cl.name + "_critic", Mlp({in, h, h, 1})));
+    mlps_.push_back(register_module(cl.name + "_critic", Mlp(std::vector<int64_t>{in, h, h, 1})));
     ShrinkWeight(mlps_.back()->last(), 0.01);
   }
 }

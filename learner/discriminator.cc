@@ -12,10 +12,10 @@ Discriminator::Discriminator(const envs::EnvSpec& spec, const ModelConfig& confi
   const int64_t w = config.discriminator_width;
   for (int c = 0; c < layout_.num_classes(); ++c) {
     const ClassLayout& cl = layout_.cls(c);
-    const int64_t obs_in = kind_ == DiscriminatorKind::kMixed ? layout_.team_obs_size()
-                                                              : cl.obs_size;
+    const int64_t obs_in =
+        kind_ == DiscriminatorKind::kMixed ? layout_.team_obs_size() : cl.obs_size;
     mlps_.push_back(register_module(cl.name + "_discriminator",
-                                    Mlp({obs_in + cl.num_logits, w, w, 1})));
+                                    Mlp(std::vector<int64_t>{obs_in + cl.num_logits, w, w, 1})));
   }
 }
 

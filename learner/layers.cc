@@ -55,8 +55,8 @@ torch::Tensor MultiHeadAttentionImpl::MergeHeads(const torch::Tensor& x) const {
 MlpImpl::MlpImpl(const std::vector<int64_t>& sizes) {
   MIXTURE_CHECK(sizes.size() >= 2);
   for (size_t k = 0; k + 1 < sizes.size(); ++k) {
-    layers_.push_back(register_module("fc" + std::to_string(k),
-                                      torch::nn::Linear(sizes[k], sizes[k + 1])));
+    layers_.push_back(
+        register_module("fc" + std::to_string(k), torch::nn::Linear(sizes[k], sizes[k + 1])));
   }
 }
 

@@ -3,11 +3,11 @@
 // concatenation. Includes <torch/torch.h>: include only from learner model files.
 #pragma once
 
+#include <torch/torch.h>
+
 #include <cmath>
 #include <cstdint>
 #include <vector>
-
-#include <torch/torch.h>
 
 #include "learner/team_layout.h"
 

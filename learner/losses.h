@@ -4,9 +4,9 @@
 // per-agent means over the valid steps. Pure functions, thread-compatible.
 #pragma once
 
-#include <utility>
-
 #include <torch/torch.h>
+
+#include <utility>
 
 namespace mixture::learner {
 

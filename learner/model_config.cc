@@ -30,7 +30,8 @@ ModelConfig ReferenceModelConfig(Method method, bool easy) {
 }
 
 Status ValidateModelConfig(const ModelConfig& c) {
-  if (c.hidden <= 0) return InvalidArgumentError("hidden must be > 0, got " + std::to_string(c.hidden));
+  if (c.hidden <= 0)
+    return InvalidArgumentError("hidden must be > 0, got " + std::to_string(c.hidden));
   const bool attention = c.comm == CommKind::kAttention || c.mim == MimKind::kAttention;
   if (attention && c.hidden % 2 != 0) {
     return InvalidArgumentError("hidden must be even for 2-head attention, got " +
@@ -44,18 +45,24 @@ Status ValidateModelConfig(const ModelConfig& c) {
 
 const char* CommKindName(CommKind kind) {
   switch (kind) {
-    case CommKind::kNone: return "none";
-    case CommKind::kFullyConnected: return "fully_connected";
-    case CommKind::kAttention: return "attention";
+    case CommKind::kNone:
+      return "none";
+    case CommKind::kFullyConnected:
+      return "fully_connected";
+    case CommKind::kAttention:
+      return "attention";
   }
   return "?";
 }
 
 const char* MimKindName(MimKind kind) {
   switch (kind) {
-    case MimKind::kNone: return "none";
-    case MimKind::kMlp: return "mlp";
-    case MimKind::kAttention: return "attention";
+    case MimKind::kNone:
+      return "none";
+    case MimKind::kMlp:
+      return "mlp";
+    case MimKind::kAttention:
+      return "attention";
   }
   return "?";
 }

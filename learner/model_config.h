@@ -36,8 +36,8 @@ enum class Method { kMarl, kBcDc, kNcMaGail, kMaGail, kMixture };
 struct ModelConfig {
   CommKind comm = CommKind::kNone;
   MimKind mim = MimKind::kNone;
-  int hidden = 64;           // H (fc_dim): encoder / GRU / critic width
-  double lambda_mim = 0.0;   // weight of the MIM loss (0.1 easy, 0.01 medium/hard)
+  int hidden = 64;          // H (fc_dim): encoder / GRU / critic width
+  double lambda_mim = 0.0;  // weight of the MIM loss (0.1 easy, 0.01 medium/hard)
   // Within-class random permutation of concatenated per-agent inputs (§1.2).
   bool permute_within_classes = true;
   // QUIRK Q4: the attention reverse model sees its own target token (reference behaviour).

@@ -46,9 +46,9 @@ Status RewardNormalizer::Restore(const State& state) {
   return Status::Ok();
 }
 
-void ComputeGae(const float* rewards, const float* values, const uint8_t* terminals,
-                int64_t steps, int num_envs, int num_agents, double gamma, double lambda,
-                float* advantages, float* targets) {
+void ComputeGae(const float* rewards, const float* values, const uint8_t* terminals, int64_t steps,
+                int num_envs, int num_agents, double gamma, double lambda, float* advantages,
+                float* targets) {
   const int64_t row = static_cast<int64_t>(num_envs) * num_agents;
   std::vector<double> running(row, 0.0);
   for (int64_t t = steps - 1; t >= 0; --t) {

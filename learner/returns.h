@@ -43,8 +43,8 @@ class RewardNormalizer {
 // trace; the value after the last step is 0. rewards, values, advantages, targets:
 // [steps, num_envs, num_agents] row-major; terminals: [steps, num_envs] (nonzero = terminal).
 // targets = advantages + values.
-void ComputeGae(const float* rewards, const float* values, const uint8_t* terminals,
-                int64_t steps, int num_envs, int num_agents, double gamma, double lambda,
-                float* advantages, float* targets);
+void ComputeGae(const float* rewards, const float* values, const uint8_t* terminals, int64_t steps,
+                int num_envs, int num_agents, double gamma, double lambda, float* advantages,
+                float* targets);
 
 }  // namespace mixture::learner

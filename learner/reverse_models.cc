@@ -6,14 +6,13 @@
 
 namespace mixture::learner {
 
-MlpReverseModel::MlpReverseModel(const TeamLayout& layout, int hidden, bool permute,
-                                 uint64_t seed)
+MlpReverseModel::MlpReverseModel(const TeamLayout& layout, int hidden, bool permute, uint64_t seed)
     : layout_(layout), hidden_(hidden), permuter_(layout, permute, seed) {
   const int n = layout.num_agents();
   const int64_t in = layout.team_logits() + static_cast<int64_t>(n - 1) * hidden;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    mlps_.push_back(register_module(layout.cls(c).name + "_reverse", Mlp({in, hidden, hidden,
-                                                                          hidden})));
+    mlps_.push_back(register_module(layout.cls(c).name + "_reverse",
+                                    Mlp(std::vector<int64_t>{in, hidden, hidden, hidden})));
   }
 }
 
@@ -45,8 +44,8 @@ AttentionReverseModel::AttentionReverseModel(const TeamLayout& layout, int hidde
     const ClassLayout& cl = layout.cls(c);
     embed_.push_back(register_module(cl.name + "_reverse_embed",
                                      torch::nn::Linear(cl.num_logits + hidden, hidden)));
-    decode_.push_back(register_module(cl.name + "_reverse_query",
-                                      torch::nn::Linear(cl.num_logits, hidden)));
+    decode_.push_back(
+        register_module(cl.name + "_reverse_query", torch::nn::Linear(cl.num_logits, hidden)));
     attentions_.push_back(
         register_module(cl.name + "_reverse_attention", MultiHeadAttention(hidden, 2)));
   }
@@ -69,8 +68,8 @@ torch::Tensor AttentionReverseModel::QueryTokens(const torch::Tensor& class_logi
 torch::Tensor AttentionReverseModel::AttendLast(const torch::Tensor& shared,
                                                 const torch::Tensor& query, int c) {
   MultiHeadAttention& ra = attentions_[c];
-  const torch::Tensor keys = ra->SplitHeads(ra->Project(shared, 1));    // [..., h, N, d]
-  const torch::Tensor values = ra->SplitHeads(ra->Project(shared, 2));  // [..., h, N, d]
+  const torch::Tensor keys = ra->SplitHeads(ra->Project(shared, 1));            // [..., h, N, d]
+  const torch::Tensor values = ra->SplitHeads(ra->Project(shared, 2));          // [..., h, N, d]
   const torch::Tensor q = ra->SplitHeads(ra->Project(query, 0) * ra->scale());  // [..., h, n, d]
   const torch::Tensor own_k = ra->SplitHeads(ra->Project(query, 1));
   const torch::Tensor own_v = ra->SplitHeads(ra->Project(query, 2));
@@ -90,8 +89,8 @@ torch::Tensor AttentionReverseModel::AttendLast(const torch::Tensor& shared,
   return ra->OutProject(ra->MergeHeads(mixed));
 }
 
-std::vector<torch::Tensor> AttentionReverseModel::Predict(
-    const std::vector<torch::Tensor>& logits, const std::vector<torch::Tensor>& z) {
+std::vector<torch::Tensor> AttentionReverseModel::Predict(const std::vector<torch::Tensor>& logits,
+                                                          const std::vector<torch::Tensor>& z) {
   const torch::Tensor shared = SharedTokens(logits, z);
   std::vector<torch::Tensor> out;
   for (int c = 0; c < layout_.num_classes(); ++c) {

@@ -65,10 +65,10 @@ class AttentionReverseModel : public ReverseModel {
 
   TeamLayout layout_;
   bool include_self_;
-  std::vector<torch::nn::Linear> embed_;    // E_c
-  std::vector<torch::nn::Linear> decode_;   // D_c
+  std::vector<torch::nn::Linear> embed_;        // E_c
+  std::vector<torch::nn::Linear> decode_;       // D_c
   std::vector<MultiHeadAttention> attentions_;  // RA_c
-  torch::nn::Linear projection_{nullptr};   // P
+  torch::nn::Linear projection_{nullptr};       // P
 };
 
 }  // namespace mixture::learner

@@ -38,9 +38,9 @@ TeamPolicy::TeamPolicy(const envs::EnvSpec& spec, const ModelConfig& config, uin
                             torch::nn::LayerNorm(torch::nn::LayerNormOptions({h}).eps(1e-5)));
   }
   if (config.mim == MimKind::kMlp) {
-    reverse_ = register_module("mim", std::make_shared<MlpReverseModel>(
-                                          layout_, hidden_, config.permute_within_classes,
-                                          Rng::DeriveSeed(seed, 2)));
+    reverse_ = register_module(
+        "mim", std::make_shared<MlpReverseModel>(layout_, hidden_, config.permute_within_classes,
+                                                 Rng::DeriveSeed(seed, 2)));
   } else if (config.mim == MimKind::kAttention) {
     reverse_ = register_module(
         "mim", std::make_shared<AttentionReverseModel>(layout_, hidden_, config.mim_include_self));
@@ -71,8 +71,8 @@ PolicyOutput TeamPolicy::Forward(const torch::Tensor& obs, const torch::Tensor& 
   std::vector<torch::Tensor> finals;
   for (int c = 0; c < layout_.num_classes(); ++c) {
     const ClassLayout& cl = layout_.cls(c);
-    auto [z, h_last] = Recur(c, ClassObservation(layout_, obs, c),
-                             hidden.narrow(1, cl.first_agent, cl.count));
+    auto [z, h_last] =
+        Recur(c, ClassObservation(layout_, obs, c), hidden.narrow(1, cl.first_agent, cl.count));
     out.embeddings.push_back(z);
     finals.push_back(h_last);
   }
@@ -106,7 +106,8 @@ torch::Tensor TeamPolicy::FullyConnectedInputs(const torch::Tensor& z_flat, int 
   const ClassLayout& cl = layout_.cls(c);
   std::vector<int64_t> index;
   for (int i = cl.first_agent; i < cl.first_agent + cl.count; ++i) {
-    for (int j : permuter_.DrawOthers(i)) AppendRange(index, static_cast<int64_t>(j) * hidden_, hidden_);
+    for (int j : permuter_.DrawOthers(i))
+      AppendRange(index, static_cast<int64_t>(j) * hidden_, hidden_);
     AppendRange(index, static_cast<int64_t>(i) * hidden_, hidden_);
   }
   return GatherFeatures(z_flat, index, cl.count);
@@ -133,9 +134,9 @@ SampledActions TeamPolicy::Sample(const torch::Tensor& obs, const torch::Tensor&
   SampledActions s;
   s.actions = torch::cat(actions, -1);
   if (k > 0) s.messages = torch::cat(messages, -1);
-  s.log_probs = LogProb(out.logits, s.actions.unsqueeze(0),
-                        k > 0 ? s.messages.unsqueeze(0) : torch::Tensor())
-                    .squeeze(0);
+  s.log_probs =
+      LogProb(out.logits, s.actions.unsqueeze(0), k > 0 ? s.messages.unsqueeze(0) : torch::Tensor())
+          .squeeze(0);
   s.hidden = out.hidden;
   return s;
 }
@@ -151,8 +152,8 @@ torch::Tensor TeamPolicy::LogProb(const std::vector<torch::Tensor>& logits,
   std::vector<torch::Tensor> out;
   for (int c = 0; c < layout_.num_classes(); ++c) {
     const ClassLayout& cl = layout_.cls(c);
-    torch::Tensor lp = pick(logits[c].narrow(-1, k, cl.num_actions),
-                            actions.narrow(-1, cl.first_agent, cl.count));
+    torch::Tensor lp =
+        pick(logits[c].narrow(-1, k, cl.num_actions), actions.narrow(-1, cl.first_agent, cl.count));
     if (k > 0) {
       lp = lp + pick(logits[c].narrow(-1, 0, k), messages.narrow(-1, cl.first_agent, cl.count));
     }

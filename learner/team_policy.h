@@ -10,11 +10,11 @@
 // permutations and sampling use the module's own seeded generators. Not thread-safe.
 #pragma once
 
+#include <ATen/CPUGeneratorImpl.h>
+
 #include <cstdint>
 #include <memory>
 #include <vector>
-
-#include <ATen/CPUGeneratorImpl.h>
 
 #include "envs/env_spec.h"
 #include "learner/layers.h"

@@ -1,0 +1,431 @@
+#include "learner/learner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <numeric>
+
+#include "common/logging.h"
+#include "envs/kmeans.h"
+#include "learner/learner_impl.h"
+#include "learner/losses.h"
+
+namespace mixture::learner {
+namespace {
+
+torch::Tensor Long(const std::vector<int64_t>& v) {
+  return torch::tensor(v, torch::kInt64);
+}
+
+DemoTensors MakeDemoTensors(const envs::EnvSpec& spec, const envs::Demonstrations& demos,
+                            int comm_size) {
+  DemoTensors d;
+  int64_t total = 0;
+  for (const auto& e : demos.episodes) total += e.length();
+  const int n = spec.num_agents(), f = spec.team_obs_size(comm_size);
+  d.obs = torch::empty({total, f});
+  d.actions = torch::empty({total, n}, torch::kInt64);
+  if (comm_size > 0) d.messages = torch::empty({total, n}, torch::kInt64);
+  float* obs = d.obs.data_ptr<float>();
+  int64_t* act = d.actions.data_ptr<int64_t>();
+  int64_t row = 0;
+  for (const auto& e : demos.episodes) {
+    d.lengths.push_back(e.length());
+    for (int t = 0; t < e.length(); ++t, ++row) {
+      if (comm_size > 0) {
+        envs::BuildCommObservation(spec, e, t, obs + row * f);
+        for (int i = 0; i < n; ++i) d.messages[row][i] = e.messages(t * n + i);
+      } else {
+        std::memcpy(obs + row * f, e.obs().data() + static_cast<size_t>(t) * f, sizeof(float) * f);
+      }
+      for (int i = 0; i < n; ++i) act[row * n + i] = e.actions(t * n + i);
+    }
+  }
+  return d;
+}
+
+torch::Tensor Rows(const torch::Tensor& t, const torch::Tensor& idx) {
+  return t.defined() ? t.index_select(0, idx) : torch::Tensor();
+}
+
+}  // namespace
+
+Learner::Impl::Impl(const TrainerConfig& c, std::shared_ptr<const envs::EnvSpec> s)
+    : config(c),
+      spec(std::move(s)),
+      n(spec->num_agents()),
+      f(spec->team_obs_size(c.model.comm_size)),
+      h(c.model.hidden),
+      k(c.model.comm_size),
+      policy(*spec, c.model, Rng::DeriveSeed(c.seed, 11)),
+      critic(*spec, c.model, Rng::DeriveSeed(c.seed, 12)),
+      normalizer(spec->num_agents(), c.gamma),
+      rng(Rng::DeriveSeed(c.seed, 13)) {}
+
+Learner::Learner(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Learner::~Learner() = default;
+
+StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
+                                                   std::shared_ptr<const envs::EnvSpec> spec,
+                                                   const envs::Demonstrations* demos) {
+  RETURN_IF_ERROR(ValidateTrainerConfig(config));
+  const bool needs_demos = config.model.discriminator != DiscriminatorKind::kNone ||
+                           config.method == Method::kBcDc || (config.combined && config.bc_weight > 0);
+  if (needs_demos && (demos == nullptr || demos->episodes.empty())) {
+    return FailedPreconditionError(std::string("method ") + MethodName(config.method) +
+                                   " needs demonstrations");
+  }
+  if (demos && config.model.comm_size > 0 && !demos->header.with_comm()) {
+    return InvalidArgumentError("method " + std::string(MethodName(config.method)) +
+                                " needs demonstrations with messages (demos generate --with-comm)");
+  }
+  torch::manual_seed(Rng::DeriveSeed(config.seed, 10));
+  auto impl = std::make_unique<Impl>(config, spec);
+  Impl& s = *impl;
+  if (config.model.discriminator != DiscriminatorKind::kNone) {
+    s.discriminator = std::make_shared<Discriminator>(*spec, config.model, Rng::DeriveSeed(config.seed, 14));
+    s.discriminator_opt = std::make_unique<torch::optim::Adam>(
+        s.discriminator->parameters(), torch::optim::AdamOptions(config.discriminator_lr));
+  }
+  // Parameter groups (§5.8): by default everything that should learn is optimised; Q2 leaves
+  // the attention and reverse models out under the PPO / BC trainers.
+  std::vector<torch::Tensor> policy_params = s.policy.core_parameters();
+  const bool drop_comm = config.q2_untrained_comm_modules && !config.combined;
+  if (!drop_comm) {
+    for (const auto& p : s.policy.comm_parameters()) policy_params.push_back(p);
+    for (const auto& p : s.policy.reverse_parameters()) policy_params.push_back(p);
+  }
+  std::vector<torch::Tensor> critic_params = s.critic.parameters();
+  if (config.combined) {
+    std::vector<torch::Tensor> all = policy_params;
+    all.insert(all.end(), critic_params.begin(), critic_params.end());
+    s.policy_opt = std::make_unique<torch::optim::Adam>(all, torch::optim::AdamOptions(config.lr));
+    s.clipped = all;
+  } else {
+    s.policy_opt = std::make_unique<torch::optim::Adam>(policy_params,
+                                                        torch::optim::AdamOptions(config.lr));
+    if (config.critic_lr > 0) {
+      s.critic_opt = std::make_unique<torch::optim::Adam>(critic_params,
+                                                          torch::optim::AdamOptions(config.critic_lr));
+    }
+    s.clipped = policy_params;
+    s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
+  }
+  if (demos != nullptr && !demos->episodes.empty()) {
+    s.demos = MakeDemoTensors(*spec, *demos, config.model.comm_size);
+    s.demo_order.resize(s.demos.steps());
+    std::iota(s.demo_order.begin(), s.demo_order.end(), 0);
+    for (int64_t i = s.demos.steps() - 1; i > 0; --i) {
+      std::swap(s.demo_order[i], s.demo_order[s.rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+    }
+    s.bc = std::make_unique<BcSampler>(s.demos.lengths, config.segment_length, s.n * s.h,
+                                       Rng::DeriveSeed(config.seed, 15));
+  }
+  return std::unique_ptr<Learner>(new Learner(std::move(impl)));
+}
+
+void Learner::Impl::ReseedForIteration() {
+  const uint64_t base = Rng::DeriveSeed(config.seed, 1000 + static_cast<uint64_t>(iteration));
+  rng.Seed(Rng::DeriveSeed(base, 0));
+  policy.Seed(Rng::DeriveSeed(base, 1));
+  critic.Seed(Rng::DeriveSeed(base, 2));
+  if (discriminator) discriminator->Seed(Rng::DeriveSeed(base, 3));
+  if (bc) bc->Reseed(Rng::DeriveSeed(base, 4));
+}
+
+PackedRollout Learner::Impl::Pack(const std::vector<TrajectoryChunk>& chunks) const {
+  PackedRollout r;
+  r.E = static_cast<int64_t>(chunks.size());
+  for (const auto& c : chunks) r.T = std::max<int64_t>(r.T, c.length);
+  const int64_t T = r.T, E = r.E;
+  r.obs = torch::zeros({T, E, f});
+  r.actions = torch::zeros({T, E, n}, torch::kInt64);
+  if (k > 0) r.messages = torch::zeros({T, E, n}, torch::kInt64);
+  r.old_log_probs = torch::zeros({T, E, n});
+  r.env_rewards = torch::zeros({T, E, n});
+  r.terminals = torch::ones({T, E}, torch::kUInt8);
+  r.mask = torch::zeros({T, E});
+  float* obs = r.obs.data_ptr<float>();
+  int64_t* act = r.actions.data_ptr<int64_t>();
+  int64_t* msg = k > 0 ? r.messages.data_ptr<int64_t>() : nullptr;
+  float* lp = r.old_log_probs.data_ptr<float>();
+  float* rew = r.env_rewards.data_ptr<float>();
+  uint8_t* term = r.terminals.data_ptr<uint8_t>();
+  float* mask = r.mask.data_ptr<float>();
+  int64_t segments = 0;
+  for (const auto& c : chunks) segments += static_cast<int64_t>(c.segment_starts.size());
+  r.segment_hidden = torch::empty({segments, n, h});
+  float* hid = r.segment_hidden.data_ptr<float>();
+  for (int64_t e = 0; e < E; ++e) {
+    const TrajectoryChunk& c = chunks[e];
+    for (int64_t t = 0; t < c.length; ++t) {
+      const int64_t row = t * E + e;
+      std::memcpy(obs + row * f, c.obs.data() + t * f, sizeof(float) * f);
+      for (int i = 0; i < n; ++i) {
+        act[row * n + i] = c.actions[t * n + i];
+        if (msg) msg[row * n + i] = c.messages[t * n + i];
+        lp[row * n + i] = c.log_probs[t * n + i];
+        rew[row * n + i] = c.env_rewards[t * n + i];
+      }
+      term[row] = c.terminals[t];
+      mask[row] = 1.0f;
+    }
+    for (size_t s = 0; s < c.segment_starts.size(); ++s) {
+      const int64_t start = c.segment_starts[s];
+      const int64_t end = s + 1 < c.segment_starts.size() ? c.segment_starts[s + 1] : c.length;
+      r.seg_env.push_back(e);
+      r.seg_start.push_back(start);
+      r.seg_length.push_back(end - start);
+    }
+    std::memcpy(hid, c.segment_hidden.data(), sizeof(float) * c.segment_hidden.size());
+    hid += c.segment_hidden.size();
+  }
+  return r;
+}
+
+// GAIL rewards log D (or the env reward), normalised per agent over the valid steps in
+// env-major order (env 0's stream, then env 1's, ...; one env = the reference's order).
+torch::Tensor Learner::Impl::TrainingRewards(const PackedRollout& r) {
+  torch::NoGradGuard no_grad;
+  torch::Tensor raw = discriminator ? discriminator->Rewards(r.obs, r.actions, r.messages)
+                                    : r.env_rewards.clone();
+  raw = raw.contiguous();
+  torch::Tensor out = torch::zeros_like(raw);
+  const float* mask = r.mask.data_ptr<float>();
+  std::vector<float> stream;
+  std::vector<int64_t> rows;
+  for (int64_t e = 0; e < r.E; ++e) {
+    for (int64_t t = 0; t < r.T && mask[t * r.E + e] > 0; ++t) rows.push_back(t * r.E + e);
+  }
+  stream.resize(rows.size() * n);
+  const float* src = raw.data_ptr<float>();
+  for (size_t j = 0; j < rows.size(); ++j) std::memcpy(&stream[j * n], src + rows[j] * n, sizeof(float) * n);
+  normalizer.Normalize(stream.data(), static_cast<int64_t>(rows.size()));
+  float* dst = out.data_ptr<float>();
+  for (size_t j = 0; j < rows.size(); ++j) std::memcpy(dst + rows[j] * n, &stream[j * n], sizeof(float) * n);
+  return out;
+}
+
+void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m) {
+  if (!discriminator) return;
+  const torch::Tensor valid = r.mask.reshape({-1}).nonzero().squeeze(1);
+  const int64_t steps = valid.size(0), mb = config.discriminator_minibatch;
+  std::vector<int64_t> perm(steps);
+  std::iota(perm.begin(), perm.end(), 0);
+  for (int64_t i = steps - 1; i > 0; --i) std::swap(perm[i], perm[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+  const torch::Tensor obs = r.obs.reshape({-1, f}).index_select(0, valid);
+  const torch::Tensor act = r.actions.reshape({-1, n}).index_select(0, valid);
+  const torch::Tensor msg = k > 0 ? r.messages.reshape({-1, n}).index_select(0, valid) : torch::Tensor();
+  const int64_t demo_steps = demos.steps();
+  int updates = 0;
+  for (int64_t b = 0; b + mb <= steps && mb <= demo_steps; b += mb) {
+    const torch::Tensor rb = Long(std::vector<int64_t>(perm.begin() + b, perm.begin() + b + mb));
+    if (demo_ptr + mb > demo_steps) {
+      demo_ptr = 0;
+      for (int64_t i = demo_steps - 1; i > 0; --i) {
+        std::swap(demo_order[i], demo_order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+      }
+    }
+    const torch::Tensor db =
+        Long(std::vector<int64_t>(demo_order.begin() + demo_ptr, demo_order.begin() + demo_ptr + mb));
+    demo_ptr += mb;
+    const torch::Tensor pol = discriminator->Logits(Rows(obs, rb), Rows(act, rb), Rows(msg, rb));
+    const torch::Tensor exp = discriminator->Logits(Rows(demos.obs, db), Rows(demos.actions, db),
+                                                    Rows(demos.messages, db));
+    const torch::Tensor loss = DiscriminatorLoss(pol, exp);
+    discriminator_opt->zero_grad();
+    loss.backward();
+    discriminator_opt->step();
+    m->discriminator_loss += loss.item<double>();
+    m->policy_prob += torch::sigmoid(pol).mean().item<double>();
+    m->expert_prob += torch::sigmoid(exp).mean().item<double>();
+    ++updates;
+  }
+  if (updates > 0) {
+    m->discriminator_loss /= updates;
+    m->policy_prob /= updates;
+    m->expert_prob /= updates;
+  }
+}
+
+void Learner::Impl::ZeroGrad() {
+  policy_opt->zero_grad();
+  if (critic_opt) critic_opt->zero_grad();
+}
+
+void Learner::Impl::Step() {
+  if (config.grad_clip > 0) torch::nn::utils::clip_grad_norm_(clipped, config.grad_clip);
+  policy_opt->step();
+  if (critic_opt) critic_opt->step();
+}
+
+torch::Tensor Learner::Impl::BcLoss(int batch, std::vector<BcSegment>* segs,
+                                    torch::Tensor* final_hidden) {
+  *segs = bc->Next(batch);
+  if (segs->empty()) return torch::zeros({});
+  const int64_t B = static_cast<int64_t>(segs->size());
+  int64_t L = 0;
+  for (const auto& s : *segs) L = std::max<int64_t>(L, s.length);
+  std::vector<int64_t> idx(L * B);
+  torch::Tensor mask = torch::zeros({L, B});
+  torch::Tensor h0 = torch::empty({B, n, h});
+  for (int64_t b = 0; b < B; ++b) {
+    const BcSegment& s = (*segs)[b];
+    for (int64_t t = 0; t < L; ++t) idx[t * B + b] = s.first_step + std::min<int64_t>(t, s.length - 1);
+    mask.narrow(1, b, 1).narrow(0, 0, s.length).fill_(1.0f);
+    std::memcpy(h0[b].data_ptr<float>(), bc->hidden(s.segment), sizeof(float) * n * h);
+  }
+  const torch::Tensor rows = Long(idx);
+  const torch::Tensor obs = demos.obs.index_select(0, rows).view({L, B, f});
+  const torch::Tensor act = demos.actions.index_select(0, rows).view({L, B, n});
+  const torch::Tensor msg = k > 0 ? demos.messages.index_select(0, rows).view({L, B, n}) : torch::Tensor();
+  PolicyOutput out = policy.Forward(obs, h0);
+  *final_hidden = out.hidden.detach();
+  return learner::BcLoss(policy.LogProb(out.logits, act, msg), mask);
+}
+
+void Learner::Impl::CarryBcHidden(const std::vector<BcSegment>& segs,
+                                  const torch::Tensor& final_hidden) {
+  const torch::Tensor hid = final_hidden.contiguous();
+  for (size_t b = 0; b < segs.size(); ++b) {
+    if (segs[b].next_segment < 0) continue;
+    const int64_t row = static_cast<int64_t>(b) % hid.size(0);
+    std::memcpy(bc->hidden(segs[b].next_segment), hid[row].data_ptr<float>(), sizeof(float) * n * h);
+  }
+}
+
+void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards,
+                              IterationMetrics* m) {
+  const int64_t S = static_cast<int64_t>(r.seg_env.size()), B = config.minibatch_segments;
+  std::vector<int64_t> order(S);
+  std::iota(order.begin(), order.end(), 0);
+  const torch::Tensor flat_obs = r.obs.view({-1, f});
+  const torch::Tensor flat_act = r.actions.view({-1, n});
+  const torch::Tensor flat_msg = k > 0 ? r.messages.view({-1, n}) : torch::Tensor();
+  const torch::Tensor flat_lp = r.old_log_probs.view({-1, n});
+  for (int epoch = 0; epoch < config.epochs; ++epoch) {
+    torch::Tensor adv, targets;
+    {
+      torch::NoGradGuard no_grad;
+      const torch::Tensor values = critic.Forward(r.obs, r.actions, r.messages);
+      std::tie(adv, targets) = ComputeGae(rewards, values, r.terminals, config.gamma, config.gae_lambda);
+    }
+    const torch::Tensor flat_adv = adv.reshape({-1, n}), flat_tgt = targets.reshape({-1, n});
+    for (int64_t i = S - 1; i > 0; --i) std::swap(order[i], order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+    for (int64_t g = 0; g + B <= S; g += B) {
+      int64_t L = 0;
+      for (int64_t b = 0; b < B; ++b) L = std::max(L, r.seg_length[order[g + b]]);
+      std::vector<int64_t> idx(L * B), seg_ids(B);
+      torch::Tensor mask = torch::zeros({L, B});
+      for (int64_t b = 0; b < B; ++b) {
+        const int64_t s = order[g + b];
+        seg_ids[b] = s;
+        for (int64_t t = 0; t < L; ++t) {
+          idx[t * B + b] = (r.seg_start[s] + std::min(t, r.seg_length[s] - 1)) * r.E + r.seg_env[s];
+        }
+        mask.narrow(1, b, 1).narrow(0, 0, r.seg_length[s]).fill_(1.0f);
+      }
+      const torch::Tensor rows = Long(idx);
+      const torch::Tensor obs = flat_obs.index_select(0, rows).view({L, B, f});
+      const torch::Tensor act = flat_act.index_select(0, rows).view({L, B, n});
+      const torch::Tensor msg = k > 0 ? flat_msg.index_select(0, rows).view({L, B, n}) : torch::Tensor();
+      const torch::Tensor h0 = r.segment_hidden.index_select(0, Long(seg_ids));
+      PolicyOutput out = policy.Forward(obs, h0);
+      const torch::Tensor lp = policy.LogProb(out.logits, act, msg);
+      const torch::Tensor pl = PpoPolicyLoss(lp, flat_lp.index_select(0, rows).view({L, B, n}),
+                                             flat_adv.index_select(0, rows).view({L, B, n}), mask,
+                                             config.clip);
+      const torch::Tensor vl = ValueLoss(critic.Forward(obs, act, msg),
+                                         flat_tgt.index_select(0, rows).view({L, B, n}), mask);
+      const torch::Tensor mim = policy.MimLoss(out, mask);
+      torch::Tensor loss = pl + config.value_coef * vl + mim;
+      std::vector<BcSegment> bc_segs;
+      torch::Tensor bc_final;
+      if (config.combined && config.bc_weight > 0 && bc) {
+        const torch::Tensor bl = BcLoss(config.bc_minibatch, &bc_segs, &bc_final);
+        loss = loss + config.bc_weight * bl;
+        m->bc_loss += bl.item<double>();
+      }
+      ZeroGrad();
+      loss.backward();
+      Step();
+      if (!bc_segs.empty()) {
+        CarryBcHidden(bc_segs, config.q3_bc_hidden_from_ppo ? out.hidden.detach() : bc_final);
+      }
+      m->policy_loss += pl.item<double>();
+      m->value_loss += vl.item<double>();
+      m->mim_loss += mim.item<double>();
+      ++m->updates;
+    }
+  }
+  if (m->updates > 0) {
+    m->policy_loss /= m->updates;
+    m->value_loss /= m->updates;
+    m->mim_loss /= m->updates;
+    m->bc_loss /= m->updates;
+  }
+}
+
+IterationMetrics Learner::RunIteration(const std::vector<TrajectoryChunk>& chunks) {
+  const auto start = std::chrono::steady_clock::now();
+  Impl& s = *impl_;
+  s.ReseedForIteration();
+  IterationMetrics m;
+  m.iteration = s.iteration + 1;
+  double length_sum = 0, won = 0;
+  for (const auto& c : chunks) {
+    m.env_steps += c.length;
+    for (size_t j = 0; j < c.episode_lengths.size(); ++j) {
+      ++m.episodes;
+      length_sum += c.episode_lengths[j];
+      won += c.episode_won[j];
+    }
+  }
+  if (m.episodes > 0) {
+    m.rollout_length = length_sum / m.episodes;
+    m.rollout_won = won / m.episodes;
+  }
+  const PackedRollout r = s.Pack(chunks);
+  const torch::Tensor rewards = s.TrainingRewards(r);
+  m.mean_reward = (rewards * r.mask.unsqueeze(-1)).sum().item<double>() /
+                  std::max(1.0, r.mask.sum().item<double>() * s.n);
+  s.UpdateDiscriminator(r, &m);
+  s.PpoEpochs(r, rewards, &m);
+  ++s.iteration;
+  ++s.version;
+  m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return m;
+}
+
+IterationMetrics Learner::RunBcEpoch() {
+  const auto start = std::chrono::steady_clock::now();
+  Impl& s = *impl_;
+  s.ReseedForIteration();
+  IterationMetrics m;
+  m.iteration = s.iteration + 1;
+  const int batch = s.config.bc_offline_minibatch;
+  s.bc->StartEpoch();
+  while (!s.bc->EpochDone(batch)) {
+    std::vector<BcSegment> segs;
+    torch::Tensor final_hidden;
+    const torch::Tensor loss = s.BcLoss(batch, &segs, &final_hidden);
+    if (segs.empty()) break;
+    s.ZeroGrad();
+    loss.backward();
+    s.policy_opt->step();  // the BC trainer does not clip
+    s.CarryBcHidden(segs, final_hidden);
+    m.bc_loss += loss.item<double>();
+    ++m.updates;
+  }
+  if (m.updates > 0) m.bc_loss /= m.updates;
+  ++s.iteration;
+  ++s.version;
+  m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return m;
+}
+
+FlatWeights Learner::PolicyWeights() const { return FlattenModule(impl_->policy); }
+int64_t Learner::version() const { return impl_->version; }
+int64_t Learner::iteration() const { return impl_->iteration; }
+
+}  // namespace mixture::learner

@@ -1,0 +1,67 @@
+// Learner: one training iteration of spec §7 on rollout chunks plus demonstrations —
+// GAIL rewards with the current discriminator (or the environment reward for MARL), the
+// running reward normaliser, one discriminator pass, then `epochs` PPO epochs over shuffled
+// segments with value loss, MIM and (combined trainer) BC minibatches. Offline BC epochs serve
+// BC+DC. Transport-agnostic: the in-process trainer and the distributed learner use it.
+// Owns the models and optimisers; not thread-safe. The header keeps torch out (pimpl).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+#include "envs/demo_io.h"
+#include "envs/env_spec.h"
+#include "learner/flat_weights.h"
+#include "learner/trainer_config.h"
+#include "learner/trajectory.h"
+
+namespace mixture::learner {
+
+struct IterationMetrics {
+  int64_t iteration = 0;
+  int64_t env_steps = 0;        // team steps in this iteration's chunks
+  int episodes = 0;             // episodes completed in the chunks
+  double rollout_length = 0;    // mean length of those episodes
+  double rollout_won = 0;
+  double discriminator_loss = 0, expert_prob = 0, policy_prob = 0;
+  double policy_loss = 0, value_loss = 0, bc_loss = 0, mim_loss = 0;
+  double mean_reward = 0;       // mean normalised training reward
+  int updates = 0;              // optimiser steps
+  double seconds = 0;
+};
+
+class Learner {
+ public:
+  // `demos` must match the spec (checked by the caller with ReadDemoFile(..., spec)); it may be
+  // null only for methods that use no demonstrations (MARL at easy).
+  static StatusOr<std::unique_ptr<Learner>> Create(const TrainerConfig& config,
+                                                   std::shared_ptr<const envs::EnvSpec> spec,
+                                                   const envs::Demonstrations* demos);
+  ~Learner();
+
+  // One online iteration on `chunks` (whole episodes, any policy versions).
+  IterationMetrics RunIteration(const std::vector<TrajectoryChunk>& chunks);
+  // One offline BC epoch (BC+DC).
+  IterationMetrics RunBcEpoch();
+
+  FlatWeights PolicyWeights() const;
+  int64_t version() const;     // increases by one per RunIteration / RunBcEpoch
+  int64_t iteration() const;
+
+  // Writes the full training state (models, optimisers, normaliser, BC and demo cursors,
+  // counters) into `dir` (created; the caller makes it atomic). Load restores it.
+  Status Save(const std::string& dir) const;
+  Status Load(const std::string& dir);
+  // Only the policy weights (for evaluation checkpoints).
+  Status SavePolicy(const std::string& path) const;
+
+ private:
+  struct Impl;
+  explicit Learner(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mixture::learner

@@ -1,0 +1,72 @@
+// Private to learner.cc and learner_state.cc: the Learner's state. Includes torch.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "common/rng.h"
+#include "learner/bc_sampler.h"
+#include "learner/critic.h"
+#include "learner/discriminator.h"
+#include "learner/learner.h"
+#include "learner/returns.h"
+#include "learner/team_policy.h"
+
+namespace mixture::learner {
+
+// Demonstrations as tensors: steps of all episodes, flattened in file order.
+struct DemoTensors {
+  torch::Tensor obs;       // [D, F] (comm-wrapped when the model uses the comm wrapper)
+  torch::Tensor actions;   // [D, N] int64
+  torch::Tensor messages;  // [D, N] int64, undefined without comm
+  std::vector<int> lengths;
+  int64_t steps() const { return obs.defined() ? obs.size(0) : 0; }
+};
+
+// A rollout packed time-major: [T, E, ...], T = the longest chunk; steps past a chunk's end
+// are invalid (mask 0, terminal 1).
+struct PackedRollout {
+  int64_t T = 0, E = 0;
+  torch::Tensor obs, actions, messages, old_log_probs, env_rewards, terminals, mask;
+  torch::Tensor segment_hidden;  // [S, N, H]
+  std::vector<int64_t> seg_env, seg_start, seg_length;
+};
+
+struct Learner::Impl {
+  Impl(const TrainerConfig& config, std::shared_ptr<const envs::EnvSpec> spec);
+
+  TrainerConfig config;
+  std::shared_ptr<const envs::EnvSpec> spec;
+  int n = 0, f = 0, h = 0, k = 0;  // agents, team obs floats, hidden, comm size
+  TeamPolicy policy;
+  Critic critic;
+  std::shared_ptr<Discriminator> discriminator;
+  std::unique_ptr<torch::optim::Adam> policy_opt;  // PPO/BC trainer: policy; combined: everything
+  std::unique_ptr<torch::optim::Adam> critic_opt;  // PPO trainer only
+  std::unique_ptr<torch::optim::Adam> discriminator_opt;
+  std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
+  RewardNormalizer normalizer;
+  DemoTensors demos;
+  std::vector<int64_t> demo_order;  // discriminator's expert sampling order
+  int64_t demo_ptr = 0;
+  std::unique_ptr<BcSampler> bc;
+  Rng rng;
+  int64_t iteration = 0;
+  int64_t version = 0;
+
+  void ReseedForIteration();
+  PackedRollout Pack(const std::vector<TrajectoryChunk>& chunks) const;
+  torch::Tensor TrainingRewards(const PackedRollout& r);
+  void UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m);
+  void PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards, IterationMetrics* m);
+  // One BC minibatch loss (its hidden-state carry is applied after the step by the caller via
+  // the returned closure data); `ppo_hidden` is used only for quirk Q3.
+  torch::Tensor BcLoss(int batch, std::vector<BcSegment>* segs, torch::Tensor* final_hidden);
+  void CarryBcHidden(const std::vector<BcSegment>& segs, const torch::Tensor& final_hidden);
+  void ZeroGrad();
+  void Step();
+};
+
+}  // namespace mixture::learner

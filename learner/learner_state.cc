@@ -1,0 +1,126 @@
+// Learner checkpoints: models and optimisers through LibTorch archives, the rest (normaliser,
+// discriminator demo cursor, BC cursors and hidden states, counters) as tensors in state.pt.
+#include <torch/torch.h>
+
+#include "common/file_util.h"
+#include "learner/learner.h"
+#include "learner/learner_impl.h"
+
+namespace mixture::learner {
+namespace {
+
+template <typename T>
+torch::Tensor ToTensor(const std::vector<T>& v, torch::Dtype dtype) {
+  return torch::tensor(std::vector<T>(v), dtype);
+}
+
+template <typename T>
+std::vector<T> FromTensor(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return std::vector<T>(c.data_ptr<T>(), c.data_ptr<T>() + c.numel());
+}
+
+torch::Tensor Scalar(int64_t v) { return torch::tensor({v}, torch::kInt64); }
+
+void SaveModule(const torch::nn::Module& m, const std::string& path) {
+  torch::serialize::OutputArchive ar;
+  m.save(ar);
+  ar.save_to(path);
+}
+
+void LoadModule(torch::nn::Module& m, const std::string& path) {
+  torch::serialize::InputArchive ar;
+  ar.load_from(path);
+  m.load(ar);
+}
+
+}  // namespace
+
+Status Learner::Save(const std::string& dir) const {
+  RETURN_IF_ERROR(MakeDirs(dir));
+  const Impl& s = *impl_;
+  try {
+    SaveModule(s.policy, dir + "/policy.pt");
+    SaveModule(s.critic, dir + "/critic.pt");
+    if (s.discriminator) SaveModule(*s.discriminator, dir + "/discriminator.pt");
+    torch::save(*s.policy_opt, dir + "/policy_opt.pt");
+    if (s.critic_opt) torch::save(*s.critic_opt, dir + "/critic_opt.pt");
+    if (s.discriminator_opt) torch::save(*s.discriminator_opt, dir + "/discriminator_opt.pt");
+    torch::serialize::OutputArchive ar;
+    const auto& ns = s.normalizer.state();
+    ar.write("norm_acc", ToTensor(ns.accumulator, torch::kFloat64));
+    ar.write("norm_count", ToTensor(ns.count, torch::kInt64));
+    ar.write("norm_mean", ToTensor(ns.mean, torch::kFloat64));
+    ar.write("norm_m2", ToTensor(ns.m2, torch::kFloat64));
+    ar.write("demo_order", ToTensor(s.demo_order, torch::kInt64));
+    ar.write("demo_ptr", Scalar(s.demo_ptr));
+    ar.write("iteration", Scalar(s.iteration));
+    ar.write("version", Scalar(s.version));
+    if (s.bc) {
+      const BcSampler::State bs = s.bc->state();
+      ar.write("bc_cursor", ToTensor(bs.cursor, torch::kInt32));
+      ar.write("bc_hidden", ToTensor(bs.hidden, torch::kFloat32));
+      ar.write("bc_epochs", Scalar(bs.epochs));
+    }
+    ar.save_to(dir + "/state.pt");
+  } catch (const c10::Error& e) {
+    return InternalError(dir + ": cannot save learner state: " + e.what_without_backtrace());
+  }
+  return Status::Ok();
+}
+
+Status Learner::Load(const std::string& dir) {
+  Impl& s = *impl_;
+  try {
+    LoadModule(s.policy, dir + "/policy.pt");
+    LoadModule(s.critic, dir + "/critic.pt");
+    if (s.discriminator) LoadModule(*s.discriminator, dir + "/discriminator.pt");
+    torch::load(*s.policy_opt, dir + "/policy_opt.pt");
+    if (s.critic_opt) torch::load(*s.critic_opt, dir + "/critic_opt.pt");
+    if (s.discriminator_opt) torch::load(*s.discriminator_opt, dir + "/discriminator_opt.pt");
+    torch::serialize::InputArchive ar;
+    ar.load_from(dir + "/state.pt");
+    auto read = [&](const char* key) {
+      torch::Tensor t;
+      ar.read(key, t);
+      return t;
+    };
+    RewardNormalizer::State ns;
+    ns.accumulator = FromTensor<double>(read("norm_acc"));
+    ns.count = FromTensor<int64_t>(read("norm_count"));
+    ns.mean = FromTensor<double>(read("norm_mean"));
+    ns.m2 = FromTensor<double>(read("norm_m2"));
+    RETURN_IF_ERROR(s.normalizer.Restore(ns));
+    std::vector<int64_t> order = FromTensor<int64_t>(read("demo_order"));
+    if (order.size() != s.demo_order.size()) {
+      return InvalidArgumentError(dir + ": checkpoint was made with other demonstrations (" +
+                                  std::to_string(order.size()) + " steps, now " +
+                                  std::to_string(s.demo_order.size()) + ")");
+    }
+    s.demo_order = order;
+    s.demo_ptr = read("demo_ptr").item<int64_t>();
+    s.iteration = read("iteration").item<int64_t>();
+    s.version = read("version").item<int64_t>();
+    if (s.bc) {
+      BcSampler::State bs;
+      bs.cursor = FromTensor<int32_t>(read("bc_cursor"));
+      bs.hidden = FromTensor<float>(read("bc_hidden"));
+      bs.epochs = read("bc_epochs").item<int64_t>();
+      if (!s.bc->Restore(bs)) return InvalidArgumentError(dir + ": BC state does not fit the demonstrations");
+    }
+  } catch (const c10::Error& e) {
+    return DataLossError(dir + ": cannot load learner state: " + e.what_without_backtrace());
+  }
+  return Status::Ok();
+}
+
+Status Learner::SavePolicy(const std::string& path) const {
+  try {
+    SaveModule(impl_->policy, path);
+  } catch (const c10::Error& e) {
+    return InternalError(path + ": cannot save policy: " + e.what_without_backtrace());
+  }
+  return Status::Ok();
+}
+
+}  // namespace mixture::learner

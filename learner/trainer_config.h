@@ -1,0 +1,72 @@
+// TrainerConfig: every setting of one training run as a plain struct (no torch), with the
+// reference defaults of spec §7-§8 for a (preset, method) pair. The quirks of spec §13.1 that
+// change learning are named fields; docs/algorithm.md gives the defaults and the reasons.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/status.h"
+#include "learner/model_config.h"
+
+namespace mixture::learner {
+
+enum class Difficulty { kEasy, kMedium, kHard };
+
+struct TrainerConfig {
+  std::string preset;                  // env preset
+  Method method = Method::kMixture;
+  ModelConfig model;
+
+  // Rollouts (§7.1). The reference uses one env; many envs is the default here for speed.
+  int num_envs = 16;                   // E env copies stepped together
+  int rollout_steps = 4096;            // team steps per iteration (each env: whole episodes)
+  int segment_length = 8;              // truncated BPTT
+  // Optimisation.
+  int iterations = 500;
+  int epochs = 3;
+  int minibatch_segments = 8;          // PPO minibatch, in segments (8 easy, 32 medium/hard)
+  double lr = 1e-3;                    // policy lr (and the single Adam's lr when combined)
+  double critic_lr = 1e-3;
+  double gamma = 0.99;
+  double gae_lambda = 0.5;
+  double clip = 0.2;
+  double value_coef = 1.0;
+  // Q10: global grad-norm clip, 5.0 under the PPO trainer (easy), 0 = none (combined trainer).
+  double grad_clip = 5.0;
+  // Combined BC + PPO (§7.3): medium/hard. bc_weight 0 = no BC term.
+  bool combined = false;
+  double bc_weight = 0.0;
+  int bc_minibatch = 32;               // trajectories per BC minibatch
+  // Discriminator (§6.2). Q1: the reference's effective lr is Adam's default 1e-3.
+  double discriminator_lr = 1e-3;
+  int discriminator_minibatch = 128;
+  // Q2: reproduce the reference's untrained attention / reverse model under the PPO trainer
+  // (easy level) and the BC trainer (BC+DC). false = optimise every module (fixed).
+  bool q2_untrained_comm_modules = false;
+  // Q3: reproduce the BC hidden-state carry from the wrong (PPO) minibatch. false = fixed.
+  bool q3_bc_hidden_from_ppo = false;
+  // BC+DC (offline): BC epochs, minibatch in trajectories.
+  int bc_epochs = 250;
+  int bc_offline_minibatch = 8;
+  // Evaluation (§8.2, §8.4).
+  int eval_every = 10;                 // iterations (epochs for BC+DC)
+  int eval_episodes = 100;
+  int final_repeats = 10;
+  uint64_t seed = 0;
+  std::string demo_file;               // empty = generate heuristic demos at start
+  int64_t demo_steps = 10000;          // when generating
+};
+
+Difficulty DifficultyOf(const std::string& preset);
+StatusOr<Method> ParseMethod(const std::string& name);
+const char* MethodName(Method method);
+
+// The reference settings for `method` on `preset` (§8.1-§8.3): trainer, width, minibatches,
+// learning rates and BC weights of the per-environment table, iteration counts.
+StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method method);
+
+// Checks ranges; errors name the field.
+Status ValidateTrainerConfig(const TrainerConfig& config);
+
+}  // namespace mixture::learner
