@@ -89,3 +89,32 @@ uint32_t Crc32(const void* data, size_t size, uint32_t crc) {
 }
 
 }  // namespace mixture
+
+namespace mixture {
+
+Status ReplaceDirectory(const std::string& staged, const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const std::string old = path + ".old";
+  fs::remove_all(old, ec);
+  if (fs::exists(path)) {
+    fs::rename(path, old, ec);
+    if (ec) return InternalError(path + ": cannot move aside: " + ec.message());
+  }
+  fs::rename(staged, path, ec);
+  if (ec) {
+    std::error_code ignored;
+    fs::rename(old, path, ignored);
+    return InternalError(path + ": cannot install " + staged + ": " + ec.message());
+  }
+  fs::remove_all(old, ec);
+  return Status::Ok();
+}
+
+void RecoverDirectory(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(path) && fs::exists(path + ".old")) fs::rename(path + ".old", path, ec);
+}
+
+}  // namespace mixture

@@ -22,3 +22,13 @@ Status MakeDirs(const std::string& path);
 uint32_t Crc32(const void* data, size_t size, uint32_t crc = 0);
 
 }  // namespace mixture
+
+namespace mixture {
+
+// Makes directory `staged` (complete) appear at `path`, replacing what was there: the old one is
+// renamed to `path.old` first and removed after. A crash leaves `path` or `path.old` complete;
+// RecoverDirectory puts `path.old` back when `path` is missing.
+Status ReplaceDirectory(const std::string& staged, const std::string& path);
+void RecoverDirectory(const std::string& path);
+
+}  // namespace mixture

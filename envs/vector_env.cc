@@ -36,6 +36,18 @@ void VectorEnv::Reset() {
   for (int e = 0; e < num_envs(); ++e) ResetEnv(e);
 }
 
+std::vector<uint64_t> VectorEnv::current_episodes() const {
+  std::vector<uint64_t> out(episode_index_);
+  for (auto& k : out) --k;
+  return out;
+}
+
+void VectorEnv::RestartEpisodes(const std::vector<uint64_t>& current) {
+  MIXTURE_CHECK(static_cast<int>(current.size()) == num_envs());
+  episode_index_ = current;
+  for (int e = 0; e < num_envs(); ++e) ResetEnv(e);
+}
+
 void VectorEnv::ResetEnv(int e) {
   const uint64_t seed = Rng::DeriveSeed(Rng::DeriveSeed(base_seed_, e), episode_index_[e]++);
   envs_[e]->Reset(seed);

@@ -48,6 +48,11 @@ class VectorEnv {
   const int32_t* episode_lengths() const { return lengths_.data(); }
   const Env& env(int e) const { return *envs_[e]; }
 
+  // Index of the episode each env is playing (for checkpoints), and the inverse: restart every
+  // env at the beginning of episode `current[e]` (same seed, same trajectory as before).
+  std::vector<uint64_t> current_episodes() const;
+  void RestartEpisodes(const std::vector<uint64_t>& current);
+
  private:
   void ResetEnv(int e);
   void WriteObservation(int e);

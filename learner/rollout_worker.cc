@@ -41,6 +41,20 @@ RolloutWorker::~RolloutWorker() = default;
 
 int RolloutWorker::num_envs() const { return impl_->venv.num_envs(); }
 
+RolloutWorker::State RolloutWorker::state() const {
+  return {impl_->calls, impl_->venv.current_episodes()};
+}
+
+Status RolloutWorker::Restore(const State& state) {
+  if (static_cast<int>(state.current_episodes.size()) != impl_->venv.num_envs()) {
+    return InvalidArgumentError("rollout state has " + std::to_string(state.current_episodes.size()) +
+                                " envs, this worker " + std::to_string(impl_->venv.num_envs()));
+  }
+  impl_->calls = state.calls;
+  impl_->venv.RestartEpisodes(state.current_episodes);
+  return Status::Ok();
+}
+
 Status RolloutWorker::SetWeights(const FlatWeights& weights, int64_t version) {
   RETURN_IF_ERROR(UnflattenModule(weights, impl_->policy));
   version_ = version;

@@ -33,6 +33,14 @@ class RolloutWorker {
   // and after the call. Reseeds the policy's sampling from (seed, call index).
   std::vector<TrajectoryChunk> Collect(int64_t min_team_steps);
 
+  // Where the envs and the sampling streams stand, for checkpoints (valid between Collects).
+  struct State {
+    uint64_t calls = 0;
+    std::vector<uint64_t> current_episodes;
+  };
+  State state() const;
+  Status Restore(const State& state);
+
   // Episode statistics of the calls so far.
   int64_t env_steps() const { return env_steps_; }
   int num_envs() const;

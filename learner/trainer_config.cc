@@ -3,6 +3,7 @@
 #include <cmath>
 #include <map>
 
+#include "config.pb.h"
 #include "envs/env_spec.h"
 
 namespace mixture::learner {
@@ -99,6 +100,7 @@ StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method
     c.combined = true;
   }
   if (method == Method::kBcDc) {
+    c.iterations = 250;  // BC epochs
     c.lr = 1e-3;
     c.combined = false;
     c.bc_weight = 1.0;
@@ -129,6 +131,83 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
   if (c.bc_weight < 0) return InvalidArgumentError("bc_weight must be >= 0");
   if (c.grad_clip < 0) return InvalidArgumentError("grad_clip must be >= 0");
   return ValidateModelConfig(c.model);
+}
+
+StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
+                                             const std::string& preset_flag,
+                                             const std::string& method_flag) {
+  const std::string preset = !preset_flag.empty() ? preset_flag : p.preset();
+  const std::string method_name = !method_flag.empty() ? method_flag : p.method();
+  if (preset.empty()) return InvalidArgumentError("preset is required (--preset or config preset)");
+  if (method_name.empty()) return InvalidArgumentError("method is required (--method or config method)");
+  ASSIGN_OR_RETURN(Method method, ParseMethod(method_name));
+  ASSIGN_OR_RETURN(TrainerConfig c, ReferenceTrainerConfig(preset, method));
+#define MIXTURE_APPLY(field, target) \
+  if (p.has_##field()) c.target = p.field()
+  MIXTURE_APPLY(iterations, iterations);
+  MIXTURE_APPLY(num_envs, num_envs);
+  MIXTURE_APPLY(rollout_steps, rollout_steps);
+  MIXTURE_APPLY(segment_length, segment_length);
+  MIXTURE_APPLY(epochs, epochs);
+  MIXTURE_APPLY(minibatch_segments, minibatch_segments);
+  if (p.has_lr()) c.lr = c.critic_lr = p.lr();
+  MIXTURE_APPLY(critic_lr, critic_lr);
+  MIXTURE_APPLY(gamma, gamma);
+  MIXTURE_APPLY(gae_lambda, gae_lambda);
+  MIXTURE_APPLY(clip, clip);
+  MIXTURE_APPLY(grad_clip, grad_clip);
+  MIXTURE_APPLY(bc_weight, bc_weight);
+  MIXTURE_APPLY(bc_minibatch, bc_minibatch);
+  MIXTURE_APPLY(discriminator_lr, discriminator_lr);
+  MIXTURE_APPLY(hidden, model.hidden);
+  MIXTURE_APPLY(lambda_mim, model.lambda_mim);
+  MIXTURE_APPLY(mim_include_self, model.mim_include_self);
+  MIXTURE_APPLY(permute_within_classes, model.permute_within_classes);
+  MIXTURE_APPLY(q2_untrained_comm_modules, q2_untrained_comm_modules);
+  MIXTURE_APPLY(q3_bc_hidden_from_ppo, q3_bc_hidden_from_ppo);
+  MIXTURE_APPLY(eval_every, eval_every);
+  MIXTURE_APPLY(eval_episodes, eval_episodes);
+  MIXTURE_APPLY(final_repeats, final_repeats);
+  MIXTURE_APPLY(seed, seed);
+  MIXTURE_APPLY(demo_file, demo_file);
+  MIXTURE_APPLY(demo_steps, demo_steps);
+  MIXTURE_APPLY(combined, combined);
+#undef MIXTURE_APPLY
+  return c;
+}
+
+void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
+  p->Clear();
+  p->set_preset(c.preset);
+  p->set_method(MethodName(c.method));
+  p->set_iterations(c.iterations);
+  p->set_num_envs(c.num_envs);
+  p->set_rollout_steps(c.rollout_steps);
+  p->set_segment_length(c.segment_length);
+  p->set_epochs(c.epochs);
+  p->set_minibatch_segments(c.minibatch_segments);
+  p->set_lr(c.lr);
+  p->set_critic_lr(c.critic_lr);
+  p->set_gamma(c.gamma);
+  p->set_gae_lambda(c.gae_lambda);
+  p->set_clip(c.clip);
+  p->set_grad_clip(c.grad_clip);
+  p->set_bc_weight(c.bc_weight);
+  p->set_bc_minibatch(c.bc_minibatch);
+  p->set_discriminator_lr(c.discriminator_lr);
+  p->set_hidden(c.model.hidden);
+  p->set_lambda_mim(c.model.lambda_mim);
+  p->set_mim_include_self(c.model.mim_include_self);
+  p->set_permute_within_classes(c.model.permute_within_classes);
+  p->set_q2_untrained_comm_modules(c.q2_untrained_comm_modules);
+  p->set_q3_bc_hidden_from_ppo(c.q3_bc_hidden_from_ppo);
+  p->set_eval_every(c.eval_every);
+  p->set_eval_episodes(c.eval_episodes);
+  p->set_final_repeats(c.final_repeats);
+  p->set_seed(c.seed);
+  p->set_demo_file(c.demo_file);
+  p->set_demo_steps(c.demo_steps);
+  p->set_combined(c.combined);
 }
 
 }  // namespace mixture::learner

@@ -9,6 +9,10 @@
 #include "common/status.h"
 #include "learner/model_config.h"
 
+namespace mixture::proto {
+class TrainConfig;
+}
+
 namespace mixture::learner {
 
 enum class Difficulty { kEasy, kMedium, kHard };
@@ -23,7 +27,7 @@ struct TrainerConfig {
   int rollout_steps = 4096;            // team steps per iteration (each env: whole episodes)
   int segment_length = 8;              // truncated BPTT
   // Optimisation.
-  int iterations = 500;
+  int iterations = 500;                // PPO iterations (BC epochs for BC+DC)
   int epochs = 3;
   int minibatch_segments = 8;          // PPO minibatch, in segments (8 easy, 32 medium/hard)
   double lr = 1e-3;                    // policy lr (and the single Adam's lr when combined)
@@ -46,8 +50,7 @@ struct TrainerConfig {
   bool q2_untrained_comm_modules = false;
   // Q3: reproduce the BC hidden-state carry from the wrong (PPO) minibatch. false = fixed.
   bool q3_bc_hidden_from_ppo = false;
-  // BC+DC (offline): BC epochs, minibatch in trajectories.
-  int bc_epochs = 250;
+  // BC+DC (offline): `iterations` counts BC epochs (250); minibatch in trajectories.
   int bc_offline_minibatch = 8;
   // Evaluation (§8.2, §8.4).
   int eval_every = 10;                 // iterations (epochs for BC+DC)
@@ -68,5 +71,12 @@ StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method
 
 // Checks ranges; errors name the field.
 Status ValidateTrainerConfig(const TrainerConfig& config);
+
+// The reference config of the file's (or the given) preset and method, with every field the
+// file sets applied on top. `preset` / `method` non-empty override the file's.
+StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& file,
+                                             const std::string& preset, const std::string& method);
+// Every field of `config` (a complete record for manifests).
+void ToProto(const TrainerConfig& config, proto::TrainConfig* out);
 
 }  // namespace mixture::learner

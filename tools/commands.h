@@ -12,6 +12,7 @@ namespace mixture::tools {
 void RegisterEnvsCommand(CLI::App& app, Status* result);
 void RegisterDemosCommand(CLI::App& app, Status* result);
 void RegisterBenchCommand(CLI::App& app, Status* result);
+void RegisterTrainCommands(CLI::App& app, Status* result);
 
 // Adds the --env/--n-fires options shared by several subcommands.
 struct EnvFlags {

@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterEnvsCommand(app, &result);
   mixture::tools::RegisterDemosCommand(app, &result);
   mixture::tools::RegisterBenchCommand(app, &result);
+  mixture::tools::RegisterTrainCommands(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -12,7 +12,7 @@
 #include "envs/env_spec.h"
 #include "learner/team_layout.h"
 
-namespace mixture::learner::testing {
+namespace mixture::learner::test_util {
 
 inline std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
   auto spec = envs::MakeEnvSpec(preset);
@@ -67,4 +67,4 @@ inline torch::Tensor PermuteObs(const TeamLayout& layout, const torch::Tensor& o
   return obs.index_select(-1, torch::tensor(index, torch::kLong));
 }
 
-}  // namespace mixture::learner::testing
+}  // namespace mixture::learner::test_util

@@ -12,9 +12,9 @@
 namespace mixture::learner {
 namespace {
 
-using testing::RandomActions;
-using testing::RandomObs;
-using testing::Spec;
+using test_util::RandomActions;
+using test_util::RandomObs;
+using test_util::Spec;
 
 int64_t Count(const std::vector<torch::Tensor>& params) {
   int64_t n = 0;

@@ -1,0 +1,325 @@
+#include "learner/trainer.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+#include <vector>
+
+#include <google/protobuf/text_format.h>
+
+#include "checkpoint.pb.h"
+#include "common/file_util.h"
+#include "common/json.h"
+#include "common/logging.h"
+#include "common/rng.h"
+#include "common/text_proto.h"
+#include "config.pb.h"
+#include "envs/demo_gen.h"
+#include "envs/demo_io.h"
+#include "envs/kmeans.h"
+#include "learner/evaluator.h"
+#include "learner/learner.h"
+#include "learner/rollout_worker.h"
+#include "learner/weights_file.h"
+
+namespace mixture::learner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+constexpr char kCsvHeader[] =
+    "iteration,env_steps,wall_seconds,iteration_seconds,policy_loss,value_loss,bc_loss,mim_loss,"
+    "discriminator_loss,expert_prob,policy_prob,mean_reward,rollout_length,rollout_won,"
+    "eval_steps_to_win,eval_win_rate";
+
+bool NeedsDemos(const TrainerConfig& c) {
+  return c.model.discriminator != DiscriminatorKind::kNone || c.method == Method::kBcDc ||
+         (c.combined && c.bc_weight > 0);
+}
+
+// Loads the configured demo file, or generates heuristic demos into the run directory once.
+StatusOr<envs::Demonstrations> LoadDemos(const TrainerConfig& c,
+                                         std::shared_ptr<const envs::EnvSpec> spec,
+                                         const std::string& dir) {
+  const bool comm = c.model.comm_size > 0;
+  std::string path = c.demo_file;
+  if (path.empty()) {
+    path = dir + (comm ? "/demos_comm.demo" : "/demos.demo");
+    if (!std::filesystem::exists(path)) {
+      LOG_INFO("generating {} heuristic demonstration steps for {}{}", c.demo_steps, c.preset,
+               comm ? " with K-means messages" : "");
+      ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, c.demo_steps, c.seed));
+      auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", c.seed,
+                                         comm ? envs::kCommSize : 0);
+      if (comm) RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, c.seed));
+      RETURN_IF_ERROR(envs::WriteDemoFile(path, header, episodes));
+    }
+  }
+  return envs::ReadDemoFile(path, spec.get());
+}
+
+std::string TextOf(const google::protobuf::Message& m) {
+  std::string out;
+  google::protobuf::TextFormat::PrintToString(m, &out);
+  return out;
+}
+
+std::string Fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  return buf;
+}
+
+class Run {
+ public:
+  explicit Run(const TrainOptions& o) : options_(o), dir_(o.out_dir) {}
+  StatusOr<TrainSummary> Go();
+
+ private:
+  Status Setup();
+  Status Restore();
+  Status Evaluate(int64_t iteration, double* score, double* win_rate);
+  Status SaveBest(double score);
+  Status SaveState();
+  Status WriteCsv();
+  void Progress(const IterationMetrics& m, double eval);
+  proto::CheckpointManifest Manifest() const;
+  double Wall() const { return wall_before_ + std::chrono::duration<double>(Clock::now() - start_).count(); }
+
+  TrainOptions options_;
+  std::string dir_;
+  TrainerConfig config_;
+  std::shared_ptr<const envs::EnvSpec> spec_;
+  envs::Demonstrations demos_;
+  std::unique_ptr<Learner> learner_;
+  std::unique_ptr<RolloutWorker> worker_;
+  std::unique_ptr<Evaluator> evaluator_;
+  std::vector<std::string> csv_rows_;
+  TrainSummary summary_;
+  int64_t env_steps_ = 0;
+  double best_ = 1e300;
+  int64_t best_iteration_ = -1;
+  double wall_before_ = 0;
+  Clock::time_point start_ = Clock::now();
+};
+
+Status Run::Setup() {
+  RETURN_IF_ERROR(MakeDirs(dir_));
+  if (options_.resume) {
+    RecoverDirectory(dir_ + "/state");
+    proto::CheckpointManifest manifest;
+    RETURN_IF_ERROR(LoadTextProto(dir_ + "/state/manifest.pbtxt", &manifest));
+    ASSIGN_OR_RETURN(config_, ResolveTrainerConfig(manifest.config(), "", ""));
+  } else {
+    config_ = options_.config;
+    if (std::filesystem::exists(dir_ + "/state")) {
+      return FailedPreconditionError(dir_ + " already holds a run (use --resume, or another --out)");
+    }
+  }
+  RETURN_IF_ERROR(ValidateTrainerConfig(config_));
+  ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(config_.preset));
+  proto::TrainConfig resolved;
+  ToProto(config_, &resolved);
+  RETURN_IF_ERROR(WriteFileAtomically(dir_ + "/config.pbtxt", TextOf(resolved)));
+  if (NeedsDemos(config_)) {
+    ASSIGN_OR_RETURN(demos_, LoadDemos(config_, spec_, dir_));
+  }
+  ASSIGN_OR_RETURN(learner_, Learner::Create(config_, spec_, NeedsDemos(config_) ? &demos_ : nullptr));
+  if (config_.method != Method::kBcDc) {
+    worker_ = std::make_unique<RolloutWorker>(spec_, config_.model, config_.num_envs,
+                                              config_.segment_length, config_.seed);
+    RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
+  }
+  evaluator_ = std::make_unique<Evaluator>(spec_, config_.model);
+  if (options_.resume) RETURN_IF_ERROR(Restore());
+  return Status::Ok();
+}
+
+Status Run::Restore() {
+  proto::CheckpointManifest m;
+  RETURN_IF_ERROR(LoadTextProto(dir_ + "/state/manifest.pbtxt", &m));
+  RETURN_IF_ERROR(learner_->Load(dir_ + "/state"));
+  env_steps_ = m.env_steps();
+  best_ = m.best_steps_to_win();
+  best_iteration_ = m.best_iteration();
+  wall_before_ = m.wall_seconds();
+  if (worker_) {
+    RolloutWorker::State ws;
+    ws.calls = m.rollout_calls();
+    ws.current_episodes.assign(m.env_episode_counters().begin(), m.env_episode_counters().end());
+    RETURN_IF_ERROR(worker_->Restore(ws));
+    RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
+  }
+  // Keep the metrics rows up to the checkpoint.
+  auto csv = ReadFile(dir_ + "/metrics.csv");
+  if (csv.ok()) {
+    std::istringstream in(*csv);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= m.iteration()) {
+        csv_rows_.push_back(line);
+      }
+    }
+  }
+  LOG_INFO("resumed {} at iteration {} (policy version {})", dir_, m.iteration(), learner_->version());
+  return Status::Ok();
+}
+
+proto::CheckpointManifest Run::Manifest() const {
+  proto::CheckpointManifest m;
+  m.set_format_version(1);
+  ToProto(config_, m.mutable_config());
+  m.set_iteration(learner_->iteration());
+  m.set_policy_version(learner_->version());
+  m.set_env_steps(env_steps_);
+  m.set_best_steps_to_win(best_);
+  m.set_best_iteration(best_iteration_);
+  m.set_wall_seconds(Wall());
+  if (worker_) {
+    const RolloutWorker::State ws = worker_->state();
+    m.set_rollout_calls(ws.calls);
+    for (uint64_t e : ws.current_episodes) m.add_env_episode_counters(e);
+  }
+  m.set_layout_hash(learner_->PolicyWeights().layout_hash);
+  return m;
+}
+
+Status Run::SaveBest(double score) {
+  const std::string staged = dir_ + "/best.tmp";
+  std::filesystem::remove_all(staged);
+  RETURN_IF_ERROR(MakeDirs(staged));
+  RETURN_IF_ERROR(WriteWeightsFile(staged + "/weights.bin", learner_->PolicyWeights()));
+  proto::CheckpointManifest m = Manifest();
+  m.set_eval_steps_to_win(score);
+  RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", TextOf(m)));
+  return ReplaceDirectory(staged, dir_ + "/best");
+}
+
+Status Run::SaveState() {
+  const std::string staged = dir_ + "/state.tmp";
+  std::filesystem::remove_all(staged);
+  RETURN_IF_ERROR(learner_->Save(staged));
+  RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", TextOf(Manifest())));
+  return ReplaceDirectory(staged, dir_ + "/state");
+}
+
+Status Run::WriteCsv() {
+  std::string text = std::string(kCsvHeader) + "\n";
+  for (const auto& row : csv_rows_) text += row + "\n";
+  return WriteFileAtomically(dir_ + "/metrics.csv", text);
+}
+
+Status Run::Evaluate(int64_t iteration, double* score, double* win_rate) {
+  RETURN_IF_ERROR(evaluator_->SetWeights(learner_->PolicyWeights()));
+  const EvalResult r = evaluator_->Run(config_.eval_episodes,
+                                       Rng::DeriveSeed(config_.seed, 50000 + iteration));
+  *score = r.mean_length;
+  *win_rate = r.win_rate;
+  if (r.mean_length < best_) {  // strictly lower (§8.2)
+    best_ = r.mean_length;
+    best_iteration_ = iteration;
+    RETURN_IF_ERROR(SaveBest(r.mean_length));
+  }
+  return Status::Ok();
+}
+
+void Run::Progress(const IterationMetrics& m, double eval) {
+  if (!options_.progress) return;
+  const double rate = m.seconds > 0 ? m.env_steps / m.seconds : 0;
+  std::fprintf(stderr,
+               "it %4lld/%d | steps %8lld | pol %+.4f val %.4f bc %.3f mim %.4f disc %.3f | "
+               "rollout len %5.2f | %6.0f steps/s %.2fs/it | eval %s (best %.2f @%lld)\n",
+               static_cast<long long>(m.iteration), config_.iterations,
+               static_cast<long long>(env_steps_), m.policy_loss, m.value_loss, m.bc_loss,
+               m.mim_loss, m.discriminator_loss, m.rollout_length, rate, m.seconds,
+               eval >= 0 ? Fmt(eval).c_str() : "-", best_, static_cast<long long>(best_iteration_));
+}
+
+StatusOr<TrainSummary> Run::Go() {
+  RETURN_IF_ERROR(Setup());
+  const bool offline = config_.method == Method::kBcDc;
+  if (learner_->iteration() == 0) {
+    double score = 0, win = 0;
+    RETURN_IF_ERROR(Evaluate(0, &score, &win));
+    summary_.initial_eval = score;
+    csv_rows_.push_back("0,0,0,0,,,,,,,,,,," + Fmt(score) + "," + Fmt(win));
+    if (options_.progress) std::fprintf(stderr, "it    0 | untrained policy: eval %.3f\n", score);
+  }
+  int64_t done_here = 0;
+  while (learner_->iteration() < config_.iterations) {
+    IterationMetrics m;
+    const auto t0 = Clock::now();
+    if (offline) {
+      m = learner_->RunBcEpoch();
+    } else {
+      const auto chunks = worker_->Collect(config_.rollout_steps);
+      m = learner_->RunIteration(chunks);
+      RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
+    }
+    m.seconds = std::chrono::duration<double>(Clock::now() - t0).count();  // rollout + update
+    env_steps_ += m.env_steps;
+    const int64_t it = learner_->iteration();
+    double score = -1, win = -1;
+    const bool eval = it % config_.eval_every == 0 || it == config_.iterations;
+    if (eval) RETURN_IF_ERROR(Evaluate(it, &score, &win));
+    std::ostringstream row;
+    row << it << "," << env_steps_ << "," << Fmt(Wall()) << "," << Fmt(m.seconds) << ","
+        << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << "," << Fmt(m.bc_loss) << ","
+        << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << "," << Fmt(m.expert_prob) << ","
+        << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << "," << Fmt(m.rollout_length) << ","
+        << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "") << "," << (eval ? Fmt(win) : "");
+    csv_rows_.push_back(row.str());
+    RETURN_IF_ERROR(WriteCsv());
+    Progress(m, score);
+    ++done_here;
+    const bool stop = options_.stop_after > 0 && done_here >= options_.stop_after;
+    if (eval || stop) RETURN_IF_ERROR(SaveState());
+    if (stop && learner_->iteration() < config_.iterations) {
+      summary_.iterations = learner_->iteration();
+      summary_.env_steps = env_steps_;
+      return summary_;
+    }
+  }
+  RETURN_IF_ERROR(WriteCsv());
+  // Final protocol (§8.4) on the best checkpoint.
+  ASSIGN_OR_RETURN(FlatWeights best, ReadWeightsFile(dir_ + "/best/weights.bin"));
+  RETURN_IF_ERROR(evaluator_->SetWeights(best));
+  const ProtocolResult p = evaluator_->RunProtocol(config_.eval_episodes, config_.final_repeats,
+                                                   Rng::DeriveSeed(config_.seed, 90000));
+  summary_.preset = config_.preset;
+  summary_.method = MethodName(config_.method);
+  summary_.seed = config_.seed;
+  summary_.iterations = learner_->iteration();
+  summary_.env_steps = env_steps_;
+  summary_.wall_seconds = Wall();
+  summary_.steps_to_win_mean = p.steps_to_win_mean;
+  summary_.steps_to_win_std = p.steps_to_win_std;
+  summary_.win_rate = p.win_rate;
+  summary_.best_eval = best_;
+  summary_.best_iteration = best_iteration_;
+  RETURN_IF_ERROR(WriteFileAtomically(dir_ + "/summary.json", SummaryJson(summary_) + "\n"));
+  return summary_;
+}
+
+}  // namespace
+
+std::string SummaryJson(const TrainSummary& s) {
+  JsonObject o;
+  o.Add("preset", s.preset).Add("method", s.method).Add("seed", static_cast<long long>(s.seed));
+  o.Add("iterations", static_cast<long long>(s.iterations))
+      .Add("env_steps", static_cast<long long>(s.env_steps));
+  o.Add("wall_seconds", s.wall_seconds).Add("steps_to_win_mean", s.steps_to_win_mean);
+  o.Add("steps_to_win_std", s.steps_to_win_std).Add("win_rate", s.win_rate);
+  o.Add("best_eval", s.best_eval).Add("best_iteration", static_cast<long long>(s.best_iteration));
+  return o.ToString();
+}
+
+StatusOr<TrainSummary> Train(const TrainOptions& options) {
+  Run run(options);
+  return run.Go();
+}
+
+}  // namespace mixture::learner

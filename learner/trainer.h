@@ -1,0 +1,47 @@
+// The in-process training run: one RolloutWorker and one Learner in this process, evaluation
+// every `eval_every` iterations with best-checkpoint selection (§8.2), resumable state, and the
+// final §8.4 protocol on the best checkpoint. Writes into the run directory:
+//   config.pbtxt    the resolved TrainerConfig
+//   demos.demo      heuristic demonstrations (when no demo_file is given)
+//   metrics.csv     one row per iteration (rewritten atomically)
+//   best/           weights.bin + manifest.pbtxt of the best evaluation so far
+//   state/          everything --resume needs (written at every evaluation and at the end)
+//   summary.json    preset, method, seed, iterations, env_steps, wall_seconds,
+//                   steps_to_win_mean, steps_to_win_std, win_rate
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/status.h"
+#include "learner/trainer_config.h"
+
+namespace mixture::learner {
+
+struct TrainSummary {
+  std::string preset, method;
+  uint64_t seed = 0;
+  int64_t iterations = 0;
+  int64_t env_steps = 0;
+  double wall_seconds = 0;
+  double steps_to_win_mean = 0, steps_to_win_std = 0, win_rate = 0;
+  double best_eval = 0;
+  int64_t best_iteration = 0;
+  double initial_eval = 0;  // the untrained policy's evaluation (iteration 0)
+};
+
+struct TrainOptions {
+  TrainerConfig config;     // ignored with resume (read from DIR/state)
+  std::string out_dir;
+  bool resume = false;
+  bool progress = true;     // one line per iteration on stderr
+  // Stop after this many iterations in this call (0 = run to config.iterations); state is saved.
+  int64_t stop_after = 0;
+};
+
+StatusOr<TrainSummary> Train(const TrainOptions& options);
+
+// summary.json's text.
+std::string SummaryJson(const TrainSummary& summary);
+
+}  // namespace mixture::learner

@@ -1,0 +1,16 @@
+// Policy weight files: magic "MXWGHT01", fixed64 layout hash, fixed64 count, count float32
+// values, fixed32 CRC-32 of everything before it. Written atomically; reading checks the
+// magic, size and CRC and names the file in every error.
+#pragma once
+
+#include <string>
+
+#include "common/status.h"
+#include "learner/flat_weights.h"
+
+namespace mixture::learner {
+
+Status WriteWeightsFile(const std::string& path, const FlatWeights& weights);
+StatusOr<FlatWeights> ReadWeightsFile(const std::string& path);
+
+}  // namespace mixture::learner

@@ -1,0 +1,129 @@
+// `mixture train` (in-process training run) and `mixture eval` (the §8.4 protocol on a
+// checkpoint).
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "checkpoint.pb.h"
+#include "common/json.h"
+#include "common/text_proto.h"
+#include "config.pb.h"
+#include "envs/env_spec.h"
+#include "learner/evaluator.h"
+#include "learner/trainer.h"
+#include "learner/weights_file.h"
+#include "tools/commands.h"
+
+namespace mixture::tools {
+namespace {
+
+struct TrainFlags {
+  std::string preset, method, config, out, resume;
+  int iterations = 0, envs = 0;
+  uint64_t seed = 0;
+  int64_t stop_after = 0;
+  bool quiet = false;
+};
+
+Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
+  learner::TrainOptions options;
+  options.progress = !f.quiet;
+  options.stop_after = f.stop_after;
+  if (!f.resume.empty()) {
+    options.resume = true;
+    options.out_dir = f.resume;
+  } else {
+    if (f.out.empty()) return InvalidArgumentError("--out DIR is required (or --resume DIR)");
+    options.out_dir = f.out;
+    proto::TrainConfig file;
+    if (!f.config.empty()) RETURN_IF_ERROR(LoadTextProto(f.config, &file));
+    if (cmd.get_option("--iterations")->count()) file.set_iterations(f.iterations);
+    if (cmd.get_option("--envs")->count()) file.set_num_envs(f.envs);
+    if (cmd.get_option("--seed")->count()) file.set_seed(f.seed);
+    auto config = learner::ResolveTrainerConfig(file, f.preset, f.method);
+    if (!config.ok()) {
+      return Status(config.status().code(),
+                    (f.config.empty() ? "" : f.config + ": ") + config.status().message());
+    }
+    options.config = *config;
+  }
+  ASSIGN_OR_RETURN(learner::TrainSummary s, learner::Train(options));
+  if (s.preset.empty()) {
+    std::printf("stopped after iteration %lld; continue with --resume %s\n",
+                static_cast<long long>(s.iterations), options.out_dir.c_str());
+    return Status::Ok();
+  }
+  std::printf("%s\n", learner::SummaryJson(s).c_str());
+  std::printf("steps-to-win %.2f +- %.2f (win rate %.3f) after %lld iterations, %lld env steps, "
+              "%.0f s\n", s.steps_to_win_mean, s.steps_to_win_std, s.win_rate,
+              static_cast<long long>(s.iterations), static_cast<long long>(s.env_steps),
+              s.wall_seconds);
+  return Status::Ok();
+}
+
+struct EvalFlags {
+  std::string checkpoint;
+  int episodes = 100, repeats = 10;
+  uint64_t seed = 0;
+  bool json = false;
+};
+
+Status RunEval(const EvalFlags& f) {
+  proto::CheckpointManifest manifest;
+  RETURN_IF_ERROR(LoadTextProto(f.checkpoint + "/manifest.pbtxt", &manifest));
+  ASSIGN_OR_RETURN(auto config, learner::ResolveTrainerConfig(manifest.config(), "", ""));
+  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(config.preset));
+  ASSIGN_OR_RETURN(auto weights, learner::ReadWeightsFile(f.checkpoint + "/weights.bin"));
+  if (f.episodes <= 0 || f.repeats <= 0) return InvalidArgumentError("--episodes and --repeats must be > 0");
+  learner::Evaluator evaluator(spec, config.model);
+  Status st = evaluator.SetWeights(weights);
+  if (!st.ok()) return Status(st.code(), f.checkpoint + ": " + st.message());
+  const learner::ProtocolResult p = evaluator.RunProtocol(f.episodes, f.repeats, f.seed);
+  JsonObject o;
+  o.Add("preset", config.preset).Add("method", learner::MethodName(config.method));
+  o.Add("seed", static_cast<long long>(config.seed));
+  o.Add("iterations", static_cast<long long>(manifest.iteration()));
+  o.Add("env_steps", static_cast<long long>(manifest.env_steps()));
+  o.Add("wall_seconds", manifest.wall_seconds());
+  o.Add("steps_to_win_mean", p.steps_to_win_mean).Add("steps_to_win_std", p.steps_to_win_std);
+  o.Add("win_rate", p.win_rate);
+  if (f.json) {
+    std::printf("%s\n", o.ToString().c_str());
+  } else {
+    std::printf("%s %s: steps-to-win %.3f +- %.3f over %d x %d episodes, win rate %.3f\n",
+                config.preset.c_str(), learner::MethodName(config.method), p.steps_to_win_mean,
+                p.steps_to_win_std, f.repeats, f.episodes, p.win_rate);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+void RegisterTrainCommands(CLI::App& app, Status* result) {
+  auto f = std::make_shared<TrainFlags>();
+  auto* train = app.add_subcommand("train", "train a team policy in this process");
+  std::string presets;
+  for (const auto& n : envs::PresetNames()) presets += (presets.empty() ? "" : " ") + n;
+  train->add_option("--preset", f->preset, "environment preset: " + presets);
+  train->add_option("--method", f->method, "mixture|ma_gail|nc_ma_gail|bc_dc|marl");
+  train->add_option("--config", f->config, "TrainConfig text proto (flags override it)");
+  train->add_option("--iterations", f->iterations, "iterations (BC epochs for bc_dc)");
+  train->add_option("--envs", f->envs, "env copies per rollout (1 = the reference rollout)");
+  train->add_option("--seed", f->seed, "seed");
+  train->add_option("--out", f->out, "run directory");
+  train->add_option("--resume", f->resume, "continue the run in this directory");
+  train->add_option("--stop-after", f->stop_after, "stop (saving state) after N iterations");
+  train->add_flag("--quiet", f->quiet, "no per-iteration progress lines");
+  train->callback([train, f, result] { *result = RunTrain(*train, *f); });
+
+  auto e = std::make_shared<EvalFlags>();
+  auto* eval = app.add_subcommand("eval", "evaluate a checkpoint with the final protocol (§8.4)");
+  eval->add_option("--checkpoint", e->checkpoint, "checkpoint directory (RUN/best)")->required();
+  eval->add_option("--episodes", e->episodes, "episodes per repeat")->capture_default_str();
+  eval->add_option("--repeats", e->repeats, "repeats")->capture_default_str();
+  eval->add_option("--seed", e->seed, "evaluation seed")->capture_default_str();
+  eval->add_flag("--json", e->json, "print one JSON object");
+  eval->callback([e, result] { *result = RunEval(*e); });
+}
+
+}  // namespace mixture::tools
