@@ -17,6 +17,9 @@ namespace mixture::learner {
 class Critic : public torch::nn::Module {
  public:
   Critic(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t seed = 0);
+  // Copies would share submodules; use FlattenModule / UnflattenModule to copy weights.
+  Critic(const Critic&) = delete;
+  Critic& operator=(const Critic&) = delete;
 
   // obs [..., F], actions / messages [..., N] int64 (messages undefined without comm)
   // -> values [..., N], env order. One permutation per target agent and call.

@@ -19,6 +19,9 @@ class Discriminator : public torch::nn::Module {
  public:
   // config.discriminator must not be kNone (checked).
   Discriminator(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t seed = 0);
+  // Copies would share submodules; use FlattenModule / UnflattenModule to copy weights.
+  Discriminator(const Discriminator&) = delete;
+  Discriminator& operator=(const Discriminator&) = delete;
 
   // obs [..., F], actions / messages [..., N] int64 (messages undefined without comm)
   // -> logits [..., N] (env order).

@@ -41,6 +41,9 @@ class TeamPolicy : public torch::nn::Module {
  public:
   // `config` must pass ValidateModelConfig (checked).
   TeamPolicy(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t seed = 0);
+  // Copies would share submodules; use FlattenModule / UnflattenModule to copy weights.
+  TeamPolicy(const TeamPolicy&) = delete;
+  TeamPolicy& operator=(const TeamPolicy&) = delete;
 
   // Runs T steps from `hidden` (gradients do not flow into it from the caller's side unless
   // it requires grad). Padded steps after a sequence's end do not affect earlier outputs.

@@ -207,6 +207,27 @@ TEST_P(Conformance, CommWrapperSlotsCarryLastStepsMessages) {
   }
 }
 
+TEST_P(Conformance, InactiveEnvsAreNotSteppedAndRestartReplaysEpisodes) {
+  auto spec = Spec(GetParam());
+  const int n = spec->num_agents();
+  VectorEnv venv(spec, 2, 21);
+  std::vector<int32_t> actions(2 * n, 0);
+  const std::vector<float> before(venv.observations() + venv.team_obs_size(),
+                                  venv.observations() + 2 * venv.team_obs_size());
+  const uint8_t active[2] = {1, 0};
+  for (int k = 0; k < 5; ++k) venv.Step(actions.data(), nullptr, active);
+  EXPECT_EQ(venv.env(1).t(), 0);
+  EXPECT_EQ(venv.rewards()[n], 0.0f);
+  EXPECT_EQ(std::vector<float>(venv.observations() + venv.team_obs_size(),
+                               venv.observations() + 2 * venv.team_obs_size()), before);
+  // Restarting at the current episodes reproduces the same start observations.
+  const auto current = venv.current_episodes();
+  VectorEnv replay(spec, 2, 21);
+  replay.RestartEpisodes(current);
+  EXPECT_EQ(std::vector<float>(replay.observations() + venv.team_obs_size(),
+                               replay.observations() + 2 * venv.team_obs_size()), before);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllPresets, Conformance, testing::ValuesIn(PresetNames()),
                          [](const testing::TestParamInfo<std::string>& info) {
                            return info.param;

@@ -1,0 +1,151 @@
+// Transport-agnostic trainer pieces: segmenting (§13.2 golden), the rollout worker's chunks,
+// the BC schedule, weight files and learner checkpoints.
+#include <filesystem>
+#include <numeric>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "envs/demo_gen.h"
+#include "envs/demo_io.h"
+#include "envs/env_spec.h"
+#include "learner/bc_sampler.h"
+#include "learner/learner.h"
+#include "learner/rollout_worker.h"
+#include "learner/trainer_config.h"
+#include "learner/trajectory.h"
+#include "learner/weights_file.h"
+
+namespace mixture::learner {
+namespace {
+
+std::string TempDir(const std::string& name) {
+  auto dir = std::filesystem::temp_directory_path() /
+             ("mixture_trainer_" + std::to_string(getpid()) + "_" + name);
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+TEST(Segments, TwentyStepEpisodeGivesEightEightFour) {
+  std::vector<uint8_t> terminals(20, 0);
+  terminals[19] = 1;
+  EXPECT_EQ(SegmentStarts(terminals, 8), (std::vector<int32_t>{0, 8, 16}));
+  // Two episodes (3 then 10 steps): segments never cross an episode start.
+  std::vector<uint8_t> two(13, 0);
+  two[2] = two[12] = 1;
+  EXPECT_EQ(SegmentStarts(two, 8), (std::vector<int32_t>{0, 3, 11}));
+}
+
+TEST(RolloutWorker, ChunksHoldWholeEpisodesAndZeroHiddenAtEpisodeStarts) {
+  auto spec = *envs::MakeEnvSpec("pcp_easy");
+  ModelConfig model = ReferenceModelConfig(Method::kMixture, true);
+  RolloutWorker worker(spec, model, 4, 8, 3);
+  const auto chunks = worker.Collect(400);
+  ASSERT_EQ(chunks.size(), 4u);
+  const int n = spec->num_agents(), h = model.hidden;
+  int64_t total = 0;
+  for (const auto& c : chunks) {
+    EXPECT_GE(c.length, 100);
+    total += c.length;
+    ASSERT_EQ(c.terminals.back(), 1);  // ends on an episode end
+    EXPECT_EQ(std::accumulate(c.episode_lengths.begin(), c.episode_lengths.end(), 0), c.length);
+    EXPECT_EQ(c.obs.size(), static_cast<size_t>(c.length) * spec->team_obs_size(0));
+    EXPECT_EQ(c.log_probs.size(), static_cast<size_t>(c.length) * n);
+    std::vector<uint8_t> terminals(c.terminals.begin(), c.terminals.end());
+    EXPECT_EQ(c.segment_starts, SegmentStarts(terminals, 8));
+    ASSERT_EQ(c.segment_hidden.size(), c.segment_starts.size() * n * h);
+    bool some_nonzero = false;
+    for (size_t s = 0; s < c.segment_starts.size(); ++s) {
+      const int t = c.segment_starts[s];
+      const bool episode_start = t == 0 || c.terminals[t - 1];
+      float norm = 0;
+      for (int k = 0; k < n * h; ++k) norm += std::abs(c.segment_hidden[s * n * h + k]);
+      if (episode_start) EXPECT_EQ(norm, 0.0f) << "segment " << s;
+      some_nonzero |= norm > 0;
+    }
+    EXPECT_TRUE(some_nonzero);
+    for (float lp : c.log_probs) EXPECT_LE(lp, 0.0f);
+  }
+  EXPECT_EQ(worker.env_steps(), total);
+}
+
+TEST(BcSampler, EpochVisitsSegmentsInOrderUntilBOrFewerRemain) {
+  const std::vector<int> lengths = {20, 5, 9, 16, 3, 8};
+  BcSampler sampler(lengths, 8, 2, 1);
+  EXPECT_EQ(sampler.num_segments(), 3 + 1 + 2 + 2 + 1 + 1);
+  std::vector<int> next_expected(lengths.size(), 0);
+  std::vector<int64_t> first_step = {0, 20, 25, 34, 50, 53};
+  bool new_epoch = false;
+  int batches = 0;
+  while (!sampler.EpochDone(2)) {
+    auto batch = sampler.Next(2, &new_epoch);
+    ASSERT_EQ(batch.size(), 2u);
+    EXPECT_FALSE(new_epoch);
+    std::set<int> distinct;
+    for (const auto& s : batch) {
+      distinct.insert(s.trajectory);
+      EXPECT_EQ(s.first_step, first_step[s.trajectory] + 8 * next_expected[s.trajectory]);
+      ++next_expected[s.trajectory];
+    }
+    EXPECT_EQ(distinct.size(), 2u);
+    ++batches;
+  }
+  EXPECT_GT(batches, 0);
+  sampler.Next(2, &new_epoch);
+  EXPECT_TRUE(new_epoch);
+  EXPECT_TRUE(BcSampler({4, 4}, 8, 1, 0).Next(2).empty());  // needs more than B trajectories
+}
+
+TEST(WeightsFile, RoundTripsBitExactlyAndRejectsCorruption) {
+  const std::string dir = TempDir("weights");
+  FlatWeights w;
+  w.layout_hash = 0x1234567890abcdefull;
+  w.values = {0.0f, -0.0f, 1.5f, 1e-40f, -3.25f};
+  ASSERT_TRUE(WriteWeightsFile(dir + "/w.bin", w).ok());
+  auto r = ReadWeightsFile(dir + "/w.bin");
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->layout_hash, w.layout_hash);
+  EXPECT_EQ(0, std::memcmp(r->values.data(), w.values.data(), sizeof(float) * w.values.size()));
+  std::filesystem::resize_file(dir + "/w.bin", 30);
+  auto cut = ReadWeightsFile(dir + "/w.bin");
+  EXPECT_FALSE(cut.ok());
+  EXPECT_NE(cut.status().message().find("w.bin"), std::string::npos);
+}
+
+TEST(Learner, CheckpointRestoresTheExactTrainingState) {
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  auto config = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
+  config.rollout_steps = 256;
+  config.num_envs = 4;
+  auto episodes = *envs::GenerateDemos(spec, 600, 1);
+  envs::Demonstrations demos;
+  demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1);
+  demos.episodes = episodes;
+  auto a = std::move(*Learner::Create(config, spec, &demos));
+  RolloutWorker worker(spec, config.model, config.num_envs, 8, 5);
+  const auto first = worker.Collect(config.rollout_steps);
+  a->RunIteration(first);
+  const std::string dir = TempDir("ckpt");
+  ASSERT_TRUE(a->Save(dir).ok());
+  auto b = std::move(*Learner::Create(config, spec, &demos));
+  ASSERT_TRUE(b->Load(dir).ok());
+  EXPECT_EQ(b->version(), a->version());
+  EXPECT_EQ(b->PolicyWeights().values, a->PolicyWeights().values);
+  // Both continue identically on the same data.
+  ASSERT_TRUE(worker.SetWeights(a->PolicyWeights(), a->version()).ok());
+  const auto second = worker.Collect(config.rollout_steps);
+  const IterationMetrics ma = a->RunIteration(second);
+  const IterationMetrics mb = b->RunIteration(second);
+  EXPECT_EQ(ma.policy_loss, mb.policy_loss);
+  EXPECT_EQ(ma.discriminator_loss, mb.discriminator_loss);
+  EXPECT_EQ(a->PolicyWeights().values, b->PolicyWeights().values);
+  // A checkpoint of another layout is refused.
+  auto other = *ReferenceTrainerConfig("pp_easy", Method::kNcMaGail);
+  auto c = std::move(*Learner::Create(other, spec, &demos));
+  EXPECT_FALSE(c->Load(dir).ok());
+}
+
+}  // namespace
+}  // namespace mixture::learner
