@@ -385,12 +385,21 @@ IterationMetrics Learner::RunIteration(const std::vector<TrajectoryChunk>& chunk
     m.rollout_length = length_sum / m.episodes;
     m.rollout_won = won / m.episodes;
   }
+  auto since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+  };
+  auto t = std::chrono::steady_clock::now();
   const PackedRollout r = s.Pack(chunks);
   const torch::Tensor rewards = s.TrainingRewards(r);
   m.mean_reward = (rewards * r.mask.unsqueeze(-1)).sum().item<double>() /
                   std::max(1.0, r.mask.sum().item<double>() * s.n);
+  m.reward_seconds = since(t);
+  t = std::chrono::steady_clock::now();
   s.UpdateDiscriminator(r, &m);
+  m.discriminator_seconds = since(t);
+  t = std::chrono::steady_clock::now();
   s.PpoEpochs(r, rewards, &m);
+  m.ppo_seconds = since(t);
   ++s.iteration;
   ++s.version;
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

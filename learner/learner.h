@@ -31,6 +31,8 @@ struct IterationMetrics {
   double mean_reward = 0;       // mean normalised training reward
   int updates = 0;              // optimiser steps
   double seconds = 0;
+  // Where the time went: rollout (set by the caller), rewards, discriminator, PPO epochs.
+  double rollout_seconds = 0, reward_seconds = 0, discriminator_seconds = 0, ppo_seconds = 0;
 };
 
 class Learner {

@@ -32,7 +32,8 @@ using Clock = std::chrono::steady_clock;
 constexpr char kCsvHeader[] =
     "iteration,env_steps,wall_seconds,iteration_seconds,policy_loss,value_loss,bc_loss,mim_loss,"
     "discriminator_loss,expert_prob,policy_prob,mean_reward,rollout_length,rollout_won,"
-    "eval_steps_to_win,eval_win_rate";
+    "eval_steps_to_win,eval_win_rate,rollout_seconds,reward_seconds,discriminator_seconds,"
+    "ppo_seconds";
 
 bool NeedsDemos(const TrainerConfig& c) {
   return c.model.discriminator != DiscriminatorKind::kNone || c.method == Method::kBcDc ||
@@ -245,7 +246,7 @@ StatusOr<TrainSummary> Run::Go() {
     double score = 0, win = 0;
     RETURN_IF_ERROR(Evaluate(0, &score, &win));
     summary_.initial_eval = score;
-    csv_rows_.push_back("0,0,0,0,,,,,,,,,,," + Fmt(score) + "," + Fmt(win));
+    csv_rows_.push_back("0,0,0,0,,,,,,,,,,," + Fmt(score) + "," + Fmt(win) + ",,,,");
     if (options_.progress) std::fprintf(stderr, "it    0 | untrained policy: eval %.3f\n", score);
   }
   int64_t done_here = 0;
@@ -256,7 +257,9 @@ StatusOr<TrainSummary> Run::Go() {
       m = learner_->RunBcEpoch();
     } else {
       const auto chunks = worker_->Collect(config_.rollout_steps);
+      const double rollout = std::chrono::duration<double>(Clock::now() - t0).count();
       m = learner_->RunIteration(chunks);
+      m.rollout_seconds = rollout;
       RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
     }
     m.seconds = std::chrono::duration<double>(Clock::now() - t0).count();  // rollout + update
@@ -270,7 +273,9 @@ StatusOr<TrainSummary> Run::Go() {
         << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << "," << Fmt(m.bc_loss) << ","
         << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << "," << Fmt(m.expert_prob) << ","
         << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << "," << Fmt(m.rollout_length) << ","
-        << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "") << "," << (eval ? Fmt(win) : "");
+        << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "") << "," << (eval ? Fmt(win) : "")
+        << "," << Fmt(m.rollout_seconds) << "," << Fmt(m.reward_seconds) << ","
+        << Fmt(m.discriminator_seconds) << "," << Fmt(m.ppo_seconds);
     csv_rows_.push_back(row.str());
     RETURN_IF_ERROR(WriteCsv());
     Progress(m, score);

@@ -10,6 +10,7 @@
 #include "config.pb.h"
 #include "envs/env_spec.h"
 #include "learner/evaluator.h"
+#include "learner/threads.h"
 #include "learner/trainer.h"
 #include "learner/weights_file.h"
 #include "tools/commands.h"
@@ -19,13 +20,15 @@ namespace {
 
 struct TrainFlags {
   std::string preset, method, config, out, resume;
-  int iterations = 0, envs = 0;
+  int iterations = 0, envs = 0, threads = 1;
   uint64_t seed = 0;
   int64_t stop_after = 0;
   bool quiet = false;
 };
 
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
+  if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
+  learner::SetComputeThreads(f.threads);
   learner::TrainOptions options;
   options.progress = !f.quiet;
   options.stop_after = f.stop_after;
@@ -69,6 +72,7 @@ struct EvalFlags {
 };
 
 Status RunEval(const EvalFlags& f) {
+  learner::SetComputeThreads(1);
   proto::CheckpointManifest manifest;
   RETURN_IF_ERROR(LoadTextProto(f.checkpoint + "/manifest.pbtxt", &manifest));
   ASSIGN_OR_RETURN(auto config, learner::ResolveTrainerConfig(manifest.config(), "", ""));
@@ -114,6 +118,8 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--resume", f->resume, "continue the run in this directory");
   train->add_option("--stop-after", f->stop_after, "stop (saving state) after N iterations");
   train->add_flag("--quiet", f->quiet, "no per-iteration progress lines");
+  train->add_option("--threads", f->threads, "compute threads (LibTorch, OpenBLAS)")
+      ->capture_default_str();
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 
   auto e = std::make_shared<EvalFlags>();

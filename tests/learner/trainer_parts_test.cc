@@ -62,7 +62,9 @@ TEST(RolloutWorker, ChunksHoldWholeEpisodesAndZeroHiddenAtEpisodeStarts) {
       const bool episode_start = t == 0 || c.terminals[t - 1];
       float norm = 0;
       for (int k = 0; k < n * h; ++k) norm += std::abs(c.segment_hidden[s * n * h + k]);
-      if (episode_start) EXPECT_EQ(norm, 0.0f) << "segment " << s;
+      if (episode_start) {
+        EXPECT_EQ(norm, 0.0f) << "segment " << s;
+      }
       some_nonzero |= norm > 0;
     }
     EXPECT_TRUE(some_nonzero);
@@ -123,13 +125,13 @@ TEST(Learner, CheckpointRestoresTheExactTrainingState) {
   envs::Demonstrations demos;
   demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1);
   demos.episodes = episodes;
-  auto a = std::move(*Learner::Create(config, spec, &demos));
+  auto a = Learner::Create(config, spec, &demos).value();
   RolloutWorker worker(spec, config.model, config.num_envs, 8, 5);
   const auto first = worker.Collect(config.rollout_steps);
   a->RunIteration(first);
   const std::string dir = TempDir("ckpt");
   ASSERT_TRUE(a->Save(dir).ok());
-  auto b = std::move(*Learner::Create(config, spec, &demos));
+  auto b = Learner::Create(config, spec, &demos).value();
   ASSERT_TRUE(b->Load(dir).ok());
   EXPECT_EQ(b->version(), a->version());
   EXPECT_EQ(b->PolicyWeights().values, a->PolicyWeights().values);
@@ -143,7 +145,7 @@ TEST(Learner, CheckpointRestoresTheExactTrainingState) {
   EXPECT_EQ(a->PolicyWeights().values, b->PolicyWeights().values);
   // A checkpoint of another layout is refused.
   auto other = *ReferenceTrainerConfig("pp_easy", Method::kNcMaGail);
-  auto c = std::move(*Learner::Create(other, spec, &demos));
+  auto c = Learner::Create(other, spec, &demos).value();
   EXPECT_FALSE(c->Load(dir).ok());
 }
 
