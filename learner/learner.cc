@@ -59,7 +59,7 @@ Learner::Impl::Impl(const TrainerConfig& c, std::shared_ptr<const envs::EnvSpec>
       k(c.model.comm_size),
       policy(*spec, c.model, Rng::DeriveSeed(c.seed, 11)),
       critic(*spec, c.model, Rng::DeriveSeed(c.seed, 12)),
-      normalizer(spec->num_agents(), c.gamma),
+      normalizer(spec->num_agents(), c.gamma, c.q6_first_std_is_mean),
       rng(Rng::DeriveSeed(c.seed, 13)) {}
 
 Learner::Learner(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -434,6 +434,62 @@ IterationMetrics Learner::RunBcEpoch() {
 }
 
 FlatWeights Learner::PolicyWeights() const { return FlattenModule(impl_->policy); }
+
+std::vector<std::pair<std::string, std::vector<float>>> Learner::NamedParameterValues() const {
+  std::vector<std::pair<std::string, std::vector<float>>> out;
+  auto add = [&out](const std::string& prefix, const torch::nn::Module& module) {
+    for (const auto& item : module.named_parameters(/*recurse=*/true)) {
+      const torch::Tensor t = item.value().detach().to(torch::kCPU, torch::kFloat32).contiguous();
+      const float* data = t.data_ptr<float>();
+      out.emplace_back(prefix + item.key(), std::vector<float>(data, data + t.numel()));
+    }
+  };
+  add("policy.", impl_->policy);
+  add("critic.", impl_->critic);
+  if (impl_->discriminator) add("discriminator.", *impl_->discriminator);
+  return out;
+}
+
+double Learner::DemoActionAccuracy() const {
+  Impl& s = *impl_;
+  if (s.demos.steps() == 0) return 0.0;
+  torch::NoGradGuard no_grad;
+  const TeamLayout& layout = s.policy.layout();
+  constexpr int64_t kEpisodesPerBatch = 256;
+  std::vector<int64_t> starts;
+  int64_t first = 0;
+  for (int len : s.demos.lengths) {
+    starts.push_back(first);
+    first += len;
+  }
+  const int64_t episodes = static_cast<int64_t>(starts.size());
+  int64_t correct = 0, total = 0;
+  for (int64_t e0 = 0; e0 < episodes; e0 += kEpisodesPerBatch) {
+    const int64_t B = std::min(kEpisodesPerBatch, episodes - e0);
+    int64_t L = 0;
+    for (int64_t b = 0; b < B; ++b) L = std::max<int64_t>(L, s.demos.lengths[e0 + b]);
+    std::vector<int64_t> idx(L * B);
+    torch::Tensor mask = torch::zeros({L, B}, torch::kBool);
+    for (int64_t b = 0; b < B; ++b) {
+      const int64_t len = s.demos.lengths[e0 + b];
+      for (int64_t t = 0; t < L; ++t) idx[t * B + b] = starts[e0 + b] + std::min(t, len - 1);
+      mask.narrow(1, b, 1).narrow(0, 0, len).fill_(true);
+    }
+    const torch::Tensor rows = Long(idx);
+    const torch::Tensor obs = s.demos.obs.index_select(0, rows).view({L, B, s.f});
+    const torch::Tensor act = s.demos.actions.index_select(0, rows).view({L, B, s.n});
+    const PolicyOutput out = s.policy.Forward(obs, s.policy.InitialHidden(B));
+    std::vector<torch::Tensor> greedy;
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      greedy.push_back(out.logits[c].narrow(-1, s.k, layout.cls(c).num_actions).argmax(-1));
+    }
+    const torch::Tensor pred = greedy.size() == 1 ? greedy[0] : torch::cat(greedy, -1);  // [L, B, N]
+    const torch::Tensor hit = pred.eq(act).logical_and(mask.unsqueeze(-1));
+    correct += hit.sum().item<int64_t>();
+    total += mask.sum().item<int64_t>() * s.n;
+  }
+  return total > 0 ? static_cast<double>(correct) / static_cast<double>(total) : 0.0;
+}
 int64_t Learner::version() const { return impl_->version; }
 int64_t Learner::iteration() const { return impl_->iteration; }
 

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/status.h"
@@ -50,6 +51,16 @@ class Learner {
   IterationMetrics RunBcEpoch();
 
   FlatWeights PolicyWeights() const;
+  // Every trainable tensor's current values, flattened, named "policy.<name>", "critic.<name>"
+  // and "discriminator.<name>" (LibTorch parameter names, registration order). For tests and
+  // diagnostics (which modules an update moved).
+  std::vector<std::pair<std::string, std::vector<float>>> NamedParameterValues() const;
+  // Greedy action accuracy of the current policy on the demonstrations: every demo episode is
+  // replayed from zero hidden states (teacher-forced observations), and the fraction of
+  // (step, agent) pairs whose argmax env-action logit equals the demonstrated action is
+  // returned (messages are not scored). 0 without demonstrations. No gradients; the training
+  // state is unchanged (permutation streams are reseeded at every iteration).
+  double DemoActionAccuracy() const;
   int64_t version() const;     // increases by one per RunIteration / RunBcEpoch
   int64_t iteration() const;
 

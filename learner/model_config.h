@@ -42,6 +42,11 @@ struct ModelConfig {
   bool permute_within_classes = true;
   // QUIRK Q4: the attention reverse model sees its own target token (reference behaviour).
   bool mim_include_self = true;
+  // QUIRK Q5: the MIM target z_i is the live GRU output (not detached), so the MIM loss also
+  // trains the encoder / GRU through the target (reference behaviour, false). true detaches it:
+  // the reverse model then chases z_i and gradients reach the encoder / GRU only through the
+  // reverse model's inputs.
+  bool mim_detach_target = false;
   // 0, or the number of discrete messages of the comm wrapper (26): observation sizes are then
   // EnvSpec::comm_obs_size and logits are [comm_size message logits | env action logits].
   int comm_size = 0;

@@ -5,7 +5,8 @@
 
 namespace mixture::learner {
 
-RewardNormalizer::RewardNormalizer(int num_streams, double gamma) : gamma_(gamma) {
+RewardNormalizer::RewardNormalizer(int num_streams, double gamma, bool first_std_is_mean)
+    : gamma_(gamma), first_std_is_mean_(first_std_is_mean) {
   state_.accumulator.assign(num_streams, 0.0);
   state_.count.assign(num_streams, 0);
   state_.mean.assign(num_streams, 0.0);
@@ -15,7 +16,7 @@ RewardNormalizer::RewardNormalizer(int num_streams, double gamma) : gamma_(gamma
 double RewardNormalizer::Std(int s) const {
   const int64_t n = state_.count[s];
   if (n == 0) return 0.0;
-  if (n == 1) return state_.mean[s];  // QUIRK Q6
+  if (n == 1) return first_std_is_mean_ ? state_.mean[s] : 1.0;  // QUIRK Q6 / its fix
   return std::sqrt(state_.m2[s] / static_cast<double>(n - 1));
 }
 

@@ -11,8 +11,11 @@ namespace mixture::learner {
 
 // Per stream (one per agent in the reference; use num_envs * N streams for several envs):
 // acc = gamma * acc + r; push acc into Welford statistics; r_norm = r / (std + 1e-8), where std
-// is the sample std (n - 1) and, QUIRK Q6, the running mean when only one value was pushed.
-// State persists over the whole run and can be saved and restored as plain numbers.
+// is the sample std (n - 1) when n >= 2. With one value pushed the std is undefined: QUIRK Q6
+// (`first_std_is_mean`, the reference) uses the running mean, i.e. the first reward of a run is
+// divided by itself and becomes ~+1 whatever its sign; the fix (false) uses 1, so the first
+// reward passes through unscaled. State persists over the whole run and can be saved and
+// restored as plain numbers (the flag is configuration, not state).
 class RewardNormalizer {
  public:
   struct State {
@@ -22,7 +25,7 @@ class RewardNormalizer {
     std::vector<double> m2;  // sum of squared deviations
   };
 
-  explicit RewardNormalizer(int num_streams, double gamma = 0.99);
+  explicit RewardNormalizer(int num_streams, double gamma = 0.99, bool first_std_is_mean = true);
 
   int num_streams() const { return static_cast<int>(state_.count.size()); }
   // rewards [steps, num_streams] row-major, in time order; replaced by the normalised values.
@@ -36,6 +39,7 @@ class RewardNormalizer {
 
  private:
   double gamma_;
+  bool first_std_is_mean_;
   State state_;
 };
 

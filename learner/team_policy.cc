@@ -167,7 +167,9 @@ torch::Tensor TeamPolicy::MimLoss(const PolicyOutput& out, const torch::Tensor& 
   const std::vector<torch::Tensor> predicted = reverse_->Predict(out.logits, out.embeddings);
   torch::Tensor loss = torch::zeros({});
   for (size_t c = 0; c < predicted.size(); ++c) {
-    const torch::Tensor sq = (predicted[c] - out.embeddings[c]).pow(2).mean(-1);  // [T, B, n_c]
+    const torch::Tensor target =
+        config_.mim_detach_target ? out.embeddings[c].detach() : out.embeddings[c];
+    const torch::Tensor sq = (predicted[c] - target).pow(2).mean(-1);  // [T, B, n_c]
     loss = loss + MaskedMean(sq, mask).sum();
   }
   return loss * config_.lambda_mim;

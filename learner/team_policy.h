@@ -58,7 +58,8 @@ class TeamPolicy : public torch::nn::Module {
                         const torch::Tensor& messages) const;
 
   // lambda_mim * sum_i MSE(z_hat_i, z_i) over the valid steps of `mask` [T, B] (undefined = all)
-  // and H; z is not detached (QUIRK Q5). A zero scalar when the config has no MIM model.
+  // and H; the target z is not detached (QUIRK Q5) unless config().mim_detach_target. A zero
+  // scalar when the config has no MIM model.
   torch::Tensor MimLoss(const PolicyOutput& out, const torch::Tensor& mask = {});
 
   torch::Tensor InitialHidden(int64_t batch) const;  // zeros [B, N, H]

@@ -162,9 +162,11 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(hidden, model.hidden);
   MIXTURE_APPLY(lambda_mim, model.lambda_mim);
   MIXTURE_APPLY(mim_include_self, model.mim_include_self);
+  MIXTURE_APPLY(mim_detach_target, model.mim_detach_target);
   MIXTURE_APPLY(permute_within_classes, model.permute_within_classes);
   MIXTURE_APPLY(q2_untrained_comm_modules, q2_untrained_comm_modules);
   MIXTURE_APPLY(q3_bc_hidden_from_ppo, q3_bc_hidden_from_ppo);
+  MIXTURE_APPLY(q6_first_std_is_mean, q6_first_std_is_mean);
   MIXTURE_APPLY(eval_every, eval_every);
   MIXTURE_APPLY(eval_episodes, eval_episodes);
   MIXTURE_APPLY(final_repeats, final_repeats);
@@ -198,9 +200,11 @@ void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
   p->set_hidden(c.model.hidden);
   p->set_lambda_mim(c.model.lambda_mim);
   p->set_mim_include_self(c.model.mim_include_self);
+  p->set_mim_detach_target(c.model.mim_detach_target);
   p->set_permute_within_classes(c.model.permute_within_classes);
   p->set_q2_untrained_comm_modules(c.q2_untrained_comm_modules);
   p->set_q3_bc_hidden_from_ppo(c.q3_bc_hidden_from_ppo);
+  p->set_q6_first_std_is_mean(c.q6_first_std_is_mean);
   p->set_eval_every(c.eval_every);
   p->set_eval_episodes(c.eval_episodes);
   p->set_final_repeats(c.final_repeats);

@@ -50,6 +50,10 @@ struct TrainerConfig {
   bool q2_untrained_comm_modules = false;
   // Q3: reproduce the BC hidden-state carry from the wrong (PPO) minibatch. false = fixed.
   bool q3_bc_hidden_from_ppo = false;
+  // Q6: the reward normaliser's std with a single value is the running mean (reference, true:
+  // the run's first reward becomes ~+1); false uses 1 until a second value arrives (fixed).
+  // Q5 (MIM target not detached) is model.mim_detach_target.
+  bool q6_first_std_is_mean = true;
   // BC+DC (offline): `iterations` counts BC epochs (250); minibatch in trajectories.
   int bc_offline_minibatch = 8;
   // Evaluation (§8.2, §8.4).

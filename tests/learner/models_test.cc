@@ -1,11 +1,12 @@
 // TeamPolicy, Critic and Discriminator: shapes for every preset size class and variant,
-// initialisation, GRU semantics, parameter groups and counts.
+// initialisation, GRU semantics, parameter groups and counts, the MIM target (quirk Q5).
 #include <cmath>
 #include <cstdio>
 #include <set>
 
 #include "learner/critic.h"
 #include "learner/discriminator.h"
+#include "learner/flat_weights.h"
 #include "learner/team_policy.h"
 #include "learner_test_util.h"
 
@@ -339,6 +340,75 @@ TEST(ModelsTest, LocalDiscriminatorSeesOnlyItsAgent) {
     EXPECT_EQ(torch::equal(before.select(1, 4), after.select(1, 4)),
               kind == DiscriminatorKind::kLocal);
   }
+}
+
+// d(loss)/d(params), zeros for parameters the loss does not reach.
+std::vector<torch::Tensor> Gradients(const torch::Tensor& loss,
+                                     const std::vector<torch::Tensor>& params) {
+  std::vector<torch::Tensor> g = torch::autograd::grad({loss}, params, {}, /*retain_graph=*/false,
+                                                       /*create_graph=*/false, /*allow_unused=*/true);
+  for (size_t i = 0; i < g.size(); ++i) {
+    if (!g[i].defined()) g[i] = torch::zeros_like(params[i]);
+  }
+  return g;
+}
+
+// Q5: with the reference setting the MIM loss also reaches the encoders and GRUs through its
+// target z; mim_detach_target removes exactly that path. By the chain rule the attached gradient
+// is the detached one plus the gradient of the target path alone (prediction held constant),
+// and the target path touches only encoders and GRUs.
+TEST(ModelsTest, MimTargetDetachCutsOnlyTheTargetPath) {
+  const auto spec = Spec("fc_medium");
+  ModelConfig config = ReferenceModelConfig(Method::kMixture, /*easy=*/false);  // attention MIM
+  config.hidden = 16;
+  ASSERT_FALSE(config.mim_detach_target);  // reference default
+  ModelConfig detached_config = config;
+  detached_config.mim_detach_target = true;
+  torch::manual_seed(3);
+  TeamPolicy attached(*spec, config, 1);
+  TeamPolicy detached(*spec, detached_config, 1);
+  ASSERT_TRUE(UnflattenModule(FlattenModule(attached), detached).ok());
+  const torch::Tensor obs = RandomObs(attached.layout(), {4, 3});
+
+  const PolicyOutput out_a = attached.Forward(obs, attached.InitialHidden(3));
+  const auto full = Gradients(attached.MimLoss(out_a), attached.parameters());
+  const PolicyOutput out_d = detached.Forward(obs, detached.InitialHidden(3));
+  const auto cut = Gradients(detached.MimLoss(out_d), detached.parameters());
+  // The target path alone: lambda * sum_c MSE(const prediction, z_c).
+  const PolicyOutput out_t = attached.Forward(obs, attached.InitialHidden(3));
+  const auto predicted =
+      attached.attention_reverse_model()->Predict(out_t.logits, out_t.embeddings);
+  torch::Tensor target_loss = torch::zeros({});
+  for (size_t c = 0; c < predicted.size(); ++c) {
+    target_loss = target_loss +
+                  MaskedMean((predicted[c].detach() - out_t.embeddings[c]).pow(2).mean(-1), {}).sum();
+  }
+  const auto target_path = Gradients(target_loss * config.lambda_mim, attached.parameters());
+
+  const auto named = attached.named_parameters();
+  ASSERT_EQ(named.size(), full.size());
+  int encoder_or_gru = 0;
+  for (size_t i = 0; i < full.size(); ++i) {
+    const std::string& name = named[i].key();
+    const double scale = full[i].abs().max().item<double>() + 1e-12;
+    EXPECT_TRUE(torch::allclose(full[i], cut[i] + target_path[i], 1e-4, 1e-5 * scale)) << name;
+    const bool recurrent = name.find("_encoder.") != std::string::npos ||
+                           name.find("_gru.") != std::string::npos;
+    if (recurrent) {
+      ++encoder_or_gru;
+      // Both settings train the encoder / GRU (through the reverse model's inputs), but only the
+      // attached target adds the target-path gradient.
+      EXPECT_GT(cut[i].abs().sum().item<double>(), 0.0) << name;
+      EXPECT_GT(target_path[i].abs().sum().item<double>(), 1e-3 * full[i].abs().sum().item<double>())
+          << name;
+      EXPECT_FALSE(torch::allclose(full[i], cut[i], 1e-3, 1e-3 * scale)) << name;
+    } else {
+      // Heads, communication attention and reverse model: the target path does not reach them.
+      EXPECT_EQ(target_path[i].abs().max().item<double>(), 0.0) << name;
+      EXPECT_TRUE(torch::allclose(full[i], cut[i], 1e-5, 1e-6 * scale)) << name;
+    }
+  }
+  EXPECT_EQ(encoder_or_gru, 2 * 6);  // 2 classes x (encoder weight and bias, 4 GRU tensors)
 }
 
 }  // namespace

@@ -30,6 +30,27 @@ TEST(RewardNormalizerTest, GoldenValues) {
   EXPECT_NEAR(r[3], -0.461227, 1e-6);
 }
 
+TEST(RewardNormalizerTest, Q6FirstValueWithBothSettings) {
+  // Two streams with first rewards of both signs; the second step onwards is the same.
+  RewardNormalizer quirk(2, 0.99, /*first_std_is_mean=*/true);
+  RewardNormalizer fixed(2, 0.99, /*first_std_is_mean=*/false);
+  float q[4] = {-1.0f, 0.5f, -1.0f, 0.5f}, f[4] = {-1.0f, 0.5f, -1.0f, 0.5f};
+  quirk.Normalize(q, 1);
+  fixed.Normalize(f, 1);
+  EXPECT_NEAR(q[0], 1.0, 1e-6);  // divided by the running mean: the sign flips
+  EXPECT_NEAR(q[1], 1.0, 1e-6);
+  EXPECT_DOUBLE_EQ(quirk.Std(0), -1.0);
+  EXPECT_NEAR(f[0], -1.0, 1e-6);  // std treated as 1: passes through
+  EXPECT_NEAR(f[1], 0.5, 1e-6);
+  EXPECT_DOUBLE_EQ(fixed.Std(0), 1.0);
+  quirk.Normalize(q + 2, 1);
+  fixed.Normalize(f + 2, 1);
+  EXPECT_EQ(q[2], f[2]);
+  EXPECT_EQ(q[3], f[3]);
+  EXPECT_NEAR(q[2], -1.428499, 1e-6);  // the golden sequence's second value
+  EXPECT_EQ(quirk.state().m2, fixed.state().m2);
+}
+
 TEST(RewardNormalizerTest, StreamsAreIndependentAndPersistAcrossCalls) {
   RewardNormalizer both(2);
   float r[8] = {-1, 5, -1, 5, -1, 5, -0.5f, 5};  // [4 steps, 2 streams]

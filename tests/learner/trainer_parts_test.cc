@@ -1,5 +1,5 @@
 // Transport-agnostic trainer pieces: segmenting (§13.2 golden), the rollout worker's chunks,
-// the BC schedule, weight files and learner checkpoints.
+// the BC schedule, weight files, learner checkpoints and the Q5 / Q6 config fields.
 #include <filesystem>
 #include <numeric>
 #include <set>
@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include "config.pb.h"
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
 #include "envs/env_spec.h"
@@ -147,6 +148,57 @@ TEST(Learner, CheckpointRestoresTheExactTrainingState) {
   auto other = *ReferenceTrainerConfig("pp_easy", Method::kNcMaGail);
   auto c = Learner::Create(other, spec, &demos).value();
   EXPECT_FALSE(c->Load(dir).ok());
+}
+
+TEST(TrainerConfig, Q5AndQ6FieldsResolveAndRoundTrip) {
+  proto::TrainConfig file;
+  auto reference = ResolveTrainerConfig(file, "fc_medium", "mixture");
+  ASSERT_TRUE(reference.ok()) << reference.status().ToString();
+  EXPECT_FALSE(reference->model.mim_detach_target);  // reference behaviour
+  EXPECT_TRUE(reference->q6_first_std_is_mean);
+  file.set_mim_detach_target(true);
+  file.set_q6_first_std_is_mean(false);
+  auto changed = ResolveTrainerConfig(file, "fc_medium", "mixture");
+  ASSERT_TRUE(changed.ok()) << changed.status().ToString();
+  EXPECT_TRUE(changed->model.mim_detach_target);
+  EXPECT_FALSE(changed->q6_first_std_is_mean);
+  proto::TrainConfig written;
+  ToProto(*changed, &written);
+  ASSERT_TRUE(written.has_mim_detach_target() && written.has_q6_first_std_is_mean());
+  EXPECT_TRUE(written.mim_detach_target());
+  EXPECT_FALSE(written.q6_first_std_is_mean());
+  auto again = ResolveTrainerConfig(written, "", "");
+  ASSERT_TRUE(again.ok()) << again.status().ToString();
+  EXPECT_TRUE(again->model.mim_detach_target);
+  EXPECT_FALSE(again->q6_first_std_is_mean);
+}
+
+// The learner's normaliser follows q6_first_std_is_mean: on the first rollout of a MARL run the
+// quirk turns each agent's first (negative) reward into +1, the fix keeps it; later steps agree.
+TEST(Learner, Q6ChangesOnlyTheFirstNormalisedRewards) {
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  auto config = *ReferenceTrainerConfig("pp_easy", Method::kMarl);
+  config.rollout_steps = 128;
+  config.num_envs = 2;
+  config.epochs = 1;
+  RolloutWorker worker(spec, config.model, config.num_envs, 8, 2);
+  const auto chunks = worker.Collect(config.rollout_steps);
+  auto quirk = Learner::Create(config, spec, nullptr).value();
+  config.q6_first_std_is_mean = false;
+  auto fixed = Learner::Create(config, spec, nullptr).value();
+  const IterationMetrics mq = quirk->RunIteration(chunks);
+  const IterationMetrics mf = fixed->RunIteration(chunks);
+  int64_t steps = 0;
+  for (const auto& c : chunks) steps += c.length;
+  const int n = spec->num_agents();
+  // First rewards of the stream: r / r = 1 (quirk) vs r (fixed) for each agent.
+  double diff = 0;
+  for (int i = 0; i < n; ++i) {
+    const double r = chunks[0].env_rewards[i];
+    diff += r != 0 ? 1.0 - r : 0.0;
+  }
+  EXPECT_GT(diff, 0.0);
+  EXPECT_NEAR(mq.mean_reward - mf.mean_reward, diff / (static_cast<double>(steps) * n), 1e-5);
 }
 
 }  // namespace

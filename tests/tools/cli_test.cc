@@ -115,4 +115,53 @@ TEST(Cli, GenerateFromAConfigFileAndReportBadFields) {
   EXPECT_EQ(Lines(bad.err), 1) << bad.err;
 }
 
+TEST(Cli, TrainThenEvalTheBestCheckpoint) {
+  const std::string dir = TempDir() + "/train";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir + "/small.pbtxt")
+      << "rollout_steps: 256\neval_episodes: 10\nfinal_repeats: 2\ndemo_steps: 300\n";
+  const std::string run = dir + "/run";
+  Result t = RunCli("train --preset pp_easy --method nc_ma_gail --iterations 2 --config " + dir +
+                    "/small.pbtxt --out " + run + " --quiet");
+  ASSERT_EQ(t.code, 0) << t.err;
+  EXPECT_NE(t.out.find("\"iterations\": 2"), std::string::npos) << t.out;
+  for (const char* f : {"config.pbtxt", "metrics.csv", "summary.json", "best/weights.bin",
+                        "best/manifest.pbtxt", "state/manifest.pbtxt"}) {
+    EXPECT_TRUE(std::filesystem::exists(run + "/" + f)) << f;
+  }
+  Result e = RunCli("eval --checkpoint " + run + "/best --episodes 10 --repeats 2 --json");
+  ASSERT_EQ(e.code, 0) << e.err;
+  EXPECT_EQ(Lines(e.out), 1) << e.out;
+  for (const char* key : {"preset", "method", "seed", "iterations", "env_steps", "wall_seconds",
+                          "steps_to_win_mean", "steps_to_win_std", "win_rate"}) {
+    EXPECT_NE(e.out.find(std::string("\"") + key + "\": "), std::string::npos)
+        << key << " in " << e.out;
+  }
+  EXPECT_NE(e.out.find("\"preset\": \"pp_easy\""), std::string::npos) << e.out;
+  EXPECT_NE(e.out.find("\"method\": \"nc_ma_gail\""), std::string::npos) << e.out;
+
+  // Bad input: a non-zero exit and exactly one "mixture: " line on stderr.
+  std::ofstream(dir + "/bad.pbtxt") << "rollout_steps: 256\nrollout_step: 256\n";
+  for (const std::string& args :
+       {"train --preset pp_easy --method frobnicate --out " + dir + "/unknown_method --quiet",
+        std::string("train --preset pp_easy --method nc_ma_gail --quiet"),
+        "eval --checkpoint " + dir + "/no_such_run/best --episodes 10 --repeats 2 --json",
+        "train --preset pp_easy --method nc_ma_gail --config " + dir + "/bad.pbtxt --out " + dir +
+            "/bad_config --quiet"}) {
+    Result r = RunCli(args);
+    EXPECT_NE(r.code, 0) << args;
+    EXPECT_EQ(Lines(r.err), 1) << args << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("mixture: ", 0), 0u) << args << ": " << r.err;
+  }
+  Result bad = RunCli("train --preset pp_easy --method nc_ma_gail --config " + dir +
+                      "/bad.pbtxt --out " + dir + "/bad_config --quiet");
+  EXPECT_NE(bad.err.find("bad.pbtxt:2:"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("rollout_step"), std::string::npos) << bad.err;
+  EXPECT_NE(RunCli("train --preset pp_easy --method frobnicate --out " + dir + "/m --quiet")
+                .err.find("frobnicate"),
+            std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
