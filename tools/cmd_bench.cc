@@ -110,6 +110,7 @@ void RegisterBenchCommand(CLI::App& app, Status* result) {
       ->capture_default_str();
   envs_cmd->add_flag("--json", flags->json, "print one JSON object");
   envs_cmd->callback([flags, result] { *result = RunBench(*flags); });
+  RegisterLearnerBench(bench, result);
 }
 
 }  // namespace mixture::tools

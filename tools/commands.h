@@ -13,6 +13,8 @@ void RegisterEnvsCommand(CLI::App& app, Status* result);
 void RegisterDemosCommand(CLI::App& app, Status* result);
 void RegisterBenchCommand(CLI::App& app, Status* result);
 void RegisterTrainCommands(CLI::App& app, Status* result);
+// `bench learner`, added under the `bench` subcommand.
+void RegisterLearnerBench(CLI::App* bench, Status* result);
 
 // Adds the --env/--n-fires options shared by several subcommands.
 struct EnvFlags {

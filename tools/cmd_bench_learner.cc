@@ -1,0 +1,128 @@
+// `mixture bench learner`: seconds per training iteration (rollout + learner update) with the
+// reference settings of a preset and method, where the time goes, an estimate of the learner's
+// achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison.
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include <torch/torch.h>
+
+#include "common/json.h"
+#include "envs/demo_gen.h"
+#include "envs/demo_io.h"
+#include "envs/kmeans.h"
+#include "learner/learner.h"
+#include "learner/rollout_worker.h"
+#include "learner/threads.h"
+#include "learner/trainer_config.h"
+#include "tools/commands.h"
+
+namespace mixture::tools {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct LearnerBenchFlags {
+  std::string preset = "pp_easy", method = "mixture";
+  int iterations = 5, envs = 0, threads = 1;
+  bool json = false;
+};
+
+double Since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// GFLOP/s of an m x k by k x n float matrix product, best of a few repeats.
+double MatmulGflops(int64_t m, int64_t k, int64_t n) {
+  const torch::Tensor a = torch::randn({m, k}), b = torch::randn({k, n});
+  torch::Tensor c = torch::mm(a, b);
+  int reps = std::max<int64_t>(1, 200000000 / (2 * m * k * n));
+  const auto t = Clock::now();
+  for (int i = 0; i < reps; ++i) c = torch::mm(a, b);
+  return 2.0 * m * k * n * reps / Since(t) / 1e9;
+}
+
+Status RunLearnerBench(const LearnerBenchFlags& f) {
+  if (f.iterations < 2) return InvalidArgumentError("--iterations must be >= 2 (the first is warm-up)");
+  if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
+  learner::SetComputeThreads(f.threads);
+  ASSIGN_OR_RETURN(auto method, learner::ParseMethod(f.method));
+  if (method == learner::Method::kBcDc) return InvalidArgumentError("bench learner: bc_dc has no online iteration");
+  ASSIGN_OR_RETURN(auto config, learner::ReferenceTrainerConfig(f.preset, method));
+  if (f.envs > 0) config.num_envs = f.envs;
+  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.preset));
+  ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, config.demo_steps, 1));
+  envs::Demonstrations demos;
+  demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1,
+                                      config.model.comm_size);
+  if (config.model.comm_size > 0) RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, 1));
+  demos.episodes = std::move(episodes);
+  ASSIGN_OR_RETURN(auto learner, learner::Learner::Create(config, spec, &demos));
+  learner::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 1);
+  int64_t params = 0;
+  for (const auto& [name, values] : learner->NamedParameterValues()) {
+    if (name.rfind("discriminator.", 0) != 0) params += static_cast<int64_t>(values.size());
+  }
+  double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0;
+  int64_t steps = 0, updates = 0;
+  for (int it = 0; it < f.iterations; ++it) {
+    const auto t = Clock::now();
+    const auto chunks = worker.Collect(config.rollout_steps);
+    const double r = Since(t);
+    const learner::IterationMetrics m = learner->RunIteration(chunks);
+    RETURN_IF_ERROR(worker.SetWeights(learner->PolicyWeights(), learner->version()));
+    if (it == 0) continue;  // warm-up
+    total += Since(t);
+    rollout += r;
+    ppo += m.ppo_seconds;
+    disc += m.discriminator_seconds;
+    rewards += m.reward_seconds;
+    steps += m.env_steps;
+    updates += m.updates;
+  }
+  const int n = f.iterations - 1;
+  // Forward + backward ~ 6 FLOPs per parameter per agent-step, each step seen once per epoch
+  // (an upper bound for several classes, whose agents use only their class's modules).
+  const double agent_steps = static_cast<double>(steps) * config.epochs * spec->num_agents();
+  const double ppo_gflops = 6.0 * params * agent_steps / ppo / 1e9;
+  const int h = config.model.hidden;
+  const double mm_layer = MatmulGflops(config.minibatch_segments * spec->num_agents(), h, 3 * h);
+  const double mm_big = MatmulGflops(1024, 1024, 1024);
+  JsonObject o;
+  o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
+  o.Add("threads", f.threads).Add("seconds_per_iteration", total / n);
+  o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
+  o.Add("reward_seconds", rewards / n).Add("discriminator_seconds", disc / n);
+  o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
+  o.Add("ms_per_update", 1e3 * ppo / std::max<int64_t>(1, updates));
+  o.Add("parameters", static_cast<long long>(params));
+  o.Add("ppo_gflops_estimate", ppo_gflops).Add("matmul_gflops_layer_shape", mm_layer);
+  o.Add("matmul_gflops_1024", mm_big);
+  if (f.json) {
+    std::printf("%s\n", o.ToString().c_str());
+  } else {
+    std::printf("%s %s: %.3f s/iteration (%.0f env steps/s; rollout %.3f s, PPO %.3f s = %.0f "
+                "updates x %.2f ms); learner ~%.2f GFLOP/s vs matmul %.1f (layer shape) / %.1f "
+                "(1024^3) GFLOP/s\n", f.preset.c_str(), f.method.c_str(), total / n, steps / total,
+                rollout / n, ppo / n, static_cast<double>(updates) / n,
+                1e3 * ppo / std::max<int64_t>(1, updates), ppo_gflops, mm_layer, mm_big);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+void RegisterLearnerBench(CLI::App* bench, Status* result) {
+  auto f = std::make_shared<LearnerBenchFlags>();
+  auto* cmd = bench->add_subcommand("learner", "seconds per training iteration and GFLOP/s");
+  cmd->add_option("--preset", f->preset, "environment preset")->capture_default_str();
+  cmd->add_option("--method", f->method, "mixture|ma_gail|nc_ma_gail|marl")->capture_default_str();
+  cmd->add_option("--iterations", f->iterations, "iterations (the first is warm-up)")->capture_default_str();
+  cmd->add_option("--envs", f->envs, "env copies (default: the reference config's)");
+  cmd->add_option("--threads", f->threads, "compute threads")->capture_default_str();
+  cmd->add_flag("--json", f->json, "print one JSON object");
+  cmd->callback([f, result] { *result = RunLearnerBench(*f); });
+}
+
+}  // namespace mixture::tools
