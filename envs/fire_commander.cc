@@ -35,6 +35,47 @@ void FireEnvBase::ClearFires() {
   num_burning_ = 0;
 }
 
+const Cell* FireEnvBase::ResetAgentsAndFires(uint64_t seed) {
+  rng_.Seed(seed);
+  t_ = 0;
+  const int n = spec_->num_agents();
+  DrawDistinctCells(n + spec_->n_fires, starts_.data());
+  PlaceAgents(starts_.data());
+  ClearFires();
+  for (int f = 0; f < spec_->n_fires; ++f) Ignite(starts_[n + f].x, starts_[n + f].y);
+  return starts_.data() + n;
+}
+
+template <typename OnDrop>
+void FireEnvBase::StepAgents(const int32_t* actions, float* rewards, OnDrop on_drop) {
+  ++t_;
+  const float base = kFirePenalty * static_cast<float>(num_burning_);
+  const int n = spec_->num_agents();
+  for (int i = 0; i < n; ++i) rewards[i] = base;
+  for (int i = 0; i < n_perception_; ++i) {
+    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 5);
+    Move(i, actions[i]);
+  }
+  for (int i = n_perception_; i < n; ++i) {
+    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 6);
+    if (actions[i] != kInteract) {
+      Move(i, actions[i]);
+      continue;
+    }
+    const Cell c = pos_[i];
+    if (!burning(c.x, c.y)) continue;  // failed water drop: no penalty
+    Extinguish(c.x, c.y);
+    on_drop(i, c);
+  }
+}
+
+StepResult FireEnvBase::Finish() const {
+  StepResult r;
+  r.won = num_burning_ == 0;
+  r.done = r.won || t_ >= spec_->max_steps;
+  return r;
+}
+
 FireCommander::FireCommander(std::shared_ptr<const EnvSpec> spec)
     : FireEnvBase(std::move(spec)),
       spread_rate_(static_cast<size_t>(m_) * m_),
@@ -44,17 +85,10 @@ FireCommander::FireCommander(std::shared_ptr<const EnvSpec> spec)
 }
 
 void FireCommander::Reset(uint64_t seed) {
-  rng_.Seed(seed);
-  t_ = 0;
-  const int n = spec_->num_agents();
-  DrawDistinctCells(n + spec_->n_fires, starts_.data());
-  PlaceAgents(starts_.data());
-  ClearFires();
+  const Cell* fires = ResetAgentsAndFires(seed);
   particles_.clear();
   for (int f = 0; f < spec_->n_fires; ++f) {
-    const Cell c = starts_[n + f];
-    Ignite(c.x, c.y);
-    particles_.push_back({static_cast<double>(c.x), static_cast<double>(c.y)});
+    particles_.push_back({static_cast<double>(fires[f].x), static_cast<double>(fires[f].y)});
   }
   const double avg_speed = rng_.Uniform() * m_ / 5.0;
   const double avg_direction = rng_.Uniform() * kTwoPi;
@@ -87,24 +121,8 @@ void FireCommander::Propagate() {
 }
 
 StepResult FireCommander::Step(const int32_t* actions, float* rewards) {
-  ++t_;
-  const float base = kFirePenalty * static_cast<float>(num_burning_);
-  const int n = spec_->num_agents();
-  for (int i = 0; i < n; ++i) rewards[i] = base;
-  for (int i = 0; i < n_perception_; ++i) {
-    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 5);
-    Move(i, actions[i]);
-  }
   bool source_hit = false;
-  for (int i = n_perception_; i < n; ++i) {
-    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 6);
-    if (actions[i] != kInteract) {
-      Move(i, actions[i]);
-      continue;
-    }
-    const Cell c = pos_[i];
-    if (!burning(c.x, c.y)) continue;  // failed water drop: no penalty
-    Extinguish(c.x, c.y);
+  StepAgents(actions, rewards, [&](int agent, Cell c) {
     const size_t before = particles_.size();
     particles_.erase(std::remove_if(particles_.begin(), particles_.end(),
                                     [&](const Particle& p) {
@@ -113,18 +131,15 @@ StepResult FireCommander::Step(const int32_t* actions, float* rewards) {
                                     }),
                      particles_.end());
     if (particles_.size() < before) {
-      rewards[i] += kSourceBonus;
+      rewards[agent] += kSourceBonus;
       source_hit = true;
     }
-  }
+  });
   if (source_hit) {
     for (int i = 0; i < n_perception_; ++i) rewards[i] += kSourceBonus;
   }
   Propagate();
-  StepResult r;
-  r.won = num_burning_ == 0;
-  r.done = r.won || t_ >= spec_->max_steps;
-  return r;
+  return Finish();
 }
 
 SimpleFireCommander::SimpleFireCommander(std::shared_ptr<const EnvSpec> spec)
@@ -133,41 +148,15 @@ SimpleFireCommander::SimpleFireCommander(std::shared_ptr<const EnvSpec> spec)
 }
 
 void SimpleFireCommander::Reset(uint64_t seed) {
-  rng_.Seed(seed);
-  t_ = 0;
-  const int n = spec_->num_agents();
-  DrawDistinctCells(n + spec_->n_fires, starts_.data());
-  PlaceAgents(starts_.data());
-  ClearFires();
-  fronts_.clear();
-  for (int f = 0; f < spec_->n_fires; ++f) {
-    const Cell c = starts_[n + f];
-    Ignite(c.x, c.y);
-    fronts_.push_back(c);
-  }
+  const Cell* fires = ResetAgentsAndFires(seed);
+  fronts_.assign(fires, fires + spec_->n_fires);
 }
 
 StepResult SimpleFireCommander::Step(const int32_t* actions, float* rewards) {
-  ++t_;
-  const float base = kFirePenalty * static_cast<float>(num_burning_);
-  const int n = spec_->num_agents();
-  for (int i = 0; i < n; ++i) rewards[i] = base;
-  for (int i = 0; i < n_perception_; ++i) {
-    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 5);
-    Move(i, actions[i]);
-  }
-  for (int i = n_perception_; i < n; ++i) {
-    MIXTURE_CHECK(actions[i] >= 0 && actions[i] < 6);
-    if (actions[i] != kInteract) {
-      Move(i, actions[i]);
-      continue;
-    }
-    const Cell c = pos_[i];
-    if (!burning(c.x, c.y)) continue;
-    Extinguish(c.x, c.y);
+  StepAgents(actions, rewards, [&](int, Cell c) {
     auto it = std::find(fronts_.begin(), fronts_.end(), c);
     if (it != fronts_.end()) fronts_.erase(it);
-  }
+  });
   if (spec_->fire_period > 0 && t_ % spec_->fire_period == 0) {
     for (Cell& f : fronts_) {
       const int nx = f.x + static_cast<int>(rng_.UniformInt(3)) - 1;
@@ -176,10 +165,7 @@ StepResult SimpleFireCommander::Step(const int32_t* actions, float* rewards) {
     }
   }
   for (const Cell& f : fronts_) Ignite(f.x, f.y);
-  StepResult r;
-  r.won = num_burning_ == 0;
-  r.done = r.won || t_ >= spec_->max_steps;
-  return r;
+  return Finish();
 }
 
 }  // namespace mixture::envs

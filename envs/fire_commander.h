@@ -20,6 +20,14 @@ class FireEnvBase : public Env {
  protected:
   static constexpr int kFireChannel = 2;
   void Extinguish(int x, int y);
+  // Reseeds, places agents and the initial fires on distinct cells; returns the fire cells.
+  const Cell* ResetAgentsAndFires(uint64_t seed);
+  // Advances t, writes the burning-cell penalty to every agent, moves perception agents, then
+  // for each action agent moves it or, on action 5, calls on_drop(agent, cell) when its cell
+  // is burning (after extinguishing that cell).
+  template <typename OnDrop>
+  void StepAgents(const int32_t* actions, float* rewards, OnDrop on_drop);
+  StepResult Finish() const;
   int n_perception_;
   int n_action_;
   int num_burning_ = 0;
