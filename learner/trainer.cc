@@ -22,6 +22,7 @@
 #include "learner/evaluator.h"
 #include "learner/learner.h"
 #include "learner/rollout_worker.h"
+#include "learner/threads.h"
 #include "learner/weights_file.h"
 
 namespace mixture::learner {
@@ -120,6 +121,9 @@ Status Run::Setup() {
     }
   }
   RETURN_IF_ERROR(ValidateTrainerConfig(config_));
+  SetComputeThreads(options_.threads, options_.blas_threads > 0
+                                          ? options_.blas_threads
+                                          : DefaultBlasThreads(config_.model.hidden));
   ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(config_.preset));
   proto::TrainConfig resolved;
   ToProto(config_, &resolved);

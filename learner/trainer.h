@@ -37,6 +37,8 @@ struct TrainOptions {
   bool progress = true;     // one line per iteration on stderr
   // Stop after this many iterations in this call (0 = run to config.iterations); state is saved.
   int64_t stop_after = 0;
+  int threads = 1;          // LibTorch threads
+  int blas_threads = 0;     // OpenBLAS threads; 0 = DefaultBlasThreads(hidden)
 };
 
 StatusOr<TrainSummary> Train(const TrainOptions& options);

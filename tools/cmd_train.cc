@@ -20,7 +20,7 @@ namespace {
 
 struct TrainFlags {
   std::string preset, method, config, out, resume;
-  int iterations = 0, envs = 0, threads = 1;
+  int iterations = 0, envs = 0, threads = 1, blas_threads = 0;
   uint64_t seed = 0;
   int64_t stop_after = 0;
   bool quiet = false;
@@ -28,7 +28,7 @@ struct TrainFlags {
 
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
-  learner::SetComputeThreads(f.threads);
+  if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
   learner::TrainOptions options;
   options.progress = !f.quiet;
   options.stop_after = f.stop_after;
@@ -50,6 +50,8 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
     }
     options.config = *config;
   }
+  options.threads = f.threads;
+  options.blas_threads = f.blas_threads;
   ASSIGN_OR_RETURN(learner::TrainSummary s, learner::Train(options));
   if (s.preset.empty()) {
     std::printf("stopped after iteration %lld; continue with --resume %s\n",
@@ -118,7 +120,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--resume", f->resume, "continue the run in this directory");
   train->add_option("--stop-after", f->stop_after, "stop (saving state) after N iterations");
   train->add_flag("--quiet", f->quiet, "no per-iteration progress lines");
-  train->add_option("--threads", f->threads, "compute threads (LibTorch, OpenBLAS)")
+  train->add_option("--threads", f->threads, "LibTorch compute threads")->capture_default_str();
+  train->add_option("--blas-threads", f->blas_threads,
+                    "OpenBLAS threads (0 = all cores for hidden >= 128, else 1)")
       ->capture_default_str();
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 

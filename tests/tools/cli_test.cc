@@ -48,7 +48,8 @@ int Lines(const std::string& s) {
 
 TEST(Cli, EverySubcommandHasHelp) {
   for (const char* cmd : {"", "envs", "envs stats", "envs list", "demos", "demos generate",
-                          "demos inspect", "demos validate", "bench", "bench envs"}) {
+                          "demos inspect", "demos validate", "bench", "bench envs",
+                          "bench learner", "train", "eval"}) {
     Result r = RunCli(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;
