@@ -108,7 +108,8 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
       s.critic_opt = std::make_unique<torch::optim::Adam>(critic_params,
                                                           torch::optim::AdamOptions(config.critic_lr));
     }
-    s.clipped = policy_params;
+    // The clip covers every agent-group parameter (§7.1), trained or not (Q2).
+    s.clipped = s.policy.parameters();
     s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
   }
   if (demos != nullptr && !demos->episodes.empty()) {
@@ -120,6 +121,18 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
     }
     s.bc = std::make_unique<BcSampler>(s.demos.lengths, config.segment_length, s.n * s.h,
                                        Rng::DeriveSeed(config.seed, 15));
+    const bool bc_active = config.method == Method::kBcDc || (config.combined && config.bc_weight > 0);
+    const int batch = config.method == Method::kBcDc ? config.bc_offline_minibatch : config.bc_minibatch;
+    if (bc_active && s.bc->num_trajectories() <= batch) {
+      return FailedPreconditionError("behavioural cloning needs more than " + std::to_string(batch) +
+                                     " demonstration episodes, got " +
+                                     std::to_string(s.bc->num_trajectories()) + " (raise demo_steps)");
+    }
+    if (s.discriminator && s.demos.steps() < config.discriminator_minibatch) {
+      return FailedPreconditionError("the discriminator needs at least " +
+                                     std::to_string(config.discriminator_minibatch) +
+                                     " demonstration steps, got " + std::to_string(s.demos.steps()));
+    }
   }
   return std::unique_ptr<Learner>(new Learner(std::move(impl)));
 }
@@ -249,8 +262,9 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
 }
 
 void Learner::Impl::ZeroGrad() {
-  policy_opt->zero_grad();
-  if (critic_opt) critic_opt->zero_grad();
+  // Also the modules outside the optimisers (Q2), whose gradients enter the clip norm.
+  policy.zero_grad();
+  critic.zero_grad();
 }
 
 void Learner::Impl::Step() {

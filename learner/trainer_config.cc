@@ -102,6 +102,7 @@ StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method
   if (method == Method::kBcDc) {
     c.iterations = 250;  // BC epochs
     c.lr = 1e-3;
+    c.critic_lr = 0.0;   // §8.3: the critic is not trained
     c.combined = false;
     c.bc_weight = 1.0;
   }
@@ -124,6 +125,9 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
   RETURN_IF_ERROR(positive("discriminator_minibatch", c.discriminator_minibatch));
   RETURN_IF_ERROR(positive("eval_episodes", c.eval_episodes));
   RETURN_IF_ERROR(positive("eval_every", c.eval_every));
+  RETURN_IF_ERROR(positive("final_repeats", c.final_repeats));
+  RETURN_IF_ERROR(positive("discriminator_minibatch", c.discriminator_minibatch));
+  RETURN_IF_ERROR(positive("bc_offline_minibatch", c.bc_offline_minibatch));
   if (c.critic_lr < 0) return InvalidArgumentError("critic_lr must be >= 0");
   if (c.gamma < 0 || c.gamma > 1) return InvalidArgumentError("gamma must be in [0, 1]");
   if (c.gae_lambda < 0 || c.gae_lambda > 1)
