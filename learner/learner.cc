@@ -308,68 +308,81 @@ void Learner::Impl::CarryBcHidden(const std::vector<BcSegment>& segs,
   }
 }
 
+// Rows (into the flattened [T * E] rollout) of a minibatch of segments, padded to the longest
+// segment by repeating its last step; mask marks the real steps.
+SegmentBatch GatherSegments(const PackedRollout& r, const int64_t* segments, int64_t batch) {
+  SegmentBatch mb;
+  mb.B = batch;
+  for (int64_t b = 0; b < batch; ++b) mb.L = std::max(mb.L, r.seg_length[segments[b]]);
+  std::vector<int64_t> idx(mb.L * batch);
+  mb.mask = torch::zeros({mb.L, batch});
+  for (int64_t b = 0; b < batch; ++b) {
+    const int64_t s = segments[b];
+    for (int64_t t = 0; t < mb.L; ++t) {
+      idx[t * batch + b] = (r.seg_start[s] + std::min(t, r.seg_length[s] - 1)) * r.E + r.seg_env[s];
+    }
+    mb.mask.narrow(1, b, 1).narrow(0, 0, r.seg_length[s]).fill_(1.0f);
+  }
+  mb.rows = Long(idx);
+  mb.segments = Long(std::vector<int64_t>(segments, segments + batch));
+  return mb;
+}
+
+void Learner::Impl::PpoUpdate(const PackedRollout& r, const SegmentBatch& mb,
+                              const torch::Tensor& flat_adv, const torch::Tensor& flat_tgt,
+                              IterationMetrics* m) {
+  const int64_t L = mb.L, B = mb.B;
+  auto take = [&](const torch::Tensor& flat, int64_t width) {
+    return flat.defined() ? flat.reshape({-1, width}).index_select(0, mb.rows).view({L, B, width})
+                          : torch::Tensor();
+  };
+  const torch::Tensor obs = take(r.obs, f), act = take(r.actions, n), msg = take(r.messages, n);
+  PolicyOutput out = policy.Forward(obs, r.segment_hidden.index_select(0, mb.segments));
+  const torch::Tensor lp = policy.LogProb(out.logits, act, msg);
+  const torch::Tensor pl = PpoPolicyLoss(lp, take(r.old_log_probs, n), take(flat_adv, n), mb.mask,
+                                         config.clip);
+  const torch::Tensor vl = ValueLoss(critic.Forward(obs, act, msg), take(flat_tgt, n), mb.mask);
+  const torch::Tensor mim = policy.MimLoss(out, mb.mask);
+  torch::Tensor loss = pl + config.value_coef * vl + mim;
+  std::vector<BcSegment> bc_segs;
+  torch::Tensor bc_final;
+  if (config.combined && config.bc_weight > 0 && bc) {
+    const torch::Tensor bl = BcLoss(config.bc_minibatch, &bc_segs, &bc_final);
+    loss = loss + config.bc_weight * bl;
+    m->bc_loss += bl.item<double>();
+  }
+  ZeroGrad();
+  loss.backward();
+  Step();
+  if (!bc_segs.empty()) {
+    CarryBcHidden(bc_segs, config.q3_bc_hidden_from_ppo ? out.hidden.detach() : bc_final);
+  }
+  m->policy_loss += pl.item<double>();
+  m->value_loss += vl.item<double>();
+  m->mim_loss += mim.item<double>();
+  ++m->updates;
+}
+
+// Each epoch: values and GAE with the current critic, a fresh shuffle of the segments, then one
+// update per full minibatch (the remainder is dropped, §7.1).
 void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards,
                               IterationMetrics* m) {
   const int64_t S = static_cast<int64_t>(r.seg_env.size()), B = config.minibatch_segments;
   std::vector<int64_t> order(S);
   std::iota(order.begin(), order.end(), 0);
-  const torch::Tensor flat_obs = r.obs.view({-1, f});
-  const torch::Tensor flat_act = r.actions.view({-1, n});
-  const torch::Tensor flat_msg = k > 0 ? r.messages.view({-1, n}) : torch::Tensor();
-  const torch::Tensor flat_lp = r.old_log_probs.view({-1, n});
   for (int epoch = 0; epoch < config.epochs; ++epoch) {
     torch::Tensor adv, targets;
     {
       torch::NoGradGuard no_grad;
       const torch::Tensor values = critic.Forward(r.obs, r.actions, r.messages);
-      std::tie(adv, targets) = ComputeGae(rewards, values, r.terminals, config.gamma, config.gae_lambda);
+      std::tie(adv, targets) =
+          ComputeGae(rewards, values, r.terminals, config.gamma, config.gae_lambda);
     }
-    const torch::Tensor flat_adv = adv.reshape({-1, n}), flat_tgt = targets.reshape({-1, n});
-    for (int64_t i = S - 1; i > 0; --i) std::swap(order[i], order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+    for (int64_t i = S - 1; i > 0; --i) {
+      std::swap(order[i], order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
+    }
     for (int64_t g = 0; g + B <= S; g += B) {
-      int64_t L = 0;
-      for (int64_t b = 0; b < B; ++b) L = std::max(L, r.seg_length[order[g + b]]);
-      std::vector<int64_t> idx(L * B), seg_ids(B);
-      torch::Tensor mask = torch::zeros({L, B});
-      for (int64_t b = 0; b < B; ++b) {
-        const int64_t s = order[g + b];
-        seg_ids[b] = s;
-        for (int64_t t = 0; t < L; ++t) {
-          idx[t * B + b] = (r.seg_start[s] + std::min(t, r.seg_length[s] - 1)) * r.E + r.seg_env[s];
-        }
-        mask.narrow(1, b, 1).narrow(0, 0, r.seg_length[s]).fill_(1.0f);
-      }
-      const torch::Tensor rows = Long(idx);
-      const torch::Tensor obs = flat_obs.index_select(0, rows).view({L, B, f});
-      const torch::Tensor act = flat_act.index_select(0, rows).view({L, B, n});
-      const torch::Tensor msg = k > 0 ? flat_msg.index_select(0, rows).view({L, B, n}) : torch::Tensor();
-      const torch::Tensor h0 = r.segment_hidden.index_select(0, Long(seg_ids));
-      PolicyOutput out = policy.Forward(obs, h0);
-      const torch::Tensor lp = policy.LogProb(out.logits, act, msg);
-      const torch::Tensor pl = PpoPolicyLoss(lp, flat_lp.index_select(0, rows).view({L, B, n}),
-                                             flat_adv.index_select(0, rows).view({L, B, n}), mask,
-                                             config.clip);
-      const torch::Tensor vl = ValueLoss(critic.Forward(obs, act, msg),
-                                         flat_tgt.index_select(0, rows).view({L, B, n}), mask);
-      const torch::Tensor mim = policy.MimLoss(out, mask);
-      torch::Tensor loss = pl + config.value_coef * vl + mim;
-      std::vector<BcSegment> bc_segs;
-      torch::Tensor bc_final;
-      if (config.combined && config.bc_weight > 0 && bc) {
-        const torch::Tensor bl = BcLoss(config.bc_minibatch, &bc_segs, &bc_final);
-        loss = loss + config.bc_weight * bl;
-        m->bc_loss += bl.item<double>();
-      }
-      ZeroGrad();
-      loss.backward();
-      Step();
-      if (!bc_segs.empty()) {
-        CarryBcHidden(bc_segs, config.q3_bc_hidden_from_ppo ? out.hidden.detach() : bc_final);
-      }
-      m->policy_loss += pl.item<double>();
-      m->value_loss += vl.item<double>();
-      m->mim_loss += mim.item<double>();
-      ++m->updates;
+      PpoUpdate(r, GatherSegments(r, order.data() + g, B), adv, targets, m);
     }
   }
   if (m->updates > 0) {

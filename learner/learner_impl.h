@@ -34,6 +34,16 @@ struct PackedRollout {
   std::vector<int64_t> seg_env, seg_start, seg_length;
 };
 
+// A minibatch of segments: rows into the flattened [T * E] rollout, time-major [L, B].
+struct SegmentBatch {
+  int64_t L = 0, B = 0;
+  torch::Tensor rows;      // [L * B] int64
+  torch::Tensor mask;      // [L, B], 1 = real step
+  torch::Tensor segments;  // [B] int64 segment ids (for the stored hidden states)
+};
+
+SegmentBatch GatherSegments(const PackedRollout& r, const int64_t* segments, int64_t batch);
+
 struct Learner::Impl {
   Impl(const TrainerConfig& config, std::shared_ptr<const envs::EnvSpec> spec);
 
@@ -61,6 +71,8 @@ struct Learner::Impl {
   torch::Tensor TrainingRewards(const PackedRollout& r);
   void UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m);
   void PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards, IterationMetrics* m);
+  void PpoUpdate(const PackedRollout& r, const SegmentBatch& mb, const torch::Tensor& advantages,
+                 const torch::Tensor& targets, IterationMetrics* m);
   // One BC minibatch loss (its hidden-state carry is applied after the step by the caller via
   // the returned closure data); `ppo_hidden` is used only for quirk Q3.
   torch::Tensor BcLoss(int batch, std::vector<BcSegment>* segs, torch::Tensor* final_hidden);
