@@ -87,6 +87,9 @@ class Run {
   Status SaveState();
   Status WriteCsv();
   void Progress(const IterationMetrics& m, double eval);
+  StatusOr<IterationMetrics> Step();
+  std::string CsvRow(const IterationMetrics& m, bool eval, double score, double win);
+  StatusOr<TrainSummary> Finish();
   proto::CheckpointManifest Manifest() const;
   double Wall() const { return wall_before_ + std::chrono::duration<double>(Clock::now() - start_).count(); }
 
@@ -243,57 +246,40 @@ void Run::Progress(const IterationMetrics& m, double eval) {
                eval >= 0 ? Fmt(eval).c_str() : "-", best_, static_cast<long long>(best_iteration_));
 }
 
-StatusOr<TrainSummary> Run::Go() {
-  RETURN_IF_ERROR(Setup());
-  const bool offline = config_.method == Method::kBcDc;
-  if (learner_->iteration() == 0) {
-    double score = 0, win = 0;
-    RETURN_IF_ERROR(Evaluate(0, &score, &win));
-    summary_.initial_eval = score;
-    csv_rows_.push_back("0,0,0,0,,,,,,,,,,," + Fmt(score) + "," + Fmt(win) + ",,,,");
-    if (options_.progress) std::fprintf(stderr, "it    0 | untrained policy: eval %.3f\n", score);
+// One iteration (rollout + update, or one BC epoch), timed.
+StatusOr<IterationMetrics> Run::Step() {
+  IterationMetrics m;
+  const auto t0 = Clock::now();
+  if (config_.method == Method::kBcDc) {
+    m = learner_->RunBcEpoch();
+  } else {
+    const auto chunks = worker_->Collect(config_.rollout_steps);
+    const double rollout = std::chrono::duration<double>(Clock::now() - t0).count();
+    m = learner_->RunIteration(chunks);
+    m.rollout_seconds = rollout;
+    RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
   }
-  int64_t done_here = 0;
-  while (learner_->iteration() < config_.iterations) {
-    IterationMetrics m;
-    const auto t0 = Clock::now();
-    if (offline) {
-      m = learner_->RunBcEpoch();
-    } else {
-      const auto chunks = worker_->Collect(config_.rollout_steps);
-      const double rollout = std::chrono::duration<double>(Clock::now() - t0).count();
-      m = learner_->RunIteration(chunks);
-      m.rollout_seconds = rollout;
-      RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
-    }
-    m.seconds = std::chrono::duration<double>(Clock::now() - t0).count();  // rollout + update
-    env_steps_ += m.env_steps;
-    const int64_t it = learner_->iteration();
-    double score = -1, win = -1;
-    const bool eval = it % config_.eval_every == 0 || it == config_.iterations;
-    if (eval) RETURN_IF_ERROR(Evaluate(it, &score, &win));
-    std::ostringstream row;
-    row << it << "," << env_steps_ << "," << Fmt(Wall()) << "," << Fmt(m.seconds) << ","
-        << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << "," << Fmt(m.bc_loss) << ","
-        << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << "," << Fmt(m.expert_prob) << ","
-        << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << "," << Fmt(m.rollout_length) << ","
-        << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "") << "," << (eval ? Fmt(win) : "")
-        << "," << Fmt(m.rollout_seconds) << "," << Fmt(m.reward_seconds) << ","
-        << Fmt(m.discriminator_seconds) << "," << Fmt(m.ppo_seconds);
-    csv_rows_.push_back(row.str());
-    RETURN_IF_ERROR(WriteCsv());
-    Progress(m, score);
-    ++done_here;
-    const bool stop = options_.stop_after > 0 && done_here >= options_.stop_after;
-    if (eval || stop) RETURN_IF_ERROR(SaveState());
-    if (stop && learner_->iteration() < config_.iterations) {
-      summary_.iterations = learner_->iteration();
-      summary_.env_steps = env_steps_;
-      return summary_;
-    }
-  }
+  m.seconds = std::chrono::duration<double>(Clock::now() - t0).count();  // rollout + update
+  env_steps_ += m.env_steps;
+  return m;
+}
+
+std::string Run::CsvRow(const IterationMetrics& m, bool eval, double score, double win) {
+  std::ostringstream row;
+  row << learner_->iteration() << "," << env_steps_ << "," << Fmt(Wall()) << ","
+      << Fmt(m.seconds) << "," << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << ","
+      << Fmt(m.bc_loss) << "," << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << ","
+      << Fmt(m.expert_prob) << "," << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << ","
+      << Fmt(m.rollout_length) << "," << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "")
+      << "," << (eval ? Fmt(win) : "") << "," << Fmt(m.rollout_seconds) << ","
+      << Fmt(m.reward_seconds) << "," << Fmt(m.discriminator_seconds) << ","
+      << Fmt(m.ppo_seconds);
+  return row.str();
+}
+
+// The final protocol (§8.4) on the best checkpoint, then summary.json.
+StatusOr<TrainSummary> Run::Finish() {
   RETURN_IF_ERROR(WriteCsv());
-  // Final protocol (§8.4) on the best checkpoint.
   ASSIGN_OR_RETURN(FlatWeights best, ReadWeightsFile(dir_ + "/best/weights.bin"));
   RETURN_IF_ERROR(evaluator_->SetWeights(best));
   const ProtocolResult p = evaluator_->RunProtocol(config_.eval_episodes, config_.final_repeats,
@@ -311,6 +297,39 @@ StatusOr<TrainSummary> Run::Go() {
   summary_.best_iteration = best_iteration_;
   RETURN_IF_ERROR(WriteFileAtomically(dir_ + "/summary.json", SummaryJson(summary_) + "\n"));
   return summary_;
+}
+
+// Steps: set up (or restore), evaluate the untrained policy, then per iteration: train,
+// evaluate every eval_every, append the metrics row, save the resume state at evaluations;
+// finally the §8.4 protocol.
+StatusOr<TrainSummary> Run::Go() {
+  RETURN_IF_ERROR(Setup());
+  if (learner_->iteration() == 0) {
+    double score = 0, win = 0;
+    RETURN_IF_ERROR(Evaluate(0, &score, &win));
+    summary_.initial_eval = score;
+    csv_rows_.push_back("0,0,0,0,,,,,,,,,,," + Fmt(score) + "," + Fmt(win) + ",,,,");
+    if (options_.progress) std::fprintf(stderr, "it    0 | untrained policy: eval %.3f\n", score);
+  }
+  int64_t done_here = 0;
+  while (learner_->iteration() < config_.iterations) {
+    ASSIGN_OR_RETURN(IterationMetrics m, Step());
+    const int64_t it = learner_->iteration();
+    double score = -1, win = -1;
+    const bool eval = it % config_.eval_every == 0 || it == config_.iterations;
+    if (eval) RETURN_IF_ERROR(Evaluate(it, &score, &win));
+    csv_rows_.push_back(CsvRow(m, eval, score, win));
+    RETURN_IF_ERROR(WriteCsv());
+    Progress(m, score);
+    const bool stop = options_.stop_after > 0 && ++done_here >= options_.stop_after;
+    if (eval || stop) RETURN_IF_ERROR(SaveState());
+    if (stop && learner_->iteration() < config_.iterations) {
+      summary_.iterations = learner_->iteration();
+      summary_.env_steps = env_steps_;
+      return summary_;
+    }
+  }
+  return Finish();
 }
 
 }  // namespace
