@@ -118,3 +118,32 @@ TEST(Json, EscapesAndFormats) {
 
 }  // namespace
 }  // namespace mixture
+
+namespace mixture {
+namespace {
+
+// Every shipped config parses as the message its name says (train_* / demos_*).
+TEST(Configs, ShippedConfigsParse) {
+  int checked = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(MIXTURE_SOURCE_DIR "/configs")) {
+    const std::string name = entry.path().filename().string();
+    if (entry.path().extension() != ".pbtxt") continue;
+    Status st;
+    if (name.rfind("train_", 0) == 0) {
+      proto::TrainConfig config;
+      st = LoadTextProto(entry.path().string(), &config);
+      EXPECT_TRUE(config.has_preset()) << name;
+    } else if (name.rfind("demos_", 0) == 0) {
+      proto::DemoGenConfig config;
+      st = LoadTextProto(entry.path().string(), &config);
+    } else {
+      ADD_FAILURE() << name << ": config names start with train_ or demos_";
+    }
+    EXPECT_TRUE(st.ok()) << st.ToString();
+    ++checked;
+  }
+  EXPECT_GE(checked, 2);
+}
+
+}  // namespace
+}  // namespace mixture
