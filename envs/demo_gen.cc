@@ -26,7 +26,7 @@ StatusOr<proto::DemoEpisode> PlayEpisode(Env& env, Heuristic& expert, uint64_t s
   const EnvSpec& spec = env.spec();
   const int n = spec.num_agents();
   env.Reset(seed);
-  expert.Reset(seed);
+  expert.Reset(Rng::DeriveSeed(seed, 2));  // an independent stream, as in envs stats
   proto::DemoEpisode episode;
   std::vector<float> rewards(n);
   StepResult result;

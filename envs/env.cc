@@ -71,14 +71,17 @@ void Env::DrawDistinctCells(int count, Cell* out) {
 }
 
 void Env::Observe(float* out) const {
-  const float scale = m_ > 1 ? 2.0f / static_cast<float>(m_ - 1) : 0.0f;
+  // pos = 2c/(m-1) - 1 computed in double and rounded once, as the reference does.
+  auto coord = [this](int c) {
+    return m_ > 1 ? static_cast<float>(static_cast<double>(c) / (m_ - 1) * 2.0 - 1.0) : 0.0f;
+  };
   const int window = 2 * v_ + 1;
   const int channels = spec_->channels;
   const size_t layer = static_cast<size_t>(padded_) * padded_;
   for (int i = 0; i < spec_->num_agents(); ++i) {
     const Cell p = pos_[i];
-    *out++ = static_cast<float>(p.x) * scale - 1.0f;
-    *out++ = static_cast<float>(p.y) * scale - 1.0f;
+    *out++ = coord(p.x);
+    *out++ = coord(p.y);
     if (spec_->class_of(i).blind) continue;
     for (int c = 0; c < channels; ++c) {
       const uint8_t* base = grid_.data() + c * layer;

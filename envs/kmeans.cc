@@ -210,7 +210,7 @@ Status AddHeuristicComm(const EnvSpec& spec, std::vector<proto::DemoEpisode>* ep
     const std::vector<float> features = ClassFeatures(spec, *episodes, cls, &rows);
     KMeansOptions options;
     options.num_clusters = kCommSize;
-    options.seed = Rng::DeriveSeed(seed, cls);
+    options.seed = Rng::DeriveSeed(Rng::DeriveSeed(seed, 0x6b6d65616e73ull), cls);  // not an episode's
     const KMeansResult km = KMeans(features.data(), rows, 2 * spec.classes[cls].obs_size, options);
     int64_t row = 0;
     for (auto& e : *episodes) {

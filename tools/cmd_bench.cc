@@ -66,7 +66,7 @@ double HeuristicRate(std::shared_ptr<const envs::EnvSpec> spec, double seconds) 
   const auto start = Clock::now();
   while (Elapsed(start) < seconds) {
     env->Reset(episode);
-    heuristic->Reset(episode++);
+    heuristic->Reset(Rng::DeriveSeed(episode++, 2));
     envs::StepResult r;
     while (!r.done) {
       env->Observe(obs.data());
