@@ -12,6 +12,7 @@
 #include "common/file_util.h"
 #include "common/rng.h"
 #include "envs/env.h"
+#include "tests/envs/test_episodes.h"
 
 namespace mixture::envs {
 namespace {
@@ -25,35 +26,7 @@ std::shared_ptr<const EnvSpec> Spec(const std::string& preset) {
   return *spec;
 }
 
-// Episodes of uniformly random actions (the demo format does not care who acted).
-std::vector<DemoEpisode> RandomEpisodes(std::shared_ptr<const EnvSpec> spec, int count,
-                                        uint64_t seed, bool with_messages = false) {
-  std::unique_ptr<Env> env = MakeEnv(spec);
-  Rng rng(seed);
-  std::vector<DemoEpisode> out;
-  const int n = spec->num_agents();
-  std::vector<float> obs(spec->total_obs_size), rewards(n);
-  std::vector<int32_t> actions(n);
-  for (int k = 0; k < count; ++k) {
-    env->Reset(Rng::DeriveSeed(seed, k));
-    DemoEpisode e;
-    StepResult r;
-    while (!r.done) {
-      env->Observe(obs.data());
-      for (float v : obs) e.add_obs(v);
-      for (int i = 0; i < n; ++i) {
-        actions[i] = static_cast<int32_t>(rng.UniformInt(spec->num_actions(i)));
-        e.add_actions(actions[i]);
-        if (with_messages) e.add_messages(static_cast<int32_t>(rng.UniformInt(kCommSize)));
-      }
-      r = env->Step(actions.data(), rewards.data());
-      e.set_length(e.length() + 1);
-    }
-    e.set_won(r.won);
-    out.push_back(std::move(e));
-  }
-  return out;
-}
+using testing_util::RandomEpisodes;
 
 // Hand-rolled encoder of the documented layout, without any validation, so tests can build
 // files whose records are intact (good CRCs) but whose content is wrong.

@@ -13,6 +13,7 @@
 #include "common/rng.h"
 #include "envs/env.h"
 #include "envs/fire_commander.h"
+#include "tests/envs/test_episodes.h"
 
 namespace mixture::envs {
 namespace {
@@ -140,21 +141,8 @@ TEST(FireCommanderHeuristicTest, FarBetterThanRandomOnEasyAndMedium) {
 // Runs one episode and returns every team action taken.
 std::vector<int32_t> Trajectory(const std::string& preset, uint64_t env_seed, uint64_t seed) {
   auto spec = Spec(preset);
-  auto env = MakeEnv(spec);
   auto expert = MakeFireCommanderHeuristic(spec);
-  env->Reset(env_seed);
-  expert->Reset(seed);
-  std::vector<float> obs(spec->total_obs_size);
-  std::vector<int32_t> actions(spec->num_agents()), all;
-  std::vector<float> rewards(spec->num_agents());
-  StepResult r;
-  while (!r.done) {
-    env->Observe(obs.data());
-    expert->Act(obs.data(), actions.data());
-    all.insert(all.end(), actions.begin(), actions.end());
-    r = env->Step(actions.data(), rewards.data());
-  }
-  return all;
+  return testing_util::HeuristicActions(spec, *expert, env_seed, seed);
 }
 
 TEST(FireCommanderHeuristicTest, SameSeedSameActions) {

@@ -10,6 +10,7 @@
 #include "envs/env.h"
 #include "envs/heuristic.h"
 #include "envs/predator_prey.h"
+#include "tests/envs/test_episodes.h"
 
 namespace mixture::envs {
 namespace {
@@ -100,22 +101,8 @@ INSTANTIATE_TEST_SUITE_P(Presets, HeuristicPresetTest,
 // Actions of one full episode.
 std::vector<int32_t> Trajectory(const std::string& preset, uint64_t heuristic_seed) {
   const auto spec = Spec(preset);
-  auto env = MakeEnv(spec);
   auto expert = MakeHeuristic(spec);
-  env->Reset(99);
-  expert->Reset(heuristic_seed);
-  std::vector<float> obs(spec->total_obs_size);
-  std::vector<int32_t> actions(spec->num_agents());
-  std::vector<float> rewards(spec->num_agents());
-  std::vector<int32_t> all;
-  StepResult r;
-  while (!r.done) {
-    env->Observe(obs.data());
-    expert->Act(obs.data(), actions.data());
-    all.insert(all.end(), actions.begin(), actions.end());
-    r = env->Step(actions.data(), rewards.data());
-  }
-  return all;
+  return testing_util::HeuristicActions(spec, *expert, 99, heuristic_seed);
 }
 
 TEST(HeuristicPpTest, DeterministicForTheSameSeed) {

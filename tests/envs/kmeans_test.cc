@@ -7,6 +7,7 @@
 #include "common/rng.h"
 #include "envs/env.h"
 #include "envs/vector_env.h"
+#include "tests/envs/test_episodes.h"
 
 namespace mixture::envs {
 namespace {
@@ -118,32 +119,7 @@ std::shared_ptr<const EnvSpec> Spec(const std::string& preset) {
   return *spec;
 }
 
-// Random-action episodes recorded from a single env.
-std::vector<DemoEpisode> RandomEpisodes(std::shared_ptr<const EnvSpec> spec, int count,
-                                        uint64_t seed) {
-  std::unique_ptr<Env> env = MakeEnv(spec);
-  Rng rng(seed);
-  const int n = spec->num_agents();
-  std::vector<float> obs(spec->total_obs_size), rewards(n);
-  std::vector<int32_t> actions(n);
-  std::vector<DemoEpisode> out;
-  for (int k = 0; k < count; ++k) {
-    env->Reset(Rng::DeriveSeed(seed, k));
-    DemoEpisode e;
-    StepResult r;
-    while (!r.done) {
-      env->Observe(obs.data());
-      for (float v : obs) e.add_obs(v);
-      for (int i = 0; i < n; ++i) actions[i] = rng.UniformInt(spec->num_actions(i));
-      for (int32_t a : actions) e.add_actions(a);
-      r = env->Step(actions.data(), rewards.data());
-      e.set_length(e.length() + 1);
-    }
-    e.set_won(r.won);
-    out.push_back(std::move(e));
-  }
-  return out;
-}
+using testing_util::RandomEpisodes;
 
 TEST(AddHeuristicCommTest, MessagesHaveTheRightShapeAndRange) {
   for (const char* preset : {"pp_easy", "pcp_medium", "fc_easy"}) {
