@@ -24,6 +24,7 @@ find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(Torch REQUIRED)
+find_package(CycloneDDS REQUIRED)
 
 # Warnings apply to our own targets only; third-party headers come in as system includes.
 function(mixture_target_defaults target)
@@ -31,9 +32,12 @@ function(mixture_target_defaults target)
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 endfunction()
 
+add_subdirectory(idl)
 add_subdirectory(common)
 add_subdirectory(envs)
 add_subdirectory(learner)
+add_subdirectory(actor)
+add_subdirectory(replay)
 add_subdirectory(tools)
 
 if(MIXTURE_BUILD_TESTS)

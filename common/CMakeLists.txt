@@ -8,3 +8,8 @@ protobuf_generate_cpp(MIXTURE_PROTO_SRCS MIXTURE_PROTO_HDRS
 add_library(mixture_proto STATIC ${MIXTURE_PROTO_SRCS})
 target_include_directories(mixture_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(mixture_proto PUBLIC protobuf::libprotobuf)
+
+# The DDS layer: RAII wrapper, message conversion / validation, run plumbing.
+add_library(mixture_dds STATIC dds.cc messages.cc runtime.cc)
+mixture_target_defaults(mixture_dds)
+target_link_libraries(mixture_dds PUBLIC mixture_idl mixture_envs mixture_common)

@@ -52,6 +52,9 @@ inline Status InternalError(std::string m) { return Status(StatusCode::kInternal
 inline Status UnavailableError(std::string m) {
   return Status(StatusCode::kUnavailable, std::move(m));
 }
+inline Status DeadlineExceededError(std::string m) {
+  return Status(StatusCode::kDeadlineExceeded, std::move(m));
+}
 
 // Holds either a value or a non-OK Status. Accessing the value of an error aborts.
 template <typename T>

@@ -4,5 +4,5 @@ file(GLOB MIXTURE_LEARNER_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.c
 if(MIXTURE_LEARNER_SRCS)
   add_library(mixture_learner STATIC ${MIXTURE_LEARNER_SRCS})
   mixture_target_defaults(mixture_learner)
-  target_link_libraries(mixture_learner PUBLIC mixture_envs ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
+  target_link_libraries(mixture_learner PUBLIC mixture_envs mixture_dds ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 endif()

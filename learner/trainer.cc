@@ -36,29 +36,10 @@ constexpr char kCsvHeader[] =
     "eval_steps_to_win,eval_win_rate,rollout_seconds,reward_seconds,discriminator_seconds,"
     "ppo_seconds";
 
-bool NeedsDemos(const TrainerConfig& c) {
-  return c.model.discriminator != DiscriminatorKind::kNone || c.method == Method::kBcDc ||
-         (c.combined && c.bc_weight > 0);
-}
-
-// Loads the configured demo file, or generates heuristic demos into the run directory once.
 StatusOr<envs::Demonstrations> LoadDemos(const TrainerConfig& c,
                                          std::shared_ptr<const envs::EnvSpec> spec,
                                          const std::string& dir) {
-  const bool comm = c.model.comm_size > 0;
-  std::string path = c.demo_file;
-  if (path.empty()) {
-    path = dir + (comm ? "/demos_comm.demo" : "/demos.demo");
-    if (!std::filesystem::exists(path)) {
-      LOG_INFO("generating {} heuristic demonstration steps for {}{}", c.demo_steps, c.preset,
-               comm ? " with K-means messages" : "");
-      ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, c.demo_steps, c.seed));
-      auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", c.seed,
-                                         comm ? envs::kCommSize : 0);
-      if (comm) RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, c.seed));
-      RETURN_IF_ERROR(envs::WriteDemoFile(path, header, episodes));
-    }
-  }
+  ASSIGN_OR_RETURN(std::string path, PrepareDemoFile(c, spec, dir));
   return envs::ReadDemoFile(path, spec.get());
 }
 
@@ -333,6 +314,61 @@ StatusOr<TrainSummary> Run::Go() {
 }
 
 }  // namespace
+
+bool NeedsDemos(const TrainerConfig& c) {
+  return c.model.discriminator != DiscriminatorKind::kNone || c.method == Method::kBcDc ||
+         (c.combined && c.bc_weight > 0);
+}
+
+StatusOr<std::string> PrepareDemoFile(const TrainerConfig& c,
+                                      std::shared_ptr<const envs::EnvSpec> spec,
+                                      const std::string& dir) {
+  const bool comm = c.model.comm_size > 0;
+  if (!c.demo_file.empty()) return c.demo_file;
+  const std::string path = dir + (comm ? "/demos_comm.demo" : "/demos.demo");
+  if (!std::filesystem::exists(path)) {
+    LOG_INFO("generating {} heuristic demonstration steps for {}{}", c.demo_steps, c.preset,
+             comm ? " with K-means messages" : "");
+    ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, c.demo_steps, c.seed));
+    auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", c.seed,
+                                       comm ? envs::kCommSize : 0);
+    if (comm) RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, c.seed));
+    RETURN_IF_ERROR(envs::WriteDemoFile(path, header, episodes));
+  }
+  return path;
+}
+
+Status WriteRunConfig(const TrainerConfig& config, const std::string& dir) {
+  proto::TrainConfig resolved;
+  ToProto(config, &resolved);
+  return WriteFileAtomically(dir + "/config.pbtxt", TextOf(resolved));
+}
+
+StatusOr<TrainerConfig> LoadRunConfig(const std::string& path) {
+  proto::TrainConfig file;
+  RETURN_IF_ERROR(LoadTextProto(path, &file));
+  ASSIGN_OR_RETURN(TrainerConfig c, ResolveTrainerConfig(file, "", ""));
+  RETURN_IF_ERROR(ValidateTrainerConfig(c));
+  return c;
+}
+
+StatusOr<TrainSummary> FinishRun(const TrainerConfig& config, const std::string& dir,
+                                 TrainSummary s) {
+  ASSIGN_OR_RETURN(std::shared_ptr<const envs::EnvSpec> spec, envs::MakeEnvSpec(config.preset));
+  ASSIGN_OR_RETURN(FlatWeights best, ReadWeightsFile(dir + "/best/weights.bin"));
+  Evaluator evaluator(spec, config.model);
+  RETURN_IF_ERROR(evaluator.SetWeights(best));
+  const ProtocolResult p = evaluator.RunProtocol(config.eval_episodes, config.final_repeats,
+                                                 Rng::DeriveSeed(config.seed, 90000));
+  s.preset = config.preset;
+  s.method = MethodName(config.method);
+  s.seed = config.seed;
+  s.steps_to_win_mean = p.steps_to_win_mean;
+  s.steps_to_win_std = p.steps_to_win_std;
+  s.win_rate = p.win_rate;
+  RETURN_IF_ERROR(WriteFileAtomically(dir + "/summary.json", SummaryJson(s) + "\n"));
+  return s;
+}
 
 std::string SummaryJson(const TrainSummary& s) {
   JsonObject o;

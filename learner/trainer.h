@@ -11,9 +11,11 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "common/status.h"
+#include "envs/env_spec.h"
 #include "learner/trainer_config.h"
 
 namespace mixture::learner {
@@ -42,6 +44,21 @@ struct TrainOptions {
 };
 
 StatusOr<TrainSummary> Train(const TrainOptions& options);
+
+// Whether the config's method trains on demonstrations.
+bool NeedsDemos(const TrainerConfig& config);
+// The demonstration file of a run: config.demo_file, or heuristic demos generated once into
+// `dir` (demos.demo / demos_comm.demo). Returns its path.
+StatusOr<std::string> PrepareDemoFile(const TrainerConfig& config,
+                                      std::shared_ptr<const envs::EnvSpec> spec,
+                                      const std::string& dir);
+// Writes `config` as dir/config.pbtxt (atomically).
+Status WriteRunConfig(const TrainerConfig& config, const std::string& dir);
+// Loads a run's resolved config (dir/config.pbtxt), or a TrainConfig file.
+StatusOr<TrainerConfig> LoadRunConfig(const std::string& path);
+// The §8.4 protocol on dir/best and dir/summary.json; `summary` carries the run's counters.
+StatusOr<TrainSummary> FinishRun(const TrainerConfig& config, const std::string& dir,
+                                 TrainSummary summary);
 
 // summary.json's text.
 std::string SummaryJson(const TrainSummary& summary);

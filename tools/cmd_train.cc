@@ -23,7 +23,8 @@ struct TrainFlags {
   int iterations = 0, envs = 0, threads = 1, blas_threads = 0;
   uint64_t seed = 0;
   int64_t stop_after = 0;
-  bool quiet = false;
+  bool quiet = false, inprocess = false;
+  DistributedFlags dist;
 };
 
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
@@ -52,6 +53,10 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   }
   options.threads = f.threads;
   options.blas_threads = f.blas_threads;
+  if (!f.inprocess) {
+    if (f.stop_after > 0) return InvalidArgumentError("--stop-after needs --inprocess");
+    return RunDistributedTrain(options, f.dist);
+  }
   ASSIGN_OR_RETURN(learner::TrainSummary s, learner::Train(options));
   if (s.preset.empty()) {
     std::printf("stopped after iteration %lld; continue with --resume %s\n",
@@ -74,6 +79,7 @@ struct EvalFlags {
 };
 
 Status RunEval(const EvalFlags& f) {
+  if (f.checkpoint.empty()) return InvalidArgumentError("give --checkpoint DIR (or --run-id ID --dir DIR for the eval role)");
   learner::SetComputeThreads(1);
   proto::CheckpointManifest manifest;
   RETURN_IF_ERROR(LoadTextProto(f.checkpoint + "/manifest.pbtxt", &manifest));
@@ -107,7 +113,9 @@ Status RunEval(const EvalFlags& f) {
 
 void RegisterTrainCommands(CLI::App& app, Status* result) {
   auto f = std::make_shared<TrainFlags>();
-  auto* train = app.add_subcommand("train", "train a team policy in this process");
+  auto* train = app.add_subcommand(
+      "train", "train a team policy: replay, learner, actors and eval as child processes over DDS "
+               "(--inprocess: everything in this process)");
   std::string presets;
   for (const auto& n : envs::PresetNames()) presets += (presets.empty() ? "" : " ") + n;
   train->add_option("--preset", f->preset, "environment preset: " + presets);
@@ -124,16 +132,26 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--blas-threads", f->blas_threads,
                     "OpenBLAS threads (0 = all cores for hidden >= 128, else 1)")
       ->capture_default_str();
+  train->add_flag("--inprocess", f->inprocess, "single-process trainer (no DDS)");
+  train->add_option("--actors", f->dist.actors, "actor processes")->capture_default_str();
+  train->add_option("--envs-per-actor", f->dist.envs_per_actor, "env copies per actor (0 = num_envs / actors)")
+      ->capture_default_str();
+  train->add_option("--run-id", f->dist.run_id, "run id / DDS partition (default: from --out)");
+  train->add_option("--domain", f->dist.domain, "DDS domain id (-1 = configured default)")->capture_default_str();
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 
   auto e = std::make_shared<EvalFlags>();
   auto* eval = app.add_subcommand("eval", "evaluate a checkpoint with the final protocol (§8.4)");
-  eval->add_option("--checkpoint", e->checkpoint, "checkpoint directory (RUN/best)")->required();
+  eval->add_option("--checkpoint", e->checkpoint, "checkpoint directory (RUN/best)");
   eval->add_option("--episodes", e->episodes, "episodes per repeat")->capture_default_str();
   eval->add_option("--repeats", e->repeats, "repeats")->capture_default_str();
   eval->add_option("--seed", e->seed, "evaluation seed")->capture_default_str();
   eval->add_flag("--json", e->json, "print one JSON object");
-  eval->callback([e, result] { *result = RunEval(*e); });
+  auto eval_role = AddEvalRoleFlags(eval);
+  eval->callback([e, eval_role, result] {
+    if (!eval_role(result)) *result = RunEval(*e);
+  });
+  RegisterRuntimeCommands(app, result);
 }
 
 }  // namespace mixture::tools

@@ -3,9 +3,12 @@
 // a non-OK status as one line and exits non-zero.
 #pragma once
 
+#include <functional>
+
 #include <CLI/CLI.hpp>
 
 #include "common/status.h"
+#include "learner/trainer.h"
 
 namespace mixture::tools {
 
@@ -13,6 +16,19 @@ void RegisterEnvsCommand(CLI::App& app, Status* result);
 void RegisterDemosCommand(CLI::App& app, Status* result);
 void RegisterBenchCommand(CLI::App& app, Status* result);
 void RegisterTrainCommands(CLI::App& app, Status* result);
+// actor, replay, learner, top, plot.
+void RegisterRuntimeCommands(CLI::App& app, Status* result);
+// Adds the role-mode flags (--run-id, --dir, ...) to `eval`; the returned function runs the
+// eval role and returns true when --run-id was given.
+std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval);
+
+// `train` without --inprocess: replay, learner, K actors and eval as child processes.
+struct DistributedFlags {
+  int actors = 2, envs_per_actor = 0, domain = -1;
+  std::string run_id;
+};
+Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags& flags);
+
 // `bench learner`, added under the `bench` subcommand.
 void RegisterLearnerBench(CLI::App* bench, Status* result);
 
