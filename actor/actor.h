@@ -1,0 +1,41 @@
+// The actor role: E env copies stepped with the newest policy (learner::RolloutWorker), each
+// env's whole episodes published as one Trajectory chunk tagged with the policy version. It
+// starts once the first PolicyWeights arrive (transient-local: a late joiner gets the latest
+// at once), picks up newer weights between collections, blocks on the replay's flow control,
+// and stops on Control STOP or SIGINT/SIGTERM.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/runtime.h"
+#include "common/status.h"
+#include "learner/trainer_config.h"
+
+namespace mixture::actor {
+
+struct ActorOptions {
+  dds::RunAddress run;
+  learner::TrainerConfig config;
+  int actor_id = 0;
+  int num_envs = 8;
+  int64_t collect_steps = 512;   // team steps per collection (over all envs)
+  double metrics_period = 1.0;   // seconds
+  int64_t max_chunks = 0;        // stop after publishing this many chunks (0 = no limit)
+};
+
+Status RunActor(const ActorOptions& options);
+
+// The eval role: evaluates the newest weights every `config.eval_every` versions (and the
+// final one) on config.eval_episodes episodes, publishes the result as Metrics, keeps
+// `dir/best/` (strictly better evaluations, written atomically) and `dir/evals.csv`.
+struct EvalServiceOptions {
+  dds::RunAddress run;
+  learner::TrainerConfig config;
+  std::string dir;
+  int eval_id = 0;
+};
+
+Status RunEvalService(const EvalServiceOptions& options);
+
+}  // namespace mixture::actor

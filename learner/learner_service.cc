@@ -1,0 +1,264 @@
+#include "learner/learner_service.h"
+
+#include <chrono>
+#include <filesystem>
+#include <memory>
+#include <vector>
+
+#include <google/protobuf/text_format.h>
+
+#include "checkpoint.pb.h"
+#include "common/file_util.h"
+#include "common/logging.h"
+#include "common/messages.h"
+#include "common/text_proto.h"
+#include "learner/learner.h"
+#include "learner/threads.h"
+#include "learner/trainer.h"
+
+namespace mixture::learner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+class Service {
+ public:
+  explicit Service(const LearnerServiceOptions& o) : o_(o) {}
+  Status Go();
+
+ private:
+  Status Setup();
+  Status Checkpoint();
+  Status PublishWeights();
+  // Sends a request and waits for its batch (repeating the request every request_timeout).
+  Status Request(mixture_msg_Table table, int64_t team_steps,
+                 const std::function<void(const mixture_msg_SampleBatch&)>& on_batch);
+  void PublishMetrics(const IterationMetrics& m, double lag);
+
+  LearnerServiceOptions o_;
+  TrainerConfig c_;
+  std::shared_ptr<const envs::EnvSpec> spec_;
+  envs::Demonstrations demos_;
+  std::unique_ptr<Learner> learner_;
+  std::unique_ptr<dds::Participant> participant_;
+  dds::Writer<mixture_msg_SampleRequest> request_writer_;
+  dds::Writer<mixture_msg_PolicyWeights> weights_writer_;
+  dds::Writer<mixture_msg_Metrics> metrics_writer_;
+  dds::Reader<mixture_msg_SampleBatch> batch_reader_;
+  std::unique_ptr<dds::ControlWatcher> control_;
+  std::unique_ptr<dds::MetricsMessage> metrics_;
+  dds::ChunkShape shape_;
+  dds::DropCounter bad_chunks_{"SampleBatch chunk"};
+  int64_t request_id_ = 0;
+  int64_t env_steps_ = 0;
+  double wall_before_ = 0;
+  Clock::time_point start_ = Clock::now();
+};
+
+Status Service::Setup() {
+  RETURN_IF_ERROR(MakeDirs(o_.dir));
+  proto::CheckpointManifest manifest;
+  if (o_.resume) {
+    RecoverDirectory(o_.dir + "/state");
+    RETURN_IF_ERROR(LoadTextProto(o_.dir + "/state/manifest.pbtxt", &manifest));
+    ASSIGN_OR_RETURN(c_, ResolveTrainerConfig(manifest.config(), "", ""));
+  } else {
+    c_ = o_.config;
+    if (std::filesystem::exists(o_.dir + "/state")) {
+      return FailedPreconditionError(o_.dir + " already holds a learner state (use --resume)");
+    }
+  }
+  RETURN_IF_ERROR(ValidateTrainerConfig(c_));
+  SetComputeThreads(o_.threads, o_.blas_threads > 0 ? o_.blas_threads : DefaultBlasThreads(c_.model.hidden));
+  ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(c_.preset));
+
+  ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
+  ASSIGN_OR_RETURN(request_writer_, dds::Writer<mixture_msg_SampleRequest>::Create(*participant_));
+  ASSIGN_OR_RETURN(weights_writer_, dds::Writer<mixture_msg_PolicyWeights>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(batch_reader_, dds::Reader<mixture_msg_SampleBatch>::Create(*participant_));
+  ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
+  metrics_ = std::make_unique<dds::MetricsMessage>("learner", std::to_string(o_.learner_id));
+
+  if (NeedsDemos(c_)) {
+    demos_.header = envs::MakeDemoHeader(*spec_, proto::DEMO_SOURCE_UNKNOWN, "replay", c_.seed,
+                                         c_.model.comm_size);
+    demos_.header.set_with_comm(c_.model.comm_size > 0);
+    dds::DropCounter bad("Demonstration");
+    RETURN_IF_ERROR(Request(mixture_msg_TABLE_EXPERT, 0, [&](const mixture_msg_SampleBatch& b) {
+      for (uint32_t i = 0; i < b.demos._length; ++i) {
+        auto e = dds::FromMessage(b.demos._buffer[i], demos_.header);
+        if (!e.ok()) { bad.Drop("replay", e.status()); continue; }
+        demos_.header.set_num_steps(demos_.header.num_steps() + e->length());
+        demos_.episodes.push_back(std::move(*e));
+      }
+    }));
+    demos_.header.set_num_episodes(static_cast<int64_t>(demos_.episodes.size()));
+    if (demos_.episodes.empty()) {
+      return FailedPreconditionError("the replay's expert table is empty: start `mixture replay` "
+                                     "with --demos FILE");
+    }
+    LOG_INFO("learner: {} demonstration episodes ({} steps) from the replay",
+             demos_.episodes.size(), demos_.header.num_steps());
+  }
+  ASSIGN_OR_RETURN(learner_, Learner::Create(c_, spec_, NeedsDemos(c_) ? &demos_ : nullptr));
+  if (o_.resume) {
+    RETURN_IF_ERROR(learner_->Load(o_.dir + "/state"));
+    env_steps_ = manifest.env_steps();
+    wall_before_ = manifest.wall_seconds();
+    LOG_INFO("learner: resumed at iteration {} (policy version {})", learner_->iteration(),
+             learner_->version());
+  }
+  const FlatWeights w = learner_->PolicyWeights();
+  shape_ = dds::MakeChunkShape(*spec_, c_.model.comm_size, c_.model.hidden, w.layout_hash);
+  return Status::Ok();
+}
+
+Status Service::Request(mixture_msg_Table table, int64_t team_steps,
+                        const std::function<void(const mixture_msg_SampleBatch&)>& on_batch) {
+  mixture_msg_SampleRequest r{};
+  r.learner_id = o_.learner_id;
+  r.request_id = ++request_id_;
+  r.table = table;
+  r.team_steps = team_steps;
+  r.current_version = learner_ ? learner_->version() : 0;
+  r.min_policy_version = std::max<int64_t>(0, r.current_version - o_.max_policy_lag);
+  Clock::time_point sent = Clock::now() - std::chrono::hours(1);
+  bool done = false;
+  while (!done) {
+    if (control_->Stopped()) return Status(StatusCode::kUnavailable, "stop requested");
+    if (Since(sent) > o_.request_timeout) {
+      if (Since(sent) < 3600) {
+        LOG_INFO("learner: still waiting for {} team steps from the replay (request {})",
+                 team_steps, r.request_id);
+      }
+      RETURN_IF_ERROR(request_writer_.Write(r));
+      sent = Clock::now();
+    }
+    bool ready = false;
+    RETURN_IF_ERROR(batch_reader_.Wait(DDS_MSECS(100), &ready));
+    RETURN_IF_ERROR(batch_reader_
+                        .Take(8, [&](const mixture_msg_SampleBatch& b, const dds::SampleInfo& info) {
+                          if (!info.valid_data || b.learner_id != o_.learner_id ||
+                              b.request_id != r.request_id || done) {
+                            return;
+                          }
+                          on_batch(b);
+                          done = true;
+                        })
+                        .status());
+  }
+  return Status::Ok();
+}
+
+Status Service::PublishWeights() {
+  const FlatWeights w = learner_->PolicyWeights();
+  mixture_msg_PolicyWeights msg;
+  dds::ToMessage(w, learner_->version(), learner_->iteration(), env_steps_, c_.preset, &msg);
+  return weights_writer_.Write(msg);
+}
+
+Status Service::Checkpoint() {
+  const std::string staged = o_.dir + "/state.tmp";
+  std::filesystem::remove_all(staged);
+  RETURN_IF_ERROR(learner_->Save(staged));
+  proto::CheckpointManifest m;
+  m.set_format_version(1);
+  ToProto(c_, m.mutable_config());
+  m.set_iteration(learner_->iteration());
+  m.set_policy_version(learner_->version());
+  m.set_env_steps(env_steps_);
+  m.set_wall_seconds(wall_before_ + Since(start_));
+  m.set_layout_hash(shape_.layout_hash);
+  std::string text;
+  google::protobuf::TextFormat::PrintToString(m, &text);
+  RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", text));
+  return ReplaceDirectory(staged, o_.dir + "/state");
+}
+
+void Service::PublishMetrics(const IterationMetrics& m, double lag) {
+  metrics_->Set("iteration", static_cast<double>(learner_->iteration()))
+      .Set("iterations", c_.iterations)
+      .Set("policy_version", static_cast<double>(learner_->version()))
+      .Set("env_steps", static_cast<double>(env_steps_))
+      .Set("iteration_seconds", m.seconds)
+      .Set("wait_seconds", m.rollout_seconds)
+      .Set("steps_per_second", m.seconds > 0 ? m.env_steps / m.seconds : 0)
+      .Set("policy_loss", m.policy_loss)
+      .Set("value_loss", m.value_loss)
+      .Set("bc_loss", m.bc_loss)
+      .Set("mim_loss", m.mim_loss)
+      .Set("discriminator_loss", m.discriminator_loss)
+      .Set("rollout_length", m.rollout_length)
+      .Set("policy_lag", lag)
+      .Set("dropped_invalid", static_cast<double>(bad_chunks_.total()))
+      .Set("wall_seconds", wall_before_ + Since(start_))
+      .Set("done", learner_->iteration() >= c_.iterations ? 1 : 0);
+  (void)metrics_writer_.Write(metrics_->Build(learner_->iteration()));
+}
+
+Status Service::Go() {
+  RETURN_IF_ERROR(Setup());
+  RETURN_IF_ERROR(PublishWeights());
+  PublishMetrics(IterationMetrics{}, 0);
+  int64_t since_checkpoint = 0;
+  while (learner_->iteration() < c_.iterations) {
+    if (control_->Stopped()) break;
+    const auto t0 = Clock::now();
+    IterationMetrics m;
+    double lag = 0;
+    if (c_.method == Method::kBcDc) {
+      m = learner_->RunBcEpoch();
+    } else {
+      std::vector<TrajectoryChunk> chunks;
+      Status st = Request(mixture_msg_TABLE_ONLINE, c_.rollout_steps, [&](const mixture_msg_SampleBatch& b) {
+        for (uint32_t i = 0; i < b.chunks._length; ++i) {
+          Status v = dds::ValidateTrajectory(b.chunks._buffer[i], shape_);
+          if (!v.ok()) { bad_chunks_.Drop("replay", v); continue; }
+          chunks.push_back(dds::FromMessage(b.chunks._buffer[i]));
+        }
+      });
+      if (st.code() == StatusCode::kUnavailable) break;  // stop requested while waiting
+      RETURN_IF_ERROR(st);
+      if (chunks.empty()) continue;
+      const double wait = Since(t0);
+      for (const auto& ch : chunks) lag = std::max(lag, static_cast<double>(learner_->version() - ch.policy_version));
+      m = learner_->RunIteration(chunks);
+      m.rollout_seconds = wait;
+    }
+    m.seconds = Since(t0);
+    env_steps_ += m.env_steps;
+    RETURN_IF_ERROR(PublishWeights());
+    PublishMetrics(m, lag);
+    if (++since_checkpoint >= o_.checkpoint_every || control_->checkpoint_requested()) {
+      RETURN_IF_ERROR(Checkpoint());
+      since_checkpoint = 0;
+    }
+    LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",
+             learner_->iteration(), c_.iterations, env_steps_, m.seconds, m.rollout_seconds, lag,
+             m.policy_loss, m.bc_loss);
+  }
+  RETURN_IF_ERROR(Checkpoint());
+  PublishMetrics(IterationMetrics{}, 0);
+  LOG_INFO("learner: {} at iteration {} (checkpoint written)",
+           learner_->iteration() >= c_.iterations ? "done" : "stopped", learner_->iteration());
+  // Stay until the weights reached the readers (they are transient-local, but this process
+  // owns them); the orchestrator stops us with Control STOP.
+  while (!control_->Stopped()) {
+    PublishMetrics(IterationMetrics{}, 0);
+    dds_sleepfor(DDS_MSECS(200));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status RunLearnerService(const LearnerServiceOptions& options) {
+  dds::InstallStopSignals();
+  Service s(options);
+  return s.Go();
+}
+
+}  // namespace mixture::learner

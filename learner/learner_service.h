@@ -1,0 +1,32 @@
+// The learner role: asks the replay for the expert table once, then per iteration for
+// config.rollout_steps team steps of the online table (policy versions within
+// max_policy_lag), runs Learner::RunIteration (BC+DC: RunBcEpoch, no actors), publishes the new
+// PolicyWeights (version = iteration count, monotonic across --resume) and its metrics, and
+// checkpoints dir/state every `checkpoint_every` iterations, on Control STOP / SIGTERM and at
+// the end (atomically: a kill -9 leaves the previous checkpoint intact).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "common/runtime.h"
+#include "common/status.h"
+#include "learner/trainer_config.h"
+
+namespace mixture::learner {
+
+struct LearnerServiceOptions {
+  dds::RunAddress run;
+  TrainerConfig config;          // ignored with resume (read from dir/state)
+  std::string dir;               // run directory (state/ lives here)
+  bool resume = false;
+  int checkpoint_every = 10;
+  int64_t max_policy_lag = 1;
+  int learner_id = 0;
+  int threads = 1, blas_threads = 0;
+  double request_timeout = 5.0;  // seconds before a request is repeated
+};
+
+Status RunLearnerService(const LearnerServiceOptions& options);
+
+}  // namespace mixture::learner

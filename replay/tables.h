@@ -1,0 +1,78 @@
+// The replay's two tables (design §2). The online table is a FIFO of trajectory chunks bounded
+// in team steps: inserting past the capacity evicts the oldest chunks, and chunks produced by
+// policies more than `max_policy_lag` versions behind the learner are dropped on sampling.
+// Every eviction and drop is counted. The expert table holds demonstration episodes (the demo
+// file loaded at start plus live Demonstration samples). Neither is thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "demo.pb.h"
+#include "learner/trajectory.h"
+
+namespace mixture::replay {
+
+struct OnlineStats {
+  int64_t inserted_chunks = 0, inserted_steps = 0;
+  int64_t sampled_chunks = 0, sampled_steps = 0;
+  int64_t evicted_chunks = 0, evicted_steps = 0;  // over capacity
+  int64_t stale_chunks = 0, stale_steps = 0;      // older than max_policy_lag
+};
+
+class OnlineTable {
+ public:
+  OnlineTable(int64_t capacity_steps, int64_t max_policy_lag);
+
+  void Insert(learner::TrajectoryChunk chunk);
+  // Drops chunks older than current_version - max_policy_lag.
+  void DropStale(int64_t current_version);
+  // Removes the oldest chunks, each of version >= min_version, until they hold at least
+  // `team_steps` steps; empty (nothing removed) when the table holds fewer.
+  std::vector<learner::TrajectoryChunk> Sample(int64_t team_steps, int64_t min_version);
+
+  int64_t size_steps() const { return steps_; }
+  int64_t size_chunks() const { return static_cast<int64_t>(chunks_.size()); }
+  int64_t capacity_steps() const { return capacity_; }
+  int64_t max_policy_lag() const { return max_lag_; }
+  const OnlineStats& stats() const { return stats_; }
+
+ private:
+  int64_t capacity_, max_lag_;
+  std::deque<learner::TrajectoryChunk> chunks_;
+  int64_t steps_ = 0;
+  OnlineStats stats_;
+};
+
+class ExpertTable {
+ public:
+  void Add(proto::DemoEpisode episode);
+  const std::vector<proto::DemoEpisode>& episodes() const { return episodes_; }
+  int64_t steps() const { return steps_; }
+
+ private:
+  std::vector<proto::DemoEpisode> episodes_;
+  int64_t steps_ = 0;
+};
+
+// Backpressure between actors and the learner: sampling waits until the online table holds
+// `min_fill_steps`; inserting stops (the replay leaves samples in its DDS reader, so reliable
+// flow control blocks the actors) once `max_inserts_per_sample` team steps were inserted since
+// the last sample. Memory stays bounded whatever the actors' speed.
+class RateLimiter {
+ public:
+  RateLimiter(int64_t min_fill_steps, int64_t max_inserts_per_sample);
+  bool CanSample(int64_t fill_steps) const { return fill_steps >= min_fill_; }
+  bool CanInsert() const { return since_sample_ < max_inserts_; }
+  void Inserted(int64_t steps) { since_sample_ += steps; }
+  void Sampled() { since_sample_ = 0; }
+  int64_t inserted_since_sample() const { return since_sample_; }
+
+ private:
+  int64_t min_fill_, max_inserts_;
+  int64_t since_sample_ = 0;
+};
+
+}  // namespace mixture::replay
