@@ -60,7 +60,20 @@ Status RunActor(const ActorOptions& o) {
                         .status());
     if (newest != version) {
       RETURN_IF_ERROR(worker.SetWeights(w, newest));
-      if (version < 0) {
+      if (version != paced_version) {
+      paced_version = version;
+      steps_this_version = 0;
+    }
+    if (version >= 0 && steps_this_version >= budget) {
+      // This version's share is published: wait for the learner's next weights.
+      const auto t0 = Clock::now();
+      bool ready = false;
+      RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(100), &ready));
+      paced += Since(t0);
+      if (metrics_due.Due()) publish_metrics();
+      continue;
+    }
+    if (version < 0) {
         LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o.actor_id, newest, Since(start));
       }
       version = newest;
@@ -69,7 +82,9 @@ Status RunActor(const ActorOptions& o) {
     return changed;
   };
 
-  int64_t seq = 0, steps = 0, chunks = 0;
+  const int64_t budget = o.steps_per_version > 0 ? o.steps_per_version : c.rollout_steps;
+  int64_t seq = 0, steps = 0, chunks = 0, steps_this_version = 0, paced_version = -1;
+  double paced = 0;
   double blocked = 0;
   Clock::time_point wait_log = Clock::now();
   dds::Every metrics_due(o.metrics_period);
@@ -80,6 +95,7 @@ Status RunActor(const ActorOptions& o) {
         .Set("chunks", static_cast<double>(chunks))
         .Set("steps_per_second", wall > 0 ? steps / wall : 0)
         .Set("blocked_seconds", blocked)
+        .Set("paced_seconds", paced)
         .Set("dropped_weights", static_cast<double>(bad_weights.total()))
         .Set("envs", o.num_envs);
     (void)metrics_writer.Write(metrics.Build(chunks));
@@ -88,6 +104,19 @@ Status RunActor(const ActorOptions& o) {
   while (!control->Stopped()) {
     ASSIGN_OR_RETURN(bool changed, take_weights());
     (void)changed;
+    if (version != paced_version) {
+      paced_version = version;
+      steps_this_version = 0;
+    }
+    if (version >= 0 && steps_this_version >= budget) {
+      // This version's share is published: wait for the learner's next weights.
+      const auto t0 = Clock::now();
+      bool ready = false;
+      RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(100), &ready));
+      paced += Since(t0);
+      if (metrics_due.Due()) publish_metrics();
+      continue;
+    }
     if (version < 0) {
       bool ready = false;
       RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(200), &ready));
@@ -112,6 +141,7 @@ Status RunActor(const ActorOptions& o) {
       }
       blocked += Since(t0);
       steps += chunk.length;
+      steps_this_version += chunk.length;
       ++chunks;
       if (metrics_due.Due()) publish_metrics();
     }

@@ -1,8 +1,8 @@
 // The actor role: E env copies stepped with the newest policy (learner::RolloutWorker), each
 // env's whole episodes published as one Trajectory chunk tagged with the policy version. It
 // starts once the first PolicyWeights arrive (transient-local: a late joiner gets the latest
-// at once), picks up newer weights between collections, blocks on the replay's flow control,
-// and stops on Control STOP or SIGINT/SIGTERM.
+// at once), picks up newer weights between collections, publishes at most steps_per_version
+// team steps per policy version (source-side backpressure: it waits for the learner), and stops on Control STOP or SIGINT/SIGTERM.
 #pragma once
 
 #include <cstdint>
@@ -22,6 +22,9 @@ struct ActorOptions {
   int64_t collect_steps = 512;   // team steps per collection (over all envs)
   double metrics_period = 1.0;   // seconds
   int64_t max_chunks = 0;        // stop after publishing this many chunks (0 = no limit)
+  // Team steps published per policy version before waiting for newer weights (the actor's
+  // share of one iteration's data plus slack; 0 = config.rollout_steps).
+  int64_t steps_per_version = 0;
 };
 
 Status RunActor(const ActorOptions& options);

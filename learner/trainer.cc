@@ -366,6 +366,11 @@ StatusOr<TrainSummary> FinishRun(const TrainerConfig& config, const std::string&
   s.steps_to_win_mean = p.steps_to_win_mean;
   s.steps_to_win_std = p.steps_to_win_std;
   s.win_rate = p.win_rate;
+  proto::CheckpointManifest best_manifest;
+  if (LoadTextProto(dir + "/best/manifest.pbtxt", &best_manifest).ok()) {
+    s.best_eval = best_manifest.eval_steps_to_win();
+    s.best_iteration = best_manifest.iteration();
+  }
   RETURN_IF_ERROR(WriteFileAtomically(dir + "/summary.json", SummaryJson(s) + "\n"));
   return s;
 }

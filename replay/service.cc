@@ -59,6 +59,7 @@ Status RunReplay(const ReplayOptions& o) {
   std::map<int32_t, int64_t> answered;       // last request id answered per learner
   std::set<int32_t> live_actors, lost_actors;
   std::map<int32_t, int64_t> last_seq;
+  int64_t throttled_chunks = 0, throttled_steps = 0;
   int64_t lost_events = 0, batches = 0, bytes_in = 0, steps_in = 0, current_version = 0;
   double max_lag_seen = 0;
   const auto start = Clock::now();
@@ -79,7 +80,7 @@ Status RunReplay(const ReplayOptions& o) {
                         })
                         .status());
     // Trajectories, while the rate limiter allows.
-    if (limiter.CanInsert() || online.size_steps() < c.rollout_steps) {
+    {
       ASSIGN_OR_RETURN(int n, traj_reader.Take(32, [&](const mixture_msg_Trajectory& m,
                                                        const dds::SampleInfo& info) {
         if (!info.valid_data) {
@@ -98,6 +99,11 @@ Status RunReplay(const ReplayOptions& o) {
           else LOG_INFO("replay: actor {} joined", m.actor_id);
         }
         last_seq[m.actor_id] = m.seq;
+        if (!limiter.CanInsert() && online.size_steps() >= c.rollout_steps) {
+          ++throttled_chunks;  // the learner is not keeping up: bounded, counted
+          throttled_steps += m.length;
+          return;
+        }
         const int64_t bytes = 4LL * (m.obs._length + m.log_probs._length + m.env_rewards._length +
                                      m.segment_hidden._length + m.actions._length +
                                      m.messages._length) + m.terminals._length;
@@ -181,7 +187,9 @@ Status RunReplay(const ReplayOptions& o) {
           .Set("lost_events", static_cast<double>(lost_events))
           .Set("batches", static_cast<double>(batches))
           .Set("max_policy_lag", max_lag_seen)
-          .Set("backpressure", limiter.CanInsert() ? 0 : 1)
+          .Set("throttled_steps", static_cast<double>(throttled_steps))
+          .Set("throttled_chunks", static_cast<double>(throttled_chunks))
+          .Set("rate_limited", limiter.CanInsert() ? 0 : 1)
           .Set("uptime_seconds", std::chrono::duration<double>(Clock::now() - start).count());
       (void)metrics_writer.Write(metrics.Build(batches));
     }

@@ -57,10 +57,13 @@ class ExpertTable {
   int64_t steps_ = 0;
 };
 
-// Backpressure between actors and the learner: sampling waits until the online table holds
-// `min_fill_steps`; inserting stops (the replay leaves samples in its DDS reader, so reliable
-// flow control blocks the actors) once `max_inserts_per_sample` team steps were inserted since
-// the last sample. Memory stays bounded whatever the actors' speed.
+// Rate limiting between actors and the learner: sampling waits until the online table holds
+// `min_fill_steps`; once `max_inserts_per_sample` team steps were inserted since the last
+// sample, further chunks are refused (the replay counts them as throttled) until the learner
+// samples again. Memory stays bounded whatever the actors' speed. (Leaving samples in the
+// keep-all DDS reader instead stalls every other topic of the replay's participant in
+// Cyclone 0.10 — measured, see docs/protocol.md — so the actors are paced at the source:
+// a bounded number of team steps per policy version.)
 class RateLimiter {
  public:
   RateLimiter(int64_t min_fill_steps, int64_t max_inserts_per_sample);

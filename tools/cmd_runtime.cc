@@ -76,7 +76,7 @@ struct RoleFlags {
   RunFlags run;
   std::string config, preset, method, dir, demos;
   int id = 0, envs = 0, checkpoint_every = 10, threads = 1, blas_threads = 0;
-  int64_t collect_steps = 512, capacity = 0, max_lag = 1, max_inserts = 0, max_chunks = 0;
+  int64_t collect_steps = 512, steps_per_version = 0, capacity = 0, max_lag = 1, max_inserts = 0, max_chunks = 0;
   bool resume = false;
 };
 
@@ -96,6 +96,8 @@ Status RunActorRole(const RoleFlags& f) {
   if (f.collect_steps <= 0) return InvalidArgumentError("--collect-steps must be > 0");
   o.collect_steps = f.collect_steps;
   o.max_chunks = f.max_chunks;
+  if (f.steps_per_version < 0) return InvalidArgumentError("--steps-per-version must be >= 0");
+  o.steps_per_version = f.steps_per_version;
   return actor::RunActor(o);
 }
 
@@ -257,10 +259,15 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   if (options.resume) learner_args.push_back("--resume");
   ASSIGN_OR_RETURN(Child lc, Spawn("learner", with({"learner"}, learner_args), logs));
   children.push_back(lc);
+  // Each actor's share of an iteration plus half again, so that the learner never waits for
+  // the slowest actor's last chunk.
+  const int64_t per_version = actors > 0 ? (3LL * config.rollout_steps / 2 + actors - 1) / actors : 0;
   for (int i = 0; i < actors; ++i) {
     ASSIGN_OR_RETURN(Child ac, Spawn("actor-" + std::to_string(i),
                                      with({"actor"}, {"--config", cfg, "--id", std::to_string(i),
-                                                      "--envs", std::to_string(envs)}), logs));
+                                                      "--envs", std::to_string(envs),
+                                                      "--steps-per-version", std::to_string(per_version)}),
+                                     logs));
     children.push_back(ac);
   }
   ASSIGN_OR_RETURN(Child ec, Spawn("eval", with({"eval"}, {"--dir", dir}), logs));
@@ -601,6 +608,8 @@ void RegisterRuntimeCommands(CLI::App& app, Status* result) {
   actor->add_option("--id", af->id, "actor id (unique within the run)")->capture_default_str();
   actor->add_option("--envs", af->envs, "env copies (0 = the config's num_envs)")->capture_default_str();
   actor->add_option("--collect-steps", af->collect_steps, "team steps per collection")->capture_default_str();
+  actor->add_option("--steps-per-version", af->steps_per_version,
+                    "team steps published per policy version (0 = rollout_steps)")->capture_default_str();
   actor->add_option("--max-chunks", af->max_chunks, "stop after N chunks (0 = until STOP)")->capture_default_str();
   actor->callback([af, result] { *result = RunActorRole(*af); });
 
