@@ -60,20 +60,7 @@ Status RunActor(const ActorOptions& o) {
                         .status());
     if (newest != version) {
       RETURN_IF_ERROR(worker.SetWeights(w, newest));
-      if (version != paced_version) {
-      paced_version = version;
-      steps_this_version = 0;
-    }
-    if (version >= 0 && steps_this_version >= budget) {
-      // This version's share is published: wait for the learner's next weights.
-      const auto t0 = Clock::now();
-      bool ready = false;
-      RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(100), &ready));
-      paced += Since(t0);
-      if (metrics_due.Due()) publish_metrics();
-      continue;
-    }
-    if (version < 0) {
+      if (version < 0) {
         LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o.actor_id, newest, Since(start));
       }
       version = newest;
