@@ -47,18 +47,21 @@ Status RunActor(const ActorOptions& o) {
     bool changed = false;
     learner::FlatWeights w;
     int64_t newest = version;
+    bool fresh = false;
     RETURN_IF_ERROR(weights_reader
                         .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
                           if (!info.valid_data) return;
                           Status st = dds::ValidateWeights(m, layout.layout_hash, layout.num_values);
                           if (!st.ok()) return bad_weights.Drop("learner", st);
-                          if (m.version <= newest) return;
+                          // The newest sample wins; a lower version than ours means the
+                          // learner was restarted from its checkpoint: follow it.
                           newest = m.version;
+                          fresh = true;
                           w.layout_hash = m.layout_hash;
                           w.values = dds::CopyOut<float>(m.values);
                         })
                         .status());
-    if (newest != version) {
+    if (fresh && newest != version) {
       RETURN_IF_ERROR(worker.SetWeights(w, newest));
       if (version < 0) {
         LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o.actor_id, newest, Since(start));

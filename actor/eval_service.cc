@@ -83,7 +83,6 @@ Status RunEvalService(const EvalServiceOptions& o) {
                           if (!info.valid_data) return;
                           Status st = dds::ValidateWeights(m, layout.layout_hash, layout.num_values);
                           if (!st.ok()) return bad.Drop("learner", st);
-                          if (m.version <= version) return;
                           version = m.version;
                           iteration = m.iteration;
                           env_steps = m.env_steps;
@@ -91,6 +90,10 @@ Status RunEvalService(const EvalServiceOptions& o) {
                           w.values = dds::CopyOut<float>(m.values);
                         })
                         .status());
+    if (version >= 0 && version < evaluated_version) {
+      last_eval = -1;  // the learner restarted from an older checkpoint
+      evaluated_version = version - 1;
+    }
     const bool due = version >= 0 && version > evaluated_version &&
                      (last_eval < 0 || version >= last_eval + c.eval_every ||
                       iteration >= c.iterations || version % c.eval_every == 0);

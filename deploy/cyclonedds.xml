@@ -11,6 +11,8 @@
       <FragmentSize>63000B</FragmentSize>
     </General>
     <Discovery>
+      <!-- A killed process's readers and writers are declared gone after this long. -->
+      <LeaseDuration>2s</LeaseDuration>
       <ParticipantIndex>auto</ParticipantIndex>
       <MaxAutoParticipantIndex>100</MaxAutoParticipantIndex>
       <Peers>

@@ -230,12 +230,14 @@ Status Service::Go() {
     }
     m.seconds = Since(t0);
     env_steps_ += m.env_steps;
-    RETURN_IF_ERROR(PublishWeights());
-    PublishMetrics(m, lag);
+    // Checkpoint before publishing: no version is ever seen outside that a restarted learner
+    // (checkpoint_every = 1) would not continue from.
     if (++since_checkpoint >= o_.checkpoint_every || control_->checkpoint_requested()) {
       RETURN_IF_ERROR(Checkpoint());
       since_checkpoint = 0;
     }
+    RETURN_IF_ERROR(PublishWeights());
+    PublishMetrics(m, lag);
     LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",
              learner_->iteration(), c_.iterations, env_steps_, m.seconds, m.rollout_seconds, lag,
              m.policy_loss, m.bc_loss);

@@ -2,8 +2,8 @@
 // config.rollout_steps team steps of the online table (policy versions within
 // max_policy_lag), runs Learner::RunIteration (BC+DC: RunBcEpoch, no actors), publishes the new
 // PolicyWeights (version = iteration count, monotonic across --resume) and its metrics, and
-// checkpoints dir/state every `checkpoint_every` iterations, on Control STOP / SIGTERM and at
-// the end (atomically: a kill -9 leaves the previous checkpoint intact).
+// checkpoints dir/state every `checkpoint_every` iterations (before publishing the weights),
+// on Control STOP / SIGTERM and at the end (atomically: a kill -9 leaves the previous checkpoint intact).
 #pragma once
 
 #include <cstdint>
@@ -20,7 +20,7 @@ struct LearnerServiceOptions {
   TrainerConfig config;          // ignored with resume (read from dir/state)
   std::string dir;               // run directory (state/ lives here)
   bool resume = false;
-  int checkpoint_every = 10;
+  int checkpoint_every = 1;       // iterations between checkpoints (written before publishing)
   int64_t max_policy_lag = 1;
   int learner_id = 0;
   int threads = 1, blas_threads = 0;

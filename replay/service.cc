@@ -144,7 +144,7 @@ Status RunReplay(const ReplayOptions& o) {
         batch.demos._buffer = demo_msgs.data();
         batch.demos._length = batch.demos._maximum = static_cast<uint32_t>(demo_msgs.size());
       } else {
-        current_version = std::max(current_version, r.current_version);
+        current_version = r.current_version;  // follows a learner restarted from a checkpoint
         online.DropStale(current_version);
         if (!limiter.CanSample(online.size_steps())) continue;
         chunks = online.Sample(r.team_steps, r.min_policy_version);
