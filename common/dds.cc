@@ -18,8 +18,9 @@ QosPtr TopicQos(Topic topic) {
   dds_qos_t* qos = q.get();
   switch (topic) {
     case Topic::kTrajectory:
-      // Reliable keep-all with bounded resources: a slow replay blocks the actors' writes
-      // (DDS flow control is the backpressure); never best-effort for trajectories.
+      // Reliable keep-all, never best-effort for trajectories. The replay always drains its
+      // reader (a full keep-all reader stalls the participant's other topics in Cyclone
+      // 0.10); backpressure is the actors' per-version pacing (docs/protocol.md).
       dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(1));
       dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
       dds_qset_resource_limits(qos, 256, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);

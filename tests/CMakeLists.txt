@@ -26,3 +26,16 @@ mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
 target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
 add_dependencies(cli_test mixture)
 target_compile_definitions(common_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Distributed runtime: real DDS on loopback, child processes of `mixture` and dds_echo.
+add_executable(dds_echo runtime/dds_echo.cc)
+mixture_target_defaults(dds_echo)
+target_link_libraries(dds_echo PRIVATE mixture_dds)
+mixture_add_folder_tests(runtime mixture_replay mixture_actor)
+foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test)
+  if(TARGET ${t})
+    target_compile_definitions(${t} PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"
+      DDS_ECHO_BIN="$<TARGET_FILE:dds_echo>" MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    add_dependencies(${t} mixture dds_echo)
+  endif()
+endforeach()

@@ -1,0 +1,228 @@
+// The distributed runtime end to end, with real processes on loopback DDS: a pp_easy run with
+// replay + learner + 2 actors learns; actors and the learner survive kill -9; a foreign
+// writer's malformed or oversized samples are dropped and counted; two runs on one domain
+// never see each other's samples.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "checkpoint.pb.h"
+#include "common/file_util.h"
+#include "common/text_proto.h"
+#include "envs/policy_stats.h"
+#include "learner/policy_layout.h"
+#include "learner/trainer.h"
+#include "tests/runtime/dds_test_util.h"
+
+namespace mixture {
+namespace {
+
+using testing::MetricsWatch;
+using testing::Process;
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+double JsonNumber(const std::string& json, const std::string& key) {
+  std::smatch m;
+  if (!std::regex_search(json, m, std::regex("\"" + key + "\": ([-0-9.e+]+)"))) return NAN;
+  return std::stod(m[1]);
+}
+
+// A run directory with config.pbtxt and demos for pp_easy MixTURE.
+struct RunDir {
+  std::string dir, config, demos;
+  learner::TrainerConfig c;
+  static RunDir Make(const std::string& name, int iterations) {
+    RunDir r;
+    r.dir = testing::TempDir(name);
+    r.c = *learner::ReferenceTrainerConfig("pp_easy", learner::Method::kMixture);
+    r.c.iterations = iterations;
+    r.c.eval_episodes = 20;
+    r.c.final_repeats = 2;
+    r.c.demo_steps = 3000;
+    auto spec = *envs::MakeEnvSpec("pp_easy");
+    EXPECT_TRUE(learner::WriteRunConfig(r.c, r.dir).ok());
+    auto demos = learner::PrepareDemoFile(r.c, spec, r.dir);
+    EXPECT_TRUE(demos.ok());
+    r.config = r.dir + "/config.pbtxt";
+    r.demos = *demos;
+    return r;
+  }
+};
+
+std::vector<std::string> RunArgs(const std::string& role, const std::string& run,
+                                 std::vector<std::string> more) {
+  std::vector<std::string> a = {role, "--run-id", run};
+  a.insert(a.end(), more.begin(), more.end());
+  return a;
+}
+
+TEST(Distributed, PpEasyRunWithTwoActorsBeatsRandom) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("dist_learn");
+  {
+    std::ofstream cfg(dir + ".pbtxt");
+    cfg << "final_repeats: 3\n";
+  }
+  Process train(MIXTURE_BIN,
+                {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "40",
+                 "--actors", "2", "--config", dir + ".pbtxt", "--out", dir + "/run", "--quiet",
+                 "--run-id", testing::UniqueRunId("learn")},
+                dir + "/train.log");
+  const int rc = train.Wait(600);
+  ASSERT_EQ(rc, 0) << train.log_text();
+  const std::string json = Slurp(dir + "/run/summary.json");
+  const double trained = JsonNumber(json, "steps_to_win_mean");
+  const double win = JsonNumber(json, "win_rate");
+  EXPECT_EQ(JsonNumber(json, "iterations"), 40);
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  const auto random = envs::RunReferencePolicy(spec, envs::ReferencePolicy::kRandom, 1000, 1);
+  const double random_mean = envs::Summarize(random.lengths).mean;
+  EXPECT_LT(trained, random_mean - 2.0) << "distributed " << trained << " vs random " << random_mean;
+  EXPECT_GT(win, random.won_fraction + 0.2);
+  for (const char* f : {"logs/replay.log", "logs/learner.log", "logs/actor-0.log", "logs/actor-1.log",
+                        "logs/eval.log", "evals.csv", "best/weights.bin", "state/manifest.pbtxt"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir + "/run/" + f)) << f;
+  }
+}
+
+TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
+  testing::UseLoopbackProfile();
+  RunDir r = RunDir::Make("dist_fault", 1000);
+  const std::string run = testing::UniqueRunId("fault");
+  auto participant = *dds::Participant::Create(-1, dds::RunPartition(run));
+  MetricsWatch metrics(*participant);
+  auto control = *dds::Writer<mixture_msg_Control>::Create(*participant);
+  const std::string bin = MIXTURE_BIN, logs = r.dir;
+  Process replay(bin, RunArgs("replay", run, {"--config", r.config, "--demos", r.demos}), logs + "/replay.log");
+  auto learner_args = RunArgs("learner", run, {"--dir", r.dir, "--checkpoint-every", "1"});
+  auto learner = std::make_unique<Process>(bin, learner_args, logs + "/learner.log");
+  auto actor_args = [&](int id) {
+    return RunArgs("actor", run, {"--config", r.config, "--id", std::to_string(id), "--envs", "8",
+                                  "--steps-per-version", "2100"});
+  };
+  Process actor0(bin, actor_args(0), logs + "/actor-0.log");
+  auto actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1.log");
+  auto iteration = [&] { return metrics.Get("learner/0", "iteration"); };
+  ASSERT_TRUE(metrics.WaitFor(120, [&] { return iteration() >= 2; })) << learner->log_text();
+
+  // kill -9 one actor: the replay reports the lost source and training goes on.
+  actor1->Kill(SIGKILL);
+  const double at_kill = iteration();
+  EXPECT_TRUE(metrics.WaitFor(30, [&] { return metrics.Get("replay/0", "lost_events") >= 1; }))
+      << replay.log_text();
+  EXPECT_NE(replay.log_text().find("lost actor 1"), std::string::npos);
+  EXPECT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= at_kill + 2; }))
+      << "training stopped after the actor died";
+
+  // A restarted actor gets the weights within 2 s.
+  actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1b.log");
+  ASSERT_TRUE(metrics.WaitFor(60, [&] { return actor1->log_text().find("first weights") != std::string::npos; }));
+  std::smatch m;
+  const std::string log1 = actor1->log_text();
+  ASSERT_TRUE(std::regex_search(log1, m, std::regex("first weights \\(version (\\d+)\\) after ([0-9.]+) s")));
+  EXPECT_LT(std::stod(m[2]), 2.0) << log1;
+  EXPECT_TRUE(metrics.WaitFor(20, [&] { return replay.log_text().find("actor 1 is back") != std::string::npos; }));
+
+  // kill -9 the learner: the checkpoint is intact and --resume continues the versions.
+  const double seen_version = metrics.Get("learner/0", "policy_version");
+  learner->Kill(SIGKILL);
+  RecoverDirectory(r.dir + "/state");
+  proto::CheckpointManifest manifest;
+  ASSERT_TRUE(LoadTextProto(r.dir + "/state/manifest.pbtxt", &manifest).ok());
+  EXPECT_GE(manifest.policy_version(), seen_version) << "the checkpoint is written before publishing";
+  learner_args.push_back("--resume");
+  learner = std::make_unique<Process>(bin, learner_args, logs + "/learner-2.log");
+  std::vector<double> versions;
+  ASSERT_TRUE(metrics.WaitFor(120, [&] {
+    const double v = metrics.Get("learner/0", "policy_version");
+    if (versions.empty() || versions.back() != v) versions.push_back(v);
+    return v >= manifest.policy_version() + 3;
+  })) << learner->log_text();
+  // Versions after the restart never go below the checkpoint and never decrease.
+  size_t first = 0;
+  while (first < versions.size() && versions[first] < manifest.policy_version()) ++first;
+  for (size_t i = first + 1; i < versions.size(); ++i) EXPECT_GT(versions[i], versions[i - 1]);
+  EXPECT_NE(learner->log_text().find("resumed at iteration"), std::string::npos);
+
+  mixture_msg_Control stop{};
+  stop.generation = dds::NowNs();
+  stop.command = mixture_msg_COMMAND_STOP;
+  ASSERT_TRUE(control.Write(stop).ok());
+  EXPECT_EQ(learner->Wait(60), 0) << learner->log_text();
+  EXPECT_EQ(replay.Wait(30), 0);
+  EXPECT_EQ(actor0.Wait(30), 0);
+  EXPECT_EQ(actor1->Wait(30), 0);
+  proto::CheckpointManifest final_manifest;
+  ASSERT_TRUE(LoadTextProto(r.dir + "/state/manifest.pbtxt", &final_manifest).ok());
+  EXPECT_GE(final_manifest.iteration(), manifest.iteration() + 3);
+}
+
+TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
+  testing::UseLoopbackProfile();
+  RunDir r = RunDir::Make("dist_bad", 10);
+  const std::string run = testing::UniqueRunId("bad");
+  Process replay(MIXTURE_BIN, RunArgs("replay", run, {"--config", r.config}), r.dir + "/replay.log");
+  auto mine = *dds::Participant::Create(-1, dds::RunPartition(run));
+  auto other = *dds::Participant::Create(-1, dds::RunPartition(run + "-other"));
+  MetricsWatch metrics(*mine);
+  auto writer = *dds::Writer<mixture_msg_Trajectory>::Create(*mine);
+  auto foreign_run = *dds::Writer<mixture_msg_Trajectory>::Create(*other);
+  ASSERT_TRUE(writer.WaitForReaders(1, DDS_SECS(30)).ok());
+
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  const auto layout = learner::PolicyLayout(*spec, r.c.model);
+  const dds::ChunkShape shape = dds::MakeChunkShape(*spec, 0, r.c.model.hidden, layout.layout_hash);
+  const int N = shape.num_agents;
+  learner::TrajectoryChunk c;
+  c.length = 4;
+  c.obs.assign(4 * shape.obs_size, 0.f);
+  c.actions.assign(4 * N, 0);
+  c.log_probs.assign(4 * N, -1.f);
+  c.env_rewards.assign(4 * N, 0.f);
+  c.terminals = {0, 0, 0, 1};
+  c.segment_starts = {0};
+  c.segment_hidden.assign(N * shape.hidden, 0.f);
+  c.episode_lengths = {4};
+  c.episode_won = {0};
+  mixture_msg_Trajectory good;
+  dds::ToMessage(c, 9, 0, shape, &good);
+
+  // A valid chunk of another run on the same domain: never seen by this replay.
+  ASSERT_TRUE(foreign_run.Write(good).ok());
+  // Malformed (short observations) and oversized (64 MiB of observations for 4 steps).
+  learner::TrajectoryChunk bad = c;
+  bad.obs.pop_back();
+  mixture_msg_Trajectory bad_msg;
+  dds::ToMessage(bad, 9, 1, shape, &bad_msg);
+  ASSERT_TRUE(writer.Write(bad_msg).ok());
+  learner::TrajectoryChunk huge = c;
+  huge.obs.assign(16 << 20, 1.f);
+  mixture_msg_Trajectory huge_msg;
+  dds::ToMessage(huge, 9, 2, shape, &huge_msg);
+  ASSERT_TRUE(writer.Write(huge_msg).ok());
+  // And one good chunk of this run.
+  ASSERT_TRUE(writer.Write(good).ok());
+
+  EXPECT_TRUE(metrics.WaitFor(30, [&] {
+    return metrics.Get("replay/0", "dropped_invalid") >= 2 && metrics.Get("replay/0", "inserted_steps") >= 4;
+  })) << replay.log_text();
+  EXPECT_EQ(metrics.Get("replay/0", "dropped_invalid"), 2);
+  EXPECT_EQ(metrics.Get("replay/0", "inserted_steps"), 4) << "the other run's chunk must stay invisible";
+  EXPECT_TRUE(replay.running());
+  const std::string log = replay.log_text();
+  EXPECT_NE(log.find("dropped a Trajectory sample from actor 9"), std::string::npos) << log;
+  replay.Kill(SIGTERM);
+}
+
+}  // namespace
+}  // namespace mixture
