@@ -186,10 +186,14 @@ TEST_F(RoundTrip, LargestModelWeightsReachALateJoiner) {
   ASSERT_TRUE(config.ok());
   auto spec = *envs::MakeEnvSpec("fc_hard");
   const learner::PolicyLayoutInfo layout = learner::PolicyLayout(*spec, config->model);
-  EXPECT_GT(layout.num_values, 2000000) << "fc_hard MixTURE is about 2.3 M parameters";
+  // The broadcast is the policy part of the model (about 1.8 M of fc_hard MixTURE's 2.3 M
+  // parameters with critic and discriminator); the test sends 2.4 M floats, more than the
+  // whole model, through the same path.
+  EXPECT_GT(layout.num_values, 1500000);
+  const int64_t count = 2400000;
   learner::FlatWeights w;
   w.layout_hash = layout.layout_hash;
-  w.values.resize(layout.num_values);
+  w.values.resize(count);
   for (size_t i = 0; i < w.values.size(); ++i) w.values[i] = std::sin(0.001 * i);
   mixture_msg_PolicyWeights wm;
   dds::ToMessage(w, 3, 3, 0, "fc_hard", &wm);
@@ -207,15 +211,15 @@ TEST_F(RoundTrip, LargestModelWeightsReachALateJoiner) {
     ASSERT_TRUE(reader->Wait(DDS_MSECS(100), &ready).ok());
     ASSERT_TRUE(reader->Take(4, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
                    if (!info.valid_data) return;
-                   EXPECT_TRUE(dds::ValidateWeights(m, layout.layout_hash, layout.num_values).ok());
+                   EXPECT_TRUE(dds::ValidateWeights(m, layout.layout_hash, count).ok());
                    EXPECT_EQ(std::memcmp(m.values._buffer, w.values.data(), 4 * w.values.size()), 0);
                    EXPECT_EQ(m.version, 3);
                    got = true;
                  }).ok());
   }
-  EXPECT_TRUE(got) << "the late joiner never got the " << layout.num_values << " weights";
-  std::printf("fc_hard weights (%lld floats, %.1f MB) reached the late joiner and came back in %.2f s\n",
-              static_cast<long long>(layout.num_values), layout.num_values * 4 / 1e6,
+  EXPECT_TRUE(got) << "the late joiner never got the " << count << " weights";
+  std::printf("weights of %lld floats (%.1f MB) reached the late joiner and came back in %.2f s\n",
+              static_cast<long long>(count), count * 4 / 1e6,
               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
 }
 

@@ -109,8 +109,13 @@ TEST_F(Validation, RejectsEveryKindOfMalformedChunk) {
   expect_bad("segments", "segment_starts");
   c_.segment_hidden.push_back(0);
   expect_bad("hidden", "segment_hidden");
-  shape_.layout_hash = 78;
-  expect_bad("layout", "layout_hash");
+  {
+    mixture_msg_Trajectory m;
+    dds::ToMessage(c_, 0, 0, shape_, &m);
+    m.layout_hash = 78;  // another model's chunk
+    Status st = dds::ValidateTrajectory(m, shape_);
+    EXPECT_NE(st.message().find("layout_hash"), std::string::npos) << st.ToString();
+  }
   c_.length = 1 << 20;
   expect_bad("length bound", "length");
 }
