@@ -51,7 +51,8 @@ class Service {
   std::unique_ptr<dds::MetricsMessage> metrics_;
   dds::ChunkShape shape_;
   dds::DropCounter bad_chunks_{"SampleBatch chunk"};
-  int64_t request_id_ = 0;
+  // Request ids increase across restarts of the learner (the replay ignores older ids).
+  int64_t request_id_ = dds::NowNs() / 1000;
   int64_t env_steps_ = 0;
   double wall_before_ = 0;
   Clock::time_point start_ = Clock::now();

@@ -57,6 +57,10 @@ Status RunReplay(const ReplayOptions& o) {
   dds::MetricsMessage metrics("replay", "0");
   std::map<int32_t, Pending> pending;        // per learner
   std::map<int32_t, int64_t> answered;       // last request id answered per learner
+  // The last online batch per learner: a learner repeats a request whose batch it did not
+  // get (lost or late), and gets the same chunks again instead of fresh ones.
+  std::map<int32_t, std::vector<learner::TrajectoryChunk>> last_batch;
+  int64_t resent = 0;
   std::set<int32_t> live_actors, lost_actors;
   std::map<int32_t, int64_t> last_seq;
   int64_t throttled_chunks = 0, throttled_steps = 0;
@@ -121,7 +125,7 @@ Status RunReplay(const ReplayOptions& o) {
                         .Take(16, [&](const mixture_msg_SampleRequest& r, const dds::SampleInfo& info) {
                           if (!info.valid_data) return;
                           auto it = answered.find(r.learner_id);
-                          if (it != answered.end() && r.request_id <= it->second) return;
+                          if (it != answered.end() && r.request_id < it->second) return;
                           pending[r.learner_id].request = r;
                           pending[r.learner_id].active = true;
                         })
@@ -143,6 +147,14 @@ Status RunReplay(const ReplayOptions& o) {
         }
         batch.demos._buffer = demo_msgs.data();
         batch.demos._length = batch.demos._maximum = static_cast<uint32_t>(demo_msgs.size());
+      } else if (answered.count(learner_id) && answered[learner_id] == r.request_id) {
+        chunks = last_batch[learner_id];  // a repeated request: send the same batch again
+        ++resent;
+        LOG_WARN("replay: learner {} repeated request {}: sending its batch again", learner_id, r.request_id);
+        chunk_msgs.resize(chunks.size());
+        for (size_t i = 0; i < chunks.size(); ++i) dds::ToMessage(chunks[i], 0, static_cast<int64_t>(i), shape, &chunk_msgs[i]);
+        batch.chunks._buffer = chunk_msgs.data();
+        batch.chunks._length = batch.chunks._maximum = static_cast<uint32_t>(chunk_msgs.size());
       } else {
         current_version = r.current_version;  // follows a learner restarted from a checkpoint
         online.DropStale(current_version);
@@ -160,6 +172,7 @@ Status RunReplay(const ReplayOptions& o) {
       }
       RETURN_IF_ERROR(batch_writer.Write(batch));
       answered[learner_id] = r.request_id;
+      if (r.table == mixture_msg_TABLE_ONLINE) last_batch[learner_id] = std::move(chunks);
       p.active = false;
       ++batches;
       idle = false;
@@ -186,6 +199,7 @@ Status RunReplay(const ReplayOptions& o) {
           .Set("lost_actors", static_cast<double>(lost_actors.size()))
           .Set("lost_events", static_cast<double>(lost_events))
           .Set("batches", static_cast<double>(batches))
+          .Set("resent_batches", static_cast<double>(resent))
           .Set("max_policy_lag", max_lag_seen)
           .Set("throttled_steps", static_cast<double>(throttled_steps))
           .Set("throttled_chunks", static_cast<double>(throttled_chunks))

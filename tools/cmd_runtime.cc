@@ -259,9 +259,10 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   if (options.resume) learner_args.push_back("--resume");
   ASSIGN_OR_RETURN(Child lc, Spawn("learner", with({"learner"}, learner_args), logs));
   children.push_back(lc);
-  // Each actor's share of an iteration plus half again, so that the learner never waits for
-  // the slowest actor's last chunk.
-  const int64_t per_version = actors > 0 ? (3LL * config.rollout_steps / 2 + actors - 1) / actors : 0;
+  // Every actor may produce a whole iteration's data per version, so that any single
+  // survivor keeps the learner going when the others die; the surplus is used at lag 1 or
+  // throttled by the replay.
+  const int64_t per_version = config.rollout_steps;
   for (int i = 0; i < actors; ++i) {
     ASSIGN_OR_RETURN(Child ac, Spawn("actor-" + std::to_string(i),
                                      with({"actor"}, {"--config", cfg, "--id", std::to_string(i),

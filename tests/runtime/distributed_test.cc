@@ -107,8 +107,7 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   auto learner_args = RunArgs("learner", run, {"--dir", r.dir, "--checkpoint-every", "1"});
   auto learner = std::make_unique<Process>(bin, learner_args, logs + "/learner.log");
   auto actor_args = [&](int id) {
-    return RunArgs("actor", run, {"--config", r.config, "--id", std::to_string(id), "--envs", "8",
-                                  "--steps-per-version", "2100"});
+    return RunArgs("actor", run, {"--config", r.config, "--id", std::to_string(id), "--envs", "8"});
   };
   Process actor0(bin, actor_args(0), logs + "/actor-0.log");
   auto actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1.log");
