@@ -250,11 +250,14 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   };
   std::vector<Child> children;
   const std::string logs = dir + "/logs";
-  std::vector<std::string> replay_args = {"--config", cfg};
+  if (d.max_policy_lag < 0) return InvalidArgumentError("--max-policy-lag must be >= 0");
+  const std::string lag = std::to_string(d.max_policy_lag);
+  std::vector<std::string> replay_args = {"--config", cfg, "--max-policy-lag", lag};
   if (!demos.empty()) { replay_args.push_back("--demos"); replay_args.push_back(demos); }
   ASSIGN_OR_RETURN(Child rc, Spawn("replay", with({"replay"}, replay_args), logs));
   children.push_back(rc);
-  std::vector<std::string> learner_args = {"--dir", dir, "--threads", std::to_string(options.threads),
+  std::vector<std::string> learner_args = {"--dir", dir, "--max-policy-lag", lag,
+                                           "--threads", std::to_string(options.threads),
                                            "--blas-threads", std::to_string(options.blas_threads)};
   if (options.resume) learner_args.push_back("--resume");
   ASSIGN_OR_RETURN(Child lc, Spawn("learner", with({"learner"}, learner_args), logs));

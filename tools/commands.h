@@ -25,6 +25,7 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval);
 // `train` without --inprocess: replay, learner, K actors and eval as child processes.
 struct DistributedFlags {
   int actors = 2, envs_per_actor = 0, domain = -1;
+  int64_t max_policy_lag = 1;
   std::string run_id;
 };
 Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags& flags);

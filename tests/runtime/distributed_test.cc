@@ -74,7 +74,7 @@ TEST(Distributed, PpEasyRunWithTwoActorsBeatsRandom) {
     cfg << "final_repeats: 3\n";
   }
   Process train(MIXTURE_BIN,
-                {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "40",
+                {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "60", "--max-policy-lag", "0",
                  "--actors", "2", "--config", dir + ".pbtxt", "--out", dir + "/run", "--quiet",
                  "--run-id", testing::UniqueRunId("learn")},
                 dir + "/train.log");
@@ -83,7 +83,7 @@ TEST(Distributed, PpEasyRunWithTwoActorsBeatsRandom) {
   const std::string json = Slurp(dir + "/run/summary.json");
   const double trained = JsonNumber(json, "steps_to_win_mean");
   const double win = JsonNumber(json, "win_rate");
-  EXPECT_EQ(JsonNumber(json, "iterations"), 40);
+  EXPECT_EQ(JsonNumber(json, "iterations"), 60);
   auto spec = *envs::MakeEnvSpec("pp_easy");
   const auto random = envs::RunReferencePolicy(spec, envs::ReferencePolicy::kRandom, 1000, 1);
   const double random_mean = envs::Summarize(random.lengths).mean;
