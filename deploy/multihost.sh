@@ -1,5 +1,6 @@
 # Sourced: points CYCLONEDDS_URI at the multi-host profile for interface $1 and the
-# comma-separated peer addresses $2 (every other host of the run, this one may be included).
+# comma-separated peer addresses $2: every host of the run, this one included (processes on
+# one host find each other through it: multicast is off).
 #   source deploy/multihost.sh eth0 10.0.0.1,10.0.0.2
 mixture_multihost() {
   local iface="$1" peers="$2" frag="" p

@@ -15,6 +15,6 @@ for p in $presets; do for m in $methods; do for s in $seeds; do echo "$p $m $s";
     run="'"$out"'/$0_$1_s$2"
     if [ -f "$run/summary.json" ]; then exit 0; fi
     if [ -d "$run/state" ]; then args=(--resume "$run"); else args=(--preset "$0" --method "$1" --seed "$2" --out "$run"); fi
-    "'"$bin"'" train "${args[@]}" --quiet > "$run.log" 2>&1 || echo "run-table1: $run failed (see $run.log)" >&2'
+    "'"$bin"'" train --inprocess "${args[@]}" --quiet > "$run.log" 2>&1 || echo "run-table1: $run failed (see $run.log)" >&2'
 cat "$out"/*/summary.json 2>/dev/null > "$out/summaries.jsonl" || true
 echo "run-table1: $(wc -l < "$out/summaries.jsonl") summaries in $out/summaries.jsonl"

@@ -229,6 +229,10 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   const std::string run_id = d.run_id.empty() ? MakeRunId(dir) : d.run_id;
   RETURN_IF_ERROR(dds::ValidateRunId(run_id));
   RETURN_IF_ERROR(WriteFileAtomically(dir + "/run_id", run_id + "\n"));
+  if (d.prepare_only) {
+    std::printf("%s\n", run_id.c_str());
+    return Status::Ok();
+  }
   const std::string cfg = dir + "/config.pbtxt";
 
   ASSIGN_OR_RETURN(auto participant, dds::Participant::Create(d.domain, dds::RunPartition(run_id)));

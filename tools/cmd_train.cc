@@ -137,6 +137,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--envs-per-actor", f->dist.envs_per_actor, "env copies per actor (0 = num_envs / actors)")
       ->capture_default_str();
   train->add_option("--run-id", f->dist.run_id, "run id / DDS partition (default: from --out)");
+  train->add_flag("--prepare", f->dist.prepare_only,
+                  "only write DIR/config.pbtxt, the demos and DIR/run_id (prints the run id); "
+                  "deploy/launch-local.sh starts the roles");
   train->add_option("--max-policy-lag", f->dist.max_policy_lag,
                     "oldest policy version trained on, behind the learner (0 = on-policy, like --inprocess)")
       ->capture_default_str();

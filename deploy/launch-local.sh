@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# Starts every role of one run on this host as separate processes, logs per process in
+# OUT/logs/, and stops them all when the learner is done or on Ctrl-C.
+#   deploy/launch-local.sh --out DIR [--actors K] [--envs E] [--run-id ID] [--domain D]
+#                          [--max-policy-lag L] [train flags: --preset P --method M --config F
+#                          --iterations N --seed S]
+# --actors 0 starts replay, learner and eval only (actors join from other hosts:
+# deploy/launch-actors.sh, docs/scaling.md). Unlike `mixture train`, nothing is evaluated
+# at the end: run `mixture eval --checkpoint OUT/best` for the final protocol.
+set -euo pipefail
+source "$(dirname "$0")/env.sh"
+bin="$MIXTURE_BUILD/bin/mixture"
+[ -x "$bin" ] || { echo "launch-local: build first (deploy/test.sh)" >&2; exit 1; }
+out="" actors=2 envs=0 run_id="" domain=-1 lag=1 train_args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --out) out="$2"; shift 2 ;;
+    --actors) actors="$2"; shift 2 ;;
+    --envs) envs="$2"; shift 2 ;;
+    --run-id) run_id="$2"; shift 2 ;;
+    --domain) domain="$2"; shift 2 ;;
+    --max-policy-lag) lag="$2"; shift 2 ;;
+    --preset|--method|--config|--iterations|--seed) train_args+=("$1" "$2"); shift 2 ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    *) echo "launch-local: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+[ -n "$out" ] || { echo "launch-local: --out DIR is required" >&2; exit 2; }
+[[ "$actors" =~ ^[0-9]+$ ]] || { echo "launch-local: --actors must be a number" >&2; exit 2; }
+ids=()
+[ -n "$run_id" ] && ids=(--run-id "$run_id")
+run_id=$("$bin" train --prepare --out "$out" "${ids[@]}" "${train_args[@]}" --quiet)
+cfg="$out/config.pbtxt"
+demos=$(ls "$out"/demos*.demo 2>/dev/null | head -1 || true)
+mkdir -p "$out/logs"
+pids=()
+start() {  # name, args...
+  local name="$1"; shift
+  "$bin" "$@" --run-id "$run_id" --domain "$domain" >"$out/logs/$name.log" 2>&1 &
+  pids+=($!)
+  echo "$name $!" >> "$out/pids"
+}
+stop_all() {
+  trap - INT TERM EXIT
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+}
+trap stop_all INT TERM EXIT
+: > "$out/pids"
+start replay replay --config "$cfg" --max-policy-lag "$lag" ${demos:+--demos "$demos"}
+start learner learner --dir "$out" --max-policy-lag "$lag"
+start eval eval --dir "$out"
+per_actor=$envs
+for ((i = 0; i < actors; i++)); do
+  if [ "$envs" -eq 0 ]; then start "actor-$i" actor --config "$cfg" --id "$i"
+  else start "actor-$i" actor --config "$cfg" --id "$i" --envs "$per_actor"; fi
+done
+echo "launch-local: run $run_id: replay, learner, eval, $actors actor(s); logs in $out/logs"
+echo "launch-local: watch with: $bin top --run-id $run_id"
+while true; do
+  for p in "${pids[@]}"; do
+    if ! kill -0 "$p" 2>/dev/null; then
+      echo "launch-local: process $p ($(grep " $p\$" "$out/pids" | cut -d' ' -f1)) exited; stopping the run" >&2
+      exit 1
+    fi
+  done
+  if "$bin" top --run-id "$run_id" --domain "$domain" --once --json --wait 2 2>/dev/null |
+      grep -o '"learner/0":{[^}]*}' | grep -q '"done": *1[,}]'; then
+    echo "launch-local: the learner is done; stopping"
+    exit 0
+  fi
+done
