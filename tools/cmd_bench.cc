@@ -111,6 +111,7 @@ void RegisterBenchCommand(CLI::App& app, Status* result) {
   envs_cmd->add_flag("--json", flags->json, "print one JSON object");
   envs_cmd->callback([flags, result] { *result = RunBench(*flags); });
   RegisterLearnerBench(bench, result);
+  RegisterDdsBench(bench, result);
 }
 
 }  // namespace mixture::tools

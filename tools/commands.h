@@ -33,6 +33,8 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
 
 // `bench learner`, added under the `bench` subcommand.
 void RegisterLearnerBench(CLI::App* bench, Status* result);
+// `bench ingest` and `bench weights` (DDS).
+void RegisterDdsBench(CLI::App* bench, Status* result);
 
 // Adds the --env/--n-fires options shared by several subcommands.
 struct EnvFlags {
