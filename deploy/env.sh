@@ -5,6 +5,8 @@ MIXTURE_BUILD="${MIXTURE_BUILD:-$MIXTURE_ROOT/build}"
 MIXTURE_JOBS="${MIXTURE_JOBS:-$(nproc 2>/dev/null || echo 2)}"
 export CYCLONEDDS_URI="${CYCLONEDDS_URI:-file://$MIXTURE_ROOT/deploy/cyclonedds.xml}"
 export CCACHE_DIR="${CCACHE_DIR:-$HOME/.cache/ccache}"
+# Paths relative to the checkout, so that fresh clones (CI) reuse the compiler cache.
+export CCACHE_BASEDIR="${CCACHE_BASEDIR:-$MIXTURE_ROOT}"
 
 mixture_build() {
   cmake -S "$MIXTURE_ROOT" -B "$MIXTURE_BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null

@@ -13,6 +13,7 @@
 #include "checkpoint.pb.h"
 #include "common/file_util.h"
 #include "common/text_proto.h"
+#include "envs/demo_io.h"
 #include "envs/policy_stats.h"
 #include "learner/policy_layout.h"
 #include "learner/trainer.h"
@@ -93,6 +94,13 @@ TEST(Distributed, PpEasyRunWithTwoActorsBeatsRandom) {
                         "logs/eval.log", "evals.csv", "best/weights.bin", "state/manifest.pbtxt"}) {
     EXPECT_TRUE(std::filesystem::exists(dir + "/run/" + f)) << f;
   }
+  // The learning curve of the run as a PNG (gnuplot).
+  Process plot(MIXTURE_BIN, {"plot", "--csv", dir + "/run/evals.csv", "--out", dir + "/curve.png"},
+               dir + "/plot.log");
+  ASSERT_EQ(plot.Wait(60), 0) << plot.log_text();
+  const std::string png = Slurp(dir + "/curve.png");
+  ASSERT_GT(png.size(), 1000u);
+  EXPECT_EQ(png.substr(1, 3), "PNG");
 }
 
 TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
@@ -113,6 +121,18 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   auto actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1.log");
   auto iteration = [&] { return metrics.Get("learner/0", "iteration"); };
   ASSERT_TRUE(metrics.WaitFor(120, [&] { return iteration() >= 2; })) << learner->log_text();
+
+  // `top` sees every process of the run, and records them.
+  {
+    Process top(MIXTURE_BIN, {"top", "--run-id", run, "--once", "--json", "--wait", "3", "--csv",
+                              r.dir + "/top.csv"}, r.dir + "/top.json");
+    ASSERT_EQ(top.Wait(30), 0) << top.log_text();
+    const std::string snapshot = top.log_text();
+    for (const char* source : {"\"replay/0\"", "\"learner/0\"", "\"actor/0\"", "\"actor/1\""}) {
+      EXPECT_NE(snapshot.find(source), std::string::npos) << source << " missing in " << snapshot;
+    }
+    EXPECT_NE(Slurp(r.dir + "/top.csv").find(",learner/0,learner,"), std::string::npos);
+  }
 
   // kill -9 one actor: the replay reports the lost source and training goes on.
   actor1->Kill(SIGKILL);
@@ -220,6 +240,14 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   EXPECT_TRUE(replay.running());
   const std::string log = replay.log_text();
   EXPECT_NE(log.find("dropped a Trajectory sample from actor 9"), std::string::npos) << log;
+  // Live demonstrations from another process join the expert table.
+  Process publish(MIXTURE_BIN, {"publish-demos", "--run-id", run, "--file", r.demos}, r.dir + "/publish.log");
+  ASSERT_EQ(publish.Wait(60), 0) << publish.log_text();
+  auto header = envs::ReadDemoFile(r.demos, spec.get());
+  ASSERT_TRUE(header.ok());
+  const double episodes = static_cast<double>(header->episodes.size());
+  EXPECT_TRUE(metrics.WaitFor(20, [&] { return metrics.Get("replay/0", "expert_episodes") >= episodes; }))
+      << metrics.Get("replay/0", "expert_episodes") << " of " << episodes;
   replay.Kill(SIGTERM);
 }
 
