@@ -30,13 +30,16 @@ struct ActorOptions {
 Status RunActor(const ActorOptions& options);
 
 // The eval role: evaluates the newest weights every `config.eval_every` versions (and the
-// final one) on config.eval_episodes episodes, publishes the result as Metrics, keeps
+// final one) on config.eval_episodes episodes (x `repeats`: the §8.4 protocol), publishes the result as Metrics, keeps
 // `dir/best/` (strictly better evaluations, written atomically) and `dir/evals.csv`.
 struct EvalServiceOptions {
   dds::RunAddress run;
   learner::TrainerConfig config;
   std::string dir;
   int eval_id = 0;
+  // 1: one evaluation of eval_episodes (the §8.2 checkpoint selection, as in process);
+  // R > 1: the §8.4 protocol, R repeats of eval_episodes, selecting on their mean.
+  int repeats = 1;
 };
 
 Status RunEvalService(const EvalServiceOptions& options);

@@ -72,6 +72,7 @@ Status RunEvalService(const EvalServiceOptions& o) {
   learner::Evaluator evaluator(spec, c.model);
   double last_score = -1, last_win = -1;
   int64_t last_env_steps = 0, last_iteration = 0;
+  double last_std = 0;
   int64_t evaluated_version = -1, evaluations = 0;
   dds::Every metrics_due(1.0);
 
@@ -100,8 +101,18 @@ Status RunEvalService(const EvalServiceOptions& o) {
     if (due) {
       const auto t0 = std::chrono::steady_clock::now();
       RETURN_IF_ERROR(evaluator.SetWeights(w));
-      const learner::EvalResult r =
-          evaluator.Run(c.eval_episodes, Rng::DeriveSeed(c.seed, 50000 + iteration));
+      learner::EvalResult r;
+      double std_of_means = 0;
+      if (o.repeats <= 1) {
+        r = evaluator.Run(c.eval_episodes, Rng::DeriveSeed(c.seed, 50000 + iteration));
+      } else {
+        const learner::ProtocolResult p =
+            evaluator.RunProtocol(c.eval_episodes, o.repeats, Rng::DeriveSeed(c.seed, 50000 + iteration));
+        r.mean_length = p.steps_to_win_mean;
+        r.win_rate = p.win_rate;
+        std_of_means = p.steps_to_win_std;
+      }
+      last_std = std_of_means;
       const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       last_score = r.mean_length;
       last_win = r.win_rate;
@@ -128,6 +139,8 @@ Status RunEvalService(const EvalServiceOptions& o) {
           .Set("eval_env_steps", static_cast<double>(last_env_steps))
           .Set("eval_iteration", static_cast<double>(last_iteration))
           .Set("eval_win_rate", last_win)
+          .Set("eval_std", last_std)
+          .Set("eval_repeats", o.repeats)
           .Set("best_steps_to_win", best < 1e299 ? best : -1)
           .Set("evaluations", static_cast<double>(evaluations))
           .Set("dropped_weights", static_cast<double>(bad.total()));

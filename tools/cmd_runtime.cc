@@ -76,7 +76,7 @@ StatusOr<learner::TrainerConfig> RoleConfig(const std::string& config, const std
 struct RoleFlags {
   RunFlags run;
   std::string config, preset, method, dir, demos;
-  int id = 0, envs = 0, checkpoint_every = 1, threads = 1, blas_threads = 0;
+  int id = 0, envs = 0, eval_repeats = 1, checkpoint_every = 1, threads = 1, blas_threads = 0;
   int64_t collect_steps = 512, steps_per_version = 0, capacity = 0, max_lag = 1, max_inserts = 0, max_chunks = 0;
   bool resume = false;
 };
@@ -279,7 +279,9 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
                                      logs));
     children.push_back(ac);
   }
-  ASSIGN_OR_RETURN(Child ec, Spawn("eval", with({"eval"}, {"--dir", dir}), logs));
+  if (d.eval_repeats < 1) return InvalidArgumentError("--eval-repeats must be >= 1");
+  ASSIGN_OR_RETURN(Child ec, Spawn("eval", with({"eval"}, {"--dir", dir, "--eval-repeats",
+                                                           std::to_string(d.eval_repeats)}), logs));
   children.push_back(ec);
   if (options.progress) {
     std::fprintf(stderr, "train: run %s: replay, learner, %d actor(s) x %d envs, eval; logs in %s\n",
@@ -595,6 +597,9 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval) {
   AddRunFlags(eval, &ef->run, /*required=*/false);
   eval->add_option("--dir", ef->dir, "role mode: run directory (best/ and evals.csv are written)");
   eval->add_option("--config", ef->config, "role mode: TrainConfig (default DIR/config.pbtxt)");
+  eval->add_option("--eval-repeats", ef->eval_repeats,
+                   "role mode: repeats of eval_episodes per evaluation (1 = checkpoint selection "
+                   "as in process, 10 = the final protocol)")->capture_default_str();
   return [ef](Status* result) {
     if (ef->run.run_id.empty()) return false;  // checkpoint mode
     *result = [&]() -> Status {
@@ -602,6 +607,8 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval) {
       ASSIGN_OR_RETURN(o.run, Address(ef->run));
       if (ef->dir.empty()) return InvalidArgumentError("eval --run-id needs --dir RUN_DIR");
       o.dir = ef->dir;
+      if (ef->eval_repeats < 1) return InvalidArgumentError("--eval-repeats must be >= 1");
+      o.repeats = ef->eval_repeats;
       ASSIGN_OR_RETURN(o.config, RoleConfig(ef->config.empty() ? ef->dir + "/config.pbtxt" : ef->config, "", ""));
       return actor::RunEvalService(o);
     }();

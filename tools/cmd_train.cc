@@ -143,6 +143,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--max-policy-lag", f->dist.max_policy_lag,
                     "oldest policy version trained on, behind the learner (0 = on-policy, like --inprocess)")
       ->capture_default_str();
+  train->add_option("--eval-repeats", f->dist.eval_repeats,
+                    "distributed: repeats of eval_episodes per periodic evaluation (10 = the §8.4 "
+                    "protocol at every evaluation)")->capture_default_str();
   train->add_option("--domain", f->dist.domain, "DDS domain id (-1 = configured default)")->capture_default_str();
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 

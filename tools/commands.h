@@ -26,6 +26,7 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval);
 struct DistributedFlags {
   int actors = 2, envs_per_actor = 0, domain = -1;
   int64_t max_policy_lag = 1;
+  int eval_repeats = 1;       // the eval role's repeats per evaluation
   bool prepare_only = false;  // write config.pbtxt, demos and run_id, start nothing
   std::string run_id;
 };
