@@ -3,6 +3,7 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <sstream>
 #include <vector>
 
 #include <google/protobuf/text_format.h>
@@ -55,6 +56,7 @@ class Service {
   int64_t request_id_ = dds::NowNs() / 1000;
   int64_t env_steps_ = 0;
   double wall_before_ = 0;
+  std::vector<std::string> csv_rows_;  // metrics.csv (rollout_seconds = waiting for the batch)
   Clock::time_point start_ = Clock::now();
 };
 
@@ -111,6 +113,16 @@ Status Service::Setup() {
     wall_before_ = manifest.wall_seconds();
     LOG_INFO("learner: resumed at iteration {} (policy version {})", learner_->iteration(),
              learner_->version());
+    if (auto csv = ReadFile(o_.dir + "/metrics.csv"); csv.ok()) {  // rows up to the checkpoint
+      std::istringstream in(*csv);
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= learner_->iteration()) {
+          csv_rows_.push_back(line);
+        }
+      }
+    }
   }
   const FlatWeights w = learner_->PolicyWeights();
   shape_ = dds::MakeChunkShape(*spec_, c_.model.comm_size, c_.model.hidden, w.layout_hash);
@@ -237,6 +249,11 @@ Status Service::Go() {
       RETURN_IF_ERROR(Checkpoint());
       since_checkpoint = 0;
     }
+    csv_rows_.push_back(MetricsCsvRow(learner_->iteration(), env_steps_, wall_before_ + Since(start_),
+                                      m, false, 0, 0));
+    std::string csv = std::string(MetricsCsvHeader()) + "\n";
+    for (const auto& row : csv_rows_) csv += row + "\n";
+    RETURN_IF_ERROR(WriteFileAtomically(o_.dir + "/metrics.csv", csv));
     RETURN_IF_ERROR(PublishWeights());
     PublishMetrics(m, lag);
     LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",

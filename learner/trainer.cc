@@ -246,16 +246,7 @@ StatusOr<IterationMetrics> Run::Step() {
 }
 
 std::string Run::CsvRow(const IterationMetrics& m, bool eval, double score, double win) {
-  std::ostringstream row;
-  row << learner_->iteration() << "," << env_steps_ << "," << Fmt(Wall()) << ","
-      << Fmt(m.seconds) << "," << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << ","
-      << Fmt(m.bc_loss) << "," << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << ","
-      << Fmt(m.expert_prob) << "," << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << ","
-      << Fmt(m.rollout_length) << "," << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "")
-      << "," << (eval ? Fmt(win) : "") << "," << Fmt(m.rollout_seconds) << ","
-      << Fmt(m.reward_seconds) << "," << Fmt(m.discriminator_seconds) << ","
-      << Fmt(m.ppo_seconds);
-  return row.str();
+  return MetricsCsvRow(learner_->iteration(), env_steps_, Wall(), m, eval, score, win);
 }
 
 // The final protocol (§8.4) on the best checkpoint, then summary.json.
@@ -314,6 +305,21 @@ StatusOr<TrainSummary> Run::Go() {
 }
 
 }  // namespace
+
+const char* MetricsCsvHeader() { return kCsvHeader; }
+
+std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,
+                          const IterationMetrics& m, bool eval, double score, double win) {
+  std::ostringstream row;
+  row << iteration << "," << env_steps << "," << Fmt(wall) << "," << Fmt(m.seconds) << ","
+      << Fmt(m.policy_loss) << "," << Fmt(m.value_loss) << "," << Fmt(m.bc_loss) << ","
+      << Fmt(m.mim_loss) << "," << Fmt(m.discriminator_loss) << "," << Fmt(m.expert_prob) << ","
+      << Fmt(m.policy_prob) << "," << Fmt(m.mean_reward) << "," << Fmt(m.rollout_length) << ","
+      << Fmt(m.rollout_won) << "," << (eval ? Fmt(score) : "") << "," << (eval ? Fmt(win) : "")
+      << "," << Fmt(m.rollout_seconds) << "," << Fmt(m.reward_seconds) << ","
+      << Fmt(m.discriminator_seconds) << "," << Fmt(m.ppo_seconds);
+  return row.str();
+}
 
 bool NeedsDemos(const TrainerConfig& c) {
   return c.model.discriminator != DiscriminatorKind::kNone || c.method == Method::kBcDc ||

@@ -45,6 +45,12 @@ struct TrainOptions {
 
 StatusOr<TrainSummary> Train(const TrainOptions& options);
 
+// metrics.csv: the header and one iteration's row (eval columns empty unless `eval`).
+struct IterationMetrics;
+const char* MetricsCsvHeader();
+std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,
+                          const IterationMetrics& m, bool eval, double score, double win);
+
 // Whether the config's method trains on demonstrations.
 bool NeedsDemos(const TrainerConfig& config);
 // The demonstration file of a run: config.demo_file, or heuristic demos generated once into

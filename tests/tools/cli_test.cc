@@ -49,7 +49,8 @@ int Lines(const std::string& s) {
 TEST(Cli, EverySubcommandHasHelp) {
   for (const char* cmd : {"", "envs", "envs stats", "envs list", "demos", "demos generate",
                           "demos inspect", "demos validate", "bench", "bench envs",
-                          "bench learner", "train", "eval"}) {
+                          "bench learner", "bench ingest", "bench weights", "train", "eval",
+                          "actor", "replay", "learner", "top", "plot", "publish-demos"}) {
     Result r = RunCli(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;
@@ -60,7 +61,14 @@ TEST(Cli, BadInputIsOneLineAndNonZero) {
   for (const char* args : {"envs stats --env nowhere", "envs stats --env pp_easy --policy smart",
                            "envs stats --env pp_easy --episodes 0", "demos inspect /no/such/file",
                            "bench envs --env pp_easy --seconds -1", "frobnicate",
-                           "envs stats --env pp_easy --n-fires 2", "--log-level loud envs list"}) {
+                           "envs stats --env pp_easy --n-fires 2", "--log-level loud envs list",
+                           "actor --run-id 'bad id' --preset pp_easy --method mixture",
+                           "actor --run-id r1 --preset nowhere --method mixture",
+                           "replay --run-id r1 --preset pp_easy --method mixture --demos /no/such.demo",
+                           "learner --run-id r1 --dir /nonexistent/x/y",
+                           "eval --run-id r1", "top --run-id r1 --domain 999 --once",
+                           "plot --csv /no/such.csv --out /tmp/x.png",
+                           "train --preset pp_easy --method mixture --out /tmp/x --actors 0"}) {
     Result r = RunCli(args);
     EXPECT_NE(r.code, 0) << args;
     EXPECT_EQ(Lines(r.err), 1) << args << ": " << r.err;
