@@ -253,3 +253,53 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
 
 }  // namespace
 }  // namespace mixture
+
+namespace mixture {
+namespace {
+
+bool AnyProcessOf(const std::string& run) {
+  // (the bracket keeps the pattern from matching the shell that runs pgrep)
+  return std::system(("pgrep -f 'run-i[d] " + run + "' > /dev/null").c_str()) == 0;
+}
+
+TEST(Distributed, TrainStopsCleanlyOnCtrlCAndFailsWhenAChildDies) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("dist_train");
+  auto wait_for_iteration = [&](const std::string& log) {
+    for (int i = 0; i < 600; ++i) {
+      if (Slurp(log).find("iteration 2/") != std::string::npos) return true;
+      usleep(100000);
+    }
+    return false;
+  };
+  // Ctrl-C: the children stop, the learner's state is saved, the exit code says so.
+  const std::string run1 = testing::UniqueRunId("sigint");
+  Process a(MIXTURE_BIN, {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
+                          "--actors", "1", "--out", dir + "/a", "--run-id", run1, "--quiet"},
+            dir + "/a.log");
+  ASSERT_TRUE(wait_for_iteration(dir + "/a/logs/learner.log")) << a.log_text();
+  kill(a.pid(), SIGINT);
+  const int rc = a.Wait(90);
+  EXPECT_NE(rc, 0);
+  EXPECT_NE(a.log_text().find("--resume"), std::string::npos) << a.log_text();
+  EXPECT_FALSE(AnyProcessOf(run1)) << "children left running";
+  proto::CheckpointManifest m;
+  EXPECT_TRUE(LoadTextProto(dir + "/a/state/manifest.pbtxt", &m).ok());
+  EXPECT_GE(m.iteration(), 2);
+
+  // A child killed: train stops the others and exits non-zero naming it.
+  const std::string run2 = testing::UniqueRunId("childdies");
+  Process b(MIXTURE_BIN, {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
+                          "--actors", "1", "--out", dir + "/b", "--run-id", run2, "--quiet"},
+            dir + "/b.log");
+  ASSERT_TRUE(wait_for_iteration(dir + "/b/logs/learner.log")) << b.log_text();
+  ASSERT_EQ(std::system(("pkill -9 -f 'mixture learne[r] --run-id " + run2 + "'").c_str()), 0);
+  const int rc2 = b.Wait(90);
+  EXPECT_NE(rc2, 0);
+  EXPECT_NE(rc2, -1) << "train did not exit";
+  EXPECT_NE(b.log_text().find("learner was killed by signal 9"), std::string::npos) << b.log_text();
+  EXPECT_FALSE(AnyProcessOf(run2)) << "children left running";
+}
+
+}  // namespace
+}  // namespace mixture
