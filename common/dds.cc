@@ -5,11 +5,20 @@
 namespace mixture::dds {
 namespace {
 
-
 struct QosDeleter {
   void operator()(dds_qos_t* q) const { dds_delete_qos(q); }
 };
 using QosPtr = std::unique_ptr<dds_qos_t, QosDeleter>;
+
+// Reliable and transient-local: a late joiner gets the last `depth` samples (0 = all).
+void SetReliableLatched(dds_qos_t* qos, int32_t depth) {
+  const dds_history_kind_t kind = depth > 0 ? DDS_HISTORY_KEEP_LAST : DDS_HISTORY_KEEP_ALL;
+  dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
+  dds_qset_history(qos, kind, depth);
+  dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
+  dds_qset_durability_service(qos, 0, kind, depth, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED,
+                              DDS_LENGTH_UNLIMITED);
+}
 
 // The QoS of every topic (design §3, docs/protocol.md). Readers and writers of a topic use
 // the same profile, so they always match.
@@ -29,11 +38,7 @@ QosPtr TopicQos(Topic topic) {
       break;
     case Topic::kPolicyWeights:
       // A late-joining actor gets the newest weights at once.
-      dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1);
-      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
-      dds_qset_durability_service(qos, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
-                                  DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+      SetReliableLatched(qos, 1);
       break;
     case Topic::kSampleRequest:
     case Topic::kSampleBatch:
@@ -42,11 +47,7 @@ QosPtr TopicQos(Topic topic) {
       dds_qset_durability(qos, DDS_DURABILITY_VOLATILE);
       break;
     case Topic::kDemonstration:
-      dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-      dds_qset_history(qos, DDS_HISTORY_KEEP_ALL, 0);
-      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
-      dds_qset_durability_service(qos, 0, DDS_HISTORY_KEEP_ALL, 0, DDS_LENGTH_UNLIMITED,
-                                  DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+      SetReliableLatched(qos, 0);
       break;
     case Topic::kMetrics:
       dds_qset_reliability(qos, DDS_RELIABILITY_BEST_EFFORT, 0);
@@ -55,11 +56,7 @@ QosPtr TopicQos(Topic topic) {
       dds_qset_liveliness(qos, DDS_LIVELINESS_AUTOMATIC, DDS_SECS(2));
       break;
     case Topic::kControl:
-      dds_qset_reliability(qos, DDS_RELIABILITY_RELIABLE, DDS_SECS(10));
-      dds_qset_history(qos, DDS_HISTORY_KEEP_LAST, 1);
-      dds_qset_durability(qos, DDS_DURABILITY_TRANSIENT_LOCAL);
-      dds_qset_durability_service(qos, 0, DDS_HISTORY_KEEP_LAST, 1, DDS_LENGTH_UNLIMITED,
-                                  DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+      SetReliableLatched(qos, 1);
       break;
   }
   return q;

@@ -392,6 +392,16 @@ std::string SummaryJson(const TrainSummary& s) {
   return o.ToString();
 }
 
+std::string SummaryLine(const TrainSummary& s) {
+  char line[256];
+  std::snprintf(line, sizeof(line),
+                "steps-to-win %.2f +- %.2f (win rate %.3f) after %lld iterations, %lld env steps, %.0f s",
+                s.steps_to_win_mean, s.steps_to_win_std, s.win_rate,
+                static_cast<long long>(s.iterations), static_cast<long long>(s.env_steps),
+                s.wall_seconds);
+  return line;
+}
+
 StatusOr<TrainSummary> Train(const TrainOptions& options) {
   Run run(options);
   return run.Go();

@@ -68,5 +68,7 @@ StatusOr<TrainSummary> FinishRun(const TrainerConfig& config, const std::string&
 
 // summary.json's text.
 std::string SummaryJson(const TrainSummary& summary);
+// One line for people: "steps-to-win M +- S (win rate W) after I iterations, E env steps, T s".
+std::string SummaryLine(const TrainSummary& summary);
 
 }  // namespace mixture::learner

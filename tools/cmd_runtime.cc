@@ -374,11 +374,7 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   s.env_steps = static_cast<int64_t>(latest["learner/0"]["env_steps"]);
   s.wall_seconds = latest["learner/0"]["wall_seconds"];
   ASSIGN_OR_RETURN(s, learner::FinishRun(config, dir, s));
-  std::printf("%s\n", learner::SummaryJson(s).c_str());
-  std::printf("steps-to-win %.2f +- %.2f (win rate %.3f) after %lld iterations, %lld env steps, "
-              "%.0f s\n", s.steps_to_win_mean, s.steps_to_win_std, s.win_rate,
-              static_cast<long long>(s.iterations), static_cast<long long>(s.env_steps),
-              s.wall_seconds);
+  std::printf("%s\n%s\n", learner::SummaryJson(s).c_str(), learner::SummaryLine(s).c_str());
   return Status::Ok();
 }
 

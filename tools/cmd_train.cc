@@ -63,11 +63,7 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
                 static_cast<long long>(s.iterations), options.out_dir.c_str());
     return Status::Ok();
   }
-  std::printf("%s\n", learner::SummaryJson(s).c_str());
-  std::printf("steps-to-win %.2f +- %.2f (win rate %.3f) after %lld iterations, %lld env steps, "
-              "%.0f s\n", s.steps_to_win_mean, s.steps_to_win_std, s.win_rate,
-              static_cast<long long>(s.iterations), static_cast<long long>(s.env_steps),
-              s.wall_seconds);
+  std::printf("%s\n%s\n", learner::SummaryJson(s).c_str(), learner::SummaryLine(s).c_str());
   return Status::Ok();
 }
 

@@ -215,6 +215,15 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   c.episode_won = {0};
   mixture_msg_Trajectory good;
   dds::ToMessage(c, 9, 0, shape, &good);
+  // As the actor does: a write that times out (the 64 MiB sample is still being acknowledged
+  // on a loaded machine) is retried; any other error fails.
+  auto write = [&](const mixture_msg_Trajectory& m) {
+    for (int attempt = 0; attempt < 30; ++attempt) {
+      const Status st = writer.Write(m);
+      if (st.code() != StatusCode::kDeadlineExceeded) return st;
+    }
+    return DeadlineExceededError("trajectory write timed out 30 times");
+  };
 
   // A valid chunk of another run on the same domain: never seen by this replay.
   ASSERT_TRUE(foreign_run.Write(good).ok());
@@ -223,14 +232,14 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   bad.obs.pop_back();
   mixture_msg_Trajectory bad_msg;
   dds::ToMessage(bad, 9, 1, shape, &bad_msg);
-  ASSERT_TRUE(writer.Write(bad_msg).ok());
+  ASSERT_TRUE(write(bad_msg).ok());
   learner::TrajectoryChunk huge = c;
   huge.obs.assign(16 << 20, 1.f);
   mixture_msg_Trajectory huge_msg;
   dds::ToMessage(huge, 9, 2, shape, &huge_msg);
-  ASSERT_TRUE(writer.Write(huge_msg).ok());
+  ASSERT_TRUE(write(huge_msg).ok());
   // And one good chunk of this run.
-  ASSERT_TRUE(writer.Write(good).ok());
+  ASSERT_TRUE(write(good).ok());
 
   EXPECT_TRUE(metrics.WaitFor(30, [&] {
     return metrics.Get("replay/0", "dropped_invalid") >= 2 && metrics.Get("replay/0", "inserted_steps") >= 4;
