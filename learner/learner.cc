@@ -332,6 +332,14 @@ void Learner::Impl::PpoUpdate(const PackedRollout& r, const SegmentBatch& mb,
                               const torch::Tensor& flat_adv, const torch::Tensor& flat_tgt,
                               IterationMetrics* m) {
   const int64_t L = mb.L, B = mb.B;
+  using Clock = std::chrono::steady_clock;
+  auto lap = [](Clock::time_point& t) {
+    const Clock::time_point now = Clock::now();
+    const double s = std::chrono::duration<double>(now - t).count();
+    t = now;
+    return s;
+  };
+  Clock::time_point t = Clock::now();
   auto take = [&](const torch::Tensor& flat, int64_t width) {
     return flat.defined() ? flat.reshape({-1, width}).index_select(0, mb.rows).view({L, B, width})
                           : torch::Tensor();
@@ -351,9 +359,12 @@ void Learner::Impl::PpoUpdate(const PackedRollout& r, const SegmentBatch& mb,
     loss = loss + config.bc_weight * bl;
     m->bc_loss += bl.item<double>();
   }
+  m->ppo_forward_seconds += lap(t);
   ZeroGrad();
   loss.backward();
+  m->ppo_backward_seconds += lap(t);
   Step();
+  m->ppo_step_seconds += lap(t);
   if (!bc_segs.empty()) {
     CarryBcHidden(bc_segs, config.q3_bc_hidden_from_ppo ? out.hidden.detach() : bc_final);
   }

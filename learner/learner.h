@@ -34,6 +34,8 @@ struct IterationMetrics {
   double seconds = 0;
   // Where the time went: rollout (set by the caller), rewards, discriminator, PPO epochs.
   double rollout_seconds = 0, reward_seconds = 0, discriminator_seconds = 0, ppo_seconds = 0;
+  // Split of ppo_seconds: losses (forward, incl. BC), backward, optimiser (zero, clip, steps).
+  double ppo_forward_seconds = 0, ppo_backward_seconds = 0, ppo_step_seconds = 0;
 };
 
 class Learner {

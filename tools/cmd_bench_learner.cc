@@ -65,7 +65,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   for (const auto& [name, values] : learner->NamedParameterValues()) {
     if (name.rfind("discriminator.", 0) != 0) params += static_cast<int64_t>(values.size());
   }
-  double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0;
+  double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0, fwd = 0, bwd = 0, opt = 0;
   int64_t steps = 0, updates = 0;
   for (int it = 0; it < f.iterations; ++it) {
     const auto t = Clock::now();
@@ -77,6 +77,9 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
     total += Since(t);
     rollout += r;
     ppo += m.ppo_seconds;
+    fwd += m.ppo_forward_seconds;
+    bwd += m.ppo_backward_seconds;
+    opt += m.ppo_step_seconds;
     disc += m.discriminator_seconds;
     rewards += m.reward_seconds;
     steps += m.env_steps;
@@ -96,7 +99,9 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
   o.Add("reward_seconds", rewards / n).Add("discriminator_seconds", disc / n);
   o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
-  o.Add("ms_per_update", 1e3 * ppo / std::max<int64_t>(1, updates));
+  const double per_update = 1e3 / std::max<int64_t>(1, updates);
+  o.Add("ms_per_update", ppo * per_update).Add("forward_ms_per_update", fwd * per_update);
+  o.Add("backward_ms_per_update", bwd * per_update).Add("optimizer_ms_per_update", opt * per_update);
   o.Add("parameters", static_cast<long long>(params));
   o.Add("ppo_gflops_estimate", ppo_gflops).Add("matmul_gflops_layer_shape", mm_layer);
   o.Add("matmul_gflops_1024", mm_big);
