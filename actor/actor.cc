@@ -122,13 +122,9 @@ Status RunActor(const ActorOptions& o) {
       mixture_msg_Trajectory msg;
       dds::ToMessage(chunk, o.actor_id, seq++, shape, &msg);
       const auto t0 = Clock::now();
-      while (true) {
-        Status st = traj_writer.Write(msg);
-        if (st.ok()) break;
-        if (st.code() != StatusCode::kDeadlineExceeded) return st;
-        // The replay's reader is full: it applies backpressure; keep trying unless stopped.
-        if (control->Stopped()) break;
-      }
+      // The replay's reader may be full (backpressure): keep trying unless stopped.
+      const Status st = traj_writer.WriteRetrying(msg, [&] { return control->Stopped(); });
+      if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
       blocked += Since(t0);
       steps += chunk.length;
       steps_this_version += chunk.length;

@@ -138,6 +138,16 @@ class Writer {
   // Blocks while the reliable history is full (backpressure) up to the topic's blocking
   // time; then returns DeadlineExceeded and the caller may retry.
   Status Write(const T& sample) const { return internal::Write(w_.get(), &sample, TopicOf<T>::kTopic); }
+  // Write, retried while it times out (a full reader applies backpressure) until
+  // `give_up()` returns true; then the last DeadlineExceeded is returned. Any other error
+  // returns at once.
+  template <typename GiveUp>
+  Status WriteRetrying(const T& sample, GiveUp give_up) const {
+    while (true) {
+      Status st = Write(sample);
+      if (st.code() != StatusCode::kDeadlineExceeded || give_up()) return st;
+    }
+  }
   Status WaitForReaders(int count, int64_t timeout_ns) const {
     return internal::WaitForReaders(w_.get(), count, timeout_ns);
   }

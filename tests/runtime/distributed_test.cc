@@ -216,13 +216,10 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   mixture_msg_Trajectory good;
   dds::ToMessage(c, 9, 0, shape, &good);
   // As the actor does: a write that times out (the 64 MiB sample is still being acknowledged
-  // on a loaded machine) is retried; any other error fails.
+  // on a loaded machine) is retried, up to 30 times; any other error fails.
   auto write = [&](const mixture_msg_Trajectory& m) {
-    for (int attempt = 0; attempt < 30; ++attempt) {
-      const Status st = writer.Write(m);
-      if (st.code() != StatusCode::kDeadlineExceeded) return st;
-    }
-    return DeadlineExceededError("trajectory write timed out 30 times");
+    int attempts = 0;
+    return writer.WriteRetrying(m, [&] { return ++attempts >= 30; });
   };
 
   // A valid chunk of another run on the same domain: never seen by this replay.
