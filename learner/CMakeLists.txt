@@ -6,3 +6,5 @@ if(MIXTURE_LEARNER_SRCS)
   mixture_target_defaults(mixture_learner)
   target_link_libraries(mixture_learner PUBLIC mixture_envs mixture_dds ${TORCH_LIBRARIES} ${CMAKE_DL_LIBS})
 endif()
+# The optimiser loop's sqrt needs no errno: lets the compiler vectorise it.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/adam_step.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")

@@ -28,6 +28,8 @@ class Critic : public torch::nn::Module {
 
   const TeamLayout& layout() const { return layout_; }
   void Seed(uint64_t seed) { permuter_.Seed(seed); }
+  Mlp& mlp(int c) { return mlps_[c]; }
+  WithinClassPermuter& permuter() { return permuter_; }
 
  private:
   TeamLayout layout_;

@@ -50,6 +50,7 @@ class MlpImpl : public torch::nn::Module {
   explicit MlpImpl(const std::vector<int64_t>& sizes);
   torch::Tensor forward(torch::Tensor x);
   torch::nn::Linear& last() { return layers_.back(); }
+  const std::vector<torch::nn::Linear>& layers() const { return layers_; }
 
  private:
   std::vector<torch::nn::Linear> layers_;

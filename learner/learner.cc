@@ -7,6 +7,7 @@
 
 #include "common/logging.h"
 #include "envs/kmeans.h"
+#include "learner/adam_step.h"
 #include "learner/learner_impl.h"
 #include "learner/losses.h"
 
@@ -112,6 +113,7 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
     s.clipped = s.policy.parameters();
     s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
   }
+  if (FusedPpo::Supports(config)) s.fused = std::make_unique<FusedPpo>(s.policy, s.critic, config);
   if (demos != nullptr && !demos->episodes.empty()) {
     s.demos = MakeDemoTensors(*spec, *demos, config.model.comm_size);
     s.demo_order.resize(s.demos.steps());
@@ -268,6 +270,12 @@ void Learner::Impl::ZeroGrad() {
 }
 
 void Learner::Impl::Step() {
+  if (fused) {  // the same clip and Adam step as plain loops (learner/adam_step.h)
+    if (config.grad_clip > 0) ClipGradNorm(clipped, config.grad_clip);
+    AdamStep(*policy_opt);
+    if (critic_opt) AdamStep(*critic_opt);
+    return;
+  }
   if (config.grad_clip > 0) torch::nn::utils::clip_grad_norm_(clipped, config.grad_clip);
   policy_opt->step();
   if (critic_opt) critic_opt->step();
@@ -374,6 +382,49 @@ void Learner::Impl::PpoUpdate(const PackedRollout& r, const SegmentBatch& mb,
   ++m->updates;
 }
 
+// The fused pass reads the minibatch in place from the packed rollout (rows of [T * E]).
+void Learner::Impl::FusedUpdate(const PackedRollout& r, const int64_t* segments, int64_t batch,
+                                const torch::Tensor& flat_adv, const torch::Tensor& flat_tgt,
+                                IterationMetrics* m) {
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point t0 = Clock::now();
+  int64_t L = 0;
+  for (int64_t b = 0; b < batch; ++b) L = std::max(L, r.seg_length[segments[b]]);
+  fused_rows.resize(L * batch);
+  fused_lengths.resize(batch);
+  for (int64_t b = 0; b < batch; ++b) {
+    const int64_t s = segments[b];
+    fused_lengths[b] = r.seg_length[s];
+    for (int64_t t = 0; t < L; ++t) {
+      fused_rows[t * batch + b] = (r.seg_start[s] + std::min(t, r.seg_length[s] - 1)) * r.E + r.seg_env[s];
+    }
+  }
+  MIXTURE_CHECK(flat_adv.is_contiguous() && flat_tgt.is_contiguous());
+  FusedBatch fb;
+  fb.L = L;
+  fb.B = batch;
+  fb.obs = r.obs.data_ptr<float>();
+  fb.actions = r.actions.data_ptr<int64_t>();
+  fb.messages = r.messages.defined() ? r.messages.data_ptr<int64_t>() : nullptr;
+  fb.old_log_probs = r.old_log_probs.data_ptr<float>();
+  fb.advantages = flat_adv.data_ptr<float>();
+  fb.targets = flat_tgt.data_ptr<float>();
+  fb.h0 = r.segment_hidden.data_ptr<float>();
+  fb.rows = fused_rows.data();
+  fb.h0_rows = segments;
+  fb.lengths = fused_lengths.data();
+  const FusedLosses fl = fused->Run(fb);
+  const Clock::time_point t1 = Clock::now();
+  m->ppo_forward_seconds += std::chrono::duration<double>(t1 - t0).count() - fl.backward_seconds;
+  m->ppo_backward_seconds += fl.backward_seconds;
+  Step();
+  m->ppo_step_seconds += std::chrono::duration<double>(Clock::now() - t1).count();
+  m->policy_loss += fl.policy;
+  m->value_loss += fl.value;
+  m->mim_loss += fl.mim;
+  ++m->updates;
+}
+
 // Each epoch: values and GAE with the current critic, a fresh shuffle of the segments, then one
 // update per full minibatch (the remainder is dropped, §7.1).
 void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards,
@@ -385,7 +436,14 @@ void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewar
     torch::Tensor adv, targets;
     {
       torch::NoGradGuard no_grad;
-      const torch::Tensor values = critic.Forward(r.obs, r.actions, r.messages);
+      torch::Tensor values;
+      if (fused) {
+        values = torch::empty({r.T, r.E, n});
+        fused->Values(r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(),
+                      k > 0 ? r.messages.data_ptr<int64_t>() : nullptr, values.data_ptr<float>());
+      } else {
+        values = critic.Forward(r.obs, r.actions, r.messages);
+      }
       std::tie(adv, targets) =
           ComputeGae(rewards, values, r.terminals, config.gamma, config.gae_lambda);
     }
@@ -393,7 +451,11 @@ void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewar
       std::swap(order[i], order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
     }
     for (int64_t g = 0; g + B <= S; g += B) {
-      PpoUpdate(r, GatherSegments(r, order.data() + g, B), adv, targets, m);
+      if (fused) {
+        FusedUpdate(r, order.data() + g, B, adv, targets, m);
+      } else {
+        PpoUpdate(r, GatherSegments(r, order.data() + g, B), adv, targets, m);
+      }
     }
   }
   if (m->updates > 0) {

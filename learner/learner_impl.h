@@ -10,6 +10,7 @@
 #include "learner/bc_sampler.h"
 #include "learner/critic.h"
 #include "learner/discriminator.h"
+#include "learner/fused_ppo.h"
 #include "learner/learner.h"
 #include "learner/returns.h"
 #include "learner/team_policy.h"
@@ -57,6 +58,8 @@ struct Learner::Impl {
   std::unique_ptr<torch::optim::Adam> critic_opt;  // PPO trainer only
   std::unique_ptr<torch::optim::Adam> discriminator_opt;
   std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
+  std::unique_ptr<FusedPpo> fused;                 // set when FusedPpo::Supports(config)
+  std::vector<int64_t> fused_rows, fused_lengths;  // FusedUpdate's minibatch, reused
   RewardNormalizer normalizer;
   DemoTensors demos;
   std::vector<int64_t> demo_order;  // discriminator's expert sampling order
@@ -73,6 +76,10 @@ struct Learner::Impl {
   void PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards, IterationMetrics* m);
   void PpoUpdate(const PackedRollout& r, const SegmentBatch& mb, const torch::Tensor& advantages,
                  const torch::Tensor& targets, IterationMetrics* m);
+  // PpoUpdate through the fused pass, for minibatch `segments` [batch] of `r`.
+  void FusedUpdate(const PackedRollout& r, const int64_t* segments, int64_t batch,
+                   const torch::Tensor& advantages, const torch::Tensor& targets,
+                   IterationMetrics* m);
   // One BC minibatch loss (its hidden-state carry is applied after the step by the caller via
   // the returned closure data); `ppo_hidden` is used only for quirk Q3.
   torch::Tensor BcLoss(int batch, std::vector<BcSegment>* segs, torch::Tensor* final_hidden);

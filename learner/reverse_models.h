@@ -28,6 +28,8 @@ class MlpReverseModel : public ReverseModel {
   std::vector<torch::Tensor> Predict(const std::vector<torch::Tensor>& logits,
                                      const std::vector<torch::Tensor>& z) override;
   void Seed(uint64_t seed) { permuter_.Seed(seed); }
+  Mlp& mlp(int c) { return mlps_[c]; }
+  WithinClassPermuter& permuter() { return permuter_; }
 
  private:
   TeamLayout layout_;

@@ -202,6 +202,10 @@ std::vector<torch::Tensor> TeamPolicy::reverse_parameters() const {
   return reverse_ ? reverse_->parameters() : std::vector<torch::Tensor>();
 }
 
+MlpReverseModel* TeamPolicy::mlp_reverse_model() const {
+  return dynamic_cast<MlpReverseModel*>(reverse_.get());
+}
+
 AttentionReverseModel* TeamPolicy::attention_reverse_model() const {
   return dynamic_cast<AttentionReverseModel*>(reverse_.get());
 }

@@ -73,6 +73,13 @@ class TeamPolicy : public torch::nn::Module {
   const TeamLayout& layout() const { return layout_; }
   const ModelConfig& config() const { return config_; }
   AttentionReverseModel* attention_reverse_model() const;  // nullptr unless mim = kAttention
+  MlpReverseModel* mlp_reverse_model() const;              // nullptr unless mim = kMlp
+  // Class c's modules and the permuter of the fully-connected head inputs, for the fused
+  // update (learner/fused_ppo.h), which must draw the same permutations in the same order.
+  torch::nn::Linear& encoder(int c) { return nets_[c].encoder; }
+  torch::nn::GRU& gru(int c) { return nets_[c].gru; }
+  torch::nn::Linear& head(int c) { return nets_[c].head; }
+  WithinClassPermuter& head_permuter() { return permuter_; }
   // Reseeds the permutation and sampling generators.
   void Seed(uint64_t seed);
 

@@ -178,6 +178,7 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(demo_file, demo_file);
   MIXTURE_APPLY(demo_steps, demo_steps);
   MIXTURE_APPLY(combined, combined);
+  MIXTURE_APPLY(fused_update, fused_update);
 #undef MIXTURE_APPLY
   return c;
 }
@@ -216,6 +217,7 @@ void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
   p->set_demo_file(c.demo_file);
   p->set_demo_steps(c.demo_steps);
   p->set_combined(c.combined);
+  p->set_fused_update(c.fused_update);
 }
 
 }  // namespace mixture::learner

@@ -12,6 +12,7 @@
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
 #include "envs/kmeans.h"
+#include "learner/fused_ppo.h"
 #include "learner/learner.h"
 #include "learner/rollout_worker.h"
 #include "learner/threads.h"
@@ -27,6 +28,7 @@ struct LearnerBenchFlags {
   std::string preset = "pp_easy", method = "mixture";
   int iterations = 5, envs = 0, threads = 1, blas_threads = 0;
   bool json = false;
+  bool autograd = false;
 };
 
 double Since(Clock::time_point t) {
@@ -52,6 +54,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config.model.hidden);
   learner::SetComputeThreads(f.threads, blas);
   if (f.envs > 0) config.num_envs = f.envs;
+  if (f.autograd) config.fused_update = false;
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.preset));
   ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, config.demo_steps, 1));
   envs::Demonstrations demos;
@@ -95,6 +98,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   const double mm_big = MatmulGflops(1024, 1024, 1024);
   JsonObject o;
   o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
+  o.Add("fused_update", learner::FusedPpo::Supports(config));
   o.Add("threads", f.threads).Add("blas_threads", blas).Add("seconds_per_iteration", total / n);
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
   o.Add("reward_seconds", rewards / n).Add("discriminator_seconds", disc / n);
@@ -129,6 +133,8 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
   cmd->add_option("--threads", f->threads, "LibTorch threads")->capture_default_str();
   cmd->add_option("--blas-threads", f->blas_threads, "OpenBLAS threads (0 = as train)")
       ->capture_default_str();
+  cmd->add_flag("--autograd", f->autograd,
+                "LibTorch autograd for every PPO update (fused_update: false), for comparison");
   cmd->add_flag("--json", f->json, "print one JSON object");
   cmd->callback([f, result] { *result = RunLearnerBench(*f); });
 }

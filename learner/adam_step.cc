@@ -1,0 +1,80 @@
+#include "learner/adam_step.h"
+
+#include <c10/util/C++17.h>
+
+#include <cmath>
+#include <memory>
+#include <string>
+
+#include "common/logging.h"
+
+namespace mixture::learner {
+
+double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
+  double sum = 0.0;
+  for (const torch::Tensor& p : params) {
+    if (!p.grad().defined()) continue;
+    const torch::Tensor g = p.grad();
+    MIXTURE_CHECK(g.is_contiguous() && g.scalar_type() == torch::kFloat);
+    const float* d = g.data_ptr<float>();
+    double s = 0.0;
+    for (int64_t i = 0, n = g.numel(); i < n; ++i) s += static_cast<double>(d[i]) * d[i];
+    sum += s;
+  }
+  const double norm = std::sqrt(sum);
+  const double coef = max_norm / (norm + 1e-6);
+  if (coef < 1.0) {
+    const float c = static_cast<float>(coef);
+    for (const torch::Tensor& p : params) {
+      if (!p.grad().defined()) continue;
+      float* d = p.grad().data_ptr<float>();
+      for (int64_t i = 0, n = p.grad().numel(); i < n; ++i) d[i] *= c;
+    }
+  }
+  return norm;
+}
+
+void AdamStep(torch::optim::Adam& opt) {
+  torch::NoGradGuard no_grad;
+  auto& states = opt.state();
+  for (auto& group : opt.param_groups()) {
+    const auto& options = static_cast<const torch::optim::AdamOptions&>(group.options());
+    MIXTURE_CHECK(options.weight_decay() == 0 && !options.amsgrad());
+    const double beta1 = std::get<0>(options.betas()), beta2 = std::get<1>(options.betas());
+    for (torch::Tensor& p : group.params()) {
+      if (!p.grad().defined()) continue;
+      MIXTURE_CHECK(p.is_contiguous() && p.grad().is_contiguous() && p.scalar_type() == torch::kFloat);
+      // The state lives where torch::optim::Adam keeps it, under the same key.
+      const std::string key = c10::guts::to_string(p.unsafeGetTensorImpl());
+      auto it = states.find(key);
+      if (it == states.end()) {
+        auto state = std::make_unique<torch::optim::AdamParamState>();
+        state->step(0);
+        state->exp_avg(torch::zeros_like(p, torch::MemoryFormat::Preserve));
+        state->exp_avg_sq(torch::zeros_like(p, torch::MemoryFormat::Preserve));
+        it = states.emplace(key, std::move(state)).first;
+      }
+      auto& state = static_cast<torch::optim::AdamParamState&>(*it->second);
+      state.step(state.step() + 1);
+      const double bc1 = 1.0 - std::pow(beta1, static_cast<double>(state.step()));
+      const double bc2 = 1.0 - std::pow(beta2, static_cast<double>(state.step()));
+      const float b1 = static_cast<float>(beta1), b2 = static_cast<float>(beta2);
+      const float a1 = static_cast<float>(1.0 - beta1), a2 = static_cast<float>(1.0 - beta2);
+      const float root_bc2 = static_cast<float>(std::sqrt(bc2));
+      const float eps = static_cast<float>(options.eps());
+      const float step = static_cast<float>(-options.lr() / bc1);
+      MIXTURE_CHECK(state.exp_avg().is_contiguous() && state.exp_avg_sq().is_contiguous());
+      float* w = p.data_ptr<float>();
+      const float* g = p.grad().data_ptr<float>();
+      float* m = state.exp_avg().data_ptr<float>();
+      float* v = state.exp_avg_sq().data_ptr<float>();
+      for (int64_t i = 0, n = p.numel(); i < n; ++i) {
+        m[i] = m[i] * b1 + a1 * g[i];
+        v[i] = v[i] * b2 + a2 * g[i] * g[i];
+        w[i] += step * m[i] / (std::sqrt(v[i]) / root_bc2 + eps);
+      }
+    }
+  }
+}
+
+}  // namespace mixture::learner

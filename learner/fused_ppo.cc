@@ -1,0 +1,741 @@
+#include "learner/fused_ppo.h"
+
+#include <dlfcn.h>
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+#include <vector>
+
+#include "common/logging.h"
+#include "learner/critic.h"
+#include "learner/team_policy.h"
+#include "learner/trainer_config.h"
+
+namespace mixture::learner {
+namespace {
+
+// Fortran BLAS sgemm, resolved at run time from the BLAS LibTorch itself loads (libblas.so.3,
+// OpenBLAS on the supported set-up), so the build does not depend on a BLAS development
+// package and the fused pass uses the same kernels (and thread setting) as LibTorch.
+using SgemmFn = void (*)(const char*, const char*, const int*, const int*, const int*,
+                         const float*, const float*, const int*, const float*, const int*,
+                         const float*, float*, const int*);
+
+SgemmFn FindSgemm() {
+  static const SgemmFn fn = reinterpret_cast<SgemmFn>(dlsym(RTLD_DEFAULT, "sgemm_"));
+  return fn;
+}
+
+// Row-major C[m, n] = alpha * op(A) op(B) + beta * C with op(A) [m, k], op(B) [k, n]; `ta` /
+// `tb`: A is stored [k, m] / B is stored [n, k]. beta 0 ignores C's contents.
+void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, int lda,
+          const float* b, int ldb, float beta, float* c, int ldc) {
+  if (m == 0 || n == 0) return;
+  if (k > 0) {
+    if (SgemmFn fn = FindSgemm()) {
+      // Row-major C = op(A) op(B) is column-major C^T = op(B)^T op(A)^T.
+      const char ca = ta ? 'T' : 'N', cb = tb ? 'T' : 'N';
+      fn(&cb, &ca, &n, &m, &k, &alpha, b, &ldb, a, &lda, &beta, c, &ldc);
+      return;
+    }
+  }
+  for (int i = 0; i < m; ++i) {
+    for (int j = 0; j < n; ++j) {
+      float sum = 0.0f;
+      for (int p = 0; p < k; ++p) {
+        sum += (ta ? a[p * lda + i] : a[i * lda + p]) * (tb ? b[j * ldb + p] : b[p * ldb + j]);
+      }
+      float& out = c[i * ldc + j];
+      out = alpha * sum + (beta == 0.0f ? 0.0f : beta * out);
+    }
+  }
+}
+
+float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+
+// A parameter and the gradient buffer the fused pass owns for it.
+struct Param {
+  torch::Tensor value, grad;
+  const float* w() const { return value.data_ptr<float>(); }
+  float* g() const { return grad.data_ptr<float>(); }
+};
+
+// A Linear layer: weight [out, in], bias [out].
+struct Dense {
+  Param weight, bias;
+  int in = 0, out = 0;
+
+  // y[rows, out] = x[rows, in] W^T + b.
+  void Forward(int rows, const float* x, float* y) const {
+    Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 0.0f, y, out);
+    const float* b = bias.w();
+    for (int r = 0; r < rows; ++r) {
+      float* yr = y + static_cast<int64_t>(r) * out;
+      for (int j = 0; j < out; ++j) yr[j] += b[j];
+    }
+  }
+  // Accumulates dW += dy^T x, db += sum of dy rows; dx = dy W when dx is not null.
+  void Backward(int rows, const float* x, const float* dy, float* dx) const {
+    Gemm(true, false, out, in, rows, 1.0f, dy, out, x, in, 1.0f, weight.g(), in);
+    float* db = bias.g();
+    for (int r = 0; r < rows; ++r) {
+      const float* dr = dy + static_cast<int64_t>(r) * out;
+      for (int j = 0; j < out; ++j) db[j] += dr[j];
+    }
+    if (dx != nullptr) Gemm(false, false, rows, in, out, 1.0f, dy, out, weight.w(), in, 0.0f, dx, in);
+  }
+};
+
+void Relu(std::vector<float>& x) {
+  for (float& v : x) v = v > 0.0f ? v : 0.0f;
+}
+
+// dx *= (x > 0), x the ReLU output.
+void ReluBackward(const std::vector<float>& x, std::vector<float>& dx) {
+  for (size_t i = 0; i < dx.size(); ++i) {
+    if (!(x[i] > 0.0f)) dx[i] = 0.0f;
+  }
+}
+
+// Per-class working buffers, resized per minibatch (they keep their capacity).
+struct ClassBuffers {
+  std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
+  std::vector<float> hi, lg, prob, dlg, dhi;               // head
+  std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
+  std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
+  std::vector<float> dy, dgi, dgh, denc, carry, next;      // backward of GRU + encoder
+  std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
+};
+
+}  // namespace
+
+struct FusedPpo::State {
+  TeamPolicy& policy;
+  Critic& critic;
+  const TeamLayout& layout;
+  bool fully_connected = false;
+  bool mim = false;
+  bool detach_target = false;
+  double lambda_mim = 0, clip = 0, value_coef = 0;
+  int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
+
+  struct ClassNets {
+    Dense encoder, head;
+    Param w_ih, w_hh, b_ih, b_hh;
+    std::vector<Dense> critic, mim;
+  };
+  std::vector<ClassNets> nets;
+  std::vector<Param> params;
+  std::vector<ClassBuffers> buf;
+
+  // Minibatch-wide buffers: segment order, rows, team-wide embeddings / logits.
+  std::vector<int> len, order, nt, off;
+  std::vector<int64_t> src;  // row in the batch arrays of each computed step
+  std::vector<float> z, dz, lg, dlg, lp, onehot;
+
+  State(TeamPolicy& p, Critic& c) : policy(p), critic(c), layout(p.layout()) {}
+
+  Param Track(const torch::Tensor& t) {
+    MIXTURE_CHECK(t.scalar_type() == torch::kFloat && t.is_contiguous() && t.device().is_cpu());
+    Param p{t, torch::zeros_like(t)};
+    params.push_back(p);
+    return p;
+  }
+  Dense TrackLinear(torch::nn::Linear& l) {
+    Dense d;
+    d.weight = Track(l->weight);
+    d.bias = Track(l->bias);
+    d.out = static_cast<int>(l->weight.size(0));
+    d.in = static_cast<int>(l->weight.size(1));
+    return d;
+  }
+  std::vector<Dense> TrackMlp(Mlp& mlp) {
+    std::vector<Dense> out;
+    for (torch::nn::Linear l : mlp->layers()) out.push_back(TrackLinear(l));
+    return out;
+  }
+
+  FusedLosses Run(const FusedBatch& b);
+  void Forward(const FusedBatch& b, int V, FusedLosses* losses);
+  void Backward(int V);
+};
+
+bool FusedPpo::Supports(const TrainerConfig& config) {
+  const ModelConfig& m = config.model;
+  return config.fused_update && config.method != Method::kBcDc &&
+         (m.comm == CommKind::kNone || m.comm == CommKind::kFullyConnected) &&
+         (m.mim == MimKind::kNone || m.mim == MimKind::kMlp) &&
+         !(config.combined && config.bc_weight > 0);
+}
+
+FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
+    : s_(std::make_unique<State>(policy, critic)) {
+  MIXTURE_CHECK(Supports(config));
+  State& s = *s_;
+  const TeamLayout& layout = s.layout;
+  s.fully_connected = config.model.comm == CommKind::kFullyConnected;
+  s.mim = config.model.mim == MimKind::kMlp;
+  s.detach_target = config.model.mim_detach_target;
+  s.lambda_mim = config.model.lambda_mim;
+  s.clip = config.clip;
+  s.value_coef = config.value_coef;
+  s.n = layout.num_agents();
+  s.f = layout.team_obs_size();
+  s.h = config.model.hidden;
+  s.k = layout.comm_size();
+  s.team_logits = layout.team_logits();
+  MIXTURE_CHECK(!s.mim || policy.mlp_reverse_model() != nullptr);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    State::ClassNets net;
+    net.encoder = s.TrackLinear(policy.encoder(c));
+    auto gru = policy.gru(c)->named_parameters();
+    net.w_ih = s.Track(gru["weight_ih_l0"]);
+    net.w_hh = s.Track(gru["weight_hh_l0"]);
+    net.b_ih = s.Track(gru["bias_ih_l0"]);
+    net.b_hh = s.Track(gru["bias_hh_l0"]);
+    net.head = s.TrackLinear(policy.head(c));
+    net.critic = s.TrackMlp(critic.mlp(c));
+    MIXTURE_CHECK(net.critic.size() == 3 && net.critic.back().out == 1);
+    if (s.mim) {
+      net.mim = s.TrackMlp(policy.mlp_reverse_model()->mlp(c));
+      MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
+    }
+    s.nets.push_back(std::move(net));
+  }
+  // Every parameter of the policy and the critic must be covered (so none keeps a stale
+  // gradient that the clip or Adam would see).
+  int64_t covered = 0, total = 0;
+  for (const Param& p : s.params) covered += p.value.numel();
+  for (const auto& p : policy.parameters()) total += p.numel();
+  for (const auto& p : critic.parameters()) total += p.numel();
+  MIXTURE_CHECK(covered == total);
+  s.buf.resize(layout.num_classes());
+}
+
+FusedPpo::~FusedPpo() = default;
+
+void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
+                      const int64_t* messages, float* values) {
+  State& s = *s_;
+  const TeamLayout& layout = s.layout;
+  const int N = s.n, F = s.f, H = s.h, k = s.k, TL = s.team_logits;
+  // One permutation per target agent for the whole call, as Critic::Forward draws them.
+  std::vector<std::vector<int>> others(N);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    for (int i = cl.first_agent; i < cl.first_agent + cl.count; ++i) others[i] = s.critic.permuter().DrawOthers(i);
+  }
+  constexpr int64_t kChunk = 1024;  // team steps per pass (bounds the buffers)
+  std::vector<float> onehot(static_cast<size_t>(kChunk) * TL), in, h1, h2, out;
+  for (int64_t r0 = 0; r0 < rows; r0 += kChunk) {
+    const int R = static_cast<int>(std::min(kChunk, rows - r0));
+    std::fill(onehot.begin(), onehot.end(), 0.0f);
+    for (int v = 0; v < R; ++v) {
+      const int64_t row = r0 + v;
+      for (int i = 0; i < N; ++i) {
+        float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+        oh[k + actions[row * N + i]] = 1.0f;
+        if (k > 0) oh[messages[row * N + i]] = 1.0f;
+      }
+    }
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      const ClassLayout& cl = layout.cls(c);
+      const std::vector<Dense>& mlp = s.nets[c].critic;
+      const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in;
+      in.resize(static_cast<size_t>(n_rows) * in_c);
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        for (int v = 0; v < R; ++v) {
+          const float* o = obs + (r0 + v) * F;
+          float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
+          for (int j : others[i]) {
+            const int O = layout.obs_size(j), A = layout.num_logits(j);
+            std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
+            std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+            dst += O + A;
+          }
+          std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+        }
+      }
+      h1.resize(static_cast<size_t>(n_rows) * H);
+      h2.resize(h1.size());
+      out.resize(n_rows);
+      mlp[0].Forward(n_rows, in.data(), h1.data());
+      Relu(h1);
+      mlp[1].Forward(n_rows, h1.data(), h2.data());
+      Relu(h2);
+      mlp[2].Forward(n_rows, h2.data(), out.data());
+      for (int v = 0; v < R; ++v) {
+        for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
+      }
+    }
+  }
+}
+
+FusedLosses FusedPpo::Run(const FusedBatch& batch) { return s_->Run(batch); }
+
+FusedLosses FusedPpo::State::Run(const FusedBatch& b) {
+  for (Param& p : params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+  // Segment lengths (prefix masks), longest first: at step t the segments still running are
+  // a prefix of that order, so every GRU step is one product over contiguous rows.
+  const int L = static_cast<int>(b.L), B = static_cast<int>(b.B);
+  len.assign(B, 0);
+  for (int bb = 0; bb < B; ++bb) {
+    if (b.lengths != nullptr) {
+      MIXTURE_CHECK(b.lengths[bb] >= 0 && b.lengths[bb] <= L);
+      len[bb] = static_cast<int>(b.lengths[bb]);
+      continue;
+    }
+    int t = 0;
+    while (t < L && b.mask[t * B + bb] > 0.0f) ++t;
+    for (int u = t; u < L; ++u) MIXTURE_CHECK(!(b.mask[u * B + bb] > 0.0f));
+    len[bb] = t;
+  }
+  order.resize(B);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return len[x] > len[y]; });
+  nt.assign(L, 0);
+  off.assign(L + 1, 0);
+  for (int t = 0; t < L; ++t) {
+    for (int bb = 0; bb < B; ++bb) nt[t] += len[bb] > t ? 1 : 0;
+    off[t + 1] = off[t] + nt[t];
+  }
+  const int V = off[L];
+  src.resize(V);
+  for (int t = 0; t < L; ++t) {
+    for (int j = 0; j < nt[t]; ++j) {
+      const int64_t cell = static_cast<int64_t>(t) * B + order[j];
+      src[off[t] + j] = b.rows != nullptr ? b.rows[cell] : cell;
+    }
+  }
+  FusedLosses losses;
+  const auto start = std::chrono::steady_clock::now();
+  if (V > 0) Forward(b, V, &losses);
+  const auto mid = std::chrono::steady_clock::now();
+  if (V > 0) Backward(V);
+  losses.forward_seconds = std::chrono::duration<double>(mid - start).count();
+  losses.backward_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - mid).count();
+  for (Param& p : params) p.value.mutable_grad() = p.grad;
+  return losses;
+}
+
+void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
+  const int L = static_cast<int>(b.L), N = n, F = f, H = h, TL = team_logits;
+  auto h0_row = [&b](int segment) -> int64_t { return b.h0_rows != nullptr ? b.h0_rows[segment] : segment; };
+  z.assign(static_cast<size_t>(V) * N * H, 0.0f);
+  lg.assign(static_cast<size_t>(V) * TL, 0.0f);
+  lp.assign(static_cast<size_t>(V) * N, 0.0f);
+  // Encoder + GRU per class.
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    const ClassNets& net = nets[c];
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, O = cl.obs_size, rows = V * nc;
+    cb.xin.resize(static_cast<size_t>(rows) * O);
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&cb.xin[static_cast<size_t>(v) * nc * O], b.obs + static_cast<int64_t>(src[v]) * F + cl.obs_offset,
+                  sizeof(float) * nc * O);
+    }
+    cb.enc.resize(static_cast<size_t>(rows) * H);
+    net.encoder.Forward(rows, cb.xin.data(), cb.enc.data());
+    Relu(cb.enc);
+    cb.gi.resize(static_cast<size_t>(rows) * 3 * H);
+    Gemm(false, true, rows, 3 * H, H, 1.0f, cb.enc.data(), H, net.w_ih.w(), H, 0.0f, cb.gi.data(), 3 * H);
+    cb.gh.resize(cb.gi.size());
+    cb.hprev.resize(static_cast<size_t>(rows) * H);
+    cb.r.resize(cb.hprev.size());
+    cb.z.resize(cb.hprev.size());
+    cb.n.resize(cb.hprev.size());
+    cb.y.resize(cb.hprev.size());
+    const float* bih = net.b_ih.w();
+    const float* bhh = net.b_hh.w();
+    for (int t = 0; t < L && nt[t] > 0; ++t) {
+      const int q0 = off[t] * nc, cnt = nt[t] * nc;
+      float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
+      if (t == 0) {
+        for (int j = 0; j < nt[0]; ++j) {
+          std::memcpy(hp + static_cast<size_t>(j) * nc * H,
+                      b.h0 + (h0_row(order[j]) * N + cl.first_agent) * H, sizeof(float) * nc * H);
+        }
+      } else {
+        std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
+      }
+      float* gh = &cb.gh[static_cast<size_t>(q0) * 3 * H];
+      Gemm(false, true, cnt, 3 * H, H, 1.0f, hp, H, net.w_hh.w(), H, 0.0f, gh, 3 * H);
+      for (int q = q0; q < q0 + cnt; ++q) {
+        float* gir = &cb.gi[static_cast<size_t>(q) * 3 * H];
+        float* ghr = &cb.gh[static_cast<size_t>(q) * 3 * H];
+        const float* hq = &cb.hprev[static_cast<size_t>(q) * H];
+        float* rq = &cb.r[static_cast<size_t>(q) * H];
+        float* zq = &cb.z[static_cast<size_t>(q) * H];
+        float* nq = &cb.n[static_cast<size_t>(q) * H];
+        float* yq = &cb.y[static_cast<size_t>(q) * H];
+        for (int j = 0; j < H; ++j) {
+          gir[j] += bih[j];
+          gir[H + j] += bih[H + j];
+          gir[2 * H + j] += bih[2 * H + j];
+          ghr[j] += bhh[j];
+          ghr[H + j] += bhh[H + j];
+          ghr[2 * H + j] += bhh[2 * H + j];
+          const float r = Sigmoid(gir[j] + ghr[j]);
+          const float u = Sigmoid(gir[H + j] + ghr[H + j]);
+          const float nn = std::tanh(gir[2 * H + j] + r * ghr[2 * H + j]);
+          rq[j] = r;
+          zq[j] = u;
+          nq[j] = nn;
+          yq[j] = (1.0f - u) * nn + u * hq[j];
+        }
+      }
+    }
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&z[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.y[static_cast<size_t>(v) * nc * H],
+                  sizeof(float) * nc * H);
+    }
+  }
+  // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i] or z_i.
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, A = cl.num_logits, rows = V * nc;
+    const int hin = nets[c].head.in;
+    cb.hi.resize(static_cast<size_t>(rows) * hin);
+    cb.head_others.assign(nc, {});
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      std::vector<int> slots;
+      if (fully_connected) {
+        slots = policy.head_permuter().DrawOthers(i);
+        cb.head_others[a] = slots;
+      }
+      slots.push_back(i);
+      for (int v = 0; v < V; ++v) {
+        float* dst = &cb.hi[(static_cast<size_t>(v) * nc + a) * hin];
+        for (size_t s = 0; s < slots.size(); ++s) {
+          std::memcpy(dst + s * H, &z[(static_cast<size_t>(v) * N + slots[s]) * H], sizeof(float) * H);
+        }
+      }
+    }
+    cb.lg.resize(static_cast<size_t>(rows) * A);
+    nets[c].head.Forward(rows, cb.hi.data(), cb.lg.data());
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&lg[static_cast<size_t>(v) * TL + cl.logit_offset], &cb.lg[static_cast<size_t>(v) * nc * A],
+                  sizeof(float) * nc * A);
+    }
+  }
+  // Log-probabilities (message part + action part), PPO clipped surrogate.
+  dlg.assign(lg.size(), 0.0f);
+  const float lo = static_cast<float>(1.0 - clip), hi = static_cast<float>(1.0 + clip);
+  std::vector<float>& prob = buf[0].prob;  // scratch, team layout [V, TL]
+  prob.resize(lg.size());
+  auto log_softmax_pick = [](const float* l, float* p, int size, int pick) {
+    float mx = l[0];
+    for (int x = 1; x < size; ++x) mx = std::max(mx, l[x]);
+    float sum = 0.0f;
+    for (int x = 0; x < size; ++x) sum += std::exp(l[x] - mx);
+    const float lse = mx + std::log(sum);
+    for (int x = 0; x < size; ++x) p[x] = std::exp(l[x] - lse);
+    return l[pick] - lse;
+  };
+  for (int v = 0; v < V; ++v) {
+    const int64_t row = src[v];
+    for (int i = 0; i < N; ++i) {
+      const ClassLayout& cl = layout.cls(layout.agent_class(i));
+      const int o = layout.logit_offset(i);
+      const float* l = &lg[static_cast<size_t>(v) * TL + o];
+      float* p = &prob[static_cast<size_t>(v) * TL + o];
+      float value = log_softmax_pick(l + k, p + k, cl.num_actions, static_cast<int>(b.actions[row * N + i]));
+      if (k > 0) value += log_softmax_pick(l, p, k, static_cast<int>(b.messages[row * N + i]));
+      lp[static_cast<size_t>(v) * N + i] = value;
+    }
+  }
+  const double inv_v = 1.0 / V;
+  for (int i = 0; i < N; ++i) {
+    double mean = 0.0, var = 0.0;
+    for (int v = 0; v < V; ++v) mean += b.advantages[static_cast<int64_t>(src[v]) * N + i];
+    mean *= inv_v;
+    for (int v = 0; v < V; ++v) {
+      const double d = b.advantages[static_cast<int64_t>(src[v]) * N + i] - mean;
+      var += d * d;
+    }
+    const double scale = 1.0 / (std::sqrt(var * inv_v) + 1e-8);
+    const int o = layout.logit_offset(i);
+    const int na = layout.cls(layout.agent_class(i)).num_actions;
+    for (int v = 0; v < V; ++v) {
+      const int64_t row = src[v];
+      const float adv = static_cast<float>((b.advantages[row * N + i] - mean) * scale);
+      const float ratio = std::exp(lp[static_cast<size_t>(v) * N + i] - b.old_log_probs[row * N + i]);
+      const float clipped = std::min(std::max(ratio, lo), hi);
+      const float s1 = ratio * adv, s2 = clipped * adv;
+      losses->policy -= std::min(s1, s2) * inv_v;
+      const float in_range = (ratio >= lo && ratio <= hi) ? 1.0f : 0.0f;
+      const float g_ratio = s1 < s2 ? adv : (s1 > s2 ? adv * in_range : 0.5f * adv * (1.0f + in_range));
+      const float g_lp = static_cast<float>(-inv_v) * g_ratio * ratio;
+      float* d = &dlg[static_cast<size_t>(v) * TL + o];
+      const float* p = &prob[static_cast<size_t>(v) * TL + o];
+      const int act = static_cast<int>(b.actions[row * N + i]);
+      for (int x = 0; x < na; ++x) d[k + x] = g_lp * ((x == act ? 1.0f : 0.0f) - p[k + x]);
+      if (k > 0) {
+        const int msg = static_cast<int>(b.messages[row * N + i]);
+        for (int x = 0; x < k; ++x) d[x] = g_lp * ((x == msg ? 1.0f : 0.0f) - p[x]);
+      }
+    }
+  }
+  dz.assign(z.size(), 0.0f);
+  // MIM reverse model: z_hat_i = MLP([logits_j, z_j] of the others, permuted; logits_i).
+  if (mim) {
+    const int in_m = TL + (N - 1) * H;
+    const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      const ClassLayout& cl = layout.cls(c);
+      ClassBuffers& cb = buf[c];
+      const std::vector<Dense>& mlp = nets[c].mim;
+      const int nc = cl.count, rows = V * nc;
+      MIXTURE_CHECK(mlp[0].in == in_m);
+      cb.mi.resize(static_cast<size_t>(rows) * in_m);
+      cb.mim_others.assign(nc, {});
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        cb.mim_others[a] = policy.mlp_reverse_model()->permuter().DrawOthers(i);
+        for (int v = 0; v < V; ++v) {
+          float* dst = &cb.mi[(static_cast<size_t>(v) * nc + a) * in_m];
+          for (int j : cb.mim_others[a]) {
+            const int A = layout.num_logits(j);
+            std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+            std::memcpy(dst + A, &z[(static_cast<size_t>(v) * N + j) * H], sizeof(float) * H);
+            dst += A + H;
+          }
+          std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(i)],
+                      sizeof(float) * layout.num_logits(i));
+        }
+      }
+      cb.m1.resize(static_cast<size_t>(rows) * H);
+      cb.m2.resize(cb.m1.size());
+      cb.zh.resize(cb.m1.size());
+      mlp[0].Forward(rows, cb.mi.data(), cb.m1.data());
+      Relu(cb.m1);
+      mlp[1].Forward(rows, cb.m1.data(), cb.m2.data());
+      Relu(cb.m2);
+      mlp[2].Forward(rows, cb.m2.data(), cb.zh.data());
+      cb.dzh.resize(cb.zh.size());
+      double sq = 0.0;
+      for (int v = 0; v < V; ++v) {
+        for (int a = 0; a < nc; ++a) {
+          const size_t q = static_cast<size_t>(v) * nc + a;
+          const float* target = &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+          float* dtarget = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+          for (int j = 0; j < H; ++j) {
+            const float d = cb.zh[q * H + j] - target[j];
+            sq += static_cast<double>(d) * d;
+            cb.dzh[q * H + j] = g_scale * d;
+            if (!detach_target) dtarget[j] -= g_scale * d;
+          }
+        }
+      }
+      losses->mim += lambda_mim * sq * inv_v / H;
+    }
+  }
+  // Critic: V_i = MLP([o_j, onehot_j] of the others, permuted; o_i). Its gradient stays in
+  // the critic.
+  onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
+  for (int v = 0; v < V; ++v) {
+    const int64_t row = src[v];
+    for (int i = 0; i < N; ++i) {
+      float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+      oh[k + b.actions[row * N + i]] = 1.0f;
+      if (k > 0) oh[b.messages[row * N + i]] = 1.0f;
+    }
+  }
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const std::vector<Dense>& mlp = nets[c].critic;
+    const int nc = cl.count, rows = V * nc, in_c = mlp[0].in;
+    cb.ci.resize(static_cast<size_t>(rows) * in_c);
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      const std::vector<int> others = critic.permuter().DrawOthers(i);
+      for (int v = 0; v < V; ++v) {
+        const float* obs = b.obs + static_cast<int64_t>(src[v]) * F;
+        float* dst = &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c];
+        for (int j : others) {
+          const int O = layout.obs_size(j), A = layout.num_logits(j);
+          std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
+          std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+          dst += O + A;
+        }
+        std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+      }
+    }
+    cb.c1.resize(static_cast<size_t>(rows) * H);
+    cb.c2.resize(cb.c1.size());
+    cb.val.resize(rows);
+    mlp[0].Forward(rows, cb.ci.data(), cb.c1.data());
+    Relu(cb.c1);
+    mlp[1].Forward(rows, cb.c1.data(), cb.c2.data());
+    Relu(cb.c2);
+    mlp[2].Forward(rows, cb.c2.data(), cb.val.data());
+    cb.dval.resize(rows);
+    const float g_scale = static_cast<float>(value_coef * 2.0 * inv_v);
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const size_t q = static_cast<size_t>(v) * nc + a;
+        const float d = cb.val[q] - b.targets[static_cast<int64_t>(src[v]) * N + cl.first_agent + a];
+        losses->value += static_cast<double>(d) * d * inv_v;
+        cb.dval[q] = g_scale * d;
+      }
+    }
+  }
+}
+
+void FusedPpo::State::Backward(int V) {
+  const int N = n, H = h, TL = team_logits;
+  // Critic (independent of the policy).
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    ClassBuffers& cb = buf[c];
+    const std::vector<Dense>& mlp = nets[c].critic;
+    const int rows = V * layout.cls(c).count;
+    cb.dc2.resize(static_cast<size_t>(rows) * H);
+    cb.dc1.resize(cb.dc2.size());
+    mlp[2].Backward(rows, cb.c2.data(), cb.dval.data(), cb.dc2.data());
+    ReluBackward(cb.c2, cb.dc2);
+    mlp[1].Backward(rows, cb.c1.data(), cb.dc2.data(), cb.dc1.data());
+    ReluBackward(cb.c1, cb.dc1);
+    mlp[0].Backward(rows, cb.ci.data(), cb.dc1.data(), nullptr);
+  }
+  // MIM reverse model -> logits and embeddings.
+  if (mim) {
+    const int in_m = TL + (N - 1) * H;
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      const ClassLayout& cl = layout.cls(c);
+      ClassBuffers& cb = buf[c];
+      const std::vector<Dense>& mlp = nets[c].mim;
+      const int nc = cl.count, rows = V * nc;
+      cb.dm2.resize(static_cast<size_t>(rows) * H);
+      cb.dm1.resize(cb.dm2.size());
+      cb.dmi.resize(static_cast<size_t>(rows) * in_m);
+      mlp[2].Backward(rows, cb.m2.data(), cb.dzh.data(), cb.dm2.data());
+      ReluBackward(cb.m2, cb.dm2);
+      mlp[1].Backward(rows, cb.m1.data(), cb.dm2.data(), cb.dm1.data());
+      ReluBackward(cb.m1, cb.dm1);
+      mlp[0].Backward(rows, cb.mi.data(), cb.dm1.data(), cb.dmi.data());
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        for (int v = 0; v < V; ++v) {
+          const float* g = &cb.dmi[(static_cast<size_t>(v) * nc + a) * in_m];
+          for (int j : cb.mim_others[a]) {
+            const int A = layout.num_logits(j);
+            float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(j)];
+            for (int x = 0; x < A; ++x) dl[x] += g[x];
+            float* dzz = &dz[(static_cast<size_t>(v) * N + j) * H];
+            for (int x = 0; x < H; ++x) dzz[x] += g[A + x];
+            g += A + H;
+          }
+          float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+          for (int x = 0; x < layout.num_logits(i); ++x) dl[x] += g[x];
+        }
+      }
+    }
+  }
+  // Heads -> embeddings.
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, A = cl.num_logits, rows = V * nc, hin = nets[c].head.in;
+    cb.dlg.resize(static_cast<size_t>(rows) * A);
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&cb.dlg[static_cast<size_t>(v) * nc * A], &dlg[static_cast<size_t>(v) * TL + cl.logit_offset],
+                  sizeof(float) * nc * A);
+    }
+    cb.dhi.resize(static_cast<size_t>(rows) * hin);
+    nets[c].head.Backward(rows, cb.hi.data(), cb.dlg.data(), cb.dhi.data());
+    for (int a = 0; a < nc; ++a) {
+      std::vector<int> slots = cb.head_others[a];
+      slots.push_back(cl.first_agent + a);
+      for (int v = 0; v < V; ++v) {
+        const float* g = &cb.dhi[(static_cast<size_t>(v) * nc + a) * hin];
+        for (size_t s = 0; s < slots.size(); ++s) {
+          float* dzz = &dz[(static_cast<size_t>(v) * N + slots[s]) * H];
+          for (int x = 0; x < H; ++x) dzz[x] += g[s * H + x];
+        }
+      }
+    }
+  }
+  // GRU (back through time over the running segments) and encoder, per class.
+  const int L = static_cast<int>(nt.size());
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    const ClassNets& net = nets[c];
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, rows = V * nc;
+    cb.dy.resize(static_cast<size_t>(rows) * H);
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&cb.dy[static_cast<size_t>(v) * nc * H], &dz[(static_cast<size_t>(v) * N + cl.first_agent) * H],
+                  sizeof(float) * nc * H);
+    }
+    cb.dgi.resize(static_cast<size_t>(rows) * 3 * H);
+    cb.dgh.resize(cb.dgi.size());
+    cb.carry.assign(static_cast<size_t>(nt[0]) * nc * H, 0.0f);
+    cb.next.resize(cb.carry.size());
+    int last = 0;
+    while (last + 1 < L && nt[last + 1] > 0) ++last;
+    int carried = 0;  // rows of `carry` holding the gradient from step t + 1
+    for (int t = last; t >= 0; --t) {
+      const int q0 = off[t] * nc, cnt = nt[t] * nc;
+      for (int rr = 0; rr < cnt; ++rr) {
+        const size_t q = static_cast<size_t>(q0 + rr);
+        const float* dyq = &cb.dy[q * H];
+        const float* cq = &cb.carry[static_cast<size_t>(rr) * H];
+        const float* rq = &cb.r[q * H];
+        const float* zq = &cb.z[q * H];
+        const float* nq = &cb.n[q * H];
+        const float* hq = &cb.hprev[q * H];
+        const float* ghn = &cb.gh[q * 3 * H + 2 * H];
+        float* dgi = &cb.dgi[q * 3 * H];
+        float* dgh = &cb.dgh[q * 3 * H];
+        float* nx = &cb.next[static_cast<size_t>(rr) * H];
+        for (int j = 0; j < H; ++j) {
+          const float dh = dyq[j] + (rr < carried ? cq[j] : 0.0f);
+          const float u = zq[j], nn = nq[j], r = rq[j];
+          const float dan = dh * (1.0f - u) * (1.0f - nn * nn);
+          const float daz = dh * (hq[j] - nn) * u * (1.0f - u);
+          const float dar = dan * ghn[j] * r * (1.0f - r);
+          dgi[j] = dar;
+          dgi[H + j] = daz;
+          dgi[2 * H + j] = dan;
+          dgh[j] = dar;
+          dgh[H + j] = daz;
+          dgh[2 * H + j] = dan * r;
+          nx[j] = dh * u;
+        }
+      }
+      if (t > 0) {
+        Gemm(false, false, cnt, H, 3 * H, 1.0f, &cb.dgh[static_cast<size_t>(q0) * 3 * H], 3 * H, net.w_hh.w(), H,
+             1.0f, cb.next.data(), H);
+        std::swap(cb.carry, cb.next);
+        carried = cnt;
+      }
+    }
+    Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgh.data(), 3 * H, cb.hprev.data(), H, 1.0f, net.w_hh.g(), H);
+    Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgi.data(), 3 * H, cb.enc.data(), H, 1.0f, net.w_ih.g(), H);
+    float* dbih = net.b_ih.g();
+    float* dbhh = net.b_hh.g();
+    for (int q = 0; q < rows; ++q) {
+      const float* gi = &cb.dgi[static_cast<size_t>(q) * 3 * H];
+      const float* gh = &cb.dgh[static_cast<size_t>(q) * 3 * H];
+      for (int j = 0; j < 3 * H; ++j) {
+        dbih[j] += gi[j];
+        dbhh[j] += gh[j];
+      }
+    }
+    cb.denc.resize(static_cast<size_t>(rows) * H);
+    Gemm(false, false, rows, H, 3 * H, 1.0f, cb.dgi.data(), 3 * H, net.w_ih.w(), H, 0.0f, cb.denc.data(), H);
+    ReluBackward(cb.enc, cb.denc);
+    net.encoder.Backward(rows, cb.xin.data(), cb.denc.data(), nullptr);
+  }
+}
+
+}  // namespace mixture::learner

@@ -1,0 +1,78 @@
+// FusedPpo: a hand-written forward and backward pass of one PPO minibatch for the models
+// without attention (comm none or fully connected, MIM none or MLP): easy MixTURE, MA-GAIL,
+// NC MA-GAIL and MARL. It computes
+//   loss = PpoPolicyLoss + value_coef * ValueLoss + TeamPolicy::MimLoss
+// exactly as the LibTorch path of Learner::Impl::PpoUpdate does (same permutation draws from
+// the same permuters, in the same order), and writes d loss / d parameter into the .grad of
+// every policy and critic parameter. Matrix products go to the BLAS LibTorch uses; everything
+// else is plain loops over preallocated buffers, so a minibatch costs a few dozen calls
+// instead of the autograd graph's hundreds of small operators.
+//
+// Differences from the autograd path, none of which changes a result beyond float rounding:
+// padded steps after a segment's end are not computed at all (the losses mask them out, and
+// a step's outputs never depend on later steps); segments are processed longest first.
+// Not thread-safe; the policy and critic must outlive it.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+
+namespace mixture::learner {
+
+class TeamPolicy;
+class Critic;
+struct TrainerConfig;
+
+// One minibatch, time-major [L, B, ...] row-major buffers as PpoUpdate gathers them. The mask
+// must be a prefix per segment (1 for its first steps, then 0).
+struct FusedBatch {
+  int64_t L = 0, B = 0;
+  const float* obs = nullptr;            // [L, B, F]
+  const int64_t* actions = nullptr;      // [L, B, N]
+  const int64_t* messages = nullptr;     // [L, B, N]; nullptr without comm
+  const float* old_log_probs = nullptr;  // [L, B, N]
+  const float* advantages = nullptr;     // [L, B, N] (normalised inside, as PpoPolicyLoss)
+  const float* targets = nullptr;        // [L, B, N] value targets
+  const float* mask = nullptr;           // [L, B]
+  const float* h0 = nullptr;             // [B, N, H] hidden state at each segment's start
+  // Optional indirection, so a minibatch can be read in place from a whole rollout: with
+  // `rows`, step (t, b) is row rows[t * B + b] of obs / actions / ... (then [R, ...] arrays);
+  // with `h0_rows`, segment b's start state is h0[h0_rows[b]]; with `lengths` (steps of each
+  // segment), `mask` is not read.
+  const int64_t* rows = nullptr;     // [L * B]
+  const int64_t* h0_rows = nullptr;  // [B]
+  const int64_t* lengths = nullptr;  // [B]
+};
+
+struct FusedLosses {
+  double policy = 0, value = 0, mim = 0;  // the three terms (mim includes lambda_mim)
+  double forward_seconds = 0, backward_seconds = 0;
+};
+
+class FusedPpo {
+ public:
+  // Whether `config` can use the fused pass: no attention in the policy, no BC term inside
+  // the PPO step, and config.fused_update set.
+  static bool Supports(const TrainerConfig& config);
+
+  FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config);
+  ~FusedPpo();
+  FusedPpo(const FusedPpo&) = delete;
+  FusedPpo& operator=(const FusedPpo&) = delete;
+
+  // Forward and backward of the minibatch. Every policy and critic parameter's .grad is set
+  // (replaced) to the gradient of this minibatch's loss.
+  FusedLosses Run(const FusedBatch& batch);
+
+  // Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
+  // messages [rows, N] (messages nullptr without comm) -> values [rows, N]. Draws the same
+  // permutations as Critic::Forward (one per target agent per call).
+  void Values(int64_t rows, const float* obs, const int64_t* actions, const int64_t* messages,
+              float* values);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+}  // namespace mixture::learner

@@ -1,0 +1,211 @@
+// The fused PPO pass (learner/fused_ppo.h) against the LibTorch autograd path it replaces: on
+// random minibatches with segments of every length (so padded steps and the longest-first
+// reordering are exercised) and ratios on both sides of the clip, every method and preset it
+// supports gives the same three losses and the same gradient for every policy and critic
+// parameter, up to float rounding.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <string>
+#include <vector>
+
+#include "learner/adam_step.h"
+#include "learner/critic.h"
+#include "learner/fused_ppo.h"
+#include "learner/losses.h"
+#include "learner/team_policy.h"
+#include "learner/threads.h"
+#include "learner/trainer_config.h"
+#include "learner_test_util.h"
+
+namespace mixture::learner {
+namespace {
+
+using test_util::RandomActions;
+using test_util::RandomObs;
+using test_util::Spec;
+
+struct Case {
+  std::string preset;
+  Method method;
+  bool detach_target = false;
+  bool permute = true;
+};
+
+std::string Name(const testing::TestParamInfo<Case>& info) {
+  return info.param.preset + "_" + MethodName(info.param.method) +
+         (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted");
+}
+
+class FusedPpoTest : public testing::TestWithParam<Case> {};
+
+TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
+  SetComputeThreads(1);
+  const Case& tc = GetParam();
+  auto spec = Spec(tc.preset);
+  TrainerConfig config = *ReferenceTrainerConfig(tc.preset, tc.method);
+  config.model.mim_detach_target = tc.detach_target;
+  config.model.permute_within_classes = tc.permute;
+  ASSERT_TRUE(FusedPpo::Supports(config));
+  torch::manual_seed(3);
+  TeamPolicy policy(*spec, config.model, 5);
+  Critic critic(*spec, config.model, 6);
+  FusedPpo fused(policy, critic, config);
+  const TeamLayout& layout = policy.layout();
+  const int64_t L = 8, B = 8, N = layout.num_agents(), H = config.model.hidden;
+
+  // Segment lengths 8, 1, 5, 8, 3, 7, 2, 6: every step count, longest not first.
+  const std::vector<int64_t> lengths = {8, 1, 5, 8, 3, 7, 2, 6};
+  torch::Tensor mask = torch::zeros({L, B});
+  for (int64_t b = 0; b < B; ++b) mask.narrow(1, b, 1).narrow(0, 0, lengths[b]).fill_(1.0f);
+  const torch::Tensor obs = RandomObs(layout, {L, B});
+  const auto team = RandomActions(layout, {L, B});
+  const torch::Tensor h0 = torch::randn({B, N, H}) * 0.5;
+  const torch::Tensor adv = torch::randn({L, B, N});
+  const torch::Tensor tgt = torch::randn({L, B, N});
+  torch::Tensor old_lp;
+  {
+    torch::NoGradGuard no_grad;
+    policy.Seed(11);
+    const PolicyOutput out = policy.Forward(obs, h0);
+    // Ratios exp(N(0, 0.3)): a good share falls outside [0.8, 1.2].
+    old_lp = policy.LogProb(out.logits, team.actions, team.messages) + 0.3 * torch::randn({L, B, N});
+  }
+
+  // Autograd, exactly the terms of Learner::Impl::PpoUpdate.
+  policy.Seed(21);
+  critic.Seed(22);
+  policy.zero_grad();
+  critic.zero_grad();
+  const PolicyOutput out = policy.Forward(obs, h0);
+  const torch::Tensor pl = PpoPolicyLoss(policy.LogProb(out.logits, team.actions, team.messages),
+                                         old_lp, adv, mask, config.clip);
+  const torch::Tensor vl = ValueLoss(critic.Forward(obs, team.actions, team.messages), tgt, mask);
+  const torch::Tensor mim = policy.MimLoss(out, mask);
+  (pl + config.value_coef * vl + mim).backward();
+  std::vector<torch::Tensor> params = policy.parameters();
+  for (const auto& p : critic.parameters()) params.push_back(p);
+  std::vector<torch::Tensor> expected;
+  for (const auto& p : params) {
+    expected.push_back(p.grad().defined() ? p.grad().clone() : torch::zeros_like(p));
+  }
+
+  policy.Seed(21);
+  critic.Seed(22);
+  policy.zero_grad();
+  critic.zero_grad();
+  const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
+  FusedBatch batch;
+  batch.L = L;
+  batch.B = B;
+  batch.obs = obs.data_ptr<float>();
+  batch.actions = team.actions.data_ptr<int64_t>();
+  batch.messages = msg.defined() ? msg.data_ptr<int64_t>() : nullptr;
+  batch.old_log_probs = old_lp.data_ptr<float>();
+  batch.advantages = adv.data_ptr<float>();
+  batch.targets = tgt.data_ptr<float>();
+  batch.mask = mask.data_ptr<float>();
+  batch.h0 = h0.data_ptr<float>();
+  const FusedLosses losses = fused.Run(batch);
+
+  EXPECT_NEAR(losses.policy, pl.item<double>(), 1e-5 * (1 + std::abs(pl.item<double>())));
+  EXPECT_NEAR(losses.value, vl.item<double>(), 1e-5 * (1 + std::abs(vl.item<double>())));
+  EXPECT_NEAR(losses.mim, mim.item<double>(), 1e-5 * (1 + std::abs(mim.item<double>())));
+  if (config.model.mim == MimKind::kMlp) {
+    EXPECT_GT(mim.item<double>(), 0.0);
+  }
+
+  int nonzero = 0;
+  for (size_t j = 0; j < params.size(); ++j) {
+    ASSERT_TRUE(params[j].grad().defined()) << "parameter " << j << " has no gradient";
+    const torch::Tensor got = params[j].grad();
+    const double scale = expected[j].abs().max().item<double>();
+    const double err = (got - expected[j]).abs().max().item<double>();
+    EXPECT_LE(err, 2e-4 * scale + 1e-7)
+        << "parameter " << j << " " << params[j].sizes() << ": max |error| " << err
+        << " against max |gradient| " << scale;
+    nonzero += scale > 0 ? 1 : 0;
+  }
+  // Every parameter the losses reach gets a gradient (all of them, for these models).
+  EXPECT_EQ(nonzero, static_cast<int>(params.size()));
+
+  // Values over a whole rollout ([T, E] rows, more than one pass of the fused loop).
+  const torch::Tensor many_obs = RandomObs(layout, {300, 5});
+  const auto many = RandomActions(layout, {300, 5});
+  torch::Tensor want;
+  {
+    torch::NoGradGuard no_grad;
+    critic.Seed(31);
+    want = critic.Forward(many_obs, many.actions, many.messages);
+  }
+  critic.Seed(31);
+  torch::Tensor got = torch::empty({300, 5, N});
+  const torch::Tensor many_msg = many.messages.defined() ? many.messages.contiguous() : torch::Tensor();
+  fused.Values(1500, many_obs.data_ptr<float>(), many.actions.data_ptr<int64_t>(),
+               many_msg.defined() ? many_msg.data_ptr<int64_t>() : nullptr, got.data_ptr<float>());
+  EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6))
+      << "max |error| " << (got - want).abs().max().item<double>();
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Models, FusedPpoTest,
+    testing::Values(Case{"pp_easy", Method::kMixture}, Case{"pcp_easy", Method::kMixture},
+                    Case{"fc_easy", Method::kMixture}, Case{"pp_easy", Method::kMixture, true},
+                    Case{"pcp_easy", Method::kMixture, false, false},
+                    Case{"pp_easy", Method::kMaGail}, Case{"fc_easy", Method::kMarl},
+                    Case{"pcp_easy", Method::kNcMaGail}),
+    Name);
+
+// ClipGradNorm + AdamStep against clip_grad_norm_ + torch::optim::Adam::step on the same
+// parameters and gradients, over steps with and without an active clip, and the state they
+// leave in the optimiser (what a checkpoint saves).
+TEST(FusedAdam, MatchesLibTorchClipAndAdam) {
+  torch::manual_seed(4);
+  const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}};
+  std::vector<torch::Tensor> mine, theirs;
+  for (const auto& s : shapes) {
+    const torch::Tensor init = torch::randn(s);
+    mine.push_back(init.clone().set_requires_grad(true));
+    theirs.push_back(init.clone().set_requires_grad(true));
+  }
+  torch::optim::Adam opt_mine(mine, torch::optim::AdamOptions(3e-3));
+  torch::optim::Adam opt_theirs(theirs, torch::optim::AdamOptions(3e-3));
+  for (int step = 0; step < 6; ++step) {
+    const double scale = step % 2 == 0 ? 0.01 : 10.0;  // odd steps clip, even ones do not
+    for (size_t j = 0; j < shapes.size(); ++j) {
+      const torch::Tensor g = torch::randn(shapes[j]) * scale;
+      mine[j].mutable_grad() = g.clone();
+      theirs[j].mutable_grad() = g.clone();
+    }
+    const double norm = ClipGradNorm(mine, 5.0);
+    const double expected_norm = torch::nn::utils::clip_grad_norm_(theirs, 5.0);
+    EXPECT_NEAR(norm, expected_norm, 1e-5 * expected_norm);
+    AdamStep(opt_mine);
+    opt_theirs.step();
+    for (size_t j = 0; j < shapes.size(); ++j) {
+      EXPECT_TRUE(torch::allclose(mine[j], theirs[j], 1e-5, 1e-6)) << "step " << step << " parameter " << j;
+    }
+  }
+  for (size_t j = 0; j < shapes.size(); ++j) {
+    const auto key = [](const torch::Tensor& t) { return c10::guts::to_string(t.unsafeGetTensorImpl()); };
+    const auto& a = static_cast<torch::optim::AdamParamState&>(*opt_mine.state().at(key(mine[j])));
+    const auto& b = static_cast<torch::optim::AdamParamState&>(*opt_theirs.state().at(key(theirs[j])));
+    EXPECT_EQ(a.step(), b.step());
+    EXPECT_TRUE(torch::allclose(a.exp_avg(), b.exp_avg(), 1e-5, 1e-7));
+    EXPECT_TRUE(torch::allclose(a.exp_avg_sq(), b.exp_avg_sq(), 1e-5, 1e-9));
+  }
+}
+
+TEST(FusedPpoSupport, AttentionModelsAndCombinedBcUseAutograd) {
+  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("fc_easy", Method::kMixture)));
+  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pcp_easy", Method::kMaGail)));
+  // Medium / hard MixTURE: attention communication and reverse model, BC inside the step.
+  EXPECT_FALSE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_medium", Method::kMixture)));
+  EXPECT_FALSE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_easy", Method::kBcDc)));
+  TrainerConfig off = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
+  off.fused_update = false;
+  EXPECT_FALSE(FusedPpo::Supports(off));
+}
+
+}  // namespace
+}  // namespace mixture::learner
