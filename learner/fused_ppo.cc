@@ -3,6 +3,8 @@
 #include <dlfcn.h>
 #include <torch/torch.h>
 
+#include <Eigen/Core>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -55,7 +57,7 @@ void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, in
   }
 }
 
-float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+using RowArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // A parameter and the gradient buffer the fused pass owns for it.
 struct Param {
@@ -366,30 +368,19 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       }
       float* gh = &cb.gh[static_cast<size_t>(q0) * 3 * H];
       Gemm(false, true, cnt, 3 * H, H, 1.0f, hp, H, net.w_hh.w(), H, 0.0f, gh, 3 * H);
-      for (int q = q0; q < q0 + cnt; ++q) {
-        float* gir = &cb.gi[static_cast<size_t>(q) * 3 * H];
-        float* ghr = &cb.gh[static_cast<size_t>(q) * 3 * H];
-        const float* hq = &cb.hprev[static_cast<size_t>(q) * H];
-        float* rq = &cb.r[static_cast<size_t>(q) * H];
-        float* zq = &cb.z[static_cast<size_t>(q) * H];
-        float* nq = &cb.n[static_cast<size_t>(q) * H];
-        float* yq = &cb.y[static_cast<size_t>(q) * H];
-        for (int j = 0; j < H; ++j) {
-          gir[j] += bih[j];
-          gir[H + j] += bih[H + j];
-          gir[2 * H + j] += bih[2 * H + j];
-          ghr[j] += bhh[j];
-          ghr[H + j] += bhh[H + j];
-          ghr[2 * H + j] += bhh[2 * H + j];
-          const float r = Sigmoid(gir[j] + ghr[j]);
-          const float u = Sigmoid(gir[H + j] + ghr[H + j]);
-          const float nn = std::tanh(gir[2 * H + j] + r * ghr[2 * H + j]);
-          rq[j] = r;
-          zq[j] = u;
-          nq[j] = nn;
-          yq[j] = (1.0f - u) * nn + u * hq[j];
-        }
-      }
+      // Gates of the whole step block at once (Eigen's vectorised exp / tanh).
+      Eigen::Map<RowArray> gi(&cb.gi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+      Eigen::Map<RowArray> ghm(gh, cnt, 3 * H);
+      gi.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(bih, 3 * H);
+      ghm.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(bhh, 3 * H);
+      const size_t e0 = static_cast<size_t>(q0) * H;
+      Eigen::Map<RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
+      Eigen::Map<RowArray> y(&cb.y[e0], cnt, H);
+      const Eigen::Map<const RowArray> hprev(hp, cnt, H);
+      r = 1.0f / (1.0f + (-(gi.leftCols(H) + ghm.leftCols(H))).exp());
+      u = 1.0f / (1.0f + (-(gi.middleCols(H, H) + ghm.middleCols(H, H))).exp());
+      nn = (gi.rightCols(H) + r * ghm.rightCols(H)).tanh();
+      y = (1.0f - u) * nn + u * hprev;
     }
     for (int v = 0; v < V; ++v) {
       std::memcpy(&z[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.y[static_cast<size_t>(v) * nc * H],
