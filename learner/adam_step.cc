@@ -1,5 +1,6 @@
 #include "learner/adam_step.h"
 
+#include <Eigen/Core>
 #include <c10/util/C++17.h>
 
 #include <cmath>
@@ -16,10 +17,7 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
     if (!p.grad().defined()) continue;
     const torch::Tensor g = p.grad();
     MIXTURE_CHECK(g.is_contiguous() && g.scalar_type() == torch::kFloat);
-    const float* d = g.data_ptr<float>();
-    double s = 0.0;
-    for (int64_t i = 0, n = g.numel(); i < n; ++i) s += static_cast<double>(d[i]) * d[i];
-    sum += s;
+    sum += Eigen::Map<const Eigen::VectorXf>(g.data_ptr<float>(), g.numel()).squaredNorm();
   }
   const double norm = std::sqrt(sum);
   const double coef = max_norm / (norm + 1e-6);
@@ -27,8 +25,7 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
     const float c = static_cast<float>(coef);
     for (const torch::Tensor& p : params) {
       if (!p.grad().defined()) continue;
-      float* d = p.grad().data_ptr<float>();
-      for (int64_t i = 0, n = p.grad().numel(); i < n; ++i) d[i] *= c;
+      Eigen::Map<Eigen::ArrayXf>(p.grad().data_ptr<float>(), p.grad().numel()) *= c;
     }
   }
   return norm;
@@ -68,11 +65,12 @@ void AdamStep(torch::optim::Adam& opt) {
       const float* g = p.grad().data_ptr<float>();
       float* m = state.exp_avg().data_ptr<float>();
       float* v = state.exp_avg_sq().data_ptr<float>();
-      for (int64_t i = 0, n = p.numel(); i < n; ++i) {
-        m[i] = m[i] * b1 + a1 * g[i];
-        v[i] = v[i] * b2 + a2 * g[i] * g[i];
-        w[i] += step * m[i] / (std::sqrt(v[i]) / root_bc2 + eps);
-      }
+      const int64_t n = p.numel();
+      Eigen::Map<Eigen::ArrayXf> mm(m, n), vv(v, n), ww(w, n);
+      const Eigen::Map<const Eigen::ArrayXf> gg(g, n);
+      mm = mm * b1 + a1 * gg;
+      vv = vv * b2 + a2 * gg * gg;
+      ww += step * mm / (vv.sqrt() / root_bc2 + eps);
     }
   }
 }

@@ -34,6 +34,8 @@ class Discriminator : public torch::nn::Module {
   DiscriminatorKind kind() const { return kind_; }
   const TeamLayout& layout() const { return layout_; }
   void Seed(uint64_t seed) { permuter_.Seed(seed); }
+  Mlp& mlp(int c) { return mlps_[c]; }
+  WithinClassPermuter& permuter() { return permuter_; }
 
  private:
   // Class c's mixed inputs [..., n_c, F + A_c] from [obs | team one-hot] [..., F + sum A].

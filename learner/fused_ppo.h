@@ -21,6 +21,7 @@ namespace mixture::learner {
 
 class TeamPolicy;
 class Critic;
+class Discriminator;
 struct TrainerConfig;
 
 // One minibatch, time-major [L, B, ...] row-major buffers as PpoUpdate gathers them. The mask
@@ -64,7 +65,40 @@ class FusedPpo {
   // (replaced) to the gradient of this minibatch's loss.
   FusedLosses Run(const FusedBatch& batch);
 
-  // Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
+  // The discriminator's two jobs without autograd: GAIL rewards over a rollout and the
+// gradient of one discriminator minibatch (DiscriminatorLoss of a policy and an expert batch),
+// with the same permutation draws as Discriminator::Logits (one per call: rewards; policy
+// batch, then expert batch). Works for both kinds (mixed, local).
+class FusedDiscriminator {
+ public:
+  explicit FusedDiscriminator(Discriminator& discriminator);
+  ~FusedDiscriminator();
+  FusedDiscriminator(const FusedDiscriminator&) = delete;
+  FusedDiscriminator& operator=(const FusedDiscriminator&) = delete;
+
+  // Team steps read through a row list: step j is row rows[j] of obs [.., F] and actions /
+  // messages [.., N] (messages nullptr without comm); rows nullptr = rows 0, 1, ...
+  struct Steps {
+    int64_t count = 0;
+    const int64_t* rows = nullptr;
+    const float* obs = nullptr;
+    const int64_t* actions = nullptr;
+    const int64_t* messages = nullptr;
+  };
+  // log D = log_sigmoid(logits) -> out [count, N].
+  void Rewards(const Steps& steps, float* out);
+  struct Stats {
+    double loss = 0, policy_prob = 0, expert_prob = 0;  // mean sigmoid of each batch's logits
+  };
+  // Sets (replaces) every discriminator parameter's .grad to d DiscriminatorLoss / d parameter.
+  Stats Gradients(const Steps& policy, const Steps& expert);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+// Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
   // messages [rows, N] (messages nullptr without comm) -> values [rows, N]. Draws the same
   // permutations as Critic::Forward (one per target agent per call).
   void Values(int64_t rows, const float* obs, const int64_t* actions, const int64_t* messages,
@@ -74,5 +108,44 @@ class FusedPpo {
   struct State;
   std::unique_ptr<State> s_;
 };
+
+// The discriminator's two jobs without autograd: GAIL rewards over a rollout and the
+// gradient of one discriminator minibatch (DiscriminatorLoss of a policy and an expert batch),
+// with the same permutation draws as Discriminator::Logits (one per call: rewards; policy
+// batch, then expert batch). Works for both kinds (mixed, local).
+class FusedDiscriminator {
+ public:
+  explicit FusedDiscriminator(Discriminator& discriminator);
+  ~FusedDiscriminator();
+  FusedDiscriminator(const FusedDiscriminator&) = delete;
+  FusedDiscriminator& operator=(const FusedDiscriminator&) = delete;
+
+  // Team steps read through a row list: step j is row rows[j] of obs [.., F] and actions /
+  // messages [.., N] (messages nullptr without comm); rows nullptr = rows 0, 1, ...
+  struct Steps {
+    int64_t count = 0;
+    const int64_t* rows = nullptr;
+    const float* obs = nullptr;
+    const int64_t* actions = nullptr;
+    const int64_t* messages = nullptr;
+  };
+  // log D = log_sigmoid(logits) -> out [count, N].
+  void Rewards(const Steps& steps, float* out);
+  struct Stats {
+    double loss = 0, policy_prob = 0, expert_prob = 0;  // mean sigmoid of each batch's logits
+  };
+  // Sets (replaces) every discriminator parameter's .grad to d DiscriminatorLoss / d parameter.
+  Stats Gradients(const Steps& policy, const Steps& expert);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+// Critic::Forward without gradient over `rows` team steps, for any critic (every model's critic
+// is an MLP): obs [rows, F], actions / messages [rows, N] (messages nullptr without comm) ->
+// values [rows, N]. Draws the same permutations as Critic::Forward.
+void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
+                       const int64_t* messages, float* values);
 
 }  // namespace mixture::learner

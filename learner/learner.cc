@@ -114,6 +114,9 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
     s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
   }
   if (FusedPpo::Supports(config)) s.fused = std::make_unique<FusedPpo>(s.policy, s.critic, config);
+  if (s.discriminator && config.fused_update) {
+    s.fused_discriminator = std::make_unique<FusedDiscriminator>(*s.discriminator);
+  }
   if (demos != nullptr && !demos->episodes.empty()) {
     s.demos = MakeDemoTensors(*spec, *demos, config.model.comm_size);
     s.demo_order.resize(s.demos.steps());
@@ -202,8 +205,18 @@ PackedRollout Learner::Impl::Pack(const std::vector<TrajectoryChunk>& chunks) co
 // env-major order (env 0's stream, then env 1's, ...; one env = the reference's order).
 torch::Tensor Learner::Impl::TrainingRewards(const PackedRollout& r) {
   torch::NoGradGuard no_grad;
-  torch::Tensor raw = discriminator ? discriminator->Rewards(r.obs, r.actions, r.messages)
-                                    : r.env_rewards.clone();
+  torch::Tensor raw;
+  if (fused_discriminator) {
+    raw = torch::empty({r.T, r.E, n});
+    FusedDiscriminator::Steps steps;
+    steps.count = r.T * r.E;
+    steps.obs = r.obs.data_ptr<float>();
+    steps.actions = r.actions.data_ptr<int64_t>();
+    steps.messages = k > 0 ? r.messages.data_ptr<int64_t>() : nullptr;
+    fused_discriminator->Rewards(steps, raw.data_ptr<float>());
+  } else {
+    raw = discriminator ? discriminator->Rewards(r.obs, r.actions, r.messages) : r.env_rewards.clone();
+  }
   raw = raw.contiguous();
   torch::Tensor out = torch::zeros_like(raw);
   const float* mask = r.mask.data_ptr<float>();
@@ -223,7 +236,8 @@ torch::Tensor Learner::Impl::TrainingRewards(const PackedRollout& r) {
 
 void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m) {
   if (!discriminator) return;
-  const torch::Tensor valid = r.mask.reshape({-1}).nonzero().squeeze(1);
+  const torch::Tensor valid = r.mask.reshape({-1}).nonzero().squeeze(1).contiguous();
+  const int64_t* valid_rows = valid.data_ptr<int64_t>();
   const int64_t steps = valid.size(0), mb = config.discriminator_minibatch;
   std::vector<int64_t> perm(steps);
   std::iota(perm.begin(), perm.end(), 0);
@@ -240,6 +254,28 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
       for (int64_t i = demo_steps - 1; i > 0; --i) {
         std::swap(demo_order[i], demo_order[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
       }
+    }
+    if (fused_discriminator) {
+      std::vector<int64_t> policy_rows(mb);
+      for (int64_t j = 0; j < mb; ++j) policy_rows[j] = valid_rows[perm[b + j]];
+      FusedDiscriminator::Steps pol, exp;
+      pol.count = exp.count = mb;
+      pol.rows = policy_rows.data();
+      pol.obs = r.obs.data_ptr<float>();
+      pol.actions = r.actions.data_ptr<int64_t>();
+      pol.messages = k > 0 ? r.messages.data_ptr<int64_t>() : nullptr;
+      exp.rows = demo_order.data() + demo_ptr;
+      exp.obs = demos.obs.data_ptr<float>();
+      exp.actions = demos.actions.data_ptr<int64_t>();
+      exp.messages = k > 0 ? demos.messages.data_ptr<int64_t>() : nullptr;
+      demo_ptr += mb;
+      const FusedDiscriminator::Stats st = fused_discriminator->Gradients(pol, exp);
+      AdamStep(*discriminator_opt);
+      m->discriminator_loss += st.loss;
+      m->policy_prob += st.policy_prob;
+      m->expert_prob += st.expert_prob;
+      ++updates;
+      continue;
     }
     const torch::Tensor db =
         Long(std::vector<int64_t>(demo_order.begin() + demo_ptr, demo_order.begin() + demo_ptr + mb));
@@ -437,9 +473,9 @@ void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewar
     {
       torch::NoGradGuard no_grad;
       torch::Tensor values;
-      if (fused) {
+      if (config.fused_update) {
         values = torch::empty({r.T, r.E, n});
-        fused->Values(r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(),
+        FusedCriticValues(critic, r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(),
                       k > 0 ? r.messages.data_ptr<int64_t>() : nullptr, values.data_ptr<float>());
       } else {
         values = critic.Forward(r.obs, r.actions, r.messages);

@@ -60,6 +60,7 @@ struct Learner::Impl {
   std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
   std::unique_ptr<FusedPpo> fused;                 // set when FusedPpo::Supports(config)
   std::vector<int64_t> fused_rows, fused_lengths;  // FusedUpdate's minibatch, reused
+  std::unique_ptr<FusedDiscriminator> fused_discriminator;  // discriminator && fused_update
   RewardNormalizer normalizer;
   DemoTensors demos;
   std::vector<int64_t> demo_order;  // discriminator's expert sampling order

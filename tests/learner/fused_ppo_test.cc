@@ -11,6 +11,7 @@
 
 #include "learner/adam_step.h"
 #include "learner/critic.h"
+#include "learner/discriminator.h"
 #include "learner/fused_ppo.h"
 #include "learner/losses.h"
 #include "learner/team_policy.h"
@@ -193,6 +194,96 @@ TEST(FusedAdam, MatchesLibTorchClipAndAdam) {
     EXPECT_EQ(a.step(), b.step());
     EXPECT_TRUE(torch::allclose(a.exp_avg(), b.exp_avg(), 1e-5, 1e-7));
     EXPECT_TRUE(torch::allclose(a.exp_avg_sq(), b.exp_avg_sq(), 1e-5, 1e-9));
+  }
+}
+
+// The discriminator without autograd: rewards log D and the gradient of DiscriminatorLoss of
+// a policy and an expert batch, both kinds, with and without messages.
+TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
+  for (const auto& [preset, method] : std::vector<std::pair<std::string, Method>>{
+           {"fc_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"pp_medium", Method::kMixture}}) {
+    SCOPED_TRACE(preset + " " + MethodName(method));
+    auto spec = Spec(preset);
+    const TrainerConfig config = *ReferenceTrainerConfig(preset, method);
+    torch::manual_seed(8);
+    Discriminator disc(*spec, config.model, 9);
+    FusedDiscriminator fused(disc);
+    const TeamLayout& layout = disc.layout();
+    const torch::Tensor obs = RandomObs(layout, {40});
+    const auto team = RandomActions(layout, {40});
+    const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
+    const int64_t N = layout.num_agents();
+    // Rewards over all 40 rows.
+    disc.Seed(1);
+    const torch::Tensor want = disc.Rewards(obs, team.actions, team.messages);
+    disc.Seed(1);
+    torch::Tensor got = torch::empty({40, N});
+    FusedDiscriminator::Steps all;
+    all.count = 40;
+    all.obs = obs.data_ptr<float>();
+    all.actions = team.actions.data_ptr<int64_t>();
+    all.messages = msg.defined() ? msg.data_ptr<int64_t>() : nullptr;
+    fused.Rewards(all, got.data_ptr<float>());
+    EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6));
+    // One minibatch: policy rows 0, 2, 4, ... and expert rows 1, 3, ... through the row lists.
+    std::vector<int64_t> even, odd;
+    for (int64_t j = 0; j < 40; j += 2) {
+      even.push_back(j);
+      odd.push_back(j + 1);
+    }
+    const torch::Tensor ie = torch::tensor(even), io = torch::tensor(odd);
+    disc.Seed(2);
+    disc.zero_grad();
+    const torch::Tensor pol = disc.Logits(obs.index_select(0, ie), team.actions.index_select(0, ie),
+                                          msg.defined() ? msg.index_select(0, ie) : torch::Tensor());
+    const torch::Tensor exp = disc.Logits(obs.index_select(0, io), team.actions.index_select(0, io),
+                                          msg.defined() ? msg.index_select(0, io) : torch::Tensor());
+    const torch::Tensor loss = DiscriminatorLoss(pol, exp);
+    loss.backward();
+    std::vector<torch::Tensor> expected;
+    for (const auto& p : disc.parameters()) expected.push_back(p.grad().clone());
+    disc.Seed(2);
+    disc.zero_grad();
+    FusedDiscriminator::Steps ps = all, es = all;
+    ps.count = es.count = 20;
+    ps.rows = even.data();
+    es.rows = odd.data();
+    const FusedDiscriminator::Stats st = fused.Gradients(ps, es);
+    EXPECT_NEAR(st.loss, loss.item<double>(), 1e-5);
+    EXPECT_NEAR(st.policy_prob, torch::sigmoid(pol).mean().item<double>(), 1e-6);
+    EXPECT_NEAR(st.expert_prob, torch::sigmoid(exp).mean().item<double>(), 1e-6);
+    const auto params = disc.parameters();
+    for (size_t j = 0; j < params.size(); ++j) {
+      const double scale = expected[j].abs().max().item<double>();
+      EXPECT_GT(scale, 0.0);
+      EXPECT_LE((params[j].grad() - expected[j]).abs().max().item<double>(), 2e-4 * scale + 1e-8)
+          << "parameter " << j;
+    }
+  }
+}
+
+// The critic values used for GAE, on the medium critic (hidden 256, attention models).
+TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
+  for (const std::string preset : {"pp_medium", "fc_medium"}) {
+    auto spec = Spec(preset);
+    const TrainerConfig config = *ReferenceTrainerConfig(preset, Method::kMixture);
+    torch::manual_seed(12);
+    Critic critic(*spec, config.model, 13);
+    const TeamLayout& layout = critic.layout();
+    const torch::Tensor obs = RandomObs(layout, {70, 3});
+    const auto team = RandomActions(layout, {70, 3});
+    const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
+    torch::Tensor want;
+    {
+      torch::NoGradGuard no_grad;
+      critic.Seed(4);
+      want = critic.Forward(obs, team.actions, team.messages);
+    }
+    critic.Seed(4);
+    torch::Tensor got = torch::empty_like(want);
+    FusedCriticValues(critic, 210, obs.data_ptr<float>(), team.actions.data_ptr<int64_t>(),
+                      msg.defined() ? msg.data_ptr<int64_t>() : nullptr, got.data_ptr<float>());
+    EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6)) << preset;
   }
 }
 
