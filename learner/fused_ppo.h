@@ -23,6 +23,7 @@ class TeamPolicy;
 class Critic;
 class Discriminator;
 struct TrainerConfig;
+struct ModelConfig;
 
 // One minibatch, time-major [L, B, ...] row-major buffers as PpoUpdate gathers them. The mask
 // must be a prefix per segment (1 for its first steps, then 0).
@@ -98,6 +99,31 @@ class FusedDiscriminator {
   std::unique_ptr<State> s_;
 };
 
+// TeamPolicy::Sample for models without attention, without LibTorch operators: one step of
+// encoder, GRU and heads for B team observations, then one categorical draw per agent (and
+// per message) by inverse CDF from uniforms of `generator`. Head permutations are drawn from
+// the policy's permuter exactly as its Forward does. Used by TeamPolicy::Sample when
+// ModelConfig::fused_sampling is set and the model has no attention.
+class FusedSampler {
+ public:
+  static bool Supports(const ModelConfig& model);
+  explicit FusedSampler(TeamPolicy& policy);
+  ~FusedSampler();
+  FusedSampler(const FusedSampler&) = delete;
+  FusedSampler& operator=(const FusedSampler&) = delete;
+
+  // obs [B, F], hidden [B, N, H] -> actions / messages [B, N] int64 (messages only with
+  // comm, else not written), log_probs [B, N] (message + action), next hidden [B, N, H], all
+  // buffers owned by the caller. `draw(draw_state)` returns 64 random bits.
+  void Sample(int64_t batch, const float* obs, const float* hidden, uint64_t (*draw)(void*),
+              void* draw_state, int64_t* actions, int64_t* messages, float* log_probs,
+              float* next_hidden);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
 // Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
   // messages [rows, N] (messages nullptr without comm) -> values [rows, N]. Draws the same
   // permutations as Critic::Forward (one per target agent per call).
@@ -136,6 +162,31 @@ class FusedDiscriminator {
   };
   // Sets (replaces) every discriminator parameter's .grad to d DiscriminatorLoss / d parameter.
   Stats Gradients(const Steps& policy, const Steps& expert);
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+// TeamPolicy::Sample for models without attention, without LibTorch operators: one step of
+// encoder, GRU and heads for B team observations, then one categorical draw per agent (and
+// per message) by inverse CDF from uniforms of `generator`. Head permutations are drawn from
+// the policy's permuter exactly as its Forward does. Used by TeamPolicy::Sample when
+// ModelConfig::fused_sampling is set and the model has no attention.
+class FusedSampler {
+ public:
+  static bool Supports(const ModelConfig& model);
+  explicit FusedSampler(TeamPolicy& policy);
+  ~FusedSampler();
+  FusedSampler(const FusedSampler&) = delete;
+  FusedSampler& operator=(const FusedSampler&) = delete;
+
+  // obs [B, F], hidden [B, N, H] -> actions / messages [B, N] int64 (messages only with
+  // comm, else not written), log_probs [B, N] (message + action), next hidden [B, N, H], all
+  // buffers owned by the caller. `draw(draw_state)` returns 64 random bits.
+  void Sample(int64_t batch, const float* obs, const float* hidden, uint64_t (*draw)(void*),
+              void* draw_state, int64_t* actions, int64_t* messages, float* log_probs,
+              float* next_hidden);
 
  private:
   struct State;

@@ -52,6 +52,10 @@ struct ModelConfig {
   int comm_size = 0;
   DiscriminatorKind discriminator = DiscriminatorKind::kNone;
   int discriminator_width = 64;
+  // Rollout / evaluation steps of models without attention sample through the hand-written
+  // forward pass (learner/fused_ppo.h, FusedSampler) instead of LibTorch operators. Follows
+  // TrainerConfig::fused_update.
+  bool fused_sampling = true;
 };
 
 // The configuration the reference code uses for `method` at the easy (5x5) level or at

@@ -2,6 +2,7 @@
 
 #include "common/logging.h"
 #include "common/rng.h"
+#include "learner/fused_ppo.h"
 
 namespace mixture::learner {
 namespace {
@@ -46,6 +47,8 @@ TeamPolicy::TeamPolicy(const envs::EnvSpec& spec, const ModelConfig& config, uin
         "mim", std::make_shared<AttentionReverseModel>(layout_, hidden_, config.mim_include_self));
   }
 }
+
+TeamPolicy::~TeamPolicy() = default;
 
 void TeamPolicy::Seed(uint64_t seed) {
   permuter_.Seed(Rng::DeriveSeed(seed, 0));
@@ -123,6 +126,25 @@ torch::Tensor TeamPolicy::SampleCategorical(const torch::Tensor& logits) {
 SampledActions TeamPolicy::Sample(const torch::Tensor& obs, const torch::Tensor& hidden) {
   torch::NoGradGuard no_grad;
   MIXTURE_CHECK(obs.dim() == 2);
+  if (FusedSampler::Supports(config_)) {
+    if (!fused_sampler_) fused_sampler_ = std::make_unique<FusedSampler>(*this);
+    const int64_t b = obs.size(0), n = layout_.num_agents();
+    MIXTURE_CHECK(obs.size(1) == layout_.team_obs_size() && hidden.dim() == 3 && hidden.size(0) == b);
+    const torch::Tensor o = obs.to(torch::kFloat).contiguous(), h = hidden.contiguous();
+    SampledActions s;
+    s.actions = torch::empty({b, n}, torch::kInt64);
+    if (layout_.comm_size() > 0) s.messages = torch::empty({b, n}, torch::kInt64);
+    s.log_probs = torch::empty({b, n});
+    s.hidden = torch::empty({b, n, static_cast<int64_t>(hidden_)});
+    auto* gen = at::check_generator<at::CPUGeneratorImpl>(generator_);
+    std::lock_guard<std::mutex> lock(gen->mutex_);
+    fused_sampler_->Sample(
+        b, o.data_ptr<float>(), h.data_ptr<float>(),
+        [](void* g) -> uint64_t { return static_cast<at::CPUGeneratorImpl*>(g)->random64(); }, gen,
+        s.actions.data_ptr<int64_t>(), s.messages.defined() ? s.messages.data_ptr<int64_t>() : nullptr,
+        s.log_probs.data_ptr<float>(), s.hidden.data_ptr<float>());
+    return s;
+  }
   PolicyOutput out = Forward(obs.unsqueeze(0), hidden);
   const int k = layout_.comm_size();
   std::vector<torch::Tensor> actions, messages;

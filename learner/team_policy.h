@@ -24,6 +24,8 @@
 
 namespace mixture::learner {
 
+class FusedSampler;
+
 struct PolicyOutput {
   std::vector<torch::Tensor> logits;      // per class [T, B, n_c, A_c] (comm logits first)
   std::vector<torch::Tensor> embeddings;  // per class [T, B, n_c, H]: GRU outputs z
@@ -41,6 +43,7 @@ class TeamPolicy : public torch::nn::Module {
  public:
   // `config` must pass ValidateModelConfig (checked).
   TeamPolicy(const envs::EnvSpec& spec, const ModelConfig& config, uint64_t seed = 0);
+  ~TeamPolicy() override;
   // Copies would share submodules; use FlattenModule / UnflattenModule to copy weights.
   TeamPolicy(const TeamPolicy&) = delete;
   TeamPolicy& operator=(const TeamPolicy&) = delete;
@@ -50,6 +53,9 @@ class TeamPolicy : public torch::nn::Module {
   PolicyOutput Forward(const torch::Tensor& obs, const torch::Tensor& hidden);
 
   // One rollout step without gradient: obs [B, F], hidden [B, N, H]. Always samples (§5.1).
+  // Models without attention take the fused path (FusedSampler) when
+  // config().fused_sampling: the same distribution, drawn by inverse CDF instead of
+  // torch::multinomial, from the same seeded generator.
   SampledActions Sample(const torch::Tensor& obs, const torch::Tensor& hidden);
 
   // log pi(message) + log pi(action) per agent: logits as in PolicyOutput (leading dims L),
@@ -108,6 +114,7 @@ class TeamPolicy : public torch::nn::Module {
   MultiHeadAttention attention_{nullptr};
   torch::nn::LayerNorm norm_{nullptr};
   std::shared_ptr<ReverseModel> reverse_;
+  std::unique_ptr<FusedSampler> fused_sampler_;
 };
 
 }  // namespace mixture::learner

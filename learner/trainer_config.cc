@@ -180,6 +180,7 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(combined, combined);
   MIXTURE_APPLY(fused_update, fused_update);
 #undef MIXTURE_APPLY
+  c.model.fused_sampling = c.fused_update;
   return c;
 }
 

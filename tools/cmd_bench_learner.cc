@@ -54,7 +54,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config.model.hidden);
   learner::SetComputeThreads(f.threads, blas);
   if (f.envs > 0) config.num_envs = f.envs;
-  if (f.autograd) config.fused_update = false;
+  if (f.autograd) config.fused_update = config.model.fused_sampling = false;
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.preset));
   ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, config.demo_steps, 1));
   envs::Demonstrations demos;
@@ -134,7 +134,7 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
   cmd->add_option("--blas-threads", f->blas_threads, "OpenBLAS threads (0 = as train)")
       ->capture_default_str();
   cmd->add_flag("--autograd", f->autograd,
-                "LibTorch autograd for every PPO update (fused_update: false), for comparison");
+                "LibTorch operators everywhere (fused_update: false), for comparison");
   cmd->add_flag("--json", f->json, "print one JSON object");
   cmd->callback([f, result] { *result = RunLearnerBench(*f); });
 }

@@ -287,6 +287,53 @@ TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
   }
 }
 
+// The fused rollout step: the next hidden state and the log-probabilities are those of the
+// LibTorch forward pass, and the draws follow its softmax (frequencies over 4000 copies of one
+// step, head weights scaled up so the distribution is far from uniform).
+TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
+  for (const auto& [preset, method] : std::vector<std::pair<std::string, Method>>{
+           {"pp_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"fc_easy", Method::kMixture}}) {
+    SCOPED_TRACE(preset + " " + MethodName(method));
+    auto spec = Spec(preset);
+    const ModelConfig model = ReferenceTrainerConfig(preset, method)->model;
+    torch::manual_seed(14);
+    TeamPolicy policy(*spec, model, 15);
+    const TeamLayout& layout = policy.layout();
+    {
+      torch::NoGradGuard no_grad;
+      for (int c = 0; c < layout.num_classes(); ++c) policy.head(c)->weight.mul_(3000.0);
+    }
+    const int64_t B = 4000, N = layout.num_agents();
+    const torch::Tensor obs = RandomObs(layout, {1}).expand({B, layout.team_obs_size()}).contiguous();
+    const torch::Tensor hidden = (torch::randn({1, N, model.hidden}) * 0.5).expand({B, N, model.hidden}).contiguous();
+    policy.Seed(3);
+    const SampledActions s = policy.Sample(obs, hidden);
+    policy.Seed(3);
+    PolicyOutput out;
+    {
+      torch::NoGradGuard no_grad;
+      out = policy.Forward(obs.unsqueeze(0), hidden);
+    }
+    EXPECT_TRUE(torch::allclose(s.hidden, out.hidden, 1e-5, 1e-6));
+    const torch::Tensor lp = policy.LogProb(out.logits, s.actions.unsqueeze(0),
+                                            s.messages.defined() ? s.messages.unsqueeze(0) : torch::Tensor())
+                                 .squeeze(0);
+    EXPECT_TRUE(torch::allclose(s.log_probs, lp, 1e-4, 1e-5));
+    // Agent 0's action frequencies against its softmax.
+    const ClassLayout& cl = layout.cls(0);
+    const torch::Tensor probs =
+        torch::softmax(out.logits[0][0][0][0].narrow(0, layout.comm_size(), cl.num_actions), 0);
+    double max_prob = 0;
+    for (int a = 0; a < cl.num_actions; ++a) {
+      const double freq = s.actions.select(1, 0).eq(a).sum().item<double>() / B;
+      const double p = probs[a].item<double>();
+      max_prob = std::max(max_prob, p);
+      EXPECT_NEAR(freq, p, 0.035) << "action " << a;
+    }
+    EXPECT_GT(max_prob, 0.3);  // the check is not against a near-uniform distribution
+  }
+}
+
 TEST(FusedPpoSupport, AttentionModelsAndCombinedBcUseAutograd) {
   EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("fc_easy", Method::kMixture)));
   EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pcp_easy", Method::kMaGail)));
