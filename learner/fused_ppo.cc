@@ -21,6 +21,8 @@
 namespace mixture::learner {
 namespace {
 
+using RowArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
 // Fortran BLAS sgemm, resolved at run time from the BLAS LibTorch itself loads (libblas.so.3,
 // OpenBLAS on the supported set-up), so the build does not depend on a BLAS development
 // package and the fused pass uses the same kernels (and thread setting) as LibTorch.
@@ -58,7 +60,6 @@ void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, in
   }
 }
 
-using RowArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // A parameter and the gradient buffer the fused pass owns for it.
 struct Param {
@@ -84,11 +85,8 @@ struct Dense {
   // Accumulates dW += dy^T x, db += sum of dy rows; dx = dy W when dx is not null.
   void Backward(int rows, const float* x, const float* dy, float* dx) const {
     Gemm(true, false, out, in, rows, 1.0f, dy, out, x, in, 1.0f, weight.g(), in);
-    float* db = bias.g();
-    for (int r = 0; r < rows; ++r) {
-      const float* dr = dy + static_cast<int64_t>(r) * out;
-      for (int j = 0; j < out; ++j) db[j] += dr[j];
-    }
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(bias.g(), out) +=
+        Eigen::Map<const RowArray>(dy, rows, out).colwise().sum();
     if (dx != nullptr) Gemm(false, false, rows, in, out, 1.0f, dy, out, weight.w(), in, 0.0f, dx, in);
   }
 };
@@ -110,14 +108,16 @@ std::vector<Dense> DenseLayers(Mlp& mlp) {
 }
 
 void Relu(std::vector<float>& x) {
-  for (float& v : x) v = v > 0.0f ? v : 0.0f;
+  Eigen::Map<Eigen::ArrayXf> xs(x.data(), x.size());
+  xs = xs.max(0.0f);
 }
 
 // dx *= (x > 0), x the ReLU output.
 void ReluBackward(const std::vector<float>& x, std::vector<float>& dx) {
-  for (size_t i = 0; i < dx.size(); ++i) {
-    if (!(x[i] > 0.0f)) dx[i] = 0.0f;
-  }
+  const size_t n = dx.size();
+  const Eigen::Map<const Eigen::ArrayXf> xs(x.data(), n);
+  Eigen::Map<Eigen::ArrayXf> ds(dx.data(), n);
+  ds = (xs > 0.0f).select(ds, 0.0f);
 }
 
 // Per-class working buffers, resized per minibatch (they keep their capacity).
@@ -703,32 +703,23 @@ void FusedPpo::State::Backward(int V) {
     int carried = 0;  // rows of `carry` holding the gradient from step t + 1
     for (int t = last; t >= 0; --t) {
       const int q0 = off[t] * nc, cnt = nt[t] * nc;
-      for (int rr = 0; rr < cnt; ++rr) {
-        const size_t q = static_cast<size_t>(q0 + rr);
-        const float* dyq = &cb.dy[q * H];
-        const float* cq = &cb.carry[static_cast<size_t>(rr) * H];
-        const float* rq = &cb.r[q * H];
-        const float* zq = &cb.z[q * H];
-        const float* nq = &cb.n[q * H];
-        const float* hq = &cb.hprev[q * H];
-        const float* ghn = &cb.gh[q * 3 * H + 2 * H];
-        float* dgi = &cb.dgi[q * 3 * H];
-        float* dgh = &cb.dgh[q * 3 * H];
-        float* nx = &cb.next[static_cast<size_t>(rr) * H];
-        for (int j = 0; j < H; ++j) {
-          const float dh = dyq[j] + (rr < carried ? cq[j] : 0.0f);
-          const float u = zq[j], nn = nq[j], r = rq[j];
-          const float dan = dh * (1.0f - u) * (1.0f - nn * nn);
-          const float daz = dh * (hq[j] - nn) * u * (1.0f - u);
-          const float dar = dan * ghn[j] * r * (1.0f - r);
-          dgi[j] = dar;
-          dgi[H + j] = daz;
-          dgi[2 * H + j] = dan;
-          dgh[j] = dar;
-          dgh[H + j] = daz;
-          dgh[2 * H + j] = dan * r;
-          nx[j] = dh * u;
-        }
+      {
+        // The step block's gate gradients at once (rows q0 .. q0 + cnt).
+        const size_t e0 = static_cast<size_t>(q0) * H;
+        RowArray dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
+        if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
+        const Eigen::Map<const RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
+        const Eigen::Map<const RowArray> hq(&cb.hprev[e0], cnt, H);
+        const Eigen::Map<const RowArray> gh(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+        Eigen::Map<RowArray> dgi(&cb.dgi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+        Eigen::Map<RowArray> dgh(&cb.dgh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+        const RowArray dan = dh * (1.0f - u) * (1.0f - nn * nn);
+        dgi.middleCols(H, H) = dh * (hq - nn) * u * (1.0f - u);
+        dgi.leftCols(H) = dan * gh.rightCols(H) * r * (1.0f - r);
+        dgi.rightCols(H) = dan;
+        dgh.leftCols(2 * H) = dgi.leftCols(2 * H);
+        dgh.rightCols(H) = dan * r;
+        Eigen::Map<RowArray>(cb.next.data(), cnt, H) = dh * u;
       }
       if (t > 0) {
         Gemm(false, false, cnt, H, 3 * H, 1.0f, &cb.dgh[static_cast<size_t>(q0) * 3 * H], 3 * H, net.w_hh.w(), H,
@@ -739,16 +730,10 @@ void FusedPpo::State::Backward(int V) {
     }
     Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgh.data(), 3 * H, cb.hprev.data(), H, 1.0f, net.w_hh.g(), H);
     Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgi.data(), 3 * H, cb.enc.data(), H, 1.0f, net.w_ih.g(), H);
-    float* dbih = net.b_ih.g();
-    float* dbhh = net.b_hh.g();
-    for (int q = 0; q < rows; ++q) {
-      const float* gi = &cb.dgi[static_cast<size_t>(q) * 3 * H];
-      const float* gh = &cb.dgh[static_cast<size_t>(q) * 3 * H];
-      for (int j = 0; j < 3 * H; ++j) {
-        dbih[j] += gi[j];
-        dbhh[j] += gh[j];
-      }
-    }
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_ih.g(), 3 * H) +=
+        Eigen::Map<const RowArray>(cb.dgi.data(), rows, 3 * H).colwise().sum();
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_hh.g(), 3 * H) +=
+        Eigen::Map<const RowArray>(cb.dgh.data(), rows, 3 * H).colwise().sum();
     cb.denc.resize(static_cast<size_t>(rows) * H);
     Gemm(false, false, rows, H, 3 * H, 1.0f, cb.dgi.data(), 3 * H, net.w_ih.w(), H, 0.0f, cb.denc.data(), H);
     ReluBackward(cb.enc, cb.denc);
