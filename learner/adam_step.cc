@@ -10,6 +10,22 @@
 #include "common/logging.h"
 
 namespace mixture::learner {
+namespace {
+
+// One pass over a parameter: both moments and the weight (vectorised; no aliasing).
+void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __restrict v,
+            float* __restrict w, float b1, float a1, float b2, float a2, float root_bc2, float eps,
+            float step) {
+  for (int64_t i = 0; i < n; ++i) {
+    const float mi = m[i] * b1 + a1 * g[i];
+    const float vi = v[i] * b2 + a2 * g[i] * g[i];
+    m[i] = mi;
+    v[i] = vi;
+    w[i] += step * mi / (std::sqrt(vi) / root_bc2 + eps);
+  }
+}
+
+}  // namespace
 
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
   double sum = 0.0;
@@ -65,12 +81,7 @@ void AdamStep(torch::optim::Adam& opt) {
       const float* g = p.grad().data_ptr<float>();
       float* m = state.exp_avg().data_ptr<float>();
       float* v = state.exp_avg_sq().data_ptr<float>();
-      const int64_t n = p.numel();
-      Eigen::Map<Eigen::ArrayXf> mm(m, n), vv(v, n), ww(w, n);
-      const Eigen::Map<const Eigen::ArrayXf> gg(g, n);
-      mm = mm * b1 + a1 * gg;
-      vv = vv * b2 + a2 * gg * gg;
-      ww += step * mm / (vv.sqrt() / root_bc2 + eps);
+      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, root_bc2, eps, step);
     }
   }
 }

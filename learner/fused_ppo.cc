@@ -126,7 +126,7 @@ struct ClassBuffers {
   std::vector<float> hi, lg, prob, dlg, dhi;               // head
   std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
   std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
-  std::vector<float> dy, dgi, dgh, denc, carry, next;      // backward of GRU + encoder
+  std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dan;  // backward of GRU + encoder
   std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
 };
 
@@ -706,14 +706,17 @@ void FusedPpo::State::Backward(int V) {
       {
         // The step block's gate gradients at once (rows q0 .. q0 + cnt).
         const size_t e0 = static_cast<size_t>(q0) * H;
-        RowArray dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
+        cb.dh.resize(static_cast<size_t>(cnt) * H);
+        cb.dan.resize(cb.dh.size());
+        Eigen::Map<RowArray> dh(cb.dh.data(), cnt, H), dan(cb.dan.data(), cnt, H);
+        dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
         if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
         const Eigen::Map<const RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
         const Eigen::Map<const RowArray> hq(&cb.hprev[e0], cnt, H);
         const Eigen::Map<const RowArray> gh(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
         Eigen::Map<RowArray> dgi(&cb.dgi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
         Eigen::Map<RowArray> dgh(&cb.dgh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-        const RowArray dan = dh * (1.0f - u) * (1.0f - nn * nn);
+        dan = dh * (1.0f - u) * (1.0f - nn * nn);
         dgi.middleCols(H, H) = dh * (hq - nn) * u * (1.0f - u);
         dgi.leftCols(H) = dan * gh.rightCols(H) * r * (1.0f - r);
         dgi.rightCols(H) = dan;
