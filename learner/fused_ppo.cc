@@ -9,12 +9,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <numeric>
 #include <vector>
 
 #include "common/logging.h"
 #include "learner/critic.h"
 #include "learner/discriminator.h"
+#include "learner/reverse_models.h"
 #include "learner/team_policy.h"
 #include "learner/trainer_config.h"
 
@@ -127,6 +129,9 @@ struct ClassBuffers {
   std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
   std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
   std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dan;  // backward of GRU + encoder
+  // Attention reverse model (medium / hard): tokens of this class's agents and, as target
+  // class, its reverse attention over all tokens plus each agent's query token.
+  std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;
   std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
 };
 
@@ -137,7 +142,10 @@ struct FusedPpo::State {
   Critic& critic;
   const TeamLayout& layout;
   bool fully_connected = false;
-  bool mim = false;
+  bool attention_comm = false;
+  bool mim = false;            // MLP reverse model
+  bool attention_mim = false;  // attention reverse model
+  bool include_self = true;
   bool detach_target = false;
   double lambda_mim = 0, clip = 0, value_coef = 0;
   int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
@@ -146,7 +154,16 @@ struct FusedPpo::State {
     Dense encoder, head;
     Param w_ih, w_hh, b_ih, b_hh;
     std::vector<Dense> critic, mim;
+    Dense embed, decode;             // attention reverse model: E_c, D_c
+    Param ra_in_w, ra_in_b;          // RA_c in_proj [3H, H], [3H]
+    Dense ra_out;                    // RA_c out_proj
   };
+  // Attention communication (§5.5): MHA in_proj / out_proj, LayerNorm.
+  Param comm_in_w, comm_in_b, ln_w, ln_b;
+  Dense comm_out, projection;  // projection: the reverse model's shared P
+  double ln_eps = 1e-5;
+  std::vector<float> qkv, att, mix, co, xhat, rstd, yc, dyc, dxr, dco, dmix, dqkv;  // comm
+  std::vector<float> tokens, dtokens;  // attention reverse model: all tokens [V, N, H]
   std::vector<ClassNets> nets;
   std::vector<Param> params;
   std::vector<ClassBuffers> buf;
@@ -181,14 +198,18 @@ struct FusedPpo::State {
   FusedLosses Run(const FusedBatch& b);
   void Forward(const FusedBatch& b, int V, FusedLosses* losses);
   void Backward(int V);
+  void CommForward(int V);
+  void CommBackward(int V);  // dyc -> dz
+  void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
+  void AttentionMimBackward(int V);
 };
 
 bool FusedPpo::Supports(const TrainerConfig& config) {
-  const ModelConfig& m = config.model;
+  // Every model; the combined trainer's BC term stays with LibTorch (Learner adds its gradient),
+  // so only quirk Q3 (which needs the PPO forward's final hidden state) is left out.
+  const bool bc_in_step = config.combined && config.bc_weight > 0;
   return config.fused_update && config.method != Method::kBcDc &&
-         (m.comm == CommKind::kNone || m.comm == CommKind::kFullyConnected) &&
-         (m.mim == MimKind::kNone || m.mim == MimKind::kMlp) &&
-         !(config.combined && config.bc_weight > 0);
+         !(bc_in_step && config.q3_bc_hidden_from_ppo);
 }
 
 void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
@@ -260,7 +281,10 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
   State& s = *s_;
   const TeamLayout& layout = s.layout;
   s.fully_connected = config.model.comm == CommKind::kFullyConnected;
+  s.attention_comm = config.model.comm == CommKind::kAttention;
   s.mim = config.model.mim == MimKind::kMlp;
+  s.attention_mim = config.model.mim == MimKind::kAttention;
+  s.include_self = config.model.mim_include_self;
   s.detach_target = config.model.mim_detach_target;
   s.lambda_mim = config.model.lambda_mim;
   s.clip = config.clip;
@@ -271,6 +295,17 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
   s.k = layout.comm_size();
   s.team_logits = layout.team_logits();
   MIXTURE_CHECK(!s.mim || policy.mlp_reverse_model() != nullptr);
+  MIXTURE_CHECK(!s.attention_mim || policy.attention_reverse_model() != nullptr);
+  if (s.attention_comm) {
+    MultiHeadAttention& mha = policy.comm_attention();
+    s.comm_in_w = s.Track(mha->in_proj_weight);
+    s.comm_in_b = s.Track(mha->in_proj_bias);
+    s.comm_out = s.TrackLinear(mha->out_proj);
+    s.ln_w = s.Track(policy.comm_norm()->weight);
+    s.ln_b = s.Track(policy.comm_norm()->bias);
+    s.ln_eps = policy.comm_norm()->options.eps();
+  }
+  if (s.attention_mim) s.projection = s.TrackLinear(policy.attention_reverse_model()->projection());
   for (int c = 0; c < layout.num_classes(); ++c) {
     State::ClassNets net;
     net.encoder = s.TrackLinear(policy.encoder(c));
@@ -285,6 +320,14 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
     if (s.mim) {
       net.mim = s.TrackMlp(policy.mlp_reverse_model()->mlp(c));
       MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
+    }
+    if (s.attention_mim) {
+      AttentionReverseModel& rm = *policy.attention_reverse_model();
+      net.embed = s.TrackLinear(rm.embed(c));
+      net.decode = s.TrackLinear(rm.decode(c));
+      net.ra_in_w = s.Track(rm.attention(c)->in_proj_weight);
+      net.ra_in_b = s.Track(rm.attention(c)->in_proj_bias);
+      net.ra_out = s.TrackLinear(rm.attention(c)->out_proj);
     }
     s.nets.push_back(std::move(net));
   }
@@ -414,7 +457,10 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
                   sizeof(float) * nc * H);
     }
   }
-  // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i] or z_i.
+  if (attention_comm) CommForward(V);
+  // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i], z_i, or the
+  // attention output y_i.
+  const std::vector<float>& head_src = attention_comm ? yc : z;
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
@@ -433,7 +479,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       for (int v = 0; v < V; ++v) {
         float* dst = &cb.hi[(static_cast<size_t>(v) * nc + a) * hin];
         for (size_t s = 0; s < slots.size(); ++s) {
-          std::memcpy(dst + s * H, &z[(static_cast<size_t>(v) * N + slots[s]) * H], sizeof(float) * H);
+          std::memcpy(dst + s * H, &head_src[(static_cast<size_t>(v) * N + slots[s]) * H], sizeof(float) * H);
         }
       }
     }
@@ -556,6 +602,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       losses->mim += lambda_mim * sq * inv_v / H;
     }
   }
+  if (attention_mim) AttentionMimForward(V, inv_v, losses);
   // Critic: V_i = MLP([o_j, onehot_j] of the others, permuted; o_i). Its gradient stays in
   // the critic.
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
@@ -604,6 +651,350 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
         const float d = cb.val[q] - b.targets[static_cast<int64_t>(src[v]) * N + cl.first_agent + a];
         losses->value += static_cast<double>(d) * d * inv_v;
         cb.dval[q] = g_scale * d;
+      }
+    }
+  }
+}
+
+// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each computed step (§5.5).
+void FusedPpo::State::CommForward(int V) {
+  const int N = n, H = h, R = V * N, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  qkv.resize(static_cast<size_t>(R) * 3 * H);
+  Gemm(false, true, R, 3 * H, H, 1.0f, z.data(), H, comm_in_w.w(), H, 0.0f, qkv.data(), 3 * H);
+  Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
+      Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.w(), 3 * H);
+  att.resize(static_cast<size_t>(V) * heads * N * N);
+  mix.assign(static_cast<size_t>(R) * H, 0.0f);
+  for (int v = 0; v < V; ++v) {
+    const float* base = &qkv[static_cast<size_t>(v) * N * 3 * H];
+    for (int hd = 0; hd < heads; ++hd) {
+      float* a = &att[(static_cast<size_t>(v) * heads + hd) * N * N];
+      for (int i = 0; i < N; ++i) {
+        const float* q = base + i * 3 * H + hd * d;
+        float* row = a + i * N;
+        float mx = -std::numeric_limits<float>::infinity();
+        for (int j = 0; j < N; ++j) {
+          const float* kk = base + j * 3 * H + H + hd * d;
+          float dot = 0.0f;
+          for (int x = 0; x < d; ++x) dot += q[x] * kk[x];
+          row[j] = dot * scale;
+          mx = std::max(mx, row[j]);
+        }
+        float sum = 0.0f;
+        for (int j = 0; j < N; ++j) sum += (row[j] = std::exp(row[j] - mx));
+        float* out = &mix[(static_cast<size_t>(v) * N + i) * H + hd * d];
+        for (int j = 0; j < N; ++j) {
+          row[j] /= sum;
+          const float* vv = base + j * 3 * H + 2 * H + hd * d;
+          for (int x = 0; x < d; ++x) out[x] += row[j] * vv[x];
+        }
+      }
+    }
+  }
+  co.resize(static_cast<size_t>(R) * H);
+  comm_out.Forward(R, mix.data(), co.data());
+  xhat.resize(co.size());
+  rstd.resize(R);
+  yc.resize(co.size());
+  const float* gamma = ln_w.w();
+  const float* beta = ln_b.w();
+  for (int r = 0; r < R; ++r) {
+    const float* zr = &z[static_cast<size_t>(r) * H];
+    const float* cr = &co[static_cast<size_t>(r) * H];
+    float* xr = &xhat[static_cast<size_t>(r) * H];
+    double mean = 0.0;
+    for (int x = 0; x < H; ++x) {
+      xr[x] = zr[x] + std::max(cr[x], 0.0f);
+      mean += xr[x];
+    }
+    mean /= H;
+    double var = 0.0;
+    for (int x = 0; x < H; ++x) var += (xr[x] - mean) * (xr[x] - mean);
+    const float rs = static_cast<float>(1.0 / std::sqrt(var / H + ln_eps));
+    rstd[r] = rs;
+    float* yr = &yc[static_cast<size_t>(r) * H];
+    for (int x = 0; x < H; ++x) {
+      xr[x] = static_cast<float>((xr[x] - mean) * rs);
+      yr[x] = xr[x] * gamma[x] + beta[x];
+    }
+  }
+}
+
+void FusedPpo::State::CommBackward(int V) {
+  const int N = n, H = h, R = V * N, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const float* gamma = ln_w.w();
+  float* dgamma = ln_w.g();
+  float* dbeta = ln_b.g();
+  dxr.resize(static_cast<size_t>(R) * H);
+  std::vector<float> dxh(H);
+  for (int r = 0; r < R; ++r) {
+    const float* dy = &dyc[static_cast<size_t>(r) * H];
+    const float* xh = &xhat[static_cast<size_t>(r) * H];
+    double m1 = 0.0, m2 = 0.0;
+    for (int x = 0; x < H; ++x) {
+      dxh[x] = dy[x] * gamma[x];
+      dgamma[x] += dy[x] * xh[x];
+      dbeta[x] += dy[x];
+      m1 += dxh[x];
+      m2 += dxh[x] * xh[x];
+    }
+    m1 /= H;
+    m2 /= H;
+    float* out = &dxr[static_cast<size_t>(r) * H];
+    float* dzr = &dz[static_cast<size_t>(r) * H];
+    for (int x = 0; x < H; ++x) {
+      out[x] = static_cast<float>(rstd[r] * (dxh[x] - m1 - xh[x] * m2));
+      dzr[x] += out[x];  // residual
+    }
+  }
+  dco = dxr;
+  ReluBackward(co, dco);  // co > 0 where ReLU passed
+  dmix.resize(static_cast<size_t>(R) * H);
+  comm_out.Backward(R, mix.data(), dco.data(), dmix.data());
+  dqkv.assign(static_cast<size_t>(R) * 3 * H, 0.0f);
+  std::vector<float> da(N);
+  for (int v = 0; v < V; ++v) {
+    const float* base = &qkv[static_cast<size_t>(v) * N * 3 * H];
+    float* dbase = &dqkv[static_cast<size_t>(v) * N * 3 * H];
+    for (int hd = 0; hd < heads; ++hd) {
+      const float* a = &att[(static_cast<size_t>(v) * heads + hd) * N * N];
+      for (int i = 0; i < N; ++i) {
+        const float* dm = &dmix[(static_cast<size_t>(v) * N + i) * H + hd * d];
+        const float* row = a + i * N;
+        float weighted = 0.0f;
+        for (int j = 0; j < N; ++j) {
+          const float* vv = base + j * 3 * H + 2 * H + hd * d;
+          float* dvv = dbase + j * 3 * H + 2 * H + hd * d;
+          float dot = 0.0f;
+          for (int x = 0; x < d; ++x) {
+            dot += dm[x] * vv[x];
+            dvv[x] += row[j] * dm[x];
+          }
+          da[j] = dot;
+          weighted += row[j] * dot;
+        }
+        const float* q = base + i * 3 * H + hd * d;
+        float* dq = dbase + i * 3 * H + hd * d;
+        for (int j = 0; j < N; ++j) {
+          const float ds = row[j] * (da[j] - weighted) * scale;
+          const float* kk = base + j * 3 * H + H + hd * d;
+          float* dk = dbase + j * 3 * H + H + hd * d;
+          for (int x = 0; x < d; ++x) {
+            dq[x] += ds * kk[x];
+            dk[x] += ds * q[x];
+          }
+        }
+      }
+    }
+  }
+  Gemm(true, false, 3 * H, H, R, 1.0f, dqkv.data(), 3 * H, z.data(), H, 1.0f, comm_in_w.g(), H);
+  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.g(), 3 * H) +=
+      Eigen::Map<const RowArray>(dqkv.data(), R, 3 * H).colwise().sum();
+  Gemm(false, false, R, H, 3 * H, 1.0f, dqkv.data(), 3 * H, comm_in_w.w(), H, 1.0f, dz.data(), H);
+}
+
+// FullAttentionMIMAgents (§5.6): tokens ReLU(E_c([logits_j, z_j])) of all agents, per target
+// agent a query token ReLU(D_c(logits_i)) last; RA_c attends from the last token only;
+// z_hat_i = P(ReLU(out)).
+void FusedPpo::State::AttentionMimForward(int V, double inv_v, FusedLosses* losses) {
+  const int N = n, H = h, TL = team_logits, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  tokens.resize(static_cast<size_t>(V) * N * H);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, A = cl.num_logits, rows = V * nc;
+    cb.tin.resize(static_cast<size_t>(rows) * (A + H));
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        float* dst = &cb.tin[(static_cast<size_t>(v) * nc + a) * (A + H)];
+        std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + cl.logit_offset + a * A], sizeof(float) * A);
+        std::memcpy(dst + A, &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H], sizeof(float) * H);
+      }
+    }
+    cb.tok.resize(static_cast<size_t>(rows) * H);
+    nets[c].embed.Forward(rows, cb.tin.data(), cb.tok.data());
+    Relu(cb.tok);
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&tokens[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.tok[static_cast<size_t>(v) * nc * H],
+                  sizeof(float) * nc * H);
+    }
+  }
+  const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const ClassNets& net = nets[c];
+    const int nc = cl.count, rows = V * nc;
+    const float* w_in = net.ra_in_w.w();
+    const float* b_in = net.ra_in_b.w();
+    const auto bias = [](std::vector<float>& x, int rows_, int cols, const float* b) {
+      Eigen::Map<RowArray>(x.data(), rows_, cols).rowwise() +=
+          Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b, cols);
+    };
+    cb.kv.resize(static_cast<size_t>(V) * N * 2 * H);
+    Gemm(false, true, V * N, 2 * H, H, 1.0f, tokens.data(), H, w_in + H * H, H, 0.0f, cb.kv.data(), 2 * H);
+    bias(cb.kv, V * N, 2 * H, b_in + H);
+    cb.qt.resize(static_cast<size_t>(rows) * H);
+    net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
+    Relu(cb.qt);
+    cb.qq.resize(static_cast<size_t>(rows) * H);
+    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
+    bias(cb.qq, rows, H, b_in);
+    cb.own.resize(static_cast<size_t>(rows) * 2 * H);
+    Gemm(false, true, rows, 2 * H, H, 1.0f, cb.qt.data(), H, w_in + H * H, H, 0.0f, cb.own.data(), 2 * H);
+    bias(cb.own, rows, 2 * H, b_in + H);
+    cb.w.resize(static_cast<size_t>(rows) * heads * (N + 1));
+    cb.mixed.assign(static_cast<size_t>(rows) * H, 0.0f);
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        const size_t q = static_cast<size_t>(v) * nc + a;
+        for (int hd = 0; hd < heads; ++hd) {
+          const float* qv = &cb.qq[q * H + hd * d];
+          float* wts = &cb.w[(q * heads + hd) * (N + 1)];
+          float mx = -std::numeric_limits<float>::infinity();
+          for (int j = 0; j <= N; ++j) {
+            if (j < N && !include_self && j == i) {
+              wts[j] = -std::numeric_limits<float>::infinity();
+              continue;
+            }
+            const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
+            float dot = 0.0f;
+            for (int x = 0; x < d; ++x) dot += qv[x] * kk[x];
+            wts[j] = dot * scale;
+            mx = std::max(mx, wts[j]);
+          }
+          float sum = 0.0f;
+          for (int j = 0; j <= N; ++j) sum += (wts[j] = std::exp(wts[j] - mx));
+          float* out = &cb.mixed[q * H + hd * d];
+          for (int j = 0; j <= N; ++j) {
+            wts[j] /= sum;
+            const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
+            for (int x = 0; x < d; ++x) out[x] += wts[j] * vv[x];
+          }
+        }
+      }
+    }
+    cb.m1.resize(static_cast<size_t>(rows) * H);
+    net.ra_out.Forward(rows, cb.mixed.data(), cb.m1.data());
+    Relu(cb.m1);
+    cb.zh.resize(cb.m1.size());
+    projection.Forward(rows, cb.m1.data(), cb.zh.data());
+    cb.dzh.resize(cb.zh.size());
+    double sq = 0.0;
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const size_t q = static_cast<size_t>(v) * nc + a;
+        const float* target = &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+        float* dtarget = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+        for (int j = 0; j < H; ++j) {
+          const float dd = cb.zh[q * H + j] - target[j];
+          sq += static_cast<double>(dd) * dd;
+          cb.dzh[q * H + j] = g_scale * dd;
+          if (!detach_target) dtarget[j] -= g_scale * dd;
+        }
+      }
+    }
+    losses->mim += lambda_mim * sq * inv_v / H;
+  }
+}
+
+void FusedPpo::State::AttentionMimBackward(int V) {
+  const int N = n, H = h, TL = team_logits, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  dtokens.assign(static_cast<size_t>(V) * N * H, 0.0f);
+  std::vector<float> dw(N + 1);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const ClassNets& net = nets[c];
+    const int nc = cl.count, rows = V * nc, A = cl.num_logits;
+    cb.dm1.resize(static_cast<size_t>(rows) * H);
+    projection.Backward(rows, cb.m1.data(), cb.dzh.data(), cb.dm1.data());
+    ReluBackward(cb.m1, cb.dm1);
+    cb.dmixed.resize(static_cast<size_t>(rows) * H);
+    net.ra_out.Backward(rows, cb.mixed.data(), cb.dm1.data(), cb.dmixed.data());
+    cb.dq.assign(static_cast<size_t>(rows) * H, 0.0f);
+    cb.dkv.assign(static_cast<size_t>(V) * N * 2 * H, 0.0f);
+    cb.down.assign(static_cast<size_t>(rows) * 2 * H, 0.0f);
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const size_t q = static_cast<size_t>(v) * nc + a;
+        for (int hd = 0; hd < heads; ++hd) {
+          const float* wts = &cb.w[(q * heads + hd) * (N + 1)];
+          const float* dm = &cb.dmixed[q * H + hd * d];
+          float weighted = 0.0f;
+          for (int j = 0; j <= N; ++j) {
+            const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
+            float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
+            float dot = 0.0f;
+            for (int x = 0; x < d; ++x) {
+              dot += dm[x] * vv[x];
+              dvv[x] += wts[j] * dm[x];
+            }
+            dw[j] = dot;
+            weighted += wts[j] * dot;
+          }
+          const float* qv = &cb.qq[q * H + hd * d];
+          float* dqv = &cb.dq[q * H + hd * d];
+          for (int j = 0; j <= N; ++j) {
+            if (wts[j] == 0.0f) continue;
+            const float ds = wts[j] * (dw[j] - weighted) * scale;
+            const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
+            float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
+            for (int x = 0; x < d; ++x) {
+              dqv[x] += ds * kk[x];
+              dk[x] += ds * qv[x];
+            }
+          }
+        }
+      }
+    }
+    const float* w_in = net.ra_in_w.w();
+    float* dw_in = net.ra_in_w.g();
+    float* db_in = net.ra_in_b.g();
+    Gemm(true, false, H, H, rows, 1.0f, cb.dq.data(), H, cb.qt.data(), H, 1.0f, dw_in, H);
+    Gemm(true, false, 2 * H, H, V * N, 1.0f, cb.dkv.data(), 2 * H, tokens.data(), H, 1.0f, dw_in + H * H, H);
+    Gemm(true, false, 2 * H, H, rows, 1.0f, cb.down.data(), 2 * H, cb.qt.data(), H, 1.0f, dw_in + H * H, H);
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in, H) += Eigen::Map<const RowArray>(cb.dq.data(), rows, H).colwise().sum();
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in + H, 2 * H) +=
+        Eigen::Map<const RowArray>(cb.dkv.data(), V * N, 2 * H).colwise().sum() +
+        Eigen::Map<const RowArray>(cb.down.data(), rows, 2 * H).colwise().sum();
+    cb.dqt.resize(static_cast<size_t>(rows) * H);
+    Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 0.0f, cb.dqt.data(), H);
+    Gemm(false, false, rows, H, 2 * H, 1.0f, cb.down.data(), 2 * H, w_in + H * H, H, 1.0f, cb.dqt.data(), H);
+    Gemm(false, false, V * N, H, 2 * H, 1.0f, cb.dkv.data(), 2 * H, w_in + H * H, H, 1.0f, dtokens.data(), H);
+    ReluBackward(cb.qt, cb.dqt);
+    cb.dtin.resize(static_cast<size_t>(rows) * A);
+    net.decode.Backward(rows, cb.lg.data(), cb.dqt.data(), cb.dtin.data());
+    for (int v = 0; v < V; ++v) {
+      float* dl = &dlg[static_cast<size_t>(v) * TL + cl.logit_offset];
+      const float* g = &cb.dtin[static_cast<size_t>(v) * nc * A];
+      for (int x = 0; x < nc * A; ++x) dl[x] += g[x];
+    }
+  }
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const int nc = cl.count, rows = V * nc, A = cl.num_logits;
+    cb.dtok.resize(static_cast<size_t>(rows) * H);
+    for (int v = 0; v < V; ++v) {
+      std::memcpy(&cb.dtok[static_cast<size_t>(v) * nc * H], &dtokens[(static_cast<size_t>(v) * N + cl.first_agent) * H],
+                  sizeof(float) * nc * H);
+    }
+    ReluBackward(cb.tok, cb.dtok);
+    cb.dtin.resize(static_cast<size_t>(rows) * (A + H));
+    nets[c].embed.Backward(rows, cb.tin.data(), cb.dtok.data(), cb.dtin.data());
+    for (int v = 0; v < V; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const float* g = &cb.dtin[(static_cast<size_t>(v) * nc + a) * (A + H)];
+        float* dl = &dlg[static_cast<size_t>(v) * TL + cl.logit_offset + a * A];
+        for (int x = 0; x < A; ++x) dl[x] += g[x];
+        float* dzz = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+        for (int x = 0; x < H; ++x) dzz[x] += g[A + x];
       }
     }
   }
@@ -658,7 +1049,10 @@ void FusedPpo::State::Backward(int V) {
       }
     }
   }
-  // Heads -> embeddings.
+  if (attention_mim) AttentionMimBackward(V);
+  // Heads -> embeddings (or the attention output).
+  if (attention_comm) dyc.assign(static_cast<size_t>(V) * N * H, 0.0f);
+  std::vector<float>& head_grad = attention_comm ? dyc : dz;
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
@@ -676,12 +1070,13 @@ void FusedPpo::State::Backward(int V) {
       for (int v = 0; v < V; ++v) {
         const float* g = &cb.dhi[(static_cast<size_t>(v) * nc + a) * hin];
         for (size_t s = 0; s < slots.size(); ++s) {
-          float* dzz = &dz[(static_cast<size_t>(v) * N + slots[s]) * H];
+          float* dzz = &head_grad[(static_cast<size_t>(v) * N + slots[s]) * H];
           for (int x = 0; x < H; ++x) dzz[x] += g[s * H + x];
         }
       }
     }
   }
+  if (attention_comm) CommBackward(V);
   // GRU (back through time over the running segments) and encoder, per class.
   const int L = static_cast<int>(nt.size());
   for (int c = 0; c < layout.num_classes(); ++c) {

@@ -450,11 +450,25 @@ void Learner::Impl::FusedUpdate(const PackedRollout& r, const int64_t* segments,
   fb.h0_rows = segments;
   fb.lengths = fused_lengths.data();
   const FusedLosses fl = fused->Run(fb);
-  const Clock::time_point t1 = Clock::now();
+  Clock::time_point t1 = Clock::now();
   m->ppo_forward_seconds += std::chrono::duration<double>(t1 - t0).count() - fl.backward_seconds;
   m->ppo_backward_seconds += fl.backward_seconds;
+  // The combined trainer's BC term (medium / hard) through LibTorch autograd: its gradient
+  // accumulates onto the fused pass's.
+  std::vector<BcSegment> bc_segs;
+  torch::Tensor bc_final;
+  if (config.combined && config.bc_weight > 0 && bc) {
+    const torch::Tensor bl = BcLoss(config.bc_minibatch, &bc_segs, &bc_final);
+    const Clock::time_point t2 = Clock::now();
+    m->ppo_forward_seconds += std::chrono::duration<double>(t2 - t1).count();
+    (bl * config.bc_weight).backward();
+    m->bc_loss += bl.item<double>();
+    t1 = Clock::now();
+    m->ppo_backward_seconds += std::chrono::duration<double>(t1 - t2).count();
+  }
   Step();
   m->ppo_step_seconds += std::chrono::duration<double>(Clock::now() - t1).count();
+  if (!bc_segs.empty()) CarryBcHidden(bc_segs, bc_final);
   m->policy_loss += fl.policy;
   m->value_loss += fl.value;
   m->mim_loss += fl.mim;

@@ -57,6 +57,9 @@ class AttentionReverseModel : public ReverseModel {
   // Last tokens ReLU(D_c(logits_i)) of class c's agents: [..., n_c, H].
   torch::Tensor QueryTokens(const torch::Tensor& class_logits, int c);
   MultiHeadAttention& attention(int c) { return attentions_[c]; }
+  torch::nn::Linear& embed(int c) { return embed_[c]; }
+  torch::nn::Linear& decode(int c) { return decode_[c]; }
+  torch::nn::Linear& projection() { return projection_; }
   // P(ReLU(attention output)).
   torch::Tensor Output(const torch::Tensor& x) { return projection_->forward(torch::relu(x)); }
   bool include_self() const { return include_self_; }

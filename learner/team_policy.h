@@ -86,6 +86,8 @@ class TeamPolicy : public torch::nn::Module {
   torch::nn::GRU& gru(int c) { return nets_[c].gru; }
   torch::nn::Linear& head(int c) { return nets_[c].head; }
   WithinClassPermuter& head_permuter() { return permuter_; }
+  MultiHeadAttention& comm_attention() { return attention_; }  // null unless comm = kAttention
+  torch::nn::LayerNorm& comm_norm() { return norm_; }
   // Reseeds the permutation and sampling generators.
   void Seed(uint64_t seed);
 

@@ -31,11 +31,14 @@ struct Case {
   Method method;
   bool detach_target = false;
   bool permute = true;
+  bool attention = false;      // attention communication and reverse model at width 64
+  bool include_self = true;    // Q4 (attention reverse model)
 };
 
 std::string Name(const testing::TestParamInfo<Case>& info) {
   return info.param.preset + "_" + MethodName(info.param.method) +
-         (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted");
+         (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted") +
+         (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself");
 }
 
 class FusedPpoTest : public testing::TestWithParam<Case> {};
@@ -47,6 +50,11 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   TrainerConfig config = *ReferenceTrainerConfig(tc.preset, tc.method);
   config.model.mim_detach_target = tc.detach_target;
   config.model.permute_within_classes = tc.permute;
+  config.model.mim_include_self = tc.include_self;
+  if (tc.attention) {
+    config.model.comm = CommKind::kAttention;
+    config.model.mim = MimKind::kAttention;
+  }
   ASSERT_TRUE(FusedPpo::Supports(config));
   torch::manual_seed(3);
   TeamPolicy policy(*spec, config.model, 5);
@@ -154,7 +162,10 @@ INSTANTIATE_TEST_SUITE_P(
                     Case{"fc_easy", Method::kMixture}, Case{"pp_easy", Method::kMixture, true},
                     Case{"pcp_easy", Method::kMixture, false, false},
                     Case{"pp_easy", Method::kMaGail}, Case{"fc_easy", Method::kMarl},
-                    Case{"pcp_easy", Method::kNcMaGail}),
+                    Case{"pcp_easy", Method::kNcMaGail},
+                    Case{"pcp_easy", Method::kMixture, false, true, true},
+                    Case{"fc_easy", Method::kMixture, true, true, true, false},
+                    Case{"pp_medium", Method::kMixture}, Case{"fc_medium", Method::kMixture}),
     Name);
 
 // ClipGradNorm + AdamStep against clip_grad_norm_ + torch::optim::Adam::step on the same
@@ -334,12 +345,15 @@ TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
   }
 }
 
-TEST(FusedPpoSupport, AttentionModelsAndCombinedBcUseAutograd) {
+TEST(FusedPpoSupport, BcDcQ3AndTheSwitchUseAutograd) {
   EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("fc_easy", Method::kMixture)));
   EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pcp_easy", Method::kMaGail)));
-  // Medium / hard MixTURE: attention communication and reverse model, BC inside the step.
-  EXPECT_FALSE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_medium", Method::kMixture)));
+  // Medium / hard MixTURE (attention, BC inside the step: the BC term stays with LibTorch).
+  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_medium", Method::kMixture)));
   EXPECT_FALSE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_easy", Method::kBcDc)));
+  TrainerConfig q3 = *ReferenceTrainerConfig("fc_medium", Method::kMixture);
+  q3.q3_bc_hidden_from_ppo = true;  // needs the PPO forward's final hidden state
+  EXPECT_FALSE(FusedPpo::Supports(q3));
   TrainerConfig off = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
   off.fused_update = false;
   EXPECT_FALSE(FusedPpo::Supports(off));
