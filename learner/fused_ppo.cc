@@ -195,7 +195,12 @@ struct FusedPpo::State {
     return out;
   }
 
+  // BC pass (RunBc): only the policy, loss -bc_weight * sum_i masked mean log pi(demo action).
+  bool bc_mode = false;
+  double bc_weight = 0;
   FusedLosses Run(const FusedBatch& b);
+  FusedLosses RunBc(const FusedBatch& b, double weight, float* final_hidden);
+  FusedLosses Pass(const FusedBatch& b);  // forward + backward, gradients accumulated
   void Forward(const FusedBatch& b, int V, FusedLosses* losses);
   void Backward(int V);
   void CommForward(int V);
@@ -350,8 +355,40 @@ void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
 
 FusedLosses FusedPpo::Run(const FusedBatch& batch) { return s_->Run(batch); }
 
+FusedLosses FusedPpo::RunBc(const FusedBatch& batch, double weight, float* final_hidden) {
+  const FusedLosses losses = s_->RunBc(batch, weight, final_hidden);
+  for (Param& p : s_->params) p.value.mutable_grad() = p.grad;
+  return losses;
+}
+
 FusedLosses FusedPpo::State::Run(const FusedBatch& b) {
   for (Param& p : params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+  bc_mode = false;
+  return Pass(b);
+}
+
+FusedLosses FusedPpo::State::RunBc(const FusedBatch& b, double weight, float* final_hidden) {
+  bc_mode = true;
+  bc_weight = weight;
+  FusedLosses losses = Pass(b);
+  bc_mode = false;
+  // The state after each segment's last step (rows of the GRU output).
+  const int N = n, H = h, L = static_cast<int>(b.L);
+  for (int j = 0; j < static_cast<int>(b.B); ++j) {
+    const int bb = order[j], t = len[bb] - 1;
+    if (t < 0) {
+      std::memcpy(final_hidden + static_cast<size_t>(bb) * N * H, b.h0 + static_cast<size_t>(b.h0_rows ? b.h0_rows[bb] : bb) * N * H,
+                  sizeof(float) * N * H);
+      continue;
+    }
+    MIXTURE_CHECK(t < L && j < nt[t]);
+    std::memcpy(final_hidden + static_cast<size_t>(bb) * N * H, &z[static_cast<size_t>(off[t] + j) * N * H],
+                sizeof(float) * N * H);
+  }
+  return losses;
+}
+
+FusedLosses FusedPpo::State::Pass(const FusedBatch& b) {
   // Segment lengths (prefix masks), longest first: at step t the segments still running are
   // a prefix of that order, so every GRU step is one product over contiguous rows.
   const int L = static_cast<int>(b.L), B = static_cast<int>(b.B);
@@ -517,6 +554,28 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
     }
   }
   const double inv_v = 1.0 / V;
+  dz.assign(z.size(), 0.0f);
+  if (bc_mode) {
+    // d(-w * sum_i mean_v lp) / d logits = -w / V * (onehot - softmax), per part.
+    const float g_lp = static_cast<float>(-bc_weight * inv_v);
+    for (int v = 0; v < V; ++v) {
+      const int64_t row = src[v];
+      for (int i = 0; i < N; ++i) {
+        losses->policy -= lp[static_cast<size_t>(v) * N + i] * inv_v;
+        const int o = layout.logit_offset(i);
+        const int na = layout.cls(layout.agent_class(i)).num_actions;
+        float* d = &dlg[static_cast<size_t>(v) * TL + o];
+        const float* p = &prob[static_cast<size_t>(v) * TL + o];
+        const int act = static_cast<int>(b.actions[row * N + i]);
+        for (int x = 0; x < na; ++x) d[k + x] = g_lp * ((x == act ? 1.0f : 0.0f) - p[k + x]);
+        if (k > 0) {
+          const int msg = static_cast<int>(b.messages[row * N + i]);
+          for (int x = 0; x < k; ++x) d[x] = g_lp * ((x == msg ? 1.0f : 0.0f) - p[x]);
+        }
+      }
+    }
+    return;
+  }
   for (int i = 0; i < N; ++i) {
     double mean = 0.0, var = 0.0;
     for (int v = 0; v < V; ++v) mean += b.advantages[static_cast<int64_t>(src[v]) * N + i];
@@ -548,7 +607,6 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       }
     }
   }
-  dz.assign(z.size(), 0.0f);
   // MIM reverse model: z_hat_i = MLP([logits_j, z_j] of the others, permuted; logits_i).
   if (mim) {
     const int in_m = TL + (N - 1) * H;
@@ -1003,7 +1061,7 @@ void FusedPpo::State::AttentionMimBackward(int V) {
 void FusedPpo::State::Backward(int V) {
   const int N = n, H = h, TL = team_logits;
   // Critic (independent of the policy).
-  for (int c = 0; c < layout.num_classes(); ++c) {
+  for (int c = 0; c < layout.num_classes() && !bc_mode; ++c) {
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].critic;
     const int rows = V * layout.cls(c).count;
@@ -1016,7 +1074,7 @@ void FusedPpo::State::Backward(int V) {
     mlp[0].Backward(rows, cb.ci.data(), cb.dc1.data(), nullptr);
   }
   // MIM reverse model -> logits and embeddings.
-  if (mim) {
+  if (mim && !bc_mode) {
     const int in_m = TL + (N - 1) * H;
     for (int c = 0; c < layout.num_classes(); ++c) {
       const ClassLayout& cl = layout.cls(c);
@@ -1049,7 +1107,7 @@ void FusedPpo::State::Backward(int V) {
       }
     }
   }
-  if (attention_mim) AttentionMimBackward(V);
+  if (attention_mim && !bc_mode) AttentionMimBackward(V);
   // Heads -> embeddings (or the attention output).
   if (attention_comm) dyc.assign(static_cast<size_t>(V) * N * H, 0.0f);
   std::vector<float>& head_grad = attention_comm ? dyc : dz;

@@ -66,6 +66,13 @@ class FusedPpo {
   // (replaced) to the gradient of this minibatch's loss.
   FusedLosses Run(const FusedBatch& batch);
 
+  // After Run, for the combined trainer: adds the gradient of weight * BcLoss of a batch of
+  // demonstration segments (actions / messages / obs / h0 / mask or lengths / rows as in
+  // FusedBatch; old_log_probs, advantages and targets are not read) to the policy's gradients.
+  // Returns the unweighted BC loss in `policy`; writes each segment's GRU state after its last
+  // step to final_hidden [B, N, H] (the state BcSampler carries to the next segment).
+  FusedLosses RunBc(const FusedBatch& batch, double weight, float* final_hidden);
+
   // The discriminator's two jobs without autograd: GAIL rewards over a rollout and the
 // gradient of one discriminator minibatch (DiscriminatorLoss of a policy and an expert batch),
 // with the same permutation draws as Discriminator::Logits (one per call: rewards; policy

@@ -455,20 +455,46 @@ void Learner::Impl::FusedUpdate(const PackedRollout& r, const int64_t* segments,
   m->ppo_backward_seconds += fl.backward_seconds;
   // The combined trainer's BC term (medium / hard) through LibTorch autograd: its gradient
   // accumulates onto the fused pass's.
+  // The combined trainer's BC term (medium / hard): a second fused pass over demonstration
+  // segments whose gradient accumulates onto the PPO one.
   std::vector<BcSegment> bc_segs;
-  torch::Tensor bc_final;
-  if (config.combined && config.bc_weight > 0 && bc) {
-    const torch::Tensor bl = BcLoss(config.bc_minibatch, &bc_segs, &bc_final);
+  if (config.combined && config.bc_weight > 0 && bc) bc_segs = bc->Next(config.bc_minibatch);
+  if (!bc_segs.empty()) {
+    const int64_t nb = static_cast<int64_t>(bc_segs.size());
+    int64_t bl_max = 0;
+    for (const auto& sg : bc_segs) bl_max = std::max<int64_t>(bl_max, sg.length);
+    fused_bc_rows.resize(bl_max * nb);
+    fused_bc_lengths.resize(nb);
+    fused_bc_h0.resize(static_cast<size_t>(nb) * n * h);
+    fused_bc_final.resize(fused_bc_h0.size());
+    for (int64_t b = 0; b < nb; ++b) {
+      const BcSegment& sg = bc_segs[b];
+      fused_bc_lengths[b] = sg.length;
+      for (int64_t t = 0; t < bl_max; ++t) fused_bc_rows[t * nb + b] = sg.first_step + std::min<int64_t>(t, sg.length - 1);
+      std::memcpy(&fused_bc_h0[static_cast<size_t>(b) * n * h], bc->hidden(sg.segment), sizeof(float) * n * h);
+    }
+    FusedBatch demo;
+    demo.L = bl_max;
+    demo.B = nb;
+    demo.obs = demos.obs.data_ptr<float>();
+    demo.actions = demos.actions.data_ptr<int64_t>();
+    demo.messages = k > 0 ? demos.messages.data_ptr<int64_t>() : nullptr;
+    demo.rows = fused_bc_rows.data();
+    demo.lengths = fused_bc_lengths.data();
+    demo.h0 = fused_bc_h0.data();
+    const FusedLosses bl = fused->RunBc(demo, config.bc_weight, fused_bc_final.data());
+    m->bc_loss += bl.policy;
     const Clock::time_point t2 = Clock::now();
-    m->ppo_forward_seconds += std::chrono::duration<double>(t2 - t1).count();
-    (bl * config.bc_weight).backward();
-    m->bc_loss += bl.item<double>();
-    t1 = Clock::now();
-    m->ppo_backward_seconds += std::chrono::duration<double>(t1 - t2).count();
+    m->ppo_forward_seconds += std::chrono::duration<double>(t2 - t1).count() - bl.backward_seconds;
+    m->ppo_backward_seconds += bl.backward_seconds;
+    t1 = t2;
   }
   Step();
   m->ppo_step_seconds += std::chrono::duration<double>(Clock::now() - t1).count();
-  if (!bc_segs.empty()) CarryBcHidden(bc_segs, bc_final);
+  for (size_t b = 0; b < bc_segs.size(); ++b) {  // the BC hidden-state carry (§7.3)
+    if (bc_segs[b].next_segment < 0) continue;
+    std::memcpy(bc->hidden(bc_segs[b].next_segment), &fused_bc_final[b * n * h], sizeof(float) * n * h);
+  }
   m->policy_loss += fl.policy;
   m->value_loss += fl.value;
   m->mim_loss += fl.mim;

@@ -60,6 +60,8 @@ struct Learner::Impl {
   std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
   std::unique_ptr<FusedPpo> fused;                 // set when FusedPpo::Supports(config)
   std::vector<int64_t> fused_rows, fused_lengths;  // FusedUpdate's minibatch, reused
+  std::vector<int64_t> fused_bc_rows, fused_bc_lengths;  // and its BC batch
+  std::vector<float> fused_bc_h0, fused_bc_final;
   std::unique_ptr<FusedDiscriminator> fused_discriminator;  // discriminator && fused_update
   RewardNormalizer normalizer;
   DemoTensors demos;

@@ -91,7 +91,22 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
                                          old_lp, adv, mask, config.clip);
   const torch::Tensor vl = ValueLoss(critic.Forward(obs, team.actions, team.messages), tgt, mask);
   const torch::Tensor mim = policy.MimLoss(out, mask);
-  (pl + config.value_coef * vl + mim).backward();
+  // The combined trainer (medium / hard) adds bc_weight * BcLoss of a demonstration batch.
+  const bool with_bc = config.combined && config.bc_weight > 0;
+  const std::vector<int64_t> bc_lengths = {8, 3, 8, 1, 6, 8, 2, 8};
+  torch::Tensor bc_mask = torch::zeros({L, B});
+  for (int64_t b = 0; b < B; ++b) bc_mask.narrow(1, b, 1).narrow(0, 0, bc_lengths[b]).fill_(1.0f);
+  const torch::Tensor bc_obs = RandomObs(layout, {L, B});
+  const auto bc_team = RandomActions(layout, {L, B});
+  const torch::Tensor bc_h0 = torch::randn({B, N, H}) * 0.5;
+  torch::Tensor total = pl + config.value_coef * vl + mim, bl, bc_hidden;
+  if (with_bc) {
+    const PolicyOutput bc_out = policy.Forward(bc_obs, bc_h0);
+    bl = BcLoss(policy.LogProb(bc_out.logits, bc_team.actions, bc_team.messages), bc_mask);
+    total = total + config.bc_weight * bl;
+    bc_hidden = bc_out.hidden.detach();
+  }
+  total.backward();
   std::vector<torch::Tensor> params = policy.parameters();
   for (const auto& p : critic.parameters()) params.push_back(p);
   std::vector<torch::Tensor> expected;
@@ -116,6 +131,26 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   batch.mask = mask.data_ptr<float>();
   batch.h0 = h0.data_ptr<float>();
   const FusedLosses losses = fused.Run(batch);
+  if (with_bc) {
+    const torch::Tensor bc_msg = bc_team.messages.defined() ? bc_team.messages.contiguous() : torch::Tensor();
+    FusedBatch demo;
+    demo.L = L;
+    demo.B = B;
+    demo.obs = bc_obs.data_ptr<float>();
+    demo.actions = bc_team.actions.data_ptr<int64_t>();
+    demo.messages = bc_msg.defined() ? bc_msg.data_ptr<int64_t>() : nullptr;
+    demo.lengths = bc_lengths.data();
+    demo.h0 = bc_h0.data_ptr<float>();
+    torch::Tensor final_hidden = torch::empty({B, N, H});
+    const FusedLosses bc_losses = fused.RunBc(demo, config.bc_weight, final_hidden.data_ptr<float>());
+    EXPECT_NEAR(bc_losses.policy, bl.item<double>(), 1e-5 * (1 + std::abs(bl.item<double>())));
+    // Full-length segments end where the autograd forward ends (the state BcSampler carries).
+    for (int64_t b = 0; b < B; ++b) {
+      if (bc_lengths[b] == L) {
+        EXPECT_TRUE(torch::allclose(final_hidden[b], bc_hidden[b], 1e-5, 1e-6)) << "segment " << b;
+      }
+    }
+  }
 
   EXPECT_NEAR(losses.policy, pl.item<double>(), 1e-5 * (1 + std::abs(pl.item<double>())));
   EXPECT_NEAR(losses.value, vl.item<double>(), 1e-5 * (1 + std::abs(vl.item<double>())));
