@@ -122,6 +122,11 @@ void ReluBackward(const std::vector<float>& x, std::vector<float>& dx) {
   ds = (xs > 0.0f).select(ds, 0.0f);
 }
 
+// Buffers of the attention communication's forward pass (what its backward needs).
+struct CommBuffers {
+  std::vector<float> qkv, att, mix, co, xhat, rstd, y;
+};
+
 // Per-class working buffers, resized per minibatch (they keep their capacity).
 struct ClassBuffers {
   std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
@@ -162,7 +167,8 @@ struct FusedPpo::State {
   Param comm_in_w, comm_in_b, ln_w, ln_b;
   Dense comm_out, projection;  // projection: the reverse model's shared P
   double ln_eps = 1e-5;
-  std::vector<float> qkv, att, mix, co, xhat, rstd, yc, dyc, dxr, dco, dmix, dqkv;  // comm
+  CommBuffers comm;                                   // forward of the attention comm
+  std::vector<float> dyc, dxr, dco, dmix, dqkv;       // and its backward
   std::vector<float> tokens, dtokens;  // attention reverse model: all tokens [V, N, H]
   std::vector<ClassNets> nets;
   std::vector<Param> params;
@@ -497,7 +503,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
   if (attention_comm) CommForward(V);
   // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i], z_i, or the
   // attention output y_i.
-  const std::vector<float>& head_src = attention_comm ? yc : z;
+  const std::vector<float>& head_src = attention_comm ? comm.y : z;
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
@@ -714,14 +720,23 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
   }
 }
 
-// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each computed step (§5.5).
-void FusedPpo::State::CommForward(int V) {
-  const int N = n, H = h, R = V * N, heads = 2, d = H / heads;
+namespace {
+
+// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each of V steps (§5.5): z and
+// y are [V, N, H]; the buffers keep what the backward pass needs.
+
+void CommForwardPass(int V, int N, int H, const float* z, const float* in_w, const float* in_b,
+                     const Dense& out_proj, const float* gamma, const float* beta, double eps,
+                     CommBuffers& cm) {
+  const int R = V * N, heads = 2, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  std::vector<float>& qkv = cm.qkv;
+  std::vector<float>& att = cm.att;
+  std::vector<float>& mix = cm.mix;
   qkv.resize(static_cast<size_t>(R) * 3 * H);
-  Gemm(false, true, R, 3 * H, H, 1.0f, z.data(), H, comm_in_w.w(), H, 0.0f, qkv.data(), 3 * H);
+  Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 0.0f, qkv.data(), 3 * H);
   Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
-      Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.w(), 3 * H);
+      Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(in_b, 3 * H);
   att.resize(static_cast<size_t>(V) * heads * N * N);
   mix.assign(static_cast<size_t>(R) * H, 0.0f);
   for (int v = 0; v < V; ++v) {
@@ -750,17 +765,15 @@ void FusedPpo::State::CommForward(int V) {
       }
     }
   }
-  co.resize(static_cast<size_t>(R) * H);
-  comm_out.Forward(R, mix.data(), co.data());
-  xhat.resize(co.size());
-  rstd.resize(R);
-  yc.resize(co.size());
-  const float* gamma = ln_w.w();
-  const float* beta = ln_b.w();
+  cm.co.resize(static_cast<size_t>(R) * H);
+  out_proj.Forward(R, mix.data(), cm.co.data());
+  cm.xhat.resize(cm.co.size());
+  cm.rstd.resize(R);
+  cm.y.resize(cm.co.size());
   for (int r = 0; r < R; ++r) {
-    const float* zr = &z[static_cast<size_t>(r) * H];
-    const float* cr = &co[static_cast<size_t>(r) * H];
-    float* xr = &xhat[static_cast<size_t>(r) * H];
+    const float* zr = z + static_cast<size_t>(r) * H;
+    const float* cr = &cm.co[static_cast<size_t>(r) * H];
+    float* xr = &cm.xhat[static_cast<size_t>(r) * H];
     double mean = 0.0;
     for (int x = 0; x < H; ++x) {
       xr[x] = zr[x] + std::max(cr[x], 0.0f);
@@ -769,14 +782,20 @@ void FusedPpo::State::CommForward(int V) {
     mean /= H;
     double var = 0.0;
     for (int x = 0; x < H; ++x) var += (xr[x] - mean) * (xr[x] - mean);
-    const float rs = static_cast<float>(1.0 / std::sqrt(var / H + ln_eps));
-    rstd[r] = rs;
-    float* yr = &yc[static_cast<size_t>(r) * H];
+    const float rs = static_cast<float>(1.0 / std::sqrt(var / H + eps));
+    cm.rstd[r] = rs;
+    float* yr = &cm.y[static_cast<size_t>(r) * H];
     for (int x = 0; x < H; ++x) {
       xr[x] = static_cast<float>((xr[x] - mean) * rs);
       yr[x] = xr[x] * gamma[x] + beta[x];
     }
   }
+}
+
+}  // namespace
+
+void FusedPpo::State::CommForward(int V) {
+  CommForwardPass(V, n, h, z.data(), comm_in_w.w(), comm_in_b.w(), comm_out, ln_w.w(), ln_b.w(), ln_eps, comm);
 }
 
 void FusedPpo::State::CommBackward(int V) {
@@ -789,7 +808,7 @@ void FusedPpo::State::CommBackward(int V) {
   std::vector<float> dxh(H);
   for (int r = 0; r < R; ++r) {
     const float* dy = &dyc[static_cast<size_t>(r) * H];
-    const float* xh = &xhat[static_cast<size_t>(r) * H];
+    const float* xh = &comm.xhat[static_cast<size_t>(r) * H];
     double m1 = 0.0, m2 = 0.0;
     for (int x = 0; x < H; ++x) {
       dxh[x] = dy[x] * gamma[x];
@@ -803,21 +822,21 @@ void FusedPpo::State::CommBackward(int V) {
     float* out = &dxr[static_cast<size_t>(r) * H];
     float* dzr = &dz[static_cast<size_t>(r) * H];
     for (int x = 0; x < H; ++x) {
-      out[x] = static_cast<float>(rstd[r] * (dxh[x] - m1 - xh[x] * m2));
+      out[x] = static_cast<float>(comm.rstd[r] * (dxh[x] - m1 - xh[x] * m2));
       dzr[x] += out[x];  // residual
     }
   }
   dco = dxr;
-  ReluBackward(co, dco);  // co > 0 where ReLU passed
+  ReluBackward(comm.co, dco);  // co > 0 where ReLU passed
   dmix.resize(static_cast<size_t>(R) * H);
-  comm_out.Backward(R, mix.data(), dco.data(), dmix.data());
+  comm_out.Backward(R, comm.mix.data(), dco.data(), dmix.data());
   dqkv.assign(static_cast<size_t>(R) * 3 * H, 0.0f);
   std::vector<float> da(N);
   for (int v = 0; v < V; ++v) {
-    const float* base = &qkv[static_cast<size_t>(v) * N * 3 * H];
+    const float* base = &comm.qkv[static_cast<size_t>(v) * N * 3 * H];
     float* dbase = &dqkv[static_cast<size_t>(v) * N * 3 * H];
     for (int hd = 0; hd < heads; ++hd) {
-      const float* a = &att[(static_cast<size_t>(v) * heads + hd) * N * N];
+      const float* a = &comm.att[(static_cast<size_t>(v) * heads + hd) * N * N];
       for (int i = 0; i < N; ++i) {
         const float* dm = &dmix[(static_cast<size_t>(v) * N + i) * H + hd * d];
         const float* row = a + i * N;
@@ -1201,17 +1220,18 @@ struct FusedSampler::State {
   TeamPolicy& policy;
   const TeamLayout& layout;
   bool fully_connected = false;
+  bool attention = false;
   std::vector<float> xin, enc, gi, gh, hp, y, hi, lg;
+  CommBuffers comm;
   explicit State(TeamPolicy& p) : policy(p), layout(p.layout()) {}
 };
 
-bool FusedSampler::Supports(const ModelConfig& m) {
-  return m.fused_sampling && (m.comm == CommKind::kNone || m.comm == CommKind::kFullyConnected);
-}
+bool FusedSampler::Supports(const ModelConfig& m) { return m.fused_sampling; }
 
 FusedSampler::FusedSampler(TeamPolicy& policy) : s_(std::make_unique<State>(policy)) {
   MIXTURE_CHECK(Supports(policy.config()));
   s_->fully_connected = policy.config().comm == CommKind::kFullyConnected;
+  s_->attention = policy.config().comm == CommKind::kAttention;
 }
 
 FusedSampler::~FusedSampler() = default;
@@ -1263,6 +1283,16 @@ void FusedSampler::Sample(int64_t batch, const float* obs, const float* hidden,
                   sizeof(float) * nc * H);
     }
   }
+  // Attention communication over each row's agents: the heads read its output.
+  const float* head_src = next_hidden;
+  if (s.attention) {
+    MultiHeadAttention& mha = policy.comm_attention();
+    torch::nn::LayerNorm& ln = policy.comm_norm();
+    CommForwardPass(B, N, H, next_hidden, mha->in_proj_weight.data_ptr<float>(), mha->in_proj_bias.data_ptr<float>(),
+                    DenseOf(mha->out_proj), ln->weight.data_ptr<float>(), ln->bias.data_ptr<float>(), ln->options.eps(),
+                    s.comm);
+    head_src = s.comm.y.data();
+  }
   // Heads and sampling.
   auto uniform = [&]() { return static_cast<float>(static_cast<double>(draw(draw_state) >> 11) * 0x1.0p-53); };
   // Softmax of l[0..size) into p; one inverse-CDF draw; returns the index and its log-prob.
@@ -1303,7 +1333,7 @@ void FusedSampler::Sample(int64_t batch, const float* obs, const float* hidden,
       for (int b = 0; b < B; ++b) {
         float* dst = &s.hi[(static_cast<size_t>(b) * nc + a) * hin];
         for (size_t j = 0; j < slots.size(); ++j) {
-          std::memcpy(dst + j * H, next_hidden + (static_cast<int64_t>(b) * N + slots[j]) * H, sizeof(float) * H);
+          std::memcpy(dst + j * H, head_src + (static_cast<int64_t>(b) * N + slots[j]) * H, sizeof(float) * H);
         }
       }
     }

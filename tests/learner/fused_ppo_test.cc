@@ -333,12 +333,13 @@ TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
   }
 }
 
-// The fused rollout step: the next hidden state and the log-probabilities are those of the
-// LibTorch forward pass, and the draws follow its softmax (frequencies over 4000 copies of one
+// The fused rollout step (every communication kind): the next hidden state and the
+// log-probabilities are those of the LibTorch forward pass, and the draws follow its softmax (frequencies over 4000 copies of one
 // step, head weights scaled up so the distribution is far from uniform).
 TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
   for (const auto& [preset, method] : std::vector<std::pair<std::string, Method>>{
-           {"pp_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"fc_easy", Method::kMixture}}) {
+           {"pp_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"fc_easy", Method::kMixture},
+           {"pp_medium", Method::kMixture}, {"pcp_easy", Method::kBcDc}}) {
     SCOPED_TRACE(preset + " " + MethodName(method));
     auto spec = Spec(preset);
     const ModelConfig model = ReferenceTrainerConfig(preset, method)->model;
