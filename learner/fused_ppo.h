@@ -1,17 +1,24 @@
-// FusedPpo: a hand-written forward and backward pass of one PPO minibatch for the models
-// without attention (comm none or fully connected, MIM none or MLP): easy MixTURE, MA-GAIL,
-// NC MA-GAIL and MARL. It computes
-//   loss = PpoPolicyLoss + value_coef * ValueLoss + TeamPolicy::MimLoss
-// exactly as the LibTorch path of Learner::Impl::PpoUpdate does (same permutation draws from
-// the same permuters, in the same order), and writes d loss / d parameter into the .grad of
-// every policy and critic parameter. Matrix products go to the BLAS LibTorch uses; everything
-// else is plain loops over preallocated buffers, so a minibatch costs a few dozen calls
+// Hand-written forward and backward passes that replace LibTorch operators in the hot loops
+// of training (the LibTorch modules stay the owners of every parameter and of the optimiser
+// state; these passes read the weights in place and write .grad):
+//   FusedPpo            one PPO minibatch, loss = PpoPolicyLoss + value_coef * ValueLoss +
+//                       TeamPolicy::MimLoss, for every model (comm none / fully connected /
+//                       attention with LayerNorm; MIM none / MLP / attention), plus the
+//                       combined trainer's BC term (RunBc);
+//   FusedSampler        TeamPolicy::Sample (rollouts, evaluation);
+//   FusedDiscriminator  GAIL rewards and the discriminator's minibatch gradients;
+//   FusedCriticValues   the critic values GAE needs.
+// Each computes what the LibTorch path computes, with the same permutation draws from the same
+// permuters in the same order (tests/learner/fused_ppo_test.cc compares losses and every
+// parameter's gradient). Matrix products go to the BLAS LibTorch loads; the rest is
+// vectorised loops over preallocated buffers, so a minibatch costs a few dozen BLAS calls
 // instead of the autograd graph's hundreds of small operators.
 //
 // Differences from the autograd path, none of which changes a result beyond float rounding:
 // padded steps after a segment's end are not computed at all (the losses mask them out, and
-// a step's outputs never depend on later steps); segments are processed longest first.
-// Not thread-safe; the policy and critic must outlive it.
+// a step's outputs never depend on later steps); segments are processed longest first; the
+// sampler draws by inverse CDF instead of torch::multinomial (same distribution, other draws).
+// Not thread-safe; the modules must outlive the passes.
 #pragma once
 
 #include <cstdint>
@@ -53,8 +60,8 @@ struct FusedLosses {
 
 class FusedPpo {
  public:
-  // Whether `config` can use the fused pass: no attention in the policy, no BC term inside
-  // the PPO step, and config.fused_update set.
+  // Whether `config` uses the fused pass: config.fused_update set, not BC+DC (no PPO), and not
+  // quirk Q3 with BC in the step (it needs the PPO forward's final hidden state).
   static bool Supports(const TrainerConfig& config);
 
   FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config);
@@ -73,65 +80,7 @@ class FusedPpo {
   // step to final_hidden [B, N, H] (the state BcSampler carries to the next segment).
   FusedLosses RunBc(const FusedBatch& batch, double weight, float* final_hidden);
 
-  // The discriminator's two jobs without autograd: GAIL rewards over a rollout and the
-// gradient of one discriminator minibatch (DiscriminatorLoss of a policy and an expert batch),
-// with the same permutation draws as Discriminator::Logits (one per call: rewards; policy
-// batch, then expert batch). Works for both kinds (mixed, local).
-class FusedDiscriminator {
- public:
-  explicit FusedDiscriminator(Discriminator& discriminator);
-  ~FusedDiscriminator();
-  FusedDiscriminator(const FusedDiscriminator&) = delete;
-  FusedDiscriminator& operator=(const FusedDiscriminator&) = delete;
-
-  // Team steps read through a row list: step j is row rows[j] of obs [.., F] and actions /
-  // messages [.., N] (messages nullptr without comm); rows nullptr = rows 0, 1, ...
-  struct Steps {
-    int64_t count = 0;
-    const int64_t* rows = nullptr;
-    const float* obs = nullptr;
-    const int64_t* actions = nullptr;
-    const int64_t* messages = nullptr;
-  };
-  // log D = log_sigmoid(logits) -> out [count, N].
-  void Rewards(const Steps& steps, float* out);
-  struct Stats {
-    double loss = 0, policy_prob = 0, expert_prob = 0;  // mean sigmoid of each batch's logits
-  };
-  // Sets (replaces) every discriminator parameter's .grad to d DiscriminatorLoss / d parameter.
-  Stats Gradients(const Steps& policy, const Steps& expert);
-
- private:
-  struct State;
-  std::unique_ptr<State> s_;
-};
-
-// TeamPolicy::Sample for models without attention, without LibTorch operators: one step of
-// encoder, GRU and heads for B team observations, then one categorical draw per agent (and
-// per message) by inverse CDF from uniforms of `generator`. Head permutations are drawn from
-// the policy's permuter exactly as its Forward does. Used by TeamPolicy::Sample when
-// ModelConfig::fused_sampling is set and the model has no attention.
-class FusedSampler {
- public:
-  static bool Supports(const ModelConfig& model);
-  explicit FusedSampler(TeamPolicy& policy);
-  ~FusedSampler();
-  FusedSampler(const FusedSampler&) = delete;
-  FusedSampler& operator=(const FusedSampler&) = delete;
-
-  // obs [B, F], hidden [B, N, H] -> actions / messages [B, N] int64 (messages only with
-  // comm, else not written), log_probs [B, N] (message + action), next hidden [B, N, H], all
-  // buffers owned by the caller. `draw(draw_state)` returns 64 random bits.
-  void Sample(int64_t batch, const float* obs, const float* hidden, uint64_t (*draw)(void*),
-              void* draw_state, int64_t* actions, int64_t* messages, float* log_probs,
-              float* next_hidden);
-
- private:
-  struct State;
-  std::unique_ptr<State> s_;
-};
-
-// Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
+  // Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
   // messages [rows, N] (messages nullptr without comm) -> values [rows, N]. Draws the same
   // permutations as Critic::Forward (one per target agent per call).
   void Values(int64_t rows, const float* obs, const int64_t* actions, const int64_t* messages,
@@ -175,11 +124,11 @@ class FusedDiscriminator {
   std::unique_ptr<State> s_;
 };
 
-// TeamPolicy::Sample for models without attention, without LibTorch operators: one step of
-// encoder, GRU and heads for B team observations, then one categorical draw per agent (and
-// per message) by inverse CDF from uniforms of `generator`. Head permutations are drawn from
-// the policy's permuter exactly as its Forward does. Used by TeamPolicy::Sample when
-// ModelConfig::fused_sampling is set and the model has no attention.
+// TeamPolicy::Sample without LibTorch operators: one step of encoder, GRU, communication
+// (fully connected or attention) and heads for B team observations, then one categorical draw
+// per agent (and per message) by inverse CDF from 64-bit draws of the policy's generator. Head
+// permutations are drawn from the policy's permuter exactly as its Forward does. Used by
+// TeamPolicy::Sample when ModelConfig::fused_sampling is set.
 class FusedSampler {
  public:
   static bool Supports(const ModelConfig& model);

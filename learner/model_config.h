@@ -52,8 +52,8 @@ struct ModelConfig {
   int comm_size = 0;
   DiscriminatorKind discriminator = DiscriminatorKind::kNone;
   int discriminator_width = 64;
-  // Rollout / evaluation steps of models without attention sample through the hand-written
-  // forward pass (learner/fused_ppo.h, FusedSampler) instead of LibTorch operators. Follows
+  // Rollout / evaluation steps sample through the hand-written forward pass
+  // (learner/fused_ppo.h, FusedSampler) instead of LibTorch operators. Follows
   // TrainerConfig::fused_update.
   bool fused_sampling = true;
 };

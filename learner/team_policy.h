@@ -53,9 +53,8 @@ class TeamPolicy : public torch::nn::Module {
   PolicyOutput Forward(const torch::Tensor& obs, const torch::Tensor& hidden);
 
   // One rollout step without gradient: obs [B, F], hidden [B, N, H]. Always samples (§5.1).
-  // Models without attention take the fused path (FusedSampler) when
-  // config().fused_sampling: the same distribution, drawn by inverse CDF instead of
-  // torch::multinomial, from the same seeded generator.
+  // With config().fused_sampling the step runs through FusedSampler: the same distribution,
+  // drawn by inverse CDF instead of torch::multinomial, from the same seeded generator.
   SampledActions Sample(const torch::Tensor& obs, const torch::Tensor& hidden);
 
   // log pi(message) + log pi(action) per agent: logits as in PolicyOutput (leading dims L),

@@ -56,10 +56,11 @@ struct TrainerConfig {
   bool q6_first_std_is_mean = true;
   // BC+DC (offline): `iterations` counts BC epochs (250); minibatch in trajectories.
   int bc_offline_minibatch = 8;
-  // PPO updates of models without attention (easy MixTURE, MA-GAIL, NC MA-GAIL, MARL) run a
-  // hand-written forward and backward pass (learner/fused_ppo.h): the same losses and
-  // gradients as the LibTorch autograd path up to float rounding, without its per-op
-  // overhead. false = always LibTorch autograd. Other models ignore it.
+  // PPO updates (with the combined trainer's BC term), rollout / evaluation sampling, critic
+  // values and the discriminator run hand-written forward / backward passes
+  // (learner/fused_ppo.h): the same losses and gradients as LibTorch autograd up to float
+  // rounding, without its per-op overhead. false = LibTorch operators everywhere. BC+DC's
+  // offline BC epochs always use LibTorch.
   bool fused_update = true;
   // Evaluation (§8.2, §8.4).
   int eval_every = 10;                 // iterations (epochs for BC+DC)
