@@ -64,9 +64,30 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   demos.episodes = std::move(episodes);
   ASSIGN_OR_RETURN(auto learner, learner::Learner::Create(config, spec, &demos));
   learner::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 1);
+  // Parameters an agent of each class uses per step: its class's modules (names carry the
+  // class name) plus the shared ones (communication, the reverse model's projection); for the
+  // BC term only the policy's, without the reverse model.
   int64_t params = 0;
+  std::vector<double> uses(spec->classes.size(), 0.0), policy_uses(spec->classes.size(), 0.0);
   for (const auto& [name, values] : learner->NamedParameterValues()) {
-    if (name.rfind("discriminator.", 0) != 0) params += static_cast<int64_t>(values.size());
+    if (name.rfind("discriminator.", 0) == 0) continue;
+    const double size = static_cast<double>(values.size());
+    params += static_cast<int64_t>(values.size());
+    const bool policy = name.rfind("policy.", 0) == 0 && name.find(".mim.") == std::string::npos;
+    int owner = -1;
+    for (size_t c = 0; c < spec->classes.size(); ++c) {
+      if (name.find("." + spec->classes[c].name + "_") != std::string::npos) owner = static_cast<int>(c);
+    }
+    for (size_t c = 0; c < spec->classes.size(); ++c) {
+      if (owner >= 0 && owner != static_cast<int>(c)) continue;
+      uses[c] += size;
+      if (policy) policy_uses[c] += size;
+    }
+  }
+  double per_team_step = 0, policy_per_team_step = 0;  // parameter uses per team step
+  for (size_t c = 0; c < spec->classes.size(); ++c) {
+    per_team_step += uses[c] * spec->classes[c].count;
+    policy_per_team_step += policy_uses[c] * spec->classes[c].count;
   }
   double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0, fwd = 0, bwd = 0, opt = 0;
   int64_t steps = 0, updates = 0;
@@ -89,10 +110,15 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
     updates += m.updates;
   }
   const int n = f.iterations - 1;
-  // Forward + backward ~ 6 FLOPs per parameter per agent-step, each step seen once per epoch
-  // (an upper bound for several classes, whose agents use only their class's modules).
-  const double agent_steps = static_cast<double>(steps) * config.epochs * spec->num_agents();
-  const double ppo_gflops = 6.0 * params * agent_steps / ppo / 1e9;
+  // Forward + backward ~ 6 FLOPs per parameter use; every team step is seen once per epoch;
+  // the BC term (medium / hard) adds bc_minibatch segments of segment_length steps per update
+  // (an upper bound: short segments are padded).
+  const double ppo_flops = 6.0 * per_team_step * static_cast<double>(steps) * config.epochs;
+  const bool bc_in_step = config.combined && config.bc_weight > 0;
+  const double bc_flops = bc_in_step ? 6.0 * policy_per_team_step * static_cast<double>(updates) *
+                                           config.bc_minibatch * config.segment_length
+                                     : 0.0;
+  const double ppo_gflops = (ppo_flops + bc_flops) / ppo / 1e9;
   const int h = config.model.hidden;
   const double mm_layer = MatmulGflops(config.minibatch_segments * spec->num_agents(), h, 3 * h);
   const double mm_big = MatmulGflops(1024, 1024, 1024);
@@ -107,6 +133,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   o.Add("ms_per_update", ppo * per_update).Add("forward_ms_per_update", fwd * per_update);
   o.Add("backward_ms_per_update", bwd * per_update).Add("optimizer_ms_per_update", opt * per_update);
   o.Add("parameters", static_cast<long long>(params));
+  o.Add("gflop_per_update", (ppo_flops + bc_flops) / std::max<int64_t>(1, updates) / 1e9);
   o.Add("ppo_gflops_estimate", ppo_gflops).Add("matmul_gflops_layer_shape", mm_layer);
   o.Add("matmul_gflops_1024", mm_big);
   if (f.json) {
