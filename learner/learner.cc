@@ -453,8 +453,6 @@ void Learner::Impl::FusedUpdate(const PackedRollout& r, const int64_t* segments,
   Clock::time_point t1 = Clock::now();
   m->ppo_forward_seconds += std::chrono::duration<double>(t1 - t0).count() - fl.backward_seconds;
   m->ppo_backward_seconds += fl.backward_seconds;
-  // The combined trainer's BC term (medium / hard) through LibTorch autograd: its gradient
-  // accumulates onto the fused pass's.
   // The combined trainer's BC term (medium / hard): a second fused pass over demonstration
   // segments whose gradient accumulates onto the PPO one.
   std::vector<BcSegment> bc_segs;
