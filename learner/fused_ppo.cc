@@ -211,6 +211,12 @@ struct FusedPpo::State {
   void Backward(int V);
   void CommForward(int V);
   void CommBackward(int V);  // dyc -> dz
+  // Class c's reverse-model error: sum of (z_hat - z)^2 over its agents' computed steps;
+  // d/dz_hat = g_scale * (z_hat - z) into dzh, minus that into dz unless the target is detached.
+  double MimError(int c, int V, float g_scale);
+  // dlg of agent i at computed step v (batch row `row`) = g_lp * (onehot - softmax), for the
+  // action part and, with comm, the message part; prob holds the softmaxes.
+  void LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp);
   void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
   void AttentionMimBackward(int V);
 };
@@ -568,16 +574,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       const int64_t row = src[v];
       for (int i = 0; i < N; ++i) {
         losses->policy -= lp[static_cast<size_t>(v) * N + i] * inv_v;
-        const int o = layout.logit_offset(i);
-        const int na = layout.cls(layout.agent_class(i)).num_actions;
-        float* d = &dlg[static_cast<size_t>(v) * TL + o];
-        const float* p = &prob[static_cast<size_t>(v) * TL + o];
-        const int act = static_cast<int>(b.actions[row * N + i]);
-        for (int x = 0; x < na; ++x) d[k + x] = g_lp * ((x == act ? 1.0f : 0.0f) - p[k + x]);
-        if (k > 0) {
-          const int msg = static_cast<int>(b.messages[row * N + i]);
-          for (int x = 0; x < k; ++x) d[x] = g_lp * ((x == msg ? 1.0f : 0.0f) - p[x]);
-        }
+        LogProbGrad(b, v, i, row, g_lp);
       }
     }
     return;
@@ -591,8 +588,6 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       var += d * d;
     }
     const double scale = 1.0 / (std::sqrt(var * inv_v) + 1e-8);
-    const int o = layout.logit_offset(i);
-    const int na = layout.cls(layout.agent_class(i)).num_actions;
     for (int v = 0; v < V; ++v) {
       const int64_t row = src[v];
       const float adv = static_cast<float>((b.advantages[row * N + i] - mean) * scale);
@@ -602,15 +597,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       losses->policy -= std::min(s1, s2) * inv_v;
       const float in_range = (ratio >= lo && ratio <= hi) ? 1.0f : 0.0f;
       const float g_ratio = s1 < s2 ? adv : (s1 > s2 ? adv * in_range : 0.5f * adv * (1.0f + in_range));
-      const float g_lp = static_cast<float>(-inv_v) * g_ratio * ratio;
-      float* d = &dlg[static_cast<size_t>(v) * TL + o];
-      const float* p = &prob[static_cast<size_t>(v) * TL + o];
-      const int act = static_cast<int>(b.actions[row * N + i]);
-      for (int x = 0; x < na; ++x) d[k + x] = g_lp * ((x == act ? 1.0f : 0.0f) - p[k + x]);
-      if (k > 0) {
-        const int msg = static_cast<int>(b.messages[row * N + i]);
-        for (int x = 0; x < k; ++x) d[x] = g_lp * ((x == msg ? 1.0f : 0.0f) - p[x]);
-      }
+      LogProbGrad(b, v, i, row, static_cast<float>(-inv_v) * g_ratio * ratio);
     }
   }
   // MIM reverse model: z_hat_i = MLP([logits_j, z_j] of the others, permuted; logits_i).
@@ -648,22 +635,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       mlp[1].Forward(rows, cb.m1.data(), cb.m2.data());
       Relu(cb.m2);
       mlp[2].Forward(rows, cb.m2.data(), cb.zh.data());
-      cb.dzh.resize(cb.zh.size());
-      double sq = 0.0;
-      for (int v = 0; v < V; ++v) {
-        for (int a = 0; a < nc; ++a) {
-          const size_t q = static_cast<size_t>(v) * nc + a;
-          const float* target = &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
-          float* dtarget = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
-          for (int j = 0; j < H; ++j) {
-            const float d = cb.zh[q * H + j] - target[j];
-            sq += static_cast<double>(d) * d;
-            cb.dzh[q * H + j] = g_scale * d;
-            if (!detach_target) dtarget[j] -= g_scale * d;
-          }
-        }
-      }
-      losses->mim += lambda_mim * sq * inv_v / H;
+      losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
     }
   }
   if (attention_mim) AttentionMimForward(V, inv_v, losses);
@@ -796,6 +768,42 @@ void CommForwardPass(int V, int N, int H, const float* z, const float* in_w, con
 
 void FusedPpo::State::CommForward(int V) {
   CommForwardPass(V, n, h, z.data(), comm_in_w.w(), comm_in_b.w(), comm_out, ln_w.w(), ln_b.w(), ln_eps, comm);
+}
+
+void FusedPpo::State::LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp) {
+  const int N = n, TL = team_logits;
+  const int o = layout.logit_offset(i);
+  const int na = layout.cls(layout.agent_class(i)).num_actions;
+  float* d = &dlg[static_cast<size_t>(v) * TL + o];
+  const float* p = &buf[0].prob[static_cast<size_t>(v) * TL + o];
+  const int act = static_cast<int>(b.actions[row * N + i]);
+  for (int x = 0; x < na; ++x) d[k + x] = g_lp * ((x == act ? 1.0f : 0.0f) - p[k + x]);
+  if (k > 0) {
+    const int msg = static_cast<int>(b.messages[row * N + i]);
+    for (int x = 0; x < k; ++x) d[x] = g_lp * ((x == msg ? 1.0f : 0.0f) - p[x]);
+  }
+}
+
+double FusedPpo::State::MimError(int c, int V, float g_scale) {
+  const ClassLayout& cl = layout.cls(c);
+  ClassBuffers& cb = buf[c];
+  const int N = n, H = h, nc = cl.count;
+  cb.dzh.resize(cb.zh.size());
+  double sq = 0.0;
+  for (int v = 0; v < V; ++v) {
+    for (int a = 0; a < nc; ++a) {
+      const size_t q = static_cast<size_t>(v) * nc + a;
+      const float* target = &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+      float* dtarget = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
+      for (int j = 0; j < H; ++j) {
+        const float d = cb.zh[q * H + j] - target[j];
+        sq += static_cast<double>(d) * d;
+        cb.dzh[q * H + j] = g_scale * d;
+        if (!detach_target) dtarget[j] -= g_scale * d;
+      }
+    }
+  }
+  return sq;
 }
 
 void FusedPpo::State::CommBackward(int V) {
@@ -960,22 +968,7 @@ void FusedPpo::State::AttentionMimForward(int V, double inv_v, FusedLosses* loss
     Relu(cb.m1);
     cb.zh.resize(cb.m1.size());
     projection.Forward(rows, cb.m1.data(), cb.zh.data());
-    cb.dzh.resize(cb.zh.size());
-    double sq = 0.0;
-    for (int v = 0; v < V; ++v) {
-      for (int a = 0; a < nc; ++a) {
-        const size_t q = static_cast<size_t>(v) * nc + a;
-        const float* target = &z[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
-        float* dtarget = &dz[(static_cast<size_t>(v) * N + cl.first_agent + a) * H];
-        for (int j = 0; j < H; ++j) {
-          const float dd = cb.zh[q * H + j] - target[j];
-          sq += static_cast<double>(dd) * dd;
-          cb.dzh[q * H + j] = g_scale * dd;
-          if (!detach_target) dtarget[j] -= g_scale * dd;
-        }
-      }
-    }
-    losses->mim += lambda_mim * sq * inv_v / H;
+    losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
   }
 }
 

@@ -43,6 +43,26 @@ std::string Name(const testing::TestParamInfo<Case>& info) {
 
 class FusedPpoTest : public testing::TestWithParam<Case> {};
 
+// [L, B] mask of segments with the given lengths (prefix of each column).
+torch::Tensor PrefixMask(const std::vector<int64_t>& lengths, int64_t L) {
+  torch::Tensor mask = torch::zeros({L, static_cast<int64_t>(lengths.size())});
+  for (size_t b = 0; b < lengths.size(); ++b) mask.narrow(1, b, 1).narrow(0, 0, lengths[b]).fill_(1.0f);
+  return mask;
+}
+
+// The step arrays of a FusedBatch ([L, B, ...] contiguous tensors; msg may be undefined).
+FusedBatch Steps(int64_t L, int64_t B, const torch::Tensor& obs, const torch::Tensor& actions,
+                 const torch::Tensor& msg, const torch::Tensor& h0) {
+  FusedBatch batch;
+  batch.L = L;
+  batch.B = B;
+  batch.obs = obs.data_ptr<float>();
+  batch.actions = actions.data_ptr<int64_t>();
+  batch.messages = msg.defined() ? msg.data_ptr<int64_t>() : nullptr;
+  batch.h0 = h0.data_ptr<float>();
+  return batch;
+}
+
 TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   SetComputeThreads(1);
   const Case& tc = GetParam();
@@ -65,8 +85,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
 
   // Segment lengths 8, 1, 5, 8, 3, 7, 2, 6: every step count, longest not first.
   const std::vector<int64_t> lengths = {8, 1, 5, 8, 3, 7, 2, 6};
-  torch::Tensor mask = torch::zeros({L, B});
-  for (int64_t b = 0; b < B; ++b) mask.narrow(1, b, 1).narrow(0, 0, lengths[b]).fill_(1.0f);
+  const torch::Tensor mask = PrefixMask(lengths, L);
   const torch::Tensor obs = RandomObs(layout, {L, B});
   const auto team = RandomActions(layout, {L, B});
   const torch::Tensor h0 = torch::randn({B, N, H}) * 0.5;
@@ -94,8 +113,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   // The combined trainer (medium / hard) adds bc_weight * BcLoss of a demonstration batch.
   const bool with_bc = config.combined && config.bc_weight > 0;
   const std::vector<int64_t> bc_lengths = {8, 3, 8, 1, 6, 8, 2, 8};
-  torch::Tensor bc_mask = torch::zeros({L, B});
-  for (int64_t b = 0; b < B; ++b) bc_mask.narrow(1, b, 1).narrow(0, 0, bc_lengths[b]).fill_(1.0f);
+  const torch::Tensor bc_mask = PrefixMask(bc_lengths, L);
   const torch::Tensor bc_obs = RandomObs(layout, {L, B});
   const auto bc_team = RandomActions(layout, {L, B});
   const torch::Tensor bc_h0 = torch::randn({B, N, H}) * 0.5;
@@ -119,28 +137,16 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   policy.zero_grad();
   critic.zero_grad();
   const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
-  FusedBatch batch;
-  batch.L = L;
-  batch.B = B;
-  batch.obs = obs.data_ptr<float>();
-  batch.actions = team.actions.data_ptr<int64_t>();
-  batch.messages = msg.defined() ? msg.data_ptr<int64_t>() : nullptr;
+  FusedBatch batch = Steps(L, B, obs, team.actions, msg, h0);
   batch.old_log_probs = old_lp.data_ptr<float>();
   batch.advantages = adv.data_ptr<float>();
   batch.targets = tgt.data_ptr<float>();
   batch.mask = mask.data_ptr<float>();
-  batch.h0 = h0.data_ptr<float>();
   const FusedLosses losses = fused.Run(batch);
   if (with_bc) {
     const torch::Tensor bc_msg = bc_team.messages.defined() ? bc_team.messages.contiguous() : torch::Tensor();
-    FusedBatch demo;
-    demo.L = L;
-    demo.B = B;
-    demo.obs = bc_obs.data_ptr<float>();
-    demo.actions = bc_team.actions.data_ptr<int64_t>();
-    demo.messages = bc_msg.defined() ? bc_msg.data_ptr<int64_t>() : nullptr;
+    FusedBatch demo = Steps(L, B, bc_obs, bc_team.actions, bc_msg, bc_h0);
     demo.lengths = bc_lengths.data();
-    demo.h0 = bc_h0.data_ptr<float>();
     torch::Tensor final_hidden = torch::empty({B, N, H});
     const FusedLosses bc_losses = fused.RunBc(demo, config.bc_weight, final_hidden.data_ptr<float>());
     EXPECT_NEAR(bc_losses.policy, bl.item<double>(), 1e-5 * (1 + std::abs(bl.item<double>())));
