@@ -1,0 +1,258 @@
+// FusedDiscriminator and FusedCriticValues (learner/fused_ppo.h): the discriminator and the
+// critic's values without LibTorch operators.
+#include "learner/fused_ppo.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "common/logging.h"
+#include "learner/fused_kernels.h"
+#include "learner/critic.h"
+#include "learner/discriminator.h"
+
+namespace mixture::learner {
+using namespace fused_kernels;  // NOLINT(build/namespaces)
+
+void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
+                       const int64_t* messages, float* values) {
+  torch::NoGradGuard no_grad;
+  const TeamLayout& layout = critic.layout();
+  const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
+  const int TL = layout.team_logits();
+  // One permutation per target agent for the whole call, as Critic::Forward draws them.
+  std::vector<std::vector<int>> others(N);
+  std::vector<std::vector<Dense>> nets;
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    for (int i = cl.first_agent; i < cl.first_agent + cl.count; ++i) others[i] = critic.permuter().DrawOthers(i);
+    nets.push_back(DenseLayers(critic.mlp(c)));
+    MIXTURE_CHECK(nets.back().size() == 3 && nets.back().back().out == 1);
+  }
+  const int H = nets[0][0].out;
+  constexpr int64_t kChunk = 1024;  // team steps per pass (bounds the buffers)
+  std::vector<float> onehot(static_cast<size_t>(kChunk) * TL), in, h1, h2, out;
+  for (int64_t r0 = 0; r0 < rows; r0 += kChunk) {
+    const int R = static_cast<int>(std::min(kChunk, rows - r0));
+    std::fill(onehot.begin(), onehot.end(), 0.0f);
+    for (int v = 0; v < R; ++v) {
+      const int64_t row = r0 + v;
+      for (int i = 0; i < N; ++i) {
+        float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+        oh[k + actions[row * N + i]] = 1.0f;
+        if (k > 0) oh[messages[row * N + i]] = 1.0f;
+      }
+    }
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      const ClassLayout& cl = layout.cls(c);
+      const std::vector<Dense>& mlp = nets[c];
+      const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in;
+      in.resize(static_cast<size_t>(n_rows) * in_c);
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        for (int v = 0; v < R; ++v) {
+          const float* o = obs + (r0 + v) * F;
+          float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
+          for (int j : others[i]) {
+            const int O = layout.obs_size(j), A = layout.num_logits(j);
+            std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
+            std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+            dst += O + A;
+          }
+          std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+        }
+      }
+      h1.resize(static_cast<size_t>(n_rows) * H);
+      h2.resize(h1.size());
+      out.resize(n_rows);
+      mlp[0].Forward(n_rows, in.data(), h1.data());
+      Relu(h1);
+      mlp[1].Forward(n_rows, h1.data(), h2.data());
+      Relu(h2);
+      mlp[2].Forward(n_rows, h2.data(), out.data());
+      for (int v = 0; v < R; ++v) {
+        for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
+      }
+    }
+  }
+}
+
+struct FusedDiscriminator::State {
+  Discriminator& d;
+  const TeamLayout& layout;
+  bool mixed = false;
+  std::vector<std::vector<Dense>> nets;  // per class, 3 layers
+  std::vector<Param> params;
+  // One pass (policy or expert batch): per class inputs and activations, team logits.
+  struct Pass {
+    std::vector<std::vector<float>> in, h1, h2, out, d2, d1;
+    std::vector<float> onehot, logits;
+  };
+  Pass policy_pass, expert_pass;
+
+  explicit State(Discriminator& disc) : d(disc), layout(disc.layout()) {}
+
+  // Logits [count, N] of `steps` into pass.logits, activations kept in `pass`.
+  void Forward(const Steps& steps, Pass& pass);
+  // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated.
+  void Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits);
+};
+
+FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
+    : s_(std::make_unique<State>(discriminator)) {
+  State& s = *s_;
+  s.mixed = discriminator.kind() == DiscriminatorKind::kMixed;
+  int64_t covered = 0;
+  for (int c = 0; c < s.layout.num_classes(); ++c) {
+    std::vector<Dense> layers;
+    for (const torch::nn::Linear& l : discriminator.mlp(c)->layers()) {
+      Dense dl = DenseOf(l);
+      dl.weight.grad = torch::zeros_like(l->weight);
+      dl.bias.grad = torch::zeros_like(l->bias);
+      s.params.push_back(dl.weight);
+      s.params.push_back(dl.bias);
+      covered += l->weight.numel() + l->bias.numel();
+      layers.push_back(dl);
+    }
+    MIXTURE_CHECK(layers.size() == 3 && layers.back().out == 1);
+    s.nets.push_back(std::move(layers));
+  }
+  int64_t total = 0;
+  for (const auto& p : discriminator.parameters()) total += p.numel();
+  MIXTURE_CHECK(covered == total);
+}
+
+FusedDiscriminator::~FusedDiscriminator() = default;
+
+void FusedDiscriminator::State::Forward(const Steps& st, Pass& pass) {
+  const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
+  const int TL = layout.team_logits();
+  const int64_t count = st.count;
+  const std::vector<int> order = mixed ? d.permuter().Draw() : std::vector<int>();
+  auto row_of = [&st](int64_t j) { return st.rows != nullptr ? st.rows[j] : j; };
+  pass.onehot.assign(static_cast<size_t>(count) * TL, 0.0f);
+  for (int64_t j = 0; j < count; ++j) {
+    const int64_t row = row_of(j);
+    for (int i = 0; i < N; ++i) {
+      float* oh = &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)];
+      oh[k + st.actions[row * N + i]] = 1.0f;
+      if (k > 0) oh[st.messages[row * N + i]] = 1.0f;
+    }
+  }
+  const int C = layout.num_classes();
+  pass.in.resize(C);
+  pass.h1.resize(C);
+  pass.h2.resize(C);
+  pass.out.resize(C);
+  pass.logits.resize(static_cast<size_t>(count) * N);
+  for (int c = 0; c < C; ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    const std::vector<Dense>& mlp = nets[c];
+    const int nc = cl.count, in_c = mlp[0].in, W = mlp[0].out;
+    const int64_t rows = count * nc;
+    std::vector<float>& in = pass.in[c];
+    in.resize(static_cast<size_t>(rows) * in_c);
+    for (int64_t j = 0; j < count; ++j) {
+      const float* o = st.obs + row_of(j) * F;
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        float* dst = &in[(static_cast<size_t>(j) * nc + a) * in_c];
+        if (mixed) {
+          for (int x : order) {
+            std::memcpy(dst, o + layout.obs_offset(x), sizeof(float) * layout.obs_size(x));
+            dst += layout.obs_size(x);
+          }
+        } else {
+          std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * cl.obs_size);
+          dst += cl.obs_size;
+        }
+        std::memcpy(dst, &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)],
+                    sizeof(float) * cl.num_logits);
+      }
+    }
+    pass.h1[c].resize(static_cast<size_t>(rows) * W);
+    pass.h2[c].resize(pass.h1[c].size());
+    pass.out[c].resize(rows);
+    mlp[0].Forward(static_cast<int>(rows), in.data(), pass.h1[c].data());
+    Relu(pass.h1[c]);
+    mlp[1].Forward(static_cast<int>(rows), pass.h1[c].data(), pass.h2[c].data());
+    Relu(pass.h2[c]);
+    mlp[2].Forward(static_cast<int>(rows), pass.h2[c].data(), pass.out[c].data());
+    for (int64_t j = 0; j < count; ++j) {
+      for (int a = 0; a < nc; ++a) {
+        pass.logits[j * N + cl.first_agent + a] = pass.out[c][static_cast<size_t>(j) * nc + a];
+      }
+    }
+  }
+}
+
+void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits) {
+  const int N = layout.num_agents();
+  const int C = layout.num_classes();
+  pass.d2.resize(C);
+  pass.d1.resize(C);
+  for (int c = 0; c < C; ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    const std::vector<Dense>& mlp = nets[c];
+    const int nc = cl.count, W = mlp[0].out;
+    const int rows = static_cast<int>(count * nc);
+    std::vector<float> dout(rows);
+    for (int64_t j = 0; j < count; ++j) {
+      for (int a = 0; a < nc; ++a) dout[j * nc + a] = dlogits[j * N + cl.first_agent + a];
+    }
+    pass.d2[c].resize(static_cast<size_t>(rows) * W);
+    pass.d1[c].resize(pass.d2[c].size());
+    mlp[2].Backward(rows, pass.h2[c].data(), dout.data(), pass.d2[c].data());
+    ReluBackward(pass.h2[c], pass.d2[c]);
+    mlp[1].Backward(rows, pass.h1[c].data(), pass.d2[c].data(), pass.d1[c].data());
+    ReluBackward(pass.h1[c], pass.d1[c]);
+    mlp[0].Backward(rows, pass.in[c].data(), pass.d1[c].data(), nullptr);
+  }
+}
+
+void FusedDiscriminator::Rewards(const Steps& steps, float* out) {
+  torch::NoGradGuard no_grad;
+  State& s = *s_;
+  s.Forward(steps, s.policy_pass);
+  const std::vector<float>& l = s.policy_pass.logits;
+  // log_sigmoid(x) = min(x, 0) - log1p(exp(-|x|)).
+  for (size_t j = 0; j < l.size(); ++j) out[j] = std::min(l[j], 0.0f) - std::log1p(std::exp(-std::abs(l[j])));
+}
+
+FusedDiscriminator::Stats FusedDiscriminator::Gradients(const Steps& policy, const Steps& expert) {
+  torch::NoGradGuard no_grad;
+  State& s = *s_;
+  for (Param& p : s.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+  s.Forward(policy, s.policy_pass);
+  s.Forward(expert, s.expert_pass);
+  Stats st;
+  // softplus(x) = max(x, 0) + log1p(exp(-|x|)); d/dx = sigmoid(x).
+  auto softplus = [](float x) { return std::max(x, 0.0f) + std::log1p(std::exp(-std::abs(x))); };
+  auto sigmoid = [](float x) { return 1.0f / (1.0f + std::exp(-x)); };
+  std::vector<float> dpol(s.policy_pass.logits.size()), dexp(s.expert_pass.logits.size());
+  const double np = static_cast<double>(dpol.size()), ne = static_cast<double>(dexp.size());
+  double lp = 0, le = 0, pp = 0, pe = 0;
+  for (size_t j = 0; j < dpol.size(); ++j) {
+    const float x = s.policy_pass.logits[j];
+    lp += softplus(x);
+    pp += sigmoid(x);
+    dpol[j] = static_cast<float>(sigmoid(x) / np);
+  }
+  for (size_t j = 0; j < dexp.size(); ++j) {
+    const float x = s.expert_pass.logits[j];
+    le += softplus(-x);
+    pe += sigmoid(x);
+    dexp[j] = static_cast<float>(-sigmoid(-x) / ne);
+  }
+  st.loss = lp / np + le / ne;
+  st.policy_prob = pp / np;
+  st.expert_prob = pe / ne;
+  s.Backward(policy.count, s.policy_pass, dpol);
+  s.Backward(expert.count, s.expert_pass, dexp);
+  for (Param& p : s.params) p.value.mutable_grad() = p.grad;
+  return st;
+}
+
+}  // namespace mixture::learner
