@@ -3,6 +3,7 @@
 #include <Eigen/Core>
 #include <c10/util/C++17.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <string>
@@ -47,26 +48,49 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
   return norm;
 }
 
-void AdamStep(torch::optim::Adam& opt) {
-  torch::NoGradGuard no_grad;
+namespace {
+std::string StateKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
+}  // namespace
+
+void AdamEnsureState(torch::optim::Adam& opt) {
   auto& states = opt.state();
+  for (auto& group : opt.param_groups()) {
+    for (torch::Tensor& p : group.params()) {
+      if (!p.grad().defined() || states.count(StateKey(p)) > 0) continue;
+      auto state = std::make_unique<torch::optim::AdamParamState>();
+      state->step(0);
+      state->exp_avg(torch::zeros_like(p, torch::MemoryFormat::Preserve));
+      state->exp_avg_sq(torch::zeros_like(p, torch::MemoryFormat::Preserve));
+      states.emplace(StateKey(p), std::move(state));
+    }
+  }
+}
+
+void AdamStep(torch::optim::Adam& opt, int part, int parts) {
+  MIXTURE_CHECK(parts >= 1 && part >= 0 && part < parts);
+  torch::NoGradGuard no_grad;
+  if (parts == 1) AdamEnsureState(opt);
+  auto& states = opt.state();
+  int64_t total = 0;
+  if (parts > 1) {
+    for (auto& group : opt.param_groups()) {
+      for (torch::Tensor& p : group.params()) total += p.grad().defined() ? p.numel() : 0;
+    }
+  }
+  int64_t before = 0;  // elements of the parameters (with gradients) ahead of this one
   for (auto& group : opt.param_groups()) {
     const auto& options = static_cast<const torch::optim::AdamOptions&>(group.options());
     MIXTURE_CHECK(options.weight_decay() == 0 && !options.amsgrad());
     const double beta1 = std::get<0>(options.betas()), beta2 = std::get<1>(options.betas());
     for (torch::Tensor& p : group.params()) {
       if (!p.grad().defined()) continue;
+      const int64_t start = before;
+      before += p.numel();
+      if (parts > 1 && std::min<int64_t>(parts - 1, start * parts / total) != part) continue;
       MIXTURE_CHECK(p.is_contiguous() && p.grad().is_contiguous() && p.scalar_type() == torch::kFloat);
       // The state lives where torch::optim::Adam keeps it, under the same key.
-      const std::string key = c10::guts::to_string(p.unsafeGetTensorImpl());
-      auto it = states.find(key);
-      if (it == states.end()) {
-        auto state = std::make_unique<torch::optim::AdamParamState>();
-        state->step(0);
-        state->exp_avg(torch::zeros_like(p, torch::MemoryFormat::Preserve));
-        state->exp_avg_sq(torch::zeros_like(p, torch::MemoryFormat::Preserve));
-        it = states.emplace(key, std::move(state)).first;
-      }
+      auto it = states.find(StateKey(p));
+      MIXTURE_CHECK(it != states.end());
       auto& state = static_cast<torch::optim::AdamParamState&>(*it->second);
       state.step(state.step() + 1);
       const double bc1 = 1.0 - std::pow(beta1, static_cast<double>(state.step()));

@@ -17,7 +17,13 @@ namespace mixture::learner {
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm);
 
 // One Adam step over every parameter of `opt` that has a gradient. Fails (MIXTURE_CHECK) on
-// options the loop does not implement (weight decay, AMSGrad).
-void AdamStep(torch::optim::Adam& opt);
+// options the loop does not implement (weight decay, AMSGrad). With parts > 1, only the
+// parameters of share `part` (contiguous runs of about numel / parts elements): calls with
+// part = 0 .. parts - 1 on different threads together make one step, bit-identical to
+// parts = 1, provided AdamEnsureState ran before (they only read the state map).
+void AdamStep(torch::optim::Adam& opt, int part = 0, int parts = 1);
+
+// Creates the optimiser state of every parameter with a gradient that has none yet.
+void AdamEnsureState(torch::optim::Adam& opt);
 
 }  // namespace mixture::learner

@@ -11,6 +11,7 @@
 
 #include "common/logging.h"
 #include "learner/fused_kernels.h"
+#include "learner/helper_thread.h"
 #include "learner/critic.h"
 #include "learner/reverse_models.h"
 #include "learner/team_policy.h"
@@ -97,10 +98,29 @@ struct FusedPpo::State {
   // BC pass (RunBc): only the policy, loss -bc_weight * sum_i masked mean log pi(demo action).
   bool bc_mode = false;
   double bc_weight = 0;
+  // What every part of a minibatch split over threads shares with the others: the loss
+  // normaliser (the whole minibatch's computed steps), the advantage statistics and the
+  // permutation draws, [class][agent of the class].
+  struct Shared {
+    int total_v = 0;
+    std::vector<double> adv_mean, adv_scale;
+    std::vector<std::vector<std::vector<int>>> head, mim, critic;
+  };
   FusedLosses Run(const FusedBatch& b);
   FusedLosses RunBc(const FusedBatch& b, double weight, float* final_hidden);
   FusedLosses Pass(const FusedBatch& b);  // forward + backward, gradients accumulated
-  void Forward(const FusedBatch& b, int V, FusedLosses* losses);
+  // Segment lengths, longest-first order, running segments per step and the rows of the
+  // computed steps; returns their count V.
+  int Prepare(const FusedBatch& b);
+  // Per agent mean and 1 / (std + 1e-8) of the advantages over the prepared steps.
+  void AdvantageStats(const FusedBatch& b, Shared* sh) const;
+  // The permuter draws of one pass (heads, then MIM, then critic; BC draws the heads only).
+  void Draw(Shared* sh);
+  // Forward + backward of the prepared batch with `sh`, gradients accumulated; timed.
+  FusedLosses Compute(const FusedBatch& b, int V, const Shared& sh);
+  // Each segment's GRU state after its last step -> out [B, N, H] (after a BC Compute).
+  void FinalHidden(const FusedBatch& b, float* out) const;
+  void Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses);
   void Backward(int V);
   void CommForward(int V);
   void CommBackward(int V);  // dyc -> dz
@@ -122,10 +142,11 @@ bool FusedPpo::Supports(const TrainerConfig& config) {
          !(bc_in_step && config.q3_bc_hidden_from_ppo);
 }
 
-FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
-    : s_(std::make_unique<State>(policy, critic)) {
-  MIXTURE_CHECK(Supports(config));
-  State& s = *s_;
+namespace {
+// Tracks every parameter of the policy and the critic in `s` (with its own gradient buffers).
+void InitState(FusedPpo::State& s, const TrainerConfig& config) {
+  TeamPolicy& policy = s.policy;
+  Critic& critic = s.critic;
   const TeamLayout& layout = s.layout;
   s.fully_connected = config.model.comm == CommKind::kFullyConnected;
   s.attention_comm = config.model.comm == CommKind::kAttention;
@@ -154,7 +175,7 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
   }
   if (s.attention_mim) s.projection = s.TrackLinear(policy.attention_reverse_model()->projection());
   for (int c = 0; c < layout.num_classes(); ++c) {
-    State::ClassNets net;
+    FusedPpo::State::ClassNets net;
     net.encoder = s.TrackLinear(policy.encoder(c));
     auto gru = policy.gru(c)->named_parameters();
     net.w_ih = s.Track(gru["weight_ih_l0"]);
@@ -187,17 +208,159 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
   MIXTURE_CHECK(covered == total);
   s.buf.resize(layout.num_classes());
 }
+}  // namespace
+
+// A minibatch split over threads: worker 0 runs on the caller and writes the parameters' .grad
+// buffers; worker w > 0 runs on helper w - 1 into its own buffers, added to worker 0's after.
+struct FusedPpo::Workers {
+  std::vector<State*> states;               // [0] = FusedPpo::s_
+  std::vector<std::unique_ptr<State>> owned;  // the others
+  std::vector<std::unique_ptr<HelperThread>> helpers;
+  struct Part {
+    std::vector<int> segments;  // of the whole minibatch, longest first
+    std::vector<int64_t> rows, lengths, h0_rows;
+    std::vector<float> final_hidden;
+    FusedBatch batch;
+    FusedLosses losses;
+  };
+  std::vector<Part> parts;
+
+  FusedLosses Run(const FusedBatch& b, bool bc, double weight, float* final_hidden);
+};
+
+FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
+    : s_(std::make_unique<State>(policy, critic)) {
+  MIXTURE_CHECK(Supports(config));
+  InitState(*s_, config);
+  if (config.update_threads > 1) {
+    w_ = std::make_unique<Workers>();
+    w_->states.push_back(s_.get());
+    for (int w = 1; w < config.update_threads; ++w) {
+      w_->owned.push_back(std::make_unique<State>(policy, critic));
+      InitState(*w_->owned.back(), config);
+      w_->states.push_back(w_->owned.back().get());
+      w_->helpers.push_back(std::make_unique<HelperThread>());
+    }
+    w_->parts.resize(config.update_threads);
+  }
+}
 
 FusedPpo::~FusedPpo() = default;
+
+int FusedPpo::threads() const { return w_ ? static_cast<int>(w_->states.size()) : 1; }
+
+void FusedPpo::RunOnThreads(const std::function<void(int part, int parts)>& fn) {
+  const int parts = threads();
+  for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Post([&fn, w, parts] { fn(w, parts); });
+  fn(0, parts);
+  for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Wait();
+}
+
+FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, float* final_hidden) {
+  State& lead = *states[0];
+  const int W = static_cast<int>(states.size()), N = lead.n, H = lead.h;
+  lead.bc_mode = bc;
+  lead.bc_weight = weight;
+  // The whole minibatch's steps, advantage statistics and draws, as one pass would take them.
+  const int V = lead.Prepare(b);
+  State::Shared sh;
+  if (V > 0) {
+    sh.total_v = V;
+    if (!bc) lead.AdvantageStats(b, &sh);
+    lead.Draw(&sh);
+  }
+  // Segments to workers, longest first, each to the one with the fewest steps so far.
+  std::vector<int64_t> load(W, 0);
+  for (Part& part : parts) part.segments.clear();
+  for (int bb : lead.order) {
+    const int w = static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
+    parts[w].segments.push_back(bb);
+    load[w] += lead.len[bb];
+  }
+  const int64_t B = b.B;
+  for (Part& part : parts) {
+    const int64_t nb = static_cast<int64_t>(part.segments.size());
+    int64_t nl = 0;
+    for (int bb : part.segments) nl = std::max<int64_t>(nl, lead.len[bb]);
+    part.rows.resize(nl * nb);
+    part.lengths.resize(nb);
+    part.h0_rows.resize(nb);
+    for (int64_t j = 0; j < nb; ++j) {
+      const int bb = part.segments[j];
+      part.lengths[j] = lead.len[bb];
+      part.h0_rows[j] = b.h0_rows != nullptr ? b.h0_rows[bb] : bb;
+      for (int64_t t = 0; t < nl; ++t) {
+        const int64_t cell = t * B + bb;
+        part.rows[t * nb + j] = b.rows != nullptr ? b.rows[cell] : cell;
+      }
+    }
+    part.batch = b;
+    part.batch.L = nl;
+    part.batch.B = nb;
+    part.batch.mask = nullptr;
+    part.batch.rows = part.rows.data();
+    part.batch.lengths = part.lengths.data();
+    part.batch.h0_rows = part.h0_rows.data();
+    if (bc) part.final_hidden.resize(static_cast<size_t>(nb) * N * H);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  auto work = [&](int w) {
+    State& st = w == 0 ? lead : *states[w];
+    // Worker 0 replaces the .grad buffers (PPO) or adds to them (BC); the others start at 0.
+    if (w > 0 || !bc) {
+      for (Param& p : st.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+    }
+    st.bc_mode = bc;
+    st.bc_weight = weight;
+    Part& part = parts[w];
+    part.losses = st.Compute(part.batch, st.Prepare(part.batch), sh);
+    if (bc) st.FinalHidden(part.batch, part.final_hidden.data());
+  };
+  for (int w = 1; w < W; ++w) helpers[w - 1]->Post([&work, w] { work(w); });
+  work(0);
+  for (auto& helper : helpers) helper->Wait();
+  for (int w = 1; w < W; ++w) {
+    for (size_t q = 0; q < lead.params.size(); ++q) {
+      const Param& mine = states[w]->params[q];
+      const int64_t count = mine.grad.numel();
+      Eigen::Map<Eigen::ArrayXf>(lead.params[q].g(), count) += Eigen::Map<const Eigen::ArrayXf>(mine.g(), count);
+    }
+  }
+  for (Param& p : lead.params) p.value.mutable_grad() = p.grad;
+  if (bc) {
+    for (const Part& part : parts) {
+      for (size_t j = 0; j < part.segments.size(); ++j) {
+        std::memcpy(final_hidden + static_cast<size_t>(part.segments[j]) * N * H, &part.final_hidden[j * N * H],
+                    sizeof(float) * N * H);
+      }
+    }
+  }
+  lead.bc_mode = false;
+  FusedLosses losses;
+  for (const Part& part : parts) {
+    losses.policy += part.losses.policy;
+    losses.value += part.losses.value;
+    losses.mim += part.losses.mim;
+  }
+  // The caller's share of the time; waiting for the others and the sum count as backward.
+  losses.forward_seconds = parts[0].losses.forward_seconds;
+  losses.backward_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
+  return losses;
+}
 
 void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
                       const int64_t* messages, float* values) {
   FusedCriticValues(s_->critic, rows, obs, actions, messages, values);
 }
 
-FusedLosses FusedPpo::Run(const FusedBatch& batch) { return s_->Run(batch); }
+FusedLosses FusedPpo::Run(const FusedBatch& batch) {
+  if (w_) return w_->Run(batch, false, 0.0, nullptr);
+  return s_->Run(batch);
+}
 
 FusedLosses FusedPpo::RunBc(const FusedBatch& batch, double weight, float* final_hidden) {
+  if (w_) return w_->Run(batch, true, weight, final_hidden);
   const FusedLosses losses = s_->RunBc(batch, weight, final_hidden);
   for (Param& p : s_->params) p.value.mutable_grad() = p.grad;
   return losses;
@@ -214,23 +377,27 @@ FusedLosses FusedPpo::State::RunBc(const FusedBatch& b, double weight, float* fi
   bc_weight = weight;
   FusedLosses losses = Pass(b);
   bc_mode = false;
+  FinalHidden(b, final_hidden);
+  return losses;
+}
+
+void FusedPpo::State::FinalHidden(const FusedBatch& b, float* out) const {
   // The state after each segment's last step (rows of the GRU output).
   const int N = n, H = h, L = static_cast<int>(b.L);
   for (int j = 0; j < static_cast<int>(b.B); ++j) {
     const int bb = order[j], t = len[bb] - 1;
     if (t < 0) {
-      std::memcpy(final_hidden + static_cast<size_t>(bb) * N * H, b.h0 + static_cast<size_t>(b.h0_rows ? b.h0_rows[bb] : bb) * N * H,
+      std::memcpy(out + static_cast<size_t>(bb) * N * H, b.h0 + static_cast<size_t>(b.h0_rows ? b.h0_rows[bb] : bb) * N * H,
                   sizeof(float) * N * H);
       continue;
     }
     MIXTURE_CHECK(t < L && j < nt[t]);
-    std::memcpy(final_hidden + static_cast<size_t>(bb) * N * H, &z[static_cast<size_t>(off[t] + j) * N * H],
+    std::memcpy(out + static_cast<size_t>(bb) * N * H, &z[static_cast<size_t>(off[t] + j) * N * H],
                 sizeof(float) * N * H);
   }
-  return losses;
 }
 
-FusedLosses FusedPpo::State::Pass(const FusedBatch& b) {
+int FusedPpo::State::Prepare(const FusedBatch& b) {
   // Segment lengths (prefix masks), longest first: at step t the segments still running are
   // a prefix of that order, so every GRU step is one product over contiguous rows.
   const int L = static_cast<int>(b.L), B = static_cast<int>(b.B);
@@ -263,18 +430,77 @@ FusedLosses FusedPpo::State::Pass(const FusedBatch& b) {
       src[off[t] + j] = b.rows != nullptr ? b.rows[cell] : cell;
     }
   }
+  return V;
+}
+
+void FusedPpo::State::AdvantageStats(const FusedBatch& b, Shared* sh) const {
+  const int N = n, V = static_cast<int>(src.size());
+  const double inv_v = 1.0 / V;
+  sh->adv_mean.assign(N, 0.0);
+  sh->adv_scale.assign(N, 0.0);
+  for (int i = 0; i < N; ++i) {
+    double mean = 0.0, var = 0.0;
+    for (int v = 0; v < V; ++v) mean += b.advantages[static_cast<int64_t>(src[v]) * N + i];
+    mean *= inv_v;
+    for (int v = 0; v < V; ++v) {
+      const double d = b.advantages[static_cast<int64_t>(src[v]) * N + i] - mean;
+      var += d * d;
+    }
+    sh->adv_mean[i] = mean;
+    sh->adv_scale[i] = 1.0 / (std::sqrt(var * inv_v) + 1e-8);
+  }
+}
+
+void FusedPpo::State::Draw(Shared* sh) {
+  const int C = layout.num_classes();
+  sh->head.assign(C, {});
+  sh->mim.assign(C, {});
+  sh->critic.assign(C, {});
+  for (int c = 0; c < C; ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    sh->head[c].assign(cl.count, {});
+    if (!fully_connected) continue;
+    for (int a = 0; a < cl.count; ++a) sh->head[c][a] = policy.head_permuter().DrawOthers(cl.first_agent + a);
+  }
+  if (bc_mode) return;
+  for (int c = 0; c < C && mim; ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    for (int a = 0; a < cl.count; ++a) {
+      sh->mim[c].push_back(policy.mlp_reverse_model()->permuter().DrawOthers(cl.first_agent + a));
+    }
+  }
+  for (int c = 0; c < C; ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    for (int a = 0; a < cl.count; ++a) sh->critic[c].push_back(critic.permuter().DrawOthers(cl.first_agent + a));
+  }
+}
+
+FusedLosses FusedPpo::State::Compute(const FusedBatch& b, int V, const Shared& sh) {
   FusedLosses losses;
+  if (V == 0) return losses;
   const auto start = std::chrono::steady_clock::now();
-  if (V > 0) Forward(b, V, &losses);
+  Forward(b, V, sh, &losses);
   const auto mid = std::chrono::steady_clock::now();
-  if (V > 0) Backward(V);
+  Backward(V);
   losses.forward_seconds = std::chrono::duration<double>(mid - start).count();
   losses.backward_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - mid).count();
+  return losses;
+}
+
+FusedLosses FusedPpo::State::Pass(const FusedBatch& b) {
+  const int V = Prepare(b);
+  Shared sh;
+  if (V > 0) {
+    sh.total_v = V;
+    if (!bc_mode) AdvantageStats(b, &sh);
+    Draw(&sh);
+  }
+  const FusedLosses losses = Compute(b, V, sh);
   for (Param& p : params) p.value.mutable_grad() = p.grad;
   return losses;
 }
 
-void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
+void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses) {
   const int L = static_cast<int>(b.L), N = n, F = f, H = h, TL = team_logits;
   auto h0_row = [&b](int segment) -> int64_t { return b.h0_rows != nullptr ? b.h0_rows[segment] : segment; };
   z.assign(static_cast<size_t>(V) * N * H, 0.0f);
@@ -349,11 +575,8 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
     cb.head_others.assign(nc, {});
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
-      std::vector<int> slots;
-      if (fully_connected) {
-        slots = policy.head_permuter().DrawOthers(i);
-        cb.head_others[a] = slots;
-      }
+      cb.head_others[a] = sh.head[c][a];
+      std::vector<int> slots = sh.head[c][a];
       slots.push_back(i);
       for (int v = 0; v < V; ++v) {
         float* dst = &cb.hi[(static_cast<size_t>(v) * nc + a) * hin];
@@ -395,7 +618,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       lp[static_cast<size_t>(v) * N + i] = value;
     }
   }
-  const double inv_v = 1.0 / V;
+  const double inv_v = 1.0 / sh.total_v;  // the whole minibatch's steps, also when split
   dz.assign(z.size(), 0.0f);
   if (bc_mode) {
     // d(-w * sum_i mean_v lp) / d logits = -w / V * (onehot - softmax), per part.
@@ -410,14 +633,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
     return;
   }
   for (int i = 0; i < N; ++i) {
-    double mean = 0.0, var = 0.0;
-    for (int v = 0; v < V; ++v) mean += b.advantages[static_cast<int64_t>(src[v]) * N + i];
-    mean *= inv_v;
-    for (int v = 0; v < V; ++v) {
-      const double d = b.advantages[static_cast<int64_t>(src[v]) * N + i] - mean;
-      var += d * d;
-    }
-    const double scale = 1.0 / (std::sqrt(var * inv_v) + 1e-8);
+    const double mean = sh.adv_mean[i], scale = sh.adv_scale[i];
     for (int v = 0; v < V; ++v) {
       const int64_t row = src[v];
       const float adv = static_cast<float>((b.advantages[row * N + i] - mean) * scale);
@@ -444,7 +660,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
       cb.mim_others.assign(nc, {});
       for (int a = 0; a < nc; ++a) {
         const int i = cl.first_agent + a;
-        cb.mim_others[a] = policy.mlp_reverse_model()->permuter().DrawOthers(i);
+        cb.mim_others[a] = sh.mim[c][a];
         for (int v = 0; v < V; ++v) {
           float* dst = &cb.mi[(static_cast<size_t>(v) * nc + a) * in_m];
           for (int j : cb.mim_others[a]) {
@@ -488,7 +704,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, FusedLosses* losses) {
     cb.ci.resize(static_cast<size_t>(rows) * in_c);
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
-      const std::vector<int> others = critic.permuter().DrawOthers(i);
+      const std::vector<int>& others = sh.critic[c][a];
       for (int v = 0; v < V; ++v) {
         const float* obs = b.obs + static_cast<int64_t>(src[v]) * F;
         float* dst = &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c];

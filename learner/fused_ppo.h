@@ -18,10 +18,11 @@
 // padded steps after a segment's end are not computed at all (the losses mask them out, and
 // a step's outputs never depend on later steps); segments are processed longest first; the
 // sampler draws by inverse CDF instead of torch::multinomial (same distribution, other draws).
-// Not thread-safe; the modules must outlive the passes.
+// Not thread-safe (a FusedPpo runs its own helper threads); the modules must outlive the passes.
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 
 namespace mixture::learner {
@@ -64,6 +65,8 @@ class FusedPpo {
   // quirk Q3 with BC in the step (it needs the PPO forward's final hidden state).
   static bool Supports(const TrainerConfig& config);
 
+  // With config.update_threads > 1, each minibatch's segments are split over that many threads
+  // (the caller and helpers owned by this object) and their gradients summed.
   FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config);
   ~FusedPpo();
   FusedPpo(const FusedPpo&) = delete;
@@ -86,9 +89,17 @@ class FusedPpo {
   void Values(int64_t rows, const float* obs, const int64_t* actions, const int64_t* messages,
               float* values);
 
+  // update_threads; RunOnThreads runs fn(part, parts) once on each of them (the caller is
+  // part 0) and returns when all have finished, e.g. the optimiser step split by parameters.
+  int threads() const;
+  void RunOnThreads(const std::function<void(int part, int parts)>& fn);
+
+  struct State;  // one worker: buffers, tracked parameters and their gradients
+
  private:
-  struct State;
+  struct Workers;
   std::unique_ptr<State> s_;
+  std::unique_ptr<Workers> w_;  // update_threads > 1
 };
 
 // The discriminator's two jobs without autograd: GAIL rewards over a rollout and the

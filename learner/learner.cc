@@ -308,8 +308,19 @@ void Learner::Impl::ZeroGrad() {
 void Learner::Impl::Step() {
   if (fused) {  // the same clip and Adam step as plain loops (learner/adam_step.h)
     if (config.grad_clip > 0) ClipGradNorm(clipped, config.grad_clip);
-    AdamStep(*policy_opt);
-    if (critic_opt) AdamStep(*critic_opt);
+    if (fused->threads() == 1) {
+      AdamStep(*policy_opt);
+      if (critic_opt) AdamStep(*critic_opt);
+      return;
+    }
+    // Split by parameters over the update's threads: each updates the weights it will find in
+    // its own cache (bit-identical to one thread).
+    AdamEnsureState(*policy_opt);
+    if (critic_opt) AdamEnsureState(*critic_opt);
+    fused->RunOnThreads([this](int part, int parts) {
+      AdamStep(*policy_opt, part, parts);
+      if (critic_opt) AdamStep(*critic_opt, part, parts);
+    });
     return;
   }
   if (config.grad_clip > 0) torch::nn::utils::clip_grad_norm_(clipped, config.grad_clip);

@@ -73,8 +73,9 @@ Status Service::Setup() {
       return FailedPreconditionError(o_.dir + " already holds a learner state (use --resume)");
     }
   }
+  if (o_.update_threads > 0) c_.update_threads = o_.update_threads;
   RETURN_IF_ERROR(ValidateTrainerConfig(c_));
-  SetComputeThreads(o_.threads, o_.blas_threads > 0 ? o_.blas_threads : DefaultBlasThreads(c_.model.hidden));
+  SetComputeThreads(o_.threads, o_.blas_threads > 0 ? o_.blas_threads : DefaultBlasThreads(c_));
   ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(c_.preset));
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));

@@ -24,6 +24,7 @@ struct LearnerServiceOptions {
   int64_t max_policy_lag = 1;
   int learner_id = 0;
   int threads = 1, blas_threads = 0;
+  int update_threads = 0;  // > 0: overrides the config's update_threads
   double request_timeout = 5.0;  // seconds before a request is repeated
 };
 

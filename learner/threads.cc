@@ -7,6 +7,9 @@
 
 #include <torch/torch.h>
 
+#include "learner/fused_ppo.h"
+#include "learner/trainer_config.h"
+
 namespace mixture::learner {
 
 void SetComputeThreads(int threads, int blas_threads) {
@@ -21,8 +24,9 @@ void SetComputeThreads(int threads, int blas_threads) {
 
 void SetComputeThreads(int threads) { SetComputeThreads(threads, threads); }
 
-int DefaultBlasThreads(int hidden) {
-  if (hidden < 128) return 1;
+int DefaultBlasThreads(const TrainerConfig& config) {
+  if (config.model.hidden < 128) return 1;
+  if (FusedPpo::Supports(config) && config.update_threads > 1) return 1;
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 

@@ -10,7 +10,11 @@ namespace mixture::learner {
 void SetComputeThreads(int threads, int blas_threads);
 void SetComputeThreads(int threads);  // same count for both
 
-// The BLAS thread count used when the user gives none: every core for hidden >= 128, else 1.
-int DefaultBlasThreads(int hidden);
+struct TrainerConfig;
+
+// The BLAS thread count used when the user gives none: 1 when the fused update splits its
+// minibatches over threads of its own (update_threads > 1) or the model is small (hidden <
+// 128), else every core.
+int DefaultBlasThreads(const TrainerConfig& config);
 
 }  // namespace mixture::learner

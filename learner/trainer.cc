@@ -104,10 +104,10 @@ Status Run::Setup() {
       return FailedPreconditionError(dir_ + " already holds a run (use --resume, or another --out)");
     }
   }
+  if (options_.update_threads > 0) config_.update_threads = options_.update_threads;
   RETURN_IF_ERROR(ValidateTrainerConfig(config_));
-  SetComputeThreads(options_.threads, options_.blas_threads > 0
-                                          ? options_.blas_threads
-                                          : DefaultBlasThreads(config_.model.hidden));
+  SetComputeThreads(options_.threads, options_.blas_threads > 0 ? options_.blas_threads
+                                                                : DefaultBlasThreads(config_));
   ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(config_.preset));
   proto::TrainConfig resolved;
   ToProto(config_, &resolved);

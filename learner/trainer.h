@@ -40,7 +40,8 @@ struct TrainOptions {
   // Stop after this many iterations in this call (0 = run to config.iterations); state is saved.
   int64_t stop_after = 0;
   int threads = 1;          // LibTorch threads
-  int blas_threads = 0;     // OpenBLAS threads; 0 = DefaultBlasThreads(hidden)
+  int blas_threads = 0;     // OpenBLAS threads; 0 = DefaultBlasThreads(config)
+  int update_threads = 0;   // > 0: overrides config.update_threads (also on resume)
 };
 
 StatusOr<TrainSummary> Train(const TrainOptions& options);

@@ -134,6 +134,8 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
     return InvalidArgumentError("gae_lambda must be in [0, 1]");
   if (c.bc_weight < 0) return InvalidArgumentError("bc_weight must be >= 0");
   if (c.grad_clip < 0) return InvalidArgumentError("grad_clip must be >= 0");
+  if (c.update_threads < 1 || c.update_threads > 64)
+    return InvalidArgumentError("update_threads must be in [1, 64]");
   return ValidateModelConfig(c.model);
 }
 
@@ -179,6 +181,7 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(demo_steps, demo_steps);
   MIXTURE_APPLY(combined, combined);
   MIXTURE_APPLY(fused_update, fused_update);
+  MIXTURE_APPLY(update_threads, update_threads);
 #undef MIXTURE_APPLY
   c.model.fused_sampling = c.fused_update;
   return c;
@@ -219,6 +222,7 @@ void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
   p->set_demo_steps(c.demo_steps);
   p->set_combined(c.combined);
   p->set_fused_update(c.fused_update);
+  p->set_update_threads(c.update_threads);
 }
 
 }  // namespace mixture::learner

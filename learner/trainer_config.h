@@ -62,6 +62,10 @@ struct TrainerConfig {
   // rounding, without its per-op overhead. false = LibTorch operators everywhere. BC+DC's
   // offline BC epochs always use LibTorch.
   bool fused_update = true;
+  // Threads one fused PPO / BC minibatch is split over (its segments, balanced by steps; the
+  // per-thread gradients are summed). Changes results only by float rounding. With more than
+  // one, OpenBLAS defaults to one thread (learner::DefaultBlasThreads).
+  int update_threads = 2;
   // Evaluation (§8.2, §8.4).
   int eval_every = 10;                 // iterations (epochs for BC+DC)
   int eval_episodes = 100;

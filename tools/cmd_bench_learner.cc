@@ -26,7 +26,7 @@ using Clock = std::chrono::steady_clock;
 
 struct LearnerBenchFlags {
   std::string preset = "pp_easy", method = "mixture";
-  int iterations = 5, envs = 0, threads = 1, blas_threads = 0;
+  int iterations = 5, envs = 0, threads = 1, blas_threads = 0, update_threads = 0;
   bool json = false;
   bool autograd = false;
 };
@@ -48,13 +48,16 @@ double MatmulGflops(int64_t m, int64_t k, int64_t n) {
 Status RunLearnerBench(const LearnerBenchFlags& f) {
   if (f.iterations < 2) return InvalidArgumentError("--iterations must be >= 2 (the first is warm-up)");
   if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
+  if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
   ASSIGN_OR_RETURN(auto method, learner::ParseMethod(f.method));
   if (method == learner::Method::kBcDc) return InvalidArgumentError("bench learner: bc_dc has no online iteration");
   ASSIGN_OR_RETURN(auto config, learner::ReferenceTrainerConfig(f.preset, method));
-  const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config.model.hidden);
-  learner::SetComputeThreads(f.threads, blas);
   if (f.envs > 0) config.num_envs = f.envs;
   if (f.autograd) config.fused_update = config.model.fused_sampling = false;
+  if (f.update_threads > 0) config.update_threads = f.update_threads;
+  RETURN_IF_ERROR(learner::ValidateTrainerConfig(config));
+  const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config);
+  learner::SetComputeThreads(f.threads, blas);
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.preset));
   ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, config.demo_steps, 1));
   envs::Demonstrations demos;
@@ -125,7 +128,7 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   JsonObject o;
   o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
   o.Add("fused_update", learner::FusedPpo::Supports(config));
-  o.Add("threads", f.threads).Add("blas_threads", blas).Add("seconds_per_iteration", total / n);
+  o.Add("threads", f.threads).Add("blas_threads", blas).Add("update_threads", config.update_threads).Add("seconds_per_iteration", total / n);
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
   o.Add("reward_seconds", rewards / n).Add("discriminator_seconds", disc / n);
   o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
@@ -159,6 +162,8 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
   cmd->add_option("--envs", f->envs, "env copies (default: the reference config's)");
   cmd->add_option("--threads", f->threads, "LibTorch threads")->capture_default_str();
   cmd->add_option("--blas-threads", f->blas_threads, "OpenBLAS threads (0 = as train)")
+      ->capture_default_str();
+  cmd->add_option("--update-threads", f->update_threads, "threads per PPO minibatch (0 = the config's, 2)")
       ->capture_default_str();
   cmd->add_flag("--autograd", f->autograd,
                 "LibTorch operators everywhere (fused_update: false), for comparison");

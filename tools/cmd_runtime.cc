@@ -76,7 +76,7 @@ StatusOr<learner::TrainerConfig> RoleConfig(const std::string& config, const std
 struct RoleFlags {
   RunFlags run;
   std::string config, preset, method, dir, demos;
-  int id = 0, envs = 0, eval_repeats = 1, checkpoint_every = 1, threads = 1, blas_threads = 0;
+  int id = 0, envs = 0, eval_repeats = 1, checkpoint_every = 1, threads = 1, blas_threads = 0, update_threads = 0;
   int64_t collect_steps = 512, steps_per_version = 0, capacity = 0, max_lag = 1, max_inserts = 0, max_chunks = 0;
   bool resume = false;
 };
@@ -127,11 +127,14 @@ Status RunLearnerRole(const RoleFlags& f) {
     ASSIGN_OR_RETURN(o.config, RoleConfig(cfg, f.preset, f.method));
   }
   if (f.checkpoint_every <= 0) return InvalidArgumentError("--checkpoint-every must be > 0");
-  if (f.threads <= 0 || f.blas_threads < 0) return InvalidArgumentError("--threads must be > 0");
+  if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
+  if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
+  if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
   o.checkpoint_every = f.checkpoint_every;
   o.max_policy_lag = f.max_lag;
   o.threads = f.threads;
   o.blas_threads = f.blas_threads;
+  o.update_threads = f.update_threads;
   return learner::RunLearnerService(o);
 }
 
@@ -263,7 +266,8 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   children.push_back(rc);
   std::vector<std::string> learner_args = {"--dir", dir, "--max-policy-lag", lag,
                                            "--threads", std::to_string(options.threads),
-                                           "--blas-threads", std::to_string(options.blas_threads)};
+                                           "--blas-threads", std::to_string(options.blas_threads),
+                                           "--update-threads", std::to_string(options.update_threads)};
   if (options.resume) learner_args.push_back("--resume");
   ASSIGN_OR_RETURN(Child lc, Spawn("learner", with({"learner"}, learner_args), logs));
   children.push_back(lc);
@@ -688,6 +692,8 @@ void RegisterRuntimeCommands(CLI::App& app, Status* result) {
       ->capture_default_str();
   learner->add_option("--threads", lf->threads, "LibTorch threads")->capture_default_str();
   learner->add_option("--blas-threads", lf->blas_threads, "OpenBLAS threads (0 = default)")->capture_default_str();
+  learner->add_option("--update-threads", lf->update_threads, "threads per PPO minibatch (0 = the config's)")
+      ->capture_default_str();
   learner->callback([lf, result] { *result = RunLearnerRole(*lf); });
 
   auto tf = std::make_shared<TopFlags>();

@@ -20,7 +20,7 @@ namespace {
 
 struct TrainFlags {
   std::string preset, method, config, out, resume;
-  int iterations = 0, envs = 0, threads = 1, blas_threads = 0;
+  int iterations = 0, envs = 0, threads = 1, blas_threads = 0, update_threads = 0;
   uint64_t seed = 0;
   int64_t stop_after = 0;
   bool quiet = false, inprocess = false;
@@ -30,6 +30,7 @@ struct TrainFlags {
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
   if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
+  if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
   learner::TrainOptions options;
   options.progress = !f.quiet;
   options.stop_after = f.stop_after;
@@ -53,6 +54,7 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   }
   options.threads = f.threads;
   options.blas_threads = f.blas_threads;
+  options.update_threads = f.update_threads;
   if (!f.inprocess) {
     if (f.stop_after > 0) return InvalidArgumentError("--stop-after needs --inprocess");
     return RunDistributedTrain(options, f.dist);
@@ -127,6 +129,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--threads", f->threads, "LibTorch compute threads")->capture_default_str();
   train->add_option("--blas-threads", f->blas_threads,
                     "OpenBLAS threads (0 = all cores for hidden >= 128, else 1)")
+      ->capture_default_str();
+  train->add_option("--update-threads", f->update_threads,
+                    "threads per PPO minibatch (0 = the config's update_threads, default 2)")
       ->capture_default_str();
   train->add_flag("--inprocess", f->inprocess, "single-process trainer (no DDS)");
   train->add_option("--actors", f->dist.actors, "actor processes")->capture_default_str();

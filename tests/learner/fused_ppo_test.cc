@@ -6,13 +6,17 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <chrono>
+#include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "learner/adam_step.h"
 #include "learner/critic.h"
 #include "learner/discriminator.h"
 #include "learner/fused_ppo.h"
+#include "learner/helper_thread.h"
 #include "learner/losses.h"
 #include "learner/team_policy.h"
 #include "learner/threads.h"
@@ -33,12 +37,14 @@ struct Case {
   bool permute = true;
   bool attention = false;      // attention communication and reverse model at width 64
   bool include_self = true;    // Q4 (attention reverse model)
+  int threads = 2;             // update_threads: the minibatch split over this many threads
 };
 
 std::string Name(const testing::TestParamInfo<Case>& info) {
   return info.param.preset + "_" + MethodName(info.param.method) +
          (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted") +
-         (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself");
+         (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself") +
+         (info.param.threads == 2 ? "" : "_t" + std::to_string(info.param.threads));
 }
 
 class FusedPpoTest : public testing::TestWithParam<Case> {};
@@ -71,6 +77,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   config.model.mim_detach_target = tc.detach_target;
   config.model.permute_within_classes = tc.permute;
   config.model.mim_include_self = tc.include_self;
+  config.update_threads = tc.threads;
   if (tc.attention) {
     config.model.comm = CommKind::kAttention;
     config.model.mim = MimKind::kAttention;
@@ -206,7 +213,15 @@ INSTANTIATE_TEST_SUITE_P(
                     Case{"pcp_easy", Method::kNcMaGail},
                     Case{"pcp_easy", Method::kMixture, false, true, true},
                     Case{"fc_easy", Method::kMixture, true, true, true, false},
-                    Case{"pp_medium", Method::kMixture}, Case{"fc_medium", Method::kMixture}),
+                    Case{"pp_medium", Method::kMixture}, Case{"fc_medium", Method::kMixture},
+                    // One thread (the whole minibatch on the caller), an uneven split, and
+                    // more threads than segments (idle workers).
+                    Case{"pp_easy", Method::kMixture, false, true, false, true, 1},
+                    Case{"fc_easy", Method::kMixture, false, true, true, true, 1},
+                    Case{"fc_easy", Method::kMixture, false, true, true, true, 3},
+                    Case{"pp_easy", Method::kMaGail, false, true, false, true, 9},
+                    Case{"pp_medium", Method::kMixture, false, true, false, true, 1},
+                    Case{"fc_medium", Method::kMixture, false, true, false, true, 3}),
     Name);
 
 // ClipGradNorm + AdamStep against clip_grad_norm_ + torch::optim::Adam::step on the same
@@ -246,6 +261,57 @@ TEST(FusedAdam, MatchesLibTorchClipAndAdam) {
     EXPECT_EQ(a.step(), b.step());
     EXPECT_TRUE(torch::allclose(a.exp_avg(), b.exp_avg(), 1e-5, 1e-7));
     EXPECT_TRUE(torch::allclose(a.exp_avg_sq(), b.exp_avg_sq(), 1e-5, 1e-9));
+  }
+}
+
+// Back-to-back tasks (spinning helper) and tasks after it fell asleep all run, once each, and
+// an exception thrown on the helper comes back from Wait.
+TEST(HelperThreadTest, RunsEveryTaskAndRethrows) {
+  HelperThread helper;
+  int64_t sum = 0;
+  for (int i = 1; i <= 2000; ++i) {
+    helper.Post([&sum, i] { sum += i; });
+    helper.Wait();
+  }
+  EXPECT_EQ(sum, 2000 * 2001 / 2);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  helper.Post([&sum] { sum = -1; });
+  helper.Wait();
+  EXPECT_EQ(sum, -1);
+  helper.Post([] { throw std::runtime_error("boom"); });
+  EXPECT_THROW(helper.Wait(), std::runtime_error);
+  helper.Post([&sum] { sum = 7; });
+  helper.Wait();
+  EXPECT_EQ(sum, 7);
+}
+
+// The step split by parameters over threads (parts 0 .. 2, each on its own thread) is
+// bit-identical to the whole step on one, and every parameter is updated exactly once.
+TEST(FusedAdam, SplitStepIsBitIdentical) {
+  torch::manual_seed(5);
+  const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}, {7, 3}, {300}};
+  std::vector<torch::Tensor> whole, split;
+  for (const auto& s : shapes) {
+    const torch::Tensor init = torch::randn(s);
+    whole.push_back(init.clone().set_requires_grad(true));
+    split.push_back(init.clone().set_requires_grad(true));
+  }
+  torch::optim::Adam opt_whole(whole, torch::optim::AdamOptions(3e-3));
+  torch::optim::Adam opt_split(split, torch::optim::AdamOptions(3e-3));
+  for (int step = 0; step < 4; ++step) {
+    for (size_t j = 0; j < shapes.size(); ++j) {
+      const torch::Tensor g = torch::randn(shapes[j]);
+      whole[j].mutable_grad() = g.clone();
+      split[j].mutable_grad() = g.clone();
+    }
+    AdamStep(opt_whole);
+    AdamEnsureState(opt_split);
+    std::vector<std::thread> threads;
+    for (int part = 0; part < 3; ++part) threads.emplace_back([&opt_split, part] { AdamStep(opt_split, part, 3); });
+    for (auto& t : threads) t.join();
+    for (size_t j = 0; j < shapes.size(); ++j) {
+      EXPECT_TRUE(torch::equal(whole[j], split[j])) << "step " << step << " parameter " << j;
+    }
   }
 }
 
