@@ -3,13 +3,13 @@
 # defaults and collects the summaries. Usage:
 #   deploy/run-table1.sh OUT_DIR "pp_easy pcp_easy fc_easy" "mixture ma_gail nc_ma_gail bc_dc marl" "0 1 2" [JOBS]
 # Runs JOBS (default: number of cores) trainings at a time, one compute thread each (with more
-# than one job, OpenBLAS is pinned to one thread too, so parallel runs do not oversubscribe the
-# cores); a run directory that already has summary.json is skipped, one with state/ is resumed.
+# than one job, OpenBLAS and the fused update are pinned to one thread too, so parallel runs
+# do not oversubscribe the cores); a run directory that already has summary.json is skipped, one with state/ is resumed.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 out="$1"; presets="$2"; methods="$3"; seeds="$4"; jobs="${5:-$MIXTURE_JOBS}"
 bin="$MIXTURE_BUILD/bin/mixture"
-threads=""; if [ "$jobs" -gt 1 ]; then threads="--blas-threads 1"; fi
+threads=""; if [ "$jobs" -gt 1 ]; then threads="--blas-threads 1 --update-threads 1"; fi
 [ -x "$bin" ] || { echo "run-table1: build first (deploy/test.sh or deploy/quickstart.sh)" >&2; exit 1; }
 mkdir -p "$out"
 for p in $presets; do for m in $methods; do for s in $seeds; do echo "$p $m $s"; done; done; done |
