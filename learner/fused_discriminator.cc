@@ -17,7 +17,7 @@ namespace mixture::learner {
 using namespace fused_kernels;  // NOLINT(build/namespaces)
 
 void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
-                       const int64_t* messages, float* values) {
+                       const int64_t* messages, float* values, const RunOnThreadsFn* threads) {
   torch::NoGradGuard no_grad;
   const TeamLayout& layout = critic.layout();
   const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
@@ -33,49 +33,57 @@ void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int
   }
   const int H = nets[0][0].out;
   constexpr int64_t kChunk = 1024;  // team steps per pass (bounds the buffers)
-  std::vector<float> onehot(static_cast<size_t>(kChunk) * TL), in, h1, h2, out;
-  for (int64_t r0 = 0; r0 < rows; r0 += kChunk) {
-    const int R = static_cast<int>(std::min(kChunk, rows - r0));
-    std::fill(onehot.begin(), onehot.end(), 0.0f);
-    for (int v = 0; v < R; ++v) {
-      const int64_t row = r0 + v;
-      for (int i = 0; i < N; ++i) {
-        float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
-        oh[k + actions[row * N + i]] = 1.0f;
-        if (k > 0) oh[messages[row * N + i]] = 1.0f;
-      }
-    }
-    for (int c = 0; c < layout.num_classes(); ++c) {
-      const ClassLayout& cl = layout.cls(c);
-      const std::vector<Dense>& mlp = nets[c];
-      const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in;
-      in.resize(static_cast<size_t>(n_rows) * in_c);
-      for (int a = 0; a < nc; ++a) {
-        const int i = cl.first_agent + a;
-        for (int v = 0; v < R; ++v) {
-          const float* o = obs + (r0 + v) * F;
-          float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
-          for (int j : others[i]) {
-            const int O = layout.obs_size(j), A = layout.num_logits(j);
-            std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
-            std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-            dst += O + A;
-          }
-          std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+  // Block b of kChunk rows goes to part b % parts.
+  auto part_work = [&](int part, int parts) {
+    std::vector<float> onehot(static_cast<size_t>(kChunk) * TL), in, h1, h2, out;
+    for (int64_t r0 = static_cast<int64_t>(part) * kChunk; r0 < rows; r0 += static_cast<int64_t>(parts) * kChunk) {
+      const int R = static_cast<int>(std::min(kChunk, rows - r0));
+      std::fill(onehot.begin(), onehot.end(), 0.0f);
+      for (int v = 0; v < R; ++v) {
+        const int64_t row = r0 + v;
+        for (int i = 0; i < N; ++i) {
+          float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+          oh[k + actions[row * N + i]] = 1.0f;
+          if (k > 0) oh[messages[row * N + i]] = 1.0f;
         }
       }
-      h1.resize(static_cast<size_t>(n_rows) * H);
-      h2.resize(h1.size());
-      out.resize(n_rows);
-      mlp[0].Forward(n_rows, in.data(), h1.data());
-      Relu(h1);
-      mlp[1].Forward(n_rows, h1.data(), h2.data());
-      Relu(h2);
-      mlp[2].Forward(n_rows, h2.data(), out.data());
-      for (int v = 0; v < R; ++v) {
-        for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
+      for (int c = 0; c < layout.num_classes(); ++c) {
+        const ClassLayout& cl = layout.cls(c);
+        const std::vector<Dense>& mlp = nets[c];
+        const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in;
+        in.resize(static_cast<size_t>(n_rows) * in_c);
+        for (int a = 0; a < nc; ++a) {
+          const int i = cl.first_agent + a;
+          for (int v = 0; v < R; ++v) {
+            const float* o = obs + (r0 + v) * F;
+            float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
+            for (int j : others[i]) {
+              const int O = layout.obs_size(j), A = layout.num_logits(j);
+              std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
+              std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+              dst += O + A;
+            }
+            std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+          }
+        }
+        h1.resize(static_cast<size_t>(n_rows) * H);
+        h2.resize(h1.size());
+        out.resize(n_rows);
+        mlp[0].Forward(n_rows, in.data(), h1.data());
+        Relu(h1);
+        mlp[1].Forward(n_rows, h1.data(), h2.data());
+        Relu(h2);
+        mlp[2].Forward(n_rows, h2.data(), out.data());
+        for (int v = 0; v < R; ++v) {
+          for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
+        }
       }
     }
+  };
+  if (threads != nullptr) {
+    (*threads)(part_work);
+  } else {
+    part_work(0, 1);
   }
 }
 

@@ -351,7 +351,8 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
 
 void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
                       const int64_t* messages, float* values) {
-  FusedCriticValues(s_->critic, rows, obs, actions, messages, values);
+  const RunOnThreadsFn on_threads = [this](const std::function<void(int, int)>& fn) { RunOnThreads(fn); };
+  FusedCriticValues(s_->critic, rows, obs, actions, messages, values, threads() > 1 ? &on_threads : nullptr);
 }
 
 FusedLosses FusedPpo::Run(const FusedBatch& batch) {

@@ -160,10 +160,15 @@ class FusedSampler {
   std::unique_ptr<State> s_;
 };
 
+// Runs fn(part, parts) once on each of `parts` threads and returns when all have finished
+// (FusedPpo::RunOnThreads).
+using RunOnThreadsFn = std::function<void(const std::function<void(int part, int parts)>&)>;
+
 // Critic::Forward without gradient over `rows` team steps, for any critic (every model's critic
 // is an MLP): obs [rows, F], actions / messages [rows, N] (messages nullptr without comm) ->
-// values [rows, N]. Draws the same permutations as Critic::Forward.
+// values [rows, N]. Draws the same permutations as Critic::Forward. With `threads`, blocks of
+// rows are spread over them (the same values: every row is computed alone).
 void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
-                       const int64_t* messages, float* values);
+                       const int64_t* messages, float* values, const RunOnThreadsFn* threads = nullptr);
 
 }  // namespace mixture::learner

@@ -524,8 +524,14 @@ void Learner::Impl::PpoEpochs(const PackedRollout& r, const torch::Tensor& rewar
       torch::Tensor values;
       if (config.fused_update) {
         values = torch::empty({r.T, r.E, n});
-        FusedCriticValues(critic, r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(),
-                      k > 0 ? r.messages.data_ptr<int64_t>() : nullptr, values.data_ptr<float>());
+        const int64_t* messages = k > 0 ? r.messages.data_ptr<int64_t>() : nullptr;
+        if (fused) {  // spread over the update threads
+          fused->Values(r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(), messages,
+                        values.data_ptr<float>());
+        } else {
+          FusedCriticValues(critic, r.T * r.E, r.obs.data_ptr<float>(), r.actions.data_ptr<int64_t>(), messages,
+                            values.data_ptr<float>());
+        }
       } else {
         values = critic.Forward(r.obs, r.actions, r.messages);
       }
