@@ -16,10 +16,11 @@ namespace {
 // One pass over a parameter: both moments and the weight (vectorised; no aliasing).
 void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __restrict v,
             float* __restrict w, float b1, float a1, float b2, float a2, float root_bc2, float eps,
-            float step) {
+            float step, float scale) {
   for (int64_t i = 0; i < n; ++i) {
-    const float mi = m[i] * b1 + a1 * g[i];
-    const float vi = v[i] * b2 + a2 * g[i] * g[i];
+    const float gi = g[i] * scale;  // exact for scale 1
+    const float mi = m[i] * b1 + a1 * gi;
+    const float vi = v[i] * b2 + a2 * gi * gi;
     m[i] = mi;
     v[i] = vi;
     w[i] += step * mi / (std::sqrt(vi) / root_bc2 + eps);
@@ -66,7 +67,25 @@ void AdamEnsureState(torch::optim::Adam& opt) {
   }
 }
 
-void AdamStep(torch::optim::Adam& opt, int part, int parts) {
+double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int parts) {
+  MIXTURE_CHECK(parts >= 1 && part >= 0 && part < parts);
+  int64_t total = 0;
+  for (const torch::Tensor& p : params) total += p.grad().defined() ? p.numel() : 0;
+  double sum = 0.0;
+  int64_t before = 0;
+  for (const torch::Tensor& p : params) {
+    if (!p.grad().defined()) continue;
+    const int64_t start = before;
+    before += p.numel();
+    if (parts > 1 && std::min<int64_t>(parts - 1, start * parts / total) != part) continue;
+    const torch::Tensor g = p.grad();
+    MIXTURE_CHECK(g.is_contiguous() && g.scalar_type() == torch::kFloat);
+    sum += Eigen::Map<const Eigen::VectorXf>(g.data_ptr<float>(), g.numel()).squaredNorm();
+  }
+  return sum;
+}
+
+void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
   MIXTURE_CHECK(parts >= 1 && part >= 0 && part < parts);
   torch::NoGradGuard no_grad;
   if (parts == 1) AdamEnsureState(opt);
@@ -105,7 +124,7 @@ void AdamStep(torch::optim::Adam& opt, int part, int parts) {
       const float* g = p.grad().data_ptr<float>();
       float* m = state.exp_avg().data_ptr<float>();
       float* v = state.exp_avg_sq().data_ptr<float>();
-      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, root_bc2, eps, step);
+      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, root_bc2, eps, step, grad_scale);
     }
   }
 }

@@ -12,7 +12,7 @@
 
 namespace mixture::learner {
 
-// Scales every defined gradient of `params` by min(1, max_norm / (total 2-norm + 1e-6)).
+// Scales every defined gradient of `params` by ClipCoefficient(total 2-norm, max_norm).
 // Returns the total norm before clipping.
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm);
 
@@ -21,7 +21,13 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm);
 // parameters of share `part` (contiguous runs of about numel / parts elements): calls with
 // part = 0 .. parts - 1 on different threads together make one step, bit-identical to
 // parts = 1, provided AdamEnsureState ran before (they only read the state map).
-void AdamStep(torch::optim::Adam& opt, int part = 0, int parts = 1);
+// `grad_scale` multiplies every gradient as it is read (the clip coefficient, applied without
+// writing the gradients back: the same floats as scaling them first).
+void AdamStep(torch::optim::Adam& opt, int part = 0, int parts = 1, float grad_scale = 1.0f);
+
+// The squared 2-norm of the defined gradients of `params` in share `part` of `parts`
+// (contiguous runs of about numel / parts elements), for a clip split over threads.
+double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int parts);
 
 // Creates the optimiser state of every parameter with a gradient that has none yet.
 void AdamEnsureState(torch::optim::Adam& opt);

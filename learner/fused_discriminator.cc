@@ -15,6 +15,9 @@
 
 namespace mixture::learner {
 using namespace fused_kernels;  // NOLINT(build/namespaces)
+namespace {
+constexpr int kMaxThreads = 64;  // the most update_threads allows
+}  // namespace
 
 void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
                        const int64_t* messages, float* values, const RunOnThreadsFn* threads) {
@@ -99,11 +102,14 @@ struct FusedDiscriminator::State {
     std::vector<float> onehot, logits;
   };
   Pass policy_pass, expert_pass;
+  std::vector<Pass> reward_passes;  // one per thread of a split Rewards
 
   explicit State(Discriminator& disc) : d(disc), layout(disc.layout()) {}
 
   // Logits [count, N] of `steps` into pass.logits, activations kept in `pass`.
-  void Forward(const Steps& steps, Pass& pass);
+  // `order`: the mixed discriminator's permutation of the agents (empty for local ones).
+  void Forward(const Steps& steps, const std::vector<int>& order, Pass& pass);
+  std::vector<int> DrawOrder() { return mixed ? d.permuter().Draw() : std::vector<int>(); }
   // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated.
   void Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits);
 };
@@ -134,11 +140,10 @@ FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
 
 FusedDiscriminator::~FusedDiscriminator() = default;
 
-void FusedDiscriminator::State::Forward(const Steps& st, Pass& pass) {
+void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>& order, Pass& pass) {
   const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
   const int TL = layout.team_logits();
   const int64_t count = st.count;
-  const std::vector<int> order = mixed ? d.permuter().Draw() : std::vector<int>();
   auto row_of = [&st](int64_t j) { return st.rows != nullptr ? st.rows[j] : j; };
   pass.onehot.assign(static_cast<size_t>(count) * TL, 0.0f);
   for (int64_t j = 0; j < count; ++j) {
@@ -220,21 +225,47 @@ void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::v
   }
 }
 
-void FusedDiscriminator::Rewards(const Steps& steps, float* out) {
+void FusedDiscriminator::Rewards(const Steps& steps, float* out, const RunOnThreadsFn* threads) {
   torch::NoGradGuard no_grad;
   State& s = *s_;
-  s.Forward(steps, s.policy_pass);
-  const std::vector<float>& l = s.policy_pass.logits;
-  // log_sigmoid(x) = min(x, 0) - log1p(exp(-|x|)).
-  for (size_t j = 0; j < l.size(); ++j) out[j] = std::min(l[j], 0.0f) - std::log1p(std::exp(-std::abs(l[j])));
+  const std::vector<int> order = s.DrawOrder();  // one draw for the whole call
+  const int N = s.layout.num_agents(), F = s.layout.team_obs_size();
+  auto part_work = [&](int part, int parts) {
+    // Contiguous share of the steps; the same logits as one pass (every step is computed alone).
+    const int64_t begin = steps.count * part / parts, end = steps.count * (part + 1) / parts;
+    Steps mine = steps;
+    mine.count = end - begin;
+    if (steps.rows != nullptr) {
+      mine.rows = steps.rows + begin;
+    } else {
+      mine.obs = steps.obs + begin * F;
+      mine.actions = steps.actions + begin * N;
+      if (steps.messages != nullptr) mine.messages = steps.messages + begin * N;
+    }
+    MIXTURE_CHECK(parts <= kMaxThreads);
+    State::Pass& pass = s.reward_passes[part];
+    s.Forward(mine, order, pass);
+    const std::vector<float>& l = pass.logits;
+    float* o = out + begin * N;
+    // log_sigmoid(x) = min(x, 0) - log1p(exp(-|x|)).
+    for (size_t j = 0; j < l.size(); ++j) o[j] = std::min(l[j], 0.0f) - std::log1p(std::exp(-std::abs(l[j])));
+  };
+  if (s.reward_passes.size() < kMaxThreads) s.reward_passes.resize(kMaxThreads);
+  if (threads == nullptr) {
+    part_work(0, 1);
+  } else {
+    (*threads)(part_work);
+  }
 }
 
 FusedDiscriminator::Stats FusedDiscriminator::Gradients(const Steps& policy, const Steps& expert) {
   torch::NoGradGuard no_grad;
   State& s = *s_;
   for (Param& p : s.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
-  s.Forward(policy, s.policy_pass);
-  s.Forward(expert, s.expert_pass);
+  const std::vector<int> policy_order = s.DrawOrder();
+  s.Forward(policy, policy_order, s.policy_pass);
+  const std::vector<int> expert_order = s.DrawOrder();
+  s.Forward(expert, expert_order, s.expert_pass);
   Stats st;
   // softplus(x) = max(x, 0) + log1p(exp(-|x|)); d/dx = sigmoid(x).
   auto softplus = [](float x) { return std::max(x, 0.0f) + std::log1p(std::exp(-std::abs(x))); };

@@ -11,7 +11,7 @@
 
 #include "common/logging.h"
 #include "learner/fused_kernels.h"
-#include "learner/helper_thread.h"
+#include "learner/fused_ppo_state.h"
 #include "learner/critic.h"
 #include "learner/reverse_models.h"
 #include "learner/team_policy.h"
@@ -19,353 +19,7 @@
 
 namespace mixture::learner {
 using namespace fused_kernels;  // NOLINT(build/namespaces)
-namespace {
-
-// Per-class working buffers, resized per minibatch (they keep their capacity).
-struct ClassBuffers {
-  std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
-  std::vector<float> hi, lg, prob, dlg, dhi;               // head
-  std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
-  std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
-  std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dan;  // backward of GRU + encoder
-  // Attention reverse model (medium / hard): tokens of this class's agents and, as target
-  // class, its reverse attention over all tokens plus each agent's query token.
-  std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;
-  std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
-};
-
-}  // namespace
-
-struct FusedPpo::State {
-  TeamPolicy& policy;
-  Critic& critic;
-  const TeamLayout& layout;
-  bool fully_connected = false;
-  bool attention_comm = false;
-  bool mim = false;            // MLP reverse model
-  bool attention_mim = false;  // attention reverse model
-  bool include_self = true;
-  bool detach_target = false;
-  double lambda_mim = 0, clip = 0, value_coef = 0;
-  int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
-
-  struct ClassNets {
-    Dense encoder, head;
-    Param w_ih, w_hh, b_ih, b_hh;
-    std::vector<Dense> critic, mim;
-    Dense embed, decode;             // attention reverse model: E_c, D_c
-    Param ra_in_w, ra_in_b;          // RA_c in_proj [3H, H], [3H]
-    Dense ra_out;                    // RA_c out_proj
-  };
-  // Attention communication (§5.5): MHA in_proj / out_proj, LayerNorm.
-  Param comm_in_w, comm_in_b, ln_w, ln_b;
-  Dense comm_out, projection;  // projection: the reverse model's shared P
-  double ln_eps = 1e-5;
-  CommBuffers comm;                                   // forward of the attention comm
-  std::vector<float> dyc, dxr, dco, dmix, dqkv;       // and its backward
-  std::vector<float> tokens, dtokens;  // attention reverse model: all tokens [V, N, H]
-  std::vector<ClassNets> nets;
-  std::vector<Param> params;
-  std::vector<ClassBuffers> buf;
-
-  // Minibatch-wide buffers: segment order, rows, team-wide embeddings / logits.
-  std::vector<int> len, order, nt, off;
-  std::vector<int64_t> src;  // row in the batch arrays of each computed step
-  std::vector<float> z, dz, lg, dlg, lp, onehot;
-
-  State(TeamPolicy& p, Critic& c) : policy(p), critic(c), layout(p.layout()) {}
-
-  Param Track(const torch::Tensor& t) {
-    MIXTURE_CHECK(t.scalar_type() == torch::kFloat && t.is_contiguous() && t.device().is_cpu());
-    Param p{t, torch::zeros_like(t)};
-    params.push_back(p);
-    return p;
-  }
-  Dense TrackLinear(torch::nn::Linear& l) {
-    Dense d;
-    d.weight = Track(l->weight);
-    d.bias = Track(l->bias);
-    d.out = static_cast<int>(l->weight.size(0));
-    d.in = static_cast<int>(l->weight.size(1));
-    return d;
-  }
-  std::vector<Dense> TrackMlp(Mlp& mlp) {
-    std::vector<Dense> out;
-    for (torch::nn::Linear l : mlp->layers()) out.push_back(TrackLinear(l));
-    return out;
-  }
-
-  // BC pass (RunBc): only the policy, loss -bc_weight * sum_i masked mean log pi(demo action).
-  bool bc_mode = false;
-  double bc_weight = 0;
-  // What every part of a minibatch split over threads shares with the others: the loss
-  // normaliser (the whole minibatch's computed steps), the advantage statistics and the
-  // permutation draws, [class][agent of the class].
-  struct Shared {
-    int total_v = 0;
-    std::vector<double> adv_mean, adv_scale;
-    std::vector<std::vector<std::vector<int>>> head, mim, critic;
-  };
-  FusedLosses Run(const FusedBatch& b);
-  FusedLosses RunBc(const FusedBatch& b, double weight, float* final_hidden);
-  FusedLosses Pass(const FusedBatch& b);  // forward + backward, gradients accumulated
-  // Segment lengths, longest-first order, running segments per step and the rows of the
-  // computed steps; returns their count V.
-  int Prepare(const FusedBatch& b);
-  // Per agent mean and 1 / (std + 1e-8) of the advantages over the prepared steps.
-  void AdvantageStats(const FusedBatch& b, Shared* sh) const;
-  // The permuter draws of one pass (heads, then MIM, then critic; BC draws the heads only).
-  void Draw(Shared* sh);
-  // Forward + backward of the prepared batch with `sh`, gradients accumulated; timed.
-  FusedLosses Compute(const FusedBatch& b, int V, const Shared& sh);
-  // Each segment's GRU state after its last step -> out [B, N, H] (after a BC Compute).
-  void FinalHidden(const FusedBatch& b, float* out) const;
-  void Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses);
-  void Backward(int V);
-  void CommForward(int V);
-  void CommBackward(int V);  // dyc -> dz
-  // Class c's reverse-model error: sum of (z_hat - z)^2 over its agents' computed steps;
-  // d/dz_hat = g_scale * (z_hat - z) into dzh, minus that into dz unless the target is detached.
-  double MimError(int c, int V, float g_scale);
-  // dlg of agent i at computed step v (batch row `row`) = g_lp * (onehot - softmax), for the
-  // action part and, with comm, the message part; prob holds the softmaxes.
-  void LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp);
-  void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
-  void AttentionMimBackward(int V);
-};
-
-bool FusedPpo::Supports(const TrainerConfig& config) {
-  // Every model; the combined trainer's BC term stays with LibTorch (Learner adds its gradient),
-  // so only quirk Q3 (which needs the PPO forward's final hidden state) is left out.
-  const bool bc_in_step = config.combined && config.bc_weight > 0;
-  return config.fused_update && config.method != Method::kBcDc &&
-         !(bc_in_step && config.q3_bc_hidden_from_ppo);
-}
-
-namespace {
-// Tracks every parameter of the policy and the critic in `s` (with its own gradient buffers).
-void InitState(FusedPpo::State& s, const TrainerConfig& config) {
-  TeamPolicy& policy = s.policy;
-  Critic& critic = s.critic;
-  const TeamLayout& layout = s.layout;
-  s.fully_connected = config.model.comm == CommKind::kFullyConnected;
-  s.attention_comm = config.model.comm == CommKind::kAttention;
-  s.mim = config.model.mim == MimKind::kMlp;
-  s.attention_mim = config.model.mim == MimKind::kAttention;
-  s.include_self = config.model.mim_include_self;
-  s.detach_target = config.model.mim_detach_target;
-  s.lambda_mim = config.model.lambda_mim;
-  s.clip = config.clip;
-  s.value_coef = config.value_coef;
-  s.n = layout.num_agents();
-  s.f = layout.team_obs_size();
-  s.h = config.model.hidden;
-  s.k = layout.comm_size();
-  s.team_logits = layout.team_logits();
-  MIXTURE_CHECK(!s.mim || policy.mlp_reverse_model() != nullptr);
-  MIXTURE_CHECK(!s.attention_mim || policy.attention_reverse_model() != nullptr);
-  if (s.attention_comm) {
-    MultiHeadAttention& mha = policy.comm_attention();
-    s.comm_in_w = s.Track(mha->in_proj_weight);
-    s.comm_in_b = s.Track(mha->in_proj_bias);
-    s.comm_out = s.TrackLinear(mha->out_proj);
-    s.ln_w = s.Track(policy.comm_norm()->weight);
-    s.ln_b = s.Track(policy.comm_norm()->bias);
-    s.ln_eps = policy.comm_norm()->options.eps();
-  }
-  if (s.attention_mim) s.projection = s.TrackLinear(policy.attention_reverse_model()->projection());
-  for (int c = 0; c < layout.num_classes(); ++c) {
-    FusedPpo::State::ClassNets net;
-    net.encoder = s.TrackLinear(policy.encoder(c));
-    auto gru = policy.gru(c)->named_parameters();
-    net.w_ih = s.Track(gru["weight_ih_l0"]);
-    net.w_hh = s.Track(gru["weight_hh_l0"]);
-    net.b_ih = s.Track(gru["bias_ih_l0"]);
-    net.b_hh = s.Track(gru["bias_hh_l0"]);
-    net.head = s.TrackLinear(policy.head(c));
-    net.critic = s.TrackMlp(critic.mlp(c));
-    MIXTURE_CHECK(net.critic.size() == 3 && net.critic.back().out == 1);
-    if (s.mim) {
-      net.mim = s.TrackMlp(policy.mlp_reverse_model()->mlp(c));
-      MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
-    }
-    if (s.attention_mim) {
-      AttentionReverseModel& rm = *policy.attention_reverse_model();
-      net.embed = s.TrackLinear(rm.embed(c));
-      net.decode = s.TrackLinear(rm.decode(c));
-      net.ra_in_w = s.Track(rm.attention(c)->in_proj_weight);
-      net.ra_in_b = s.Track(rm.attention(c)->in_proj_bias);
-      net.ra_out = s.TrackLinear(rm.attention(c)->out_proj);
-    }
-    s.nets.push_back(std::move(net));
-  }
-  // Every parameter of the policy and the critic must be covered (so none keeps a stale
-  // gradient that the clip or Adam would see).
-  int64_t covered = 0, total = 0;
-  for (const Param& p : s.params) covered += p.value.numel();
-  for (const auto& p : policy.parameters()) total += p.numel();
-  for (const auto& p : critic.parameters()) total += p.numel();
-  MIXTURE_CHECK(covered == total);
-  s.buf.resize(layout.num_classes());
-}
-}  // namespace
-
-// A minibatch split over threads: worker 0 runs on the caller and writes the parameters' .grad
-// buffers; worker w > 0 runs on helper w - 1 into its own buffers, added to worker 0's after.
-struct FusedPpo::Workers {
-  std::vector<State*> states;               // [0] = FusedPpo::s_
-  std::vector<std::unique_ptr<State>> owned;  // the others
-  std::vector<std::unique_ptr<HelperThread>> helpers;
-  struct Part {
-    std::vector<int> segments;  // of the whole minibatch, longest first
-    std::vector<int64_t> rows, lengths, h0_rows;
-    std::vector<float> final_hidden;
-    FusedBatch batch;
-    FusedLosses losses;
-  };
-  std::vector<Part> parts;
-
-  FusedLosses Run(const FusedBatch& b, bool bc, double weight, float* final_hidden);
-};
-
-FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
-    : s_(std::make_unique<State>(policy, critic)) {
-  MIXTURE_CHECK(Supports(config));
-  InitState(*s_, config);
-  if (config.update_threads > 1) {
-    w_ = std::make_unique<Workers>();
-    w_->states.push_back(s_.get());
-    for (int w = 1; w < config.update_threads; ++w) {
-      w_->owned.push_back(std::make_unique<State>(policy, critic));
-      InitState(*w_->owned.back(), config);
-      w_->states.push_back(w_->owned.back().get());
-      w_->helpers.push_back(std::make_unique<HelperThread>());
-    }
-    w_->parts.resize(config.update_threads);
-  }
-}
-
-FusedPpo::~FusedPpo() = default;
-
-int FusedPpo::threads() const { return w_ ? static_cast<int>(w_->states.size()) : 1; }
-
-void FusedPpo::RunOnThreads(const std::function<void(int part, int parts)>& fn) {
-  const int parts = threads();
-  for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Post([&fn, w, parts] { fn(w, parts); });
-  fn(0, parts);
-  for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Wait();
-}
-
-FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, float* final_hidden) {
-  State& lead = *states[0];
-  const int W = static_cast<int>(states.size()), N = lead.n, H = lead.h;
-  lead.bc_mode = bc;
-  lead.bc_weight = weight;
-  // The whole minibatch's steps, advantage statistics and draws, as one pass would take them.
-  const int V = lead.Prepare(b);
-  State::Shared sh;
-  if (V > 0) {
-    sh.total_v = V;
-    if (!bc) lead.AdvantageStats(b, &sh);
-    lead.Draw(&sh);
-  }
-  // Segments to workers, longest first, each to the one with the fewest steps so far.
-  std::vector<int64_t> load(W, 0);
-  for (Part& part : parts) part.segments.clear();
-  for (int bb : lead.order) {
-    const int w = static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
-    parts[w].segments.push_back(bb);
-    load[w] += lead.len[bb];
-  }
-  const int64_t B = b.B;
-  for (Part& part : parts) {
-    const int64_t nb = static_cast<int64_t>(part.segments.size());
-    int64_t nl = 0;
-    for (int bb : part.segments) nl = std::max<int64_t>(nl, lead.len[bb]);
-    part.rows.resize(nl * nb);
-    part.lengths.resize(nb);
-    part.h0_rows.resize(nb);
-    for (int64_t j = 0; j < nb; ++j) {
-      const int bb = part.segments[j];
-      part.lengths[j] = lead.len[bb];
-      part.h0_rows[j] = b.h0_rows != nullptr ? b.h0_rows[bb] : bb;
-      for (int64_t t = 0; t < nl; ++t) {
-        const int64_t cell = t * B + bb;
-        part.rows[t * nb + j] = b.rows != nullptr ? b.rows[cell] : cell;
-      }
-    }
-    part.batch = b;
-    part.batch.L = nl;
-    part.batch.B = nb;
-    part.batch.mask = nullptr;
-    part.batch.rows = part.rows.data();
-    part.batch.lengths = part.lengths.data();
-    part.batch.h0_rows = part.h0_rows.data();
-    if (bc) part.final_hidden.resize(static_cast<size_t>(nb) * N * H);
-  }
-  const auto start = std::chrono::steady_clock::now();
-  auto work = [&](int w) {
-    State& st = w == 0 ? lead : *states[w];
-    // Worker 0 replaces the .grad buffers (PPO) or adds to them (BC); the others start at 0.
-    if (w > 0 || !bc) {
-      for (Param& p : st.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
-    }
-    st.bc_mode = bc;
-    st.bc_weight = weight;
-    Part& part = parts[w];
-    part.losses = st.Compute(part.batch, st.Prepare(part.batch), sh);
-    if (bc) st.FinalHidden(part.batch, part.final_hidden.data());
-  };
-  for (int w = 1; w < W; ++w) helpers[w - 1]->Post([&work, w] { work(w); });
-  work(0);
-  for (auto& helper : helpers) helper->Wait();
-  for (int w = 1; w < W; ++w) {
-    for (size_t q = 0; q < lead.params.size(); ++q) {
-      const Param& mine = states[w]->params[q];
-      const int64_t count = mine.grad.numel();
-      Eigen::Map<Eigen::ArrayXf>(lead.params[q].g(), count) += Eigen::Map<const Eigen::ArrayXf>(mine.g(), count);
-    }
-  }
-  for (Param& p : lead.params) p.value.mutable_grad() = p.grad;
-  if (bc) {
-    for (const Part& part : parts) {
-      for (size_t j = 0; j < part.segments.size(); ++j) {
-        std::memcpy(final_hidden + static_cast<size_t>(part.segments[j]) * N * H, &part.final_hidden[j * N * H],
-                    sizeof(float) * N * H);
-      }
-    }
-  }
-  lead.bc_mode = false;
-  FusedLosses losses;
-  for (const Part& part : parts) {
-    losses.policy += part.losses.policy;
-    losses.value += part.losses.value;
-    losses.mim += part.losses.mim;
-  }
-  // The caller's share of the time; waiting for the others and the sum count as backward.
-  losses.forward_seconds = parts[0].losses.forward_seconds;
-  losses.backward_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
-  return losses;
-}
-
-void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
-                      const int64_t* messages, float* values) {
-  const RunOnThreadsFn on_threads = [this](const std::function<void(int, int)>& fn) { RunOnThreads(fn); };
-  FusedCriticValues(s_->critic, rows, obs, actions, messages, values, threads() > 1 ? &on_threads : nullptr);
-}
-
-FusedLosses FusedPpo::Run(const FusedBatch& batch) {
-  if (w_) return w_->Run(batch, false, 0.0, nullptr);
-  return s_->Run(batch);
-}
-
-FusedLosses FusedPpo::RunBc(const FusedBatch& batch, double weight, float* final_hidden) {
-  if (w_) return w_->Run(batch, true, weight, final_hidden);
-  const FusedLosses losses = s_->RunBc(batch, weight, final_hidden);
-  for (Param& p : s_->params) p.value.mutable_grad() = p.grad;
-  return losses;
-}
+using fused_ppo_detail::ClassBuffers;
 
 FusedLosses FusedPpo::State::Run(const FusedBatch& b) {
   for (Param& p : params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
@@ -502,11 +156,21 @@ FusedLosses FusedPpo::State::Pass(const FusedBatch& b) {
 }
 
 void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses) {
-  const int L = static_cast<int>(b.L), N = n, F = f, H = h, TL = team_logits;
+  const double inv_v = 1.0 / sh.total_v;  // the whole minibatch's steps, also when split
+  EncoderGruForward(b, V);
+  if (attention_comm) CommForward(V);
+  HeadsForward(V, sh);
+  PolicyLossForward(b, V, sh, inv_v, losses);
+  if (bc_mode) return;
+  if (mim) MlpMimForward(V, sh, inv_v, losses);
+  if (attention_mim) AttentionMimForward(V, inv_v, losses);
+  CriticForward(b, V, sh, inv_v, losses);
+}
+
+void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
+  const int L = static_cast<int>(b.L), N = n, F = f, H = h;
   auto h0_row = [&b](int segment) -> int64_t { return b.h0_rows != nullptr ? b.h0_rows[segment] : segment; };
   z.assign(static_cast<size_t>(V) * N * H, 0.0f);
-  lg.assign(static_cast<size_t>(V) * TL, 0.0f);
-  lp.assign(static_cast<size_t>(V) * N, 0.0f);
   // Encoder + GRU per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
@@ -563,7 +227,11 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
                   sizeof(float) * nc * H);
     }
   }
-  if (attention_comm) CommForward(V);
+}
+
+void FusedPpo::State::HeadsForward(int V, const Shared& sh) {
+  const int N = n, H = h, TL = team_logits;
+  lg.assign(static_cast<size_t>(V) * TL, 0.0f);
   // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i], z_i, or the
   // attention output y_i.
   const std::vector<float>& head_src = attention_comm ? comm.y : z;
@@ -593,6 +261,11 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
                   sizeof(float) * nc * A);
     }
   }
+}
+
+void FusedPpo::State::PolicyLossForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses) {
+  const int N = n, TL = team_logits;
+  lp.assign(static_cast<size_t>(V) * N, 0.0f);
   // Log-probabilities (message part + action part), PPO clipped surrogate.
   dlg.assign(lg.size(), 0.0f);
   const float lo = static_cast<float>(1.0 - clip), hi = static_cast<float>(1.0 + clip);
@@ -619,7 +292,6 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
       lp[static_cast<size_t>(v) * N + i] = value;
     }
   }
-  const double inv_v = 1.0 / sh.total_v;  // the whole minibatch's steps, also when split
   dz.assign(z.size(), 0.0f);
   if (bc_mode) {
     // d(-w * sum_i mean_v lp) / d logits = -w / V * (onehot - softmax), per part.
@@ -647,45 +319,50 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
       LogProbGrad(b, v, i, row, static_cast<float>(-inv_v) * g_ratio * ratio);
     }
   }
+}
+
+void FusedPpo::State::MlpMimForward(int V, const Shared& sh, double inv_v, FusedLosses* losses) {
+  const int N = n, H = h, TL = team_logits;
   // MIM reverse model: z_hat_i = MLP([logits_j, z_j] of the others, permuted; logits_i).
-  if (mim) {
-    const int in_m = TL + (N - 1) * H;
-    const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
-    for (int c = 0; c < layout.num_classes(); ++c) {
-      const ClassLayout& cl = layout.cls(c);
-      ClassBuffers& cb = buf[c];
-      const std::vector<Dense>& mlp = nets[c].mim;
-      const int nc = cl.count, rows = V * nc;
-      MIXTURE_CHECK(mlp[0].in == in_m);
-      cb.mi.resize(static_cast<size_t>(rows) * in_m);
-      cb.mim_others.assign(nc, {});
-      for (int a = 0; a < nc; ++a) {
-        const int i = cl.first_agent + a;
-        cb.mim_others[a] = sh.mim[c][a];
-        for (int v = 0; v < V; ++v) {
-          float* dst = &cb.mi[(static_cast<size_t>(v) * nc + a) * in_m];
-          for (int j : cb.mim_others[a]) {
-            const int A = layout.num_logits(j);
-            std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-            std::memcpy(dst + A, &z[(static_cast<size_t>(v) * N + j) * H], sizeof(float) * H);
-            dst += A + H;
-          }
-          std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(i)],
-                      sizeof(float) * layout.num_logits(i));
+  const int in_m = TL + (N - 1) * H;
+  const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const std::vector<Dense>& mlp = nets[c].mim;
+    const int nc = cl.count, rows = V * nc;
+    MIXTURE_CHECK(mlp[0].in == in_m);
+    cb.mi.resize(static_cast<size_t>(rows) * in_m);
+    cb.mim_others.assign(nc, {});
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      cb.mim_others[a] = sh.mim[c][a];
+      for (int v = 0; v < V; ++v) {
+        float* dst = &cb.mi[(static_cast<size_t>(v) * nc + a) * in_m];
+        for (int j : cb.mim_others[a]) {
+          const int A = layout.num_logits(j);
+          std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+          std::memcpy(dst + A, &z[(static_cast<size_t>(v) * N + j) * H], sizeof(float) * H);
+          dst += A + H;
         }
+        std::memcpy(dst, &lg[static_cast<size_t>(v) * TL + layout.logit_offset(i)],
+                    sizeof(float) * layout.num_logits(i));
       }
-      cb.m1.resize(static_cast<size_t>(rows) * H);
-      cb.m2.resize(cb.m1.size());
-      cb.zh.resize(cb.m1.size());
-      mlp[0].Forward(rows, cb.mi.data(), cb.m1.data());
-      Relu(cb.m1);
-      mlp[1].Forward(rows, cb.m1.data(), cb.m2.data());
-      Relu(cb.m2);
-      mlp[2].Forward(rows, cb.m2.data(), cb.zh.data());
-      losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
     }
+    cb.m1.resize(static_cast<size_t>(rows) * H);
+    cb.m2.resize(cb.m1.size());
+    cb.zh.resize(cb.m1.size());
+    mlp[0].Forward(rows, cb.mi.data(), cb.m1.data());
+    Relu(cb.m1);
+    mlp[1].Forward(rows, cb.m1.data(), cb.m2.data());
+    Relu(cb.m2);
+    mlp[2].Forward(rows, cb.m2.data(), cb.zh.data());
+    losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
   }
-  if (attention_mim) AttentionMimForward(V, inv_v, losses);
+}
+
+void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses) {
+  const int N = n, F = f, H = h, TL = team_logits;
   // Critic: V_i = MLP([o_j, onehot_j] of the others, permuted; o_i). Its gradient stays in
   // the critic.
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
@@ -1045,9 +722,20 @@ void FusedPpo::State::AttentionMimBackward(int V) {
 }
 
 void FusedPpo::State::Backward(int V) {
-  const int N = n, H = h, TL = team_logits;
+  if (!bc_mode) {
+    CriticBackward(V);  // independent of the policy
+    if (mim) MlpMimBackward(V);
+    if (attention_mim) AttentionMimBackward(V);
+  }
+  HeadsBackward(V);
+  if (attention_comm) CommBackward(V);
+  EncoderGruBackward(V);
+}
+
+void FusedPpo::State::CriticBackward(int V) {
+  const int H = h;
   // Critic (independent of the policy).
-  for (int c = 0; c < layout.num_classes() && !bc_mode; ++c) {
+  for (int c = 0; c < layout.num_classes(); ++c) {
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].critic;
     const int rows = V * layout.cls(c).count;
@@ -1059,41 +747,46 @@ void FusedPpo::State::Backward(int V) {
     ReluBackward(cb.c1, cb.dc1);
     mlp[0].Backward(rows, cb.ci.data(), cb.dc1.data(), nullptr);
   }
+}
+
+void FusedPpo::State::MlpMimBackward(int V) {
+  const int N = n, H = h, TL = team_logits;
   // MIM reverse model -> logits and embeddings.
-  if (mim && !bc_mode) {
-    const int in_m = TL + (N - 1) * H;
-    for (int c = 0; c < layout.num_classes(); ++c) {
-      const ClassLayout& cl = layout.cls(c);
-      ClassBuffers& cb = buf[c];
-      const std::vector<Dense>& mlp = nets[c].mim;
-      const int nc = cl.count, rows = V * nc;
-      cb.dm2.resize(static_cast<size_t>(rows) * H);
-      cb.dm1.resize(cb.dm2.size());
-      cb.dmi.resize(static_cast<size_t>(rows) * in_m);
-      mlp[2].Backward(rows, cb.m2.data(), cb.dzh.data(), cb.dm2.data());
-      ReluBackward(cb.m2, cb.dm2);
-      mlp[1].Backward(rows, cb.m1.data(), cb.dm2.data(), cb.dm1.data());
-      ReluBackward(cb.m1, cb.dm1);
-      mlp[0].Backward(rows, cb.mi.data(), cb.dm1.data(), cb.dmi.data());
-      for (int a = 0; a < nc; ++a) {
-        const int i = cl.first_agent + a;
-        for (int v = 0; v < V; ++v) {
-          const float* g = &cb.dmi[(static_cast<size_t>(v) * nc + a) * in_m];
-          for (int j : cb.mim_others[a]) {
-            const int A = layout.num_logits(j);
-            float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(j)];
-            for (int x = 0; x < A; ++x) dl[x] += g[x];
-            float* dzz = &dz[(static_cast<size_t>(v) * N + j) * H];
-            for (int x = 0; x < H; ++x) dzz[x] += g[A + x];
-            g += A + H;
-          }
-          float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
-          for (int x = 0; x < layout.num_logits(i); ++x) dl[x] += g[x];
+  const int in_m = TL + (N - 1) * H;
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    const ClassLayout& cl = layout.cls(c);
+    ClassBuffers& cb = buf[c];
+    const std::vector<Dense>& mlp = nets[c].mim;
+    const int nc = cl.count, rows = V * nc;
+    cb.dm2.resize(static_cast<size_t>(rows) * H);
+    cb.dm1.resize(cb.dm2.size());
+    cb.dmi.resize(static_cast<size_t>(rows) * in_m);
+    mlp[2].Backward(rows, cb.m2.data(), cb.dzh.data(), cb.dm2.data());
+    ReluBackward(cb.m2, cb.dm2);
+    mlp[1].Backward(rows, cb.m1.data(), cb.dm2.data(), cb.dm1.data());
+    ReluBackward(cb.m1, cb.dm1);
+    mlp[0].Backward(rows, cb.mi.data(), cb.dm1.data(), cb.dmi.data());
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      for (int v = 0; v < V; ++v) {
+        const float* g = &cb.dmi[(static_cast<size_t>(v) * nc + a) * in_m];
+        for (int j : cb.mim_others[a]) {
+          const int A = layout.num_logits(j);
+          float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(j)];
+          for (int x = 0; x < A; ++x) dl[x] += g[x];
+          float* dzz = &dz[(static_cast<size_t>(v) * N + j) * H];
+          for (int x = 0; x < H; ++x) dzz[x] += g[A + x];
+          g += A + H;
         }
+        float* dl = &dlg[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+        for (int x = 0; x < layout.num_logits(i); ++x) dl[x] += g[x];
       }
     }
   }
-  if (attention_mim && !bc_mode) AttentionMimBackward(V);
+}
+
+void FusedPpo::State::HeadsBackward(int V) {
+  const int N = n, H = h, TL = team_logits;
   // Heads -> embeddings (or the attention output).
   if (attention_comm) dyc.assign(static_cast<size_t>(V) * N * H, 0.0f);
   std::vector<float>& head_grad = attention_comm ? dyc : dz;
@@ -1120,9 +813,12 @@ void FusedPpo::State::Backward(int V) {
       }
     }
   }
-  if (attention_comm) CommBackward(V);
-  // GRU (back through time over the running segments) and encoder, per class.
+}
+
+void FusedPpo::State::EncoderGruBackward(int V) {
+  const int N = n, H = h;
   const int L = static_cast<int>(nt.size());
+  // GRU (back through time over the running segments) and encoder, per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     const ClassNets& net = nets[c];

@@ -35,6 +35,10 @@ struct ModelConfig;
 
 // One minibatch, time-major [L, B, ...] row-major buffers as PpoUpdate gathers them. The mask
 // must be a prefix per segment (1 for its first steps, then 0).
+// Runs fn(part, parts) once on each of `parts` threads and returns when all have finished
+// (FusedPpo::RunOnThreads).
+using RunOnThreadsFn = std::function<void(const std::function<void(int part, int parts)>&)>;
+
 struct FusedBatch {
   int64_t L = 0, B = 0;
   const float* obs = nullptr;            // [L, B, F]
@@ -122,8 +126,9 @@ class FusedDiscriminator {
     const int64_t* actions = nullptr;
     const int64_t* messages = nullptr;
   };
-  // log D = log_sigmoid(logits) -> out [count, N].
-  void Rewards(const Steps& steps, float* out);
+  // log D = log_sigmoid(logits) -> out [count, N]. With `threads`, contiguous shares of the
+  // steps are spread over them (the same values up to the rounding of the products).
+  void Rewards(const Steps& steps, float* out, const RunOnThreadsFn* threads = nullptr);
   struct Stats {
     double loss = 0, policy_prob = 0, expert_prob = 0;  // mean sigmoid of each batch's logits
   };
@@ -159,10 +164,6 @@ class FusedSampler {
   struct State;
   std::unique_ptr<State> s_;
 };
-
-// Runs fn(part, parts) once on each of `parts` threads and returns when all have finished
-// (FusedPpo::RunOnThreads).
-using RunOnThreadsFn = std::function<void(const std::function<void(int part, int parts)>&)>;
 
 // Critic::Forward without gradient over `rows` team steps, for any critic (every model's critic
 // is an MLP): obs [rows, F], actions / messages [rows, N] (messages nullptr without comm) ->

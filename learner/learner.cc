@@ -1,6 +1,7 @@
 #include "learner/learner.h"
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <cstring>
 #include <numeric>
@@ -213,7 +214,8 @@ torch::Tensor Learner::Impl::TrainingRewards(const PackedRollout& r) {
     steps.obs = r.obs.data_ptr<float>();
     steps.actions = r.actions.data_ptr<int64_t>();
     steps.messages = k > 0 ? r.messages.data_ptr<int64_t>() : nullptr;
-    fused_discriminator->Rewards(steps, raw.data_ptr<float>());
+    const RunOnThreadsFn on_threads = [this](const std::function<void(int, int)>& fn) { fused->RunOnThreads(fn); };
+    fused_discriminator->Rewards(steps, raw.data_ptr<float>(), fused && fused->threads() > 1 ? &on_threads : nullptr);
   } else {
     raw = discriminator ? discriminator->Rewards(r.obs, r.actions, r.messages) : r.env_rewards.clone();
   }
@@ -242,13 +244,17 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
   std::vector<int64_t> perm(steps);
   std::iota(perm.begin(), perm.end(), 0);
   for (int64_t i = steps - 1; i > 0; --i) std::swap(perm[i], perm[rng.UniformInt(static_cast<uint32_t>(i + 1))]);
-  const torch::Tensor obs = r.obs.reshape({-1, f}).index_select(0, valid);
-  const torch::Tensor act = r.actions.reshape({-1, n}).index_select(0, valid);
-  const torch::Tensor msg = k > 0 ? r.messages.reshape({-1, n}).index_select(0, valid) : torch::Tensor();
+  // The LibTorch path gathers the valid steps; the fused one reads them in place.
+  torch::Tensor obs, act, msg;
+  if (!fused_discriminator) {
+    obs = r.obs.reshape({-1, f}).index_select(0, valid);
+    act = r.actions.reshape({-1, n}).index_select(0, valid);
+    if (k > 0) msg = r.messages.reshape({-1, n}).index_select(0, valid);
+  }
+  std::vector<int64_t> policy_rows(mb);
   const int64_t demo_steps = demos.steps();
   int updates = 0;
   for (int64_t b = 0; b + mb <= steps && mb <= demo_steps; b += mb) {
-    const torch::Tensor rb = Long(std::vector<int64_t>(perm.begin() + b, perm.begin() + b + mb));
     if (demo_ptr + mb > demo_steps) {
       demo_ptr = 0;
       for (int64_t i = demo_steps - 1; i > 0; --i) {
@@ -256,7 +262,6 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
       }
     }
     if (fused_discriminator) {
-      std::vector<int64_t> policy_rows(mb);
       for (int64_t j = 0; j < mb; ++j) policy_rows[j] = valid_rows[perm[b + j]];
       FusedDiscriminator::Steps pol, exp;
       pol.count = exp.count = mb;
@@ -277,6 +282,7 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
       ++updates;
       continue;
     }
+    const torch::Tensor rb = Long(std::vector<int64_t>(perm.begin() + b, perm.begin() + b + mb));
     const torch::Tensor db =
         Long(std::vector<int64_t>(demo_order.begin() + demo_ptr, demo_order.begin() + demo_ptr + mb));
     demo_ptr += mb;
@@ -307,19 +313,28 @@ void Learner::Impl::ZeroGrad() {
 
 void Learner::Impl::Step() {
   if (fused) {  // the same clip and Adam step as plain loops (learner/adam_step.h)
-    if (config.grad_clip > 0) ClipGradNorm(clipped, config.grad_clip);
     if (fused->threads() == 1) {
+      if (config.grad_clip > 0) ClipGradNorm(clipped, config.grad_clip);
       AdamStep(*policy_opt);
       if (critic_opt) AdamStep(*critic_opt);
       return;
     }
-    // Split by parameters over the update's threads: each updates the weights it will find in
-    // its own cache (bit-identical to one thread).
+    // Split by parameters over the update's threads: the norm's partial sums, then each thread
+    // steps its share with the clip coefficient applied as it reads the gradients.
+    float scale = 1.0f;
+    if (config.grad_clip > 0) {
+      std::vector<double> sums(fused->threads(), 0.0);
+      fused->RunOnThreads([this, &sums](int part, int parts) { sums[part] = GradNormSquared(clipped, part, parts); });
+      double sum = 0.0;
+      for (double x : sums) sum += x;
+      const double coef = config.grad_clip / (std::sqrt(sum) + 1e-6);
+      if (coef < 1.0) scale = static_cast<float>(coef);
+    }
     AdamEnsureState(*policy_opt);
     if (critic_opt) AdamEnsureState(*critic_opt);
-    fused->RunOnThreads([this](int part, int parts) {
-      AdamStep(*policy_opt, part, parts);
-      if (critic_opt) AdamStep(*critic_opt, part, parts);
+    fused->RunOnThreads([this, scale](int part, int parts) {
+      AdamStep(*policy_opt, part, parts, scale);
+      if (critic_opt) AdamStep(*critic_opt, part, parts, scale);
     });
     return;
   }

@@ -285,8 +285,9 @@ TEST(HelperThreadTest, RunsEveryTaskAndRethrows) {
   EXPECT_EQ(sum, 7);
 }
 
-// The step split by parameters over threads (parts 0 .. 2, each on its own thread) is
-// bit-identical to the whole step on one, and every parameter is updated exactly once.
+// The step split by parameters over threads (parts 0 .. 2, each on its own thread), with the
+// clip coefficient applied as the gradients are read, is bit-identical to clip + the whole
+// step on one thread, and every parameter is updated exactly once; the partial norms add up.
 TEST(FusedAdam, SplitStepIsBitIdentical) {
   torch::manual_seed(5);
   const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}, {7, 3}, {300}};
@@ -304,10 +305,20 @@ TEST(FusedAdam, SplitStepIsBitIdentical) {
       whole[j].mutable_grad() = g.clone();
       split[j].mutable_grad() = g.clone();
     }
+    // Odd steps clip: scaling the gradients first, or as the split step reads them.
+    const double max_norm = step % 2 == 1 ? 1.0 : 1e9;
+    const double norm = ClipGradNorm(whole, max_norm);
     AdamStep(opt_whole);
+    double sum = 0.0;
+    for (int part = 0; part < 3; ++part) sum += GradNormSquared(split, part, 3);
+    EXPECT_NEAR(std::sqrt(sum), norm, 1e-6 * norm);
+    const double coef = max_norm / (norm + 1e-6);
+    const float scale = coef < 1.0 ? static_cast<float>(coef) : 1.0f;
     AdamEnsureState(opt_split);
     std::vector<std::thread> threads;
-    for (int part = 0; part < 3; ++part) threads.emplace_back([&opt_split, part] { AdamStep(opt_split, part, 3); });
+    for (int part = 0; part < 3; ++part) {
+      threads.emplace_back([&opt_split, part, scale] { AdamStep(opt_split, part, 3, scale); });
+    }
     for (auto& t : threads) t.join();
     for (size_t j = 0; j < shapes.size(); ++j) {
       EXPECT_TRUE(torch::equal(whole[j], split[j])) << "step " << step << " parameter " << j;
@@ -343,6 +354,17 @@ TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
     all.messages = msg.defined() ? msg.data_ptr<int64_t>() : nullptr;
     fused.Rewards(all, got.data_ptr<float>());
     EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6));
+    // Split over 3 threads (uneven shares of the 40 rows): the same values up to the rounding
+    // of products over other row counts.
+    const RunOnThreadsFn three = [](const std::function<void(int, int)>& fn) {
+      std::vector<std::thread> pool;
+      for (int part = 0; part < 3; ++part) pool.emplace_back(fn, part, 3);
+      for (auto& t : pool) t.join();
+    };
+    disc.Seed(1);
+    torch::Tensor split = torch::empty_like(got);
+    fused.Rewards(all, split.data_ptr<float>(), &three);
+    EXPECT_TRUE(torch::allclose(split, got, 1e-6, 1e-7)) << "max |error| " << (split - got).abs().max().item<double>();
     // One minibatch: policy rows 0, 2, 4, ... and expert rows 1, 3, ... through the row lists.
     std::vector<int64_t> even, odd;
     for (int64_t j = 0; j < 40; j += 2) {

@@ -1,0 +1,143 @@
+// Internal to the fused PPO pass (learner/fused_ppo.cc, learner/fused_ppo_threads.cc): one
+// worker's state: the tracked parameters with its own gradient buffers, and the working buffers
+// of one minibatch. Includes <torch/torch.h> (through fused_kernels.h): those two files only.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "learner/critic.h"
+#include "learner/fused_kernels.h"
+#include "learner/fused_ppo.h"
+#include "learner/layers.h"
+#include "learner/team_policy.h"
+
+namespace mixture::learner {
+
+namespace fused_ppo_detail {
+
+// Per-class working buffers, resized per minibatch (they keep their capacity).
+struct ClassBuffers {
+  std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
+  std::vector<float> hi, lg, prob, dlg, dhi;               // head
+  std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
+  std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
+  std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dan;  // backward of GRU + encoder
+  // Attention reverse model (medium / hard): tokens of this class's agents and, as target
+  // class, its reverse attention over all tokens plus each agent's query token.
+  std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;
+  std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
+};
+
+}  // namespace fused_ppo_detail
+
+struct FusedPpo::State {
+  TeamPolicy& policy;
+  Critic& critic;
+  const TeamLayout& layout;
+  bool fully_connected = false;
+  bool attention_comm = false;
+  bool mim = false;            // MLP reverse model
+  bool attention_mim = false;  // attention reverse model
+  bool include_self = true;
+  bool detach_target = false;
+  double lambda_mim = 0, clip = 0, value_coef = 0;
+  int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
+
+  struct ClassNets {
+    fused_kernels::Dense encoder, head;
+    fused_kernels::Param w_ih, w_hh, b_ih, b_hh;
+    std::vector<fused_kernels::Dense> critic, mim;
+    fused_kernels::Dense embed, decode;     // attention reverse model: E_c, D_c
+    fused_kernels::Param ra_in_w, ra_in_b;  // RA_c in_proj [3H, H], [3H]
+    fused_kernels::Dense ra_out;            // RA_c out_proj
+  };
+  // Attention communication (§5.5): MHA in_proj / out_proj, LayerNorm.
+  fused_kernels::Param comm_in_w, comm_in_b, ln_w, ln_b;
+  fused_kernels::Dense comm_out, projection;  // projection: the reverse model's shared P
+  double ln_eps = 1e-5;
+  fused_kernels::CommBuffers comm;  // forward of the attention comm
+  std::vector<float> dyc, dxr, dco, dmix, dqkv;  // and its backward
+  std::vector<float> tokens, dtokens;  // attention reverse model: all tokens [V, N, H]
+  std::vector<ClassNets> nets;
+  std::vector<fused_kernels::Param> params;
+  std::vector<fused_ppo_detail::ClassBuffers> buf;
+
+  // Minibatch-wide buffers: segment order, rows, team-wide embeddings / logits.
+  std::vector<int> len, order, nt, off;
+  std::vector<int64_t> src;  // row in the batch arrays of each computed step
+  std::vector<float> z, dz, lg, dlg, lp, onehot;
+
+  State(TeamPolicy& p, Critic& c) : policy(p), critic(c), layout(p.layout()) {}
+
+  fused_kernels::Param Track(const torch::Tensor& t) {
+    MIXTURE_CHECK(t.scalar_type() == torch::kFloat && t.is_contiguous() && t.device().is_cpu());
+    fused_kernels::Param p{t, torch::zeros_like(t)};
+    params.push_back(p);
+    return p;
+  }
+  fused_kernels::Dense TrackLinear(torch::nn::Linear& l) {
+    fused_kernels::Dense d;
+    d.weight = Track(l->weight);
+    d.bias = Track(l->bias);
+    d.out = static_cast<int>(l->weight.size(0));
+    d.in = static_cast<int>(l->weight.size(1));
+    return d;
+  }
+  std::vector<fused_kernels::Dense> TrackMlp(Mlp& mlp) {
+    std::vector<fused_kernels::Dense> out;
+    for (torch::nn::Linear l : mlp->layers()) out.push_back(TrackLinear(l));
+    return out;
+  }
+
+  // BC pass (RunBc): only the policy, loss -bc_weight * sum_i masked mean log pi(demo action).
+  bool bc_mode = false;
+  double bc_weight = 0;
+  // What every part of a minibatch split over threads shares with the others: the loss
+  // normaliser (the whole minibatch's computed steps), the advantage statistics and the
+  // permutation draws, [class][agent of the class].
+  struct Shared {
+    int total_v = 0;
+    std::vector<double> adv_mean, adv_scale;
+    std::vector<std::vector<std::vector<int>>> head, mim, critic;
+  };
+  FusedLosses Run(const FusedBatch& b);
+  FusedLosses RunBc(const FusedBatch& b, double weight, float* final_hidden);
+  FusedLosses Pass(const FusedBatch& b);  // forward + backward, gradients accumulated
+  // Segment lengths, longest-first order, running segments per step and the rows of the
+  // computed steps; returns their count V.
+  int Prepare(const FusedBatch& b);
+  // Per agent mean and 1 / (std + 1e-8) of the advantages over the prepared steps.
+  void AdvantageStats(const FusedBatch& b, Shared* sh) const;
+  // The permuter draws of one pass (heads, then MIM, then critic; BC draws the heads only).
+  void Draw(Shared* sh);
+  // Forward + backward of the prepared batch with `sh`, gradients accumulated; timed.
+  FusedLosses Compute(const FusedBatch& b, int V, const Shared& sh);
+  // Each segment's GRU state after its last step -> out [B, N, H] (after a BC Compute).
+  void FinalHidden(const FusedBatch& b, float* out) const;
+  // The pass in steps: Forward = encoder + GRU, communication, heads, log-probabilities with
+  // the PPO surrogate (or the BC likelihood), reverse model, critic; Backward the reverse.
+  void Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses);
+  void EncoderGruForward(const FusedBatch& b, int V);
+  void HeadsForward(int V, const Shared& sh);
+  void PolicyLossForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses);
+  void MlpMimForward(int V, const Shared& sh, double inv_v, FusedLosses* losses);
+  void CriticForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses);
+  void Backward(int V);
+  void CriticBackward(int V);
+  void MlpMimBackward(int V);
+  void HeadsBackward(int V);
+  void EncoderGruBackward(int V);
+  void CommForward(int V);
+  void CommBackward(int V);  // dyc -> dz
+  // Class c's reverse-model error: sum of (z_hat - z)^2 over its agents' computed steps;
+  // d/dz_hat = g_scale * (z_hat - z) into dzh, minus that into dz unless the target is detached.
+  double MimError(int c, int V, float g_scale);
+  // dlg of agent i at computed step v (batch row `row`) = g_lp * (onehot - softmax), for the
+  // action part and, with comm, the message part; prob holds the softmaxes.
+  void LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp);
+  void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
+  void AttentionMimBackward(int V);
+};
+
+}  // namespace mixture::learner
