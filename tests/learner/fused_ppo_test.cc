@@ -224,6 +224,16 @@ INSTANTIATE_TEST_SUITE_P(
                     Case{"fc_medium", Method::kMixture, false, true, false, true, 3}),
     Name);
 
+// Two equal sets of random parameters of the given shapes (requiring gradients).
+void TwinParameters(const std::vector<std::vector<int64_t>>& shapes, std::vector<torch::Tensor>* a,
+                    std::vector<torch::Tensor>* b) {
+  for (const auto& s : shapes) {
+    const torch::Tensor init = torch::randn(s);
+    a->push_back(init.clone().set_requires_grad(true));
+    b->push_back(init.clone().set_requires_grad(true));
+  }
+}
+
 // ClipGradNorm + AdamStep against clip_grad_norm_ + torch::optim::Adam::step on the same
 // parameters and gradients, over steps with and without an active clip, and the state they
 // leave in the optimiser (what a checkpoint saves).
@@ -231,11 +241,7 @@ TEST(FusedAdam, MatchesLibTorchClipAndAdam) {
   torch::manual_seed(4);
   const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}};
   std::vector<torch::Tensor> mine, theirs;
-  for (const auto& s : shapes) {
-    const torch::Tensor init = torch::randn(s);
-    mine.push_back(init.clone().set_requires_grad(true));
-    theirs.push_back(init.clone().set_requires_grad(true));
-  }
+  TwinParameters(shapes, &mine, &theirs);
   torch::optim::Adam opt_mine(mine, torch::optim::AdamOptions(3e-3));
   torch::optim::Adam opt_theirs(theirs, torch::optim::AdamOptions(3e-3));
   for (int step = 0; step < 6; ++step) {
@@ -292,11 +298,7 @@ TEST(FusedAdam, SplitStepIsBitIdentical) {
   torch::manual_seed(5);
   const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}, {7, 3}, {300}};
   std::vector<torch::Tensor> whole, split;
-  for (const auto& s : shapes) {
-    const torch::Tensor init = torch::randn(s);
-    whole.push_back(init.clone().set_requires_grad(true));
-    split.push_back(init.clone().set_requires_grad(true));
-  }
+  TwinParameters(shapes, &whole, &split);
   torch::optim::Adam opt_whole(whole, torch::optim::AdamOptions(3e-3));
   torch::optim::Adam opt_split(split, torch::optim::AdamOptions(3e-3));
   for (int step = 0; step < 4; ++step) {
