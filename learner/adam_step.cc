@@ -13,6 +13,12 @@
 namespace mixture::learner {
 namespace {
 
+// Whether the parameter whose elements start at `start` (of `total`) is in share `part` of
+// `parts` (contiguous runs of about total / parts elements).
+bool InShare(int64_t start, int64_t total, int part, int parts) {
+  return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
+}
+
 // One pass over a parameter: both moments and the weight (vectorised; no aliasing).
 void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __restrict v,
             float* __restrict w, float b1, float a1, float b2, float a2, float root_bc2, float eps,
@@ -30,14 +36,7 @@ void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __
 }  // namespace
 
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
-  double sum = 0.0;
-  for (const torch::Tensor& p : params) {
-    if (!p.grad().defined()) continue;
-    const torch::Tensor g = p.grad();
-    MIXTURE_CHECK(g.is_contiguous() && g.scalar_type() == torch::kFloat);
-    sum += Eigen::Map<const Eigen::VectorXf>(g.data_ptr<float>(), g.numel()).squaredNorm();
-  }
-  const double norm = std::sqrt(sum);
+  const double norm = std::sqrt(GradNormSquared(params, 0, 1));
   const double coef = max_norm / (norm + 1e-6);
   if (coef < 1.0) {
     const float c = static_cast<float>(coef);
@@ -77,7 +76,7 @@ double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int p
     if (!p.grad().defined()) continue;
     const int64_t start = before;
     before += p.numel();
-    if (parts > 1 && std::min<int64_t>(parts - 1, start * parts / total) != part) continue;
+    if (!InShare(start, total, part, parts)) continue;
     const torch::Tensor g = p.grad();
     MIXTURE_CHECK(g.is_contiguous() && g.scalar_type() == torch::kFloat);
     sum += Eigen::Map<const Eigen::VectorXf>(g.data_ptr<float>(), g.numel()).squaredNorm();
@@ -91,10 +90,8 @@ void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
   if (parts == 1) AdamEnsureState(opt);
   auto& states = opt.state();
   int64_t total = 0;
-  if (parts > 1) {
-    for (auto& group : opt.param_groups()) {
-      for (torch::Tensor& p : group.params()) total += p.grad().defined() ? p.numel() : 0;
-    }
+  for (auto& group : opt.param_groups()) {
+    for (torch::Tensor& p : group.params()) total += p.grad().defined() ? p.numel() : 0;
   }
   int64_t before = 0;  // elements of the parameters (with gradients) ahead of this one
   for (auto& group : opt.param_groups()) {
@@ -105,7 +102,7 @@ void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
       if (!p.grad().defined()) continue;
       const int64_t start = before;
       before += p.numel();
-      if (parts > 1 && std::min<int64_t>(parts - 1, start * parts / total) != part) continue;
+      if (!InShare(start, total, part, parts)) continue;
       MIXTURE_CHECK(p.is_contiguous() && p.grad().is_contiguous() && p.scalar_type() == torch::kFloat);
       // The state lives where torch::optim::Adam keeps it, under the same key.
       auto it = states.find(StateKey(p));

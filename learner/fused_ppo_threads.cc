@@ -112,6 +112,9 @@ struct FusedPpo::Workers {
   std::vector<Part> parts;
 
   FusedLosses Run(const FusedBatch& b, bool bc, double weight, float* final_hidden);
+  // After states[0]->Prepare(b): the segments to parts, longest first, each to the part with
+  // the fewest steps so far, and each part's sub-batch (rows, lengths, start states).
+  void Split(const FusedBatch& b, bool bc);
 };
 
 FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
@@ -142,21 +145,10 @@ void FusedPpo::RunOnThreads(const std::function<void(int part, int parts)>& fn) 
   for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Wait();
 }
 
-FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, float* final_hidden) {
-  State& lead = *states[0];
-  const int W = static_cast<int>(states.size()), N = lead.n, H = lead.h;
-  lead.bc_mode = bc;
-  lead.bc_weight = weight;
-  // The whole minibatch's steps, advantage statistics and draws, as one pass would take them.
-  const int V = lead.Prepare(b);
-  State::Shared sh;
-  if (V > 0) {
-    sh.total_v = V;
-    if (!bc) lead.AdvantageStats(b, &sh);
-    lead.Draw(&sh);
-  }
+void FusedPpo::Workers::Split(const FusedBatch& b, bool bc) {
+  const State& lead = *states[0];
   // Segments to workers, longest first, each to the one with the fewest steps so far.
-  std::vector<int64_t> load(W, 0);
+  std::vector<int64_t> load(parts.size(), 0);
   for (Part& part : parts) part.segments.clear();
   for (int bb : lead.order) {
     const int w = static_cast<int>(std::min_element(load.begin(), load.end()) - load.begin());
@@ -187,8 +179,24 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
     part.batch.rows = part.rows.data();
     part.batch.lengths = part.lengths.data();
     part.batch.h0_rows = part.h0_rows.data();
-    if (bc) part.final_hidden.resize(static_cast<size_t>(nb) * N * H);
+    if (bc) part.final_hidden.resize(static_cast<size_t>(nb) * lead.n * lead.h);
   }
+}
+
+FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, float* final_hidden) {
+  State& lead = *states[0];
+  const int W = static_cast<int>(states.size()), N = lead.n, H = lead.h;
+  lead.bc_mode = bc;
+  lead.bc_weight = weight;
+  // The whole minibatch's steps, advantage statistics and draws, as one pass would take them.
+  const int V = lead.Prepare(b);
+  State::Shared sh;
+  if (V > 0) {
+    sh.total_v = V;
+    if (!bc) lead.AdvantageStats(b, &sh);
+    lead.Draw(&sh);
+  }
+  Split(b, bc);
   const auto start = std::chrono::steady_clock::now();
   auto work = [&](int w) {
     State& st = w == 0 ? lead : *states[w];
