@@ -4,11 +4,20 @@
 #include <c10/util/C++17.h>
 
 #include <algorithm>
+#include <cinttypes>
 #include <cmath>
+#include <cstdio>
+#include <cstdint>
 #include <memory>
 #include <string>
 
 #include "common/logging.h"
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define MIXTURE_AVX2_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define MIXTURE_AVX2_CLONES
+#endif
 
 namespace mixture::learner {
 namespace {
@@ -19,17 +28,21 @@ bool InShare(int64_t start, int64_t total, int part, int parts) {
   return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
 }
 
-// One pass over a parameter: both moments and the weight (vectorised; no aliasing).
+// One pass over a parameter: both moments and the weight (vectorised; no aliasing). Built
+// for AVX2 + FMA as well as the baseline, picked at load time by the CPU (the divide and the
+// square root bound the loop: 8 lanes instead of 4). inv_root_bc2 = 1 / sqrt(bias
+// correction 2): a product instead of LibTorch's division, one rounding apart.
+MIXTURE_AVX2_CLONES
 void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __restrict v,
-            float* __restrict w, float b1, float a1, float b2, float a2, float root_bc2, float eps,
-            float step, float scale) {
+            float* __restrict w, float b1, float a1, float b2, float a2, float inv_root_bc2,
+            float eps, float step, float scale) {
   for (int64_t i = 0; i < n; ++i) {
     const float gi = g[i] * scale;  // exact for scale 1
     const float mi = m[i] * b1 + a1 * gi;
     const float vi = v[i] * b2 + a2 * gi * gi;
     m[i] = mi;
     v[i] = vi;
-    w[i] += step * mi / (std::sqrt(vi) / root_bc2 + eps);
+    w[i] += step * mi / (std::sqrt(vi) * inv_root_bc2 + eps);
   }
 }
 
@@ -49,13 +62,22 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
 }
 
 namespace {
-std::string StateKey(const torch::Tensor& p) { return c10::guts::to_string(p.unsafeGetTensorImpl()); }
+// The key torch::optim::Adam files a parameter's state under: its TensorImpl's address as
+// c10::guts::to_string writes it ("0x" and lowercase hex, as an ostream prints a pointer),
+// formatted without a stream (this runs for every parameter of every step).
+std::string StateKey(const torch::Tensor& p) {
+  char key[2 + 2 * sizeof(void*) + 1];
+  std::snprintf(key, sizeof(key), "0x%" PRIxPTR, reinterpret_cast<uintptr_t>(p.unsafeGetTensorImpl()));
+  return key;
+}
 }  // namespace
 
 void AdamEnsureState(torch::optim::Adam& opt) {
   auto& states = opt.state();
   for (auto& group : opt.param_groups()) {
     for (torch::Tensor& p : group.params()) {
+      // The keys must be LibTorch's own (checkpoints and torch's step find the state by them).
+      MIXTURE_CHECK(StateKey(p) == c10::guts::to_string(p.unsafeGetTensorImpl()));
       if (!p.grad().defined() || states.count(StateKey(p)) > 0) continue;
       auto state = std::make_unique<torch::optim::AdamParamState>();
       state->step(0);
@@ -113,7 +135,7 @@ void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
       const double bc2 = 1.0 - std::pow(beta2, static_cast<double>(state.step()));
       const float b1 = static_cast<float>(beta1), b2 = static_cast<float>(beta2);
       const float a1 = static_cast<float>(1.0 - beta1), a2 = static_cast<float>(1.0 - beta2);
-      const float root_bc2 = static_cast<float>(std::sqrt(bc2));
+      const float inv_root_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
       const float eps = static_cast<float>(options.eps());
       const float step = static_cast<float>(-options.lr() / bc1);
       MIXTURE_CHECK(state.exp_avg().is_contiguous() && state.exp_avg_sq().is_contiguous());
@@ -121,7 +143,7 @@ void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
       const float* g = p.grad().data_ptr<float>();
       float* m = state.exp_avg().data_ptr<float>();
       float* v = state.exp_avg_sq().data_ptr<float>();
-      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, root_bc2, eps, step, grad_scale);
+      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, inv_root_bc2, eps, step, grad_scale);
     }
   }
 }

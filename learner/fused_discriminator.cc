@@ -96,6 +96,10 @@ struct FusedDiscriminator::State {
   bool mixed = false;
   std::vector<std::vector<Dense>> nets;  // per class, 3 layers
   std::vector<Param> params;
+  // The same layers with their own gradient buffers: the expert batch's backward when
+  // Gradients is split over two threads (added to `params` after).
+  std::vector<std::vector<Dense>> expert_nets;
+  std::vector<Param> expert_params;
   // One pass (policy or expert batch): per class inputs and activations, team logits.
   struct Pass {
     std::vector<std::vector<float>> in, h1, h2, out, d2, d1;
@@ -110,8 +114,13 @@ struct FusedDiscriminator::State {
   // `order`: the mixed discriminator's permutation of the agents (empty for local ones).
   void Forward(const Steps& steps, const std::vector<int>& order, Pass& pass);
   std::vector<int> DrawOrder() { return mixed ? d.permuter().Draw() : std::vector<int>(); }
-  // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated.
-  void Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits);
+  // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated into the
+  // gradient buffers of `layers` (nets or expert_nets).
+  void Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits,
+                const std::vector<std::vector<Dense>>& layers);
+  // d loss / d logits of one batch into `d` (policy: softplus(x), expert: softplus(-x), each
+  // averaged over its logits); adds the batch's loss term and mean sigmoid to `st`.
+  void LossGrad(const Pass& pass, bool expert, std::vector<float>* d, Stats* st) const;
 };
 
 FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
@@ -131,7 +140,15 @@ FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
       layers.push_back(dl);
     }
     MIXTURE_CHECK(layers.size() == 3 && layers.back().out == 1);
+    std::vector<Dense> twins = layers;
+    for (Dense& dl : twins) {
+      dl.weight.grad = torch::zeros_like(dl.weight.value);
+      dl.bias.grad = torch::zeros_like(dl.bias.value);
+      s.expert_params.push_back(dl.weight);
+      s.expert_params.push_back(dl.bias);
+    }
     s.nets.push_back(std::move(layers));
+    s.expert_nets.push_back(std::move(twins));
   }
   int64_t total = 0;
   for (const auto& p : discriminator.parameters()) total += p.numel();
@@ -201,14 +218,15 @@ void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>&
   }
 }
 
-void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits) {
+void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::vector<float>& dlogits,
+                                         const std::vector<std::vector<Dense>>& layers) {
   const int N = layout.num_agents();
   const int C = layout.num_classes();
   pass.d2.resize(C);
   pass.d1.resize(C);
   for (int c = 0; c < C; ++c) {
     const ClassLayout& cl = layout.cls(c);
-    const std::vector<Dense>& mlp = nets[c];
+    const std::vector<Dense>& mlp = layers[c];
     const int nc = cl.count, W = mlp[0].out;
     const int rows = static_cast<int>(count * nc);
     std::vector<float> dout(rows);
@@ -258,38 +276,57 @@ void FusedDiscriminator::Rewards(const Steps& steps, float* out, const RunOnThre
   }
 }
 
-FusedDiscriminator::Stats FusedDiscriminator::Gradients(const Steps& policy, const Steps& expert) {
-  torch::NoGradGuard no_grad;
-  State& s = *s_;
-  for (Param& p : s.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
-  const std::vector<int> policy_order = s.DrawOrder();
-  s.Forward(policy, policy_order, s.policy_pass);
-  const std::vector<int> expert_order = s.DrawOrder();
-  s.Forward(expert, expert_order, s.expert_pass);
-  Stats st;
+void FusedDiscriminator::State::LossGrad(const Pass& pass, bool expert, std::vector<float>* d, Stats* st) const {
   // softplus(x) = max(x, 0) + log1p(exp(-|x|)); d/dx = sigmoid(x).
   auto softplus = [](float x) { return std::max(x, 0.0f) + std::log1p(std::exp(-std::abs(x))); };
   auto sigmoid = [](float x) { return 1.0f / (1.0f + std::exp(-x)); };
-  std::vector<float> dpol(s.policy_pass.logits.size()), dexp(s.expert_pass.logits.size());
-  const double np = static_cast<double>(dpol.size()), ne = static_cast<double>(dexp.size());
-  double lp = 0, le = 0, pp = 0, pe = 0;
-  for (size_t j = 0; j < dpol.size(); ++j) {
-    const float x = s.policy_pass.logits[j];
-    lp += softplus(x);
-    pp += sigmoid(x);
-    dpol[j] = static_cast<float>(sigmoid(x) / np);
+  d->resize(pass.logits.size());
+  const double count = static_cast<double>(d->size());
+  double loss = 0, prob = 0;
+  for (size_t j = 0; j < d->size(); ++j) {
+    const float x = pass.logits[j];
+    loss += expert ? softplus(-x) : softplus(x);
+    prob += sigmoid(x);
+    (*d)[j] = expert ? static_cast<float>(-sigmoid(-x) / count) : static_cast<float>(sigmoid(x) / count);
   }
-  for (size_t j = 0; j < dexp.size(); ++j) {
-    const float x = s.expert_pass.logits[j];
-    le += softplus(-x);
-    pe += sigmoid(x);
-    dexp[j] = static_cast<float>(-sigmoid(-x) / ne);
+  st->loss += loss / count;
+  (expert ? st->expert_prob : st->policy_prob) = prob / count;
+}
+
+FusedDiscriminator::Stats FusedDiscriminator::Gradients(const Steps& policy, const Steps& expert,
+                                                        const RunOnThreadsFn* threads) {
+  torch::NoGradGuard no_grad;
+  State& s = *s_;
+  // Both draws first, in the order Discriminator::Logits takes them (policy, then expert).
+  const std::vector<int> policy_order = s.DrawOrder();
+  const std::vector<int> expert_order = s.DrawOrder();
+  Stats st, expert_st;
+  std::vector<float> dpol, dexp;
+  // One batch per part: the policy batch into `params`, the expert one into `expert_params`
+  // (split) or after it into `params` (one thread).
+  auto batch = [&](bool is_expert, const std::vector<std::vector<Dense>>& layers) {
+    State::Pass& pass = is_expert ? s.expert_pass : s.policy_pass;
+    s.Forward(is_expert ? expert : policy, is_expert ? expert_order : policy_order, pass);
+    s.LossGrad(pass, is_expert, is_expert ? &dexp : &dpol, is_expert ? &expert_st : &st);
+    s.Backward((is_expert ? expert : policy).count, pass, is_expert ? dexp : dpol, layers);
+  };
+  for (Param& p : s.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+  if (threads == nullptr) {
+    batch(false, s.nets);
+    batch(true, s.nets);
+  } else {
+    for (Param& p : s.expert_params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+    (*threads)([&batch, &s](int part, int parts) {
+      if (part == 0) batch(false, s.nets);
+      if (part == 1 || (parts == 1 && part == 0)) batch(true, parts == 1 ? s.nets : s.expert_nets);
+    });
+    for (size_t q = 0; q < s.params.size(); ++q) {
+      const int64_t count = s.params[q].grad.numel();
+      Eigen::Map<Eigen::ArrayXf>(s.params[q].g(), count) += Eigen::Map<const Eigen::ArrayXf>(s.expert_params[q].g(), count);
+    }
   }
-  st.loss = lp / np + le / ne;
-  st.policy_prob = pp / np;
-  st.expert_prob = pe / ne;
-  s.Backward(policy.count, s.policy_pass, dpol);
-  s.Backward(expert.count, s.expert_pass, dexp);
+  st.loss += expert_st.loss;
+  st.expert_prob = expert_st.expert_prob;
   for (Param& p : s.params) p.value.mutable_grad() = p.grad;
   return st;
 }

@@ -77,12 +77,14 @@ class FusedPpo {
   FusedPpo& operator=(const FusedPpo&) = delete;
 
   // Forward and backward of the minibatch. Every policy and critic parameter's .grad is set
-  // (replaced) to the gradient of this minibatch's loss.
+  // (replaced) to the gradient of this minibatch's loss; with update_threads > 1 only once
+  // SumGradients has run (the helpers' shares wait in their own buffers until then).
   FusedLosses Run(const FusedBatch& batch);
 
   // After Run, for the combined trainer: adds the gradient of weight * BcLoss of a batch of
   // demonstration segments (actions / messages / obs / h0 / mask or lengths / rows as in
-  // FusedBatch; old_log_probs, advantages and targets are not read) to the policy's gradients.
+  // FusedBatch; old_log_probs, advantages and targets are not read) to the policy's gradients
+  // (with update_threads > 1: to each thread's buffers, summed by SumGradients).
   // Returns the unweighted BC loss in `policy`; writes each segment's GRU state after its last
   // step to final_hidden [B, N, H] (the state BcSampler carries to the next segment).
   FusedLosses RunBc(const FusedBatch& batch, double weight, float* final_hidden);
@@ -92,6 +94,13 @@ class FusedPpo {
   // permutations as Critic::Forward (one per target agent per call).
   void Values(int64_t rows, const float* obs, const int64_t* actions, const int64_t* messages,
               float* values);
+
+  // After Run (and RunBc): adds the helper threads' gradients into the .grad buffers, split by
+  // parameters over the threads, and returns the squared 2-norm of the whole gradient (every
+  // policy and critic parameter), which the clip needs. With one thread, only the norm.
+  double SumGradients();
+  // Elements of the parameters the passes track (every policy and critic parameter).
+  int64_t tracked_elements() const;
 
   // update_threads; RunOnThreads runs fn(part, parts) once on each of them (the caller is
   // part 0) and returns when all have finished, e.g. the optimiser step split by parameters.
@@ -133,7 +142,10 @@ class FusedDiscriminator {
     double loss = 0, policy_prob = 0, expert_prob = 0;  // mean sigmoid of each batch's logits
   };
   // Sets (replaces) every discriminator parameter's .grad to d DiscriminatorLoss / d parameter.
-  Stats Gradients(const Steps& policy, const Steps& expert);
+  // With `threads` (two or more), the policy batch runs on part 0 and the expert batch on
+  // part 1, each into its own gradient buffers, summed after (the same gradient up to the
+  // rounding of that sum).
+  Stats Gradients(const Steps& policy, const Steps& expert, const RunOnThreadsFn* threads = nullptr);
 
  private:
   struct State;

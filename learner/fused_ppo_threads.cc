@@ -110,6 +110,7 @@ struct FusedPpo::Workers {
     FusedLosses losses;
   };
   std::vector<Part> parts;
+  bool pending = false;  // the helpers' buffers hold gradient not yet added to worker 0's
 
   FusedLosses Run(const FusedBatch& b, bool bc, double weight, float* final_hidden);
   // After states[0]->Prepare(b): the segments to parts, longest first, each to the part with
@@ -198,10 +199,12 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
   }
   Split(b, bc);
   const auto start = std::chrono::steady_clock::now();
+  // Worker 0 replaces the .grad buffers (PPO) or adds to them (BC); the others start at 0
+  // unless they still hold this step's PPO gradient (BC after PPO, before SumGradients).
+  const bool keep = bc && pending;
   auto work = [&](int w) {
     State& st = w == 0 ? lead : *states[w];
-    // Worker 0 replaces the .grad buffers (PPO) or adds to them (BC); the others start at 0.
-    if (w > 0 || !bc) {
+    if (w == 0 ? !bc : !keep) {
       for (Param& p : st.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
     }
     st.bc_mode = bc;
@@ -213,13 +216,7 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
   for (int w = 1; w < W; ++w) helpers[w - 1]->Post([&work, w] { work(w); });
   work(0);
   for (auto& helper : helpers) helper->Wait();
-  for (int w = 1; w < W; ++w) {
-    for (size_t q = 0; q < lead.params.size(); ++q) {
-      const Param& mine = states[w]->params[q];
-      const int64_t count = mine.grad.numel();
-      Eigen::Map<Eigen::ArrayXf>(lead.params[q].g(), count) += Eigen::Map<const Eigen::ArrayXf>(mine.g(), count);
-    }
-  }
+  pending = true;
   for (Param& p : lead.params) p.value.mutable_grad() = p.grad;
   if (bc) {
     for (const Part& part : parts) {
@@ -241,6 +238,49 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
   losses.backward_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
   return losses;
+}
+
+namespace {
+// Whether the parameter whose elements start at `start` (of `total`) is in share `part` of
+// `parts` (contiguous runs of about total / parts elements; the rule of learner/adam_step.h).
+bool InShare(int64_t start, int64_t total, int part, int parts) {
+  return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
+}
+}  // namespace
+
+int64_t FusedPpo::tracked_elements() const {
+  int64_t total = 0;
+  for (const Param& p : s_->params) total += p.grad.numel();
+  return total;
+}
+
+double FusedPpo::SumGradients() {
+  const int64_t total = tracked_elements();
+  auto share = [this, total](int part, int parts) {
+    const std::vector<State*>* others = w_ && w_->pending ? &w_->states : nullptr;
+    double sum = 0.0;
+    int64_t start = 0;
+    for (size_t q = 0; q < s_->params.size(); ++q) {
+      const Param& p = s_->params[q];
+      const int64_t count = p.grad.numel();
+      const bool mine = InShare(start, total, part, parts);
+      start += count;
+      if (!mine) continue;
+      Eigen::Map<Eigen::ArrayXf> g(p.g(), count);
+      if (others != nullptr) {
+        for (size_t w = 1; w < others->size(); ++w) g += Eigen::Map<const Eigen::ArrayXf>((*others)[w]->params[q].g(), count);
+      }
+      sum += g.matrix().squaredNorm();
+    }
+    return sum;
+  };
+  if (!w_) return share(0, 1);
+  std::vector<double> sums(w_->states.size(), 0.0);
+  RunOnThreads([&sums, &share](int part, int parts) { sums[part] = share(part, parts); });
+  w_->pending = false;
+  double sum = 0.0;
+  for (double x : sums) sum += x;
+  return sum;
 }
 
 void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,

@@ -114,7 +114,12 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
     s.clipped = s.policy.parameters();
     s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
   }
-  if (FusedPpo::Supports(config)) s.fused = std::make_unique<FusedPpo>(s.policy, s.critic, config);
+  if (FusedPpo::Supports(config)) {
+    s.fused = std::make_unique<FusedPpo>(s.policy, s.critic, config);
+    int64_t clipped_elements = 0;  // the split step's norm is over the tracked parameters
+    for (const auto& p : s.clipped) clipped_elements += p.numel();
+    MIXTURE_CHECK(clipped_elements == s.fused->tracked_elements());
+  }
   if (s.discriminator && config.fused_update) {
     s.fused_discriminator = std::make_unique<FusedDiscriminator>(*s.discriminator);
   }
@@ -253,6 +258,8 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
   }
   std::vector<int64_t> policy_rows(mb);
   const int64_t demo_steps = demos.steps();
+  const bool split = fused && fused->threads() > 1;
+  const RunOnThreadsFn on_threads = [this](const std::function<void(int, int)>& fn) { fused->RunOnThreads(fn); };
   int updates = 0;
   for (int64_t b = 0; b + mb <= steps && mb <= demo_steps; b += mb) {
     if (demo_ptr + mb > demo_steps) {
@@ -274,8 +281,14 @@ void Learner::Impl::UpdateDiscriminator(const PackedRollout& r, IterationMetrics
       exp.actions = demos.actions.data_ptr<int64_t>();
       exp.messages = k > 0 ? demos.messages.data_ptr<int64_t>() : nullptr;
       demo_ptr += mb;
-      const FusedDiscriminator::Stats st = fused_discriminator->Gradients(pol, exp);
-      AdamStep(*discriminator_opt);
+      // With update threads: the two batches on two threads, the step split by parameters.
+      const FusedDiscriminator::Stats st = fused_discriminator->Gradients(pol, exp, split ? &on_threads : nullptr);
+      if (split) {
+        AdamEnsureState(*discriminator_opt);  // a dozen parameters
+        fused->RunOnThreads([this](int part, int parts) { AdamStep(*discriminator_opt, part, parts); });
+      } else {
+        AdamStep(*discriminator_opt);
+      }
       m->discriminator_loss += st.loss;
       m->policy_prob += st.policy_prob;
       m->expert_prob += st.expert_prob;
@@ -319,19 +332,21 @@ void Learner::Impl::Step() {
       if (critic_opt) AdamStep(*critic_opt);
       return;
     }
-    // Split by parameters over the update's threads: the norm's partial sums, then each thread
-    // steps its share with the clip coefficient applied as it reads the gradients.
+    // Split by parameters over the update's threads: the helpers' gradients summed into the
+    // .grad buffers together with the norm's partial sums (the tracked parameters are exactly
+    // the clipped ones), then each thread steps its share with the clip coefficient applied as
+    // it reads the gradients.
+    const double sum = fused->SumGradients();
     float scale = 1.0f;
     if (config.grad_clip > 0) {
-      std::vector<double> sums(fused->threads(), 0.0);
-      fused->RunOnThreads([this, &sums](int part, int parts) { sums[part] = GradNormSquared(clipped, part, parts); });
-      double sum = 0.0;
-      for (double x : sums) sum += x;
       const double coef = config.grad_clip / (std::sqrt(sum) + 1e-6);
       if (coef < 1.0) scale = static_cast<float>(coef);
     }
-    AdamEnsureState(*policy_opt);
-    if (critic_opt) AdamEnsureState(*critic_opt);
+    if (!adam_states_ready) {
+      AdamEnsureState(*policy_opt);
+      if (critic_opt) AdamEnsureState(*critic_opt);
+    }
+    adam_states_ready = true;
     fused->RunOnThreads([this, scale](int part, int parts) {
       AdamStep(*policy_opt, part, parts, scale);
       if (critic_opt) AdamStep(*critic_opt, part, parts, scale);

@@ -58,6 +58,9 @@ struct Learner::Impl {
   std::unique_ptr<torch::optim::Adam> critic_opt;  // PPO trainer only
   std::unique_ptr<torch::optim::Adam> discriminator_opt;
   std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
+  // Whether every optimiser has the state of each parameter it steps (AdamEnsureState ran
+  // after the first gradients; cleared when a checkpoint replaces the states).
+  bool adam_states_ready = false;
   std::unique_ptr<FusedPpo> fused;                 // set when FusedPpo::Supports(config)
   std::vector<int64_t> fused_rows, fused_lengths;  // FusedUpdate's minibatch, reused
   std::vector<int64_t> fused_bc_rows, fused_bc_lengths;  // and its BC batch

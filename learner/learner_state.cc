@@ -78,6 +78,7 @@ Status Learner::Load(const std::string& dir) {
     torch::load(*s.policy_opt, dir + "/policy_opt.pt");
     if (s.critic_opt) torch::load(*s.critic_opt, dir + "/critic_opt.pt");
     if (s.discriminator_opt) torch::load(*s.discriminator_opt, dir + "/discriminator_opt.pt");
+    s.adam_states_ready = false;
     torch::serialize::InputArchive ar;
     ar.load_from(dir + "/state.pt");
     auto read = [&](const char* key) {

@@ -139,22 +139,29 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
     expected.push_back(p.grad().defined() ? p.grad().clone() : torch::zeros_like(p));
   }
 
+  const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
+  FusedBatch batch = Steps(L, B, obs, team.actions, msg, h0);
+  batch.old_log_probs = old_lp.data_ptr<float>();
+  batch.targets = tgt.data_ptr<float>();
+  batch.mask = mask.data_ptr<float>();
+  const torch::Tensor bc_msg = bc_team.messages.defined() ? bc_team.messages.contiguous() : torch::Tensor();
+  FusedBatch demo = Steps(L, B, bc_obs, bc_team.actions, bc_msg, bc_h0);
+  demo.lengths = bc_lengths.data();
+  torch::Tensor final_hidden = torch::empty({B, N, H});
+  // A stale minibatch first (other advantages; with BC, its gradient left unsummed in the
+  // helpers' buffers): the real one below must replace all of it.
+  const torch::Tensor stale_adv = -2.0 * adv;
+  batch.advantages = stale_adv.data_ptr<float>();
+  fused.Run(batch);
+  if (with_bc) fused.RunBc(demo, config.bc_weight, final_hidden.data_ptr<float>());
+
   policy.Seed(21);
   critic.Seed(22);
   policy.zero_grad();
   critic.zero_grad();
-  const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
-  FusedBatch batch = Steps(L, B, obs, team.actions, msg, h0);
-  batch.old_log_probs = old_lp.data_ptr<float>();
   batch.advantages = adv.data_ptr<float>();
-  batch.targets = tgt.data_ptr<float>();
-  batch.mask = mask.data_ptr<float>();
   const FusedLosses losses = fused.Run(batch);
   if (with_bc) {
-    const torch::Tensor bc_msg = bc_team.messages.defined() ? bc_team.messages.contiguous() : torch::Tensor();
-    FusedBatch demo = Steps(L, B, bc_obs, bc_team.actions, bc_msg, bc_h0);
-    demo.lengths = bc_lengths.data();
-    torch::Tensor final_hidden = torch::empty({B, N, H});
     const FusedLosses bc_losses = fused.RunBc(demo, config.bc_weight, final_hidden.data_ptr<float>());
     EXPECT_NEAR(bc_losses.policy, bl.item<double>(), 1e-5 * (1 + std::abs(bl.item<double>())));
     // Full-length segments end where the autograd forward ends (the state BcSampler carries).
@@ -172,6 +179,11 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
     EXPECT_GT(mim.item<double>(), 0.0);
   }
 
+  // The helpers' shares added in, and the norm the clip uses.
+  const double norm_sq = fused.SumGradients();
+  double want_sq = 0.0;
+  for (const torch::Tensor& g : expected) want_sq += g.square().sum().item<double>();
+  EXPECT_NEAR(norm_sq, want_sq, 1e-3 * want_sq);
   int nonzero = 0;
   for (size_t j = 0; j < params.size(); ++j) {
     ASSERT_TRUE(params[j].grad().defined()) << "parameter " << j << " has no gradient";
@@ -395,11 +407,30 @@ TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
     EXPECT_NEAR(st.policy_prob, torch::sigmoid(pol).mean().item<double>(), 1e-6);
     EXPECT_NEAR(st.expert_prob, torch::sigmoid(exp).mean().item<double>(), 1e-6);
     const auto params = disc.parameters();
-    for (size_t j = 0; j < params.size(); ++j) {
-      const double scale = expected[j].abs().max().item<double>();
-      EXPECT_GT(scale, 0.0);
-      EXPECT_LE((params[j].grad() - expected[j]).abs().max().item<double>(), 2e-4 * scale + 1e-8)
-          << "parameter " << j;
+    auto expect_gradients = [&] {
+      for (size_t j = 0; j < params.size(); ++j) {
+        const double scale = expected[j].abs().max().item<double>();
+        EXPECT_GT(scale, 0.0);
+        EXPECT_LE((params[j].grad() - expected[j]).abs().max().item<double>(), 2e-4 * scale + 1e-8)
+            << "parameter " << j;
+      }
+    };
+    expect_gradients();
+    // Split: the policy batch on one thread and the expert batch on another (each into its own
+    // buffers, then summed), replacing the gradient above; a third thread idles.
+    for (int parts : {2, 3}) {
+      SCOPED_TRACE(std::to_string(parts) + " threads");
+      const RunOnThreadsFn pool = [parts](const std::function<void(int, int)>& fn) {
+        std::vector<std::thread> threads;
+        for (int part = 0; part < parts; ++part) threads.emplace_back(fn, part, parts);
+        for (auto& t : threads) t.join();
+      };
+      disc.Seed(2);
+      const FusedDiscriminator::Stats split_st = fused.Gradients(ps, es, &pool);
+      EXPECT_NEAR(split_st.loss, st.loss, 1e-9);
+      EXPECT_EQ(split_st.policy_prob, st.policy_prob);
+      EXPECT_EQ(split_st.expert_prob, st.expert_prob);
+      expect_gradients();
     }
   }
 }
