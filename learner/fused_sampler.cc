@@ -21,7 +21,20 @@ struct FusedSampler::State {
   bool attention = false;
   std::vector<float> xin, enc, gi, gh, hp, y, hi, lg;
   CommBuffers comm;
-  explicit State(TeamPolicy& p) : policy(p), layout(p.layout()) {}
+  // Each class's modules, looked up once (the tensors are the modules' own: data_ptr() is read
+  // at every call, so in-place updates and loads are seen).
+  struct ClassNets {
+    Dense encoder, head;
+    torch::Tensor w_ih, w_hh, b_ih, b_hh;
+  };
+  std::vector<ClassNets> nets;
+  explicit State(TeamPolicy& p) : policy(p), layout(p.layout()) {
+    for (int c = 0; c < layout.num_classes(); ++c) {
+      auto gru = policy.gru(c)->named_parameters();
+      nets.push_back({DenseOf(policy.encoder(c)), DenseOf(policy.head(c)), gru["weight_ih_l0"], gru["weight_hh_l0"],
+                      gru["bias_ih_l0"], gru["bias_hh_l0"]});
+    }
+  }
 };
 
 bool FusedSampler::Supports(const ModelConfig& m) { return m.fused_sampling; }
@@ -47,12 +60,12 @@ void FusedSampler::Sample(int64_t batch, const float* obs, const float* hidden,
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     const int nc = cl.count, O = cl.obs_size, rows = B * nc;
-    const Dense enc = DenseOf(policy.encoder(c));
-    auto gru = policy.gru(c)->named_parameters();
-    const float* w_ih = gru["weight_ih_l0"].data_ptr<float>();
-    const float* w_hh = gru["weight_hh_l0"].data_ptr<float>();
-    const float* b_ih = gru["bias_ih_l0"].data_ptr<float>();
-    const float* b_hh = gru["bias_hh_l0"].data_ptr<float>();
+    const State::ClassNets& net = s.nets[c];
+    const Dense& enc = net.encoder;
+    const float* w_ih = net.w_ih.data_ptr<float>();
+    const float* w_hh = net.w_hh.data_ptr<float>();
+    const float* b_ih = net.b_ih.data_ptr<float>();
+    const float* b_hh = net.b_hh.data_ptr<float>();
     s.xin.resize(static_cast<size_t>(rows) * O);
     s.hp.resize(static_cast<size_t>(rows) * H);
     for (int b = 0; b < B; ++b) {
@@ -120,7 +133,7 @@ void FusedSampler::Sample(int64_t batch, const float* obs, const float* hidden,
   };
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
-    const Dense head = DenseOf(policy.head(c));
+    const Dense& head = s.nets[c].head;
     const int nc = cl.count, rows = B * nc, hin = head.in, A = cl.num_logits;
     s.hi.resize(static_cast<size_t>(rows) * hin);
     for (int a = 0; a < nc; ++a) {
