@@ -20,8 +20,21 @@ void FusedPpo::State::CommForward(int V) {
 }
 
 void FusedPpo::State::CommBackward(int V) {
-  const int N = n, H = h, R = V * N, heads = 2, d = H / heads;
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const int R = V * n, H = h;
+  CommNormBackward(V);
+  dco = dxr;
+  ReluBackward(comm.co, dco);  // co > 0 where ReLU passed
+  dmix.resize(static_cast<size_t>(R) * H);
+  comm_out.Backward(R, comm.mix.data(), dco.data(), dmix.data());
+  CommAttentionBackward(V);
+  Gemm(true, false, 3 * H, H, R, 1.0f, dqkv.data(), 3 * H, z.data(), H, 1.0f, comm_in_w.g(), H);
+  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.g(), 3 * H) +=
+      Eigen::Map<const RowArray>(dqkv.data(), R, 3 * H).colwise().sum();
+  Gemm(false, false, R, H, 3 * H, 1.0f, dqkv.data(), 3 * H, comm_in_w.w(), H, 1.0f, dz.data(), H);
+}
+
+void FusedPpo::State::CommNormBackward(int V) {
+  const int H = h, R = V * n;
   const float* gamma = ln_w.w();
   float* dgamma = ln_w.g();
   float* dbeta = ln_b.g();
@@ -47,11 +60,12 @@ void FusedPpo::State::CommBackward(int V) {
       dzr[x] += out[x];  // residual
     }
   }
-  dco = dxr;
-  ReluBackward(comm.co, dco);  // co > 0 where ReLU passed
-  dmix.resize(static_cast<size_t>(R) * H);
-  comm_out.Backward(R, comm.mix.data(), dco.data(), dmix.data());
-  dqkv.assign(static_cast<size_t>(R) * 3 * H, 0.0f);
+}
+
+void FusedPpo::State::CommAttentionBackward(int V) {
+  const int N = n, H = h, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  dqkv.assign(static_cast<size_t>(V) * N * 3 * H, 0.0f);
   std::vector<float> da(N);
   for (int v = 0; v < V; ++v) {
     const float* base = &comm.qkv[static_cast<size_t>(v) * N * 3 * H];
@@ -87,18 +101,31 @@ void FusedPpo::State::CommBackward(int V) {
       }
     }
   }
-  Gemm(true, false, 3 * H, H, R, 1.0f, dqkv.data(), 3 * H, z.data(), H, 1.0f, comm_in_w.g(), H);
-  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.g(), 3 * H) +=
-      Eigen::Map<const RowArray>(dqkv.data(), R, 3 * H).colwise().sum();
-  Gemm(false, false, R, H, 3 * H, 1.0f, dqkv.data(), 3 * H, comm_in_w.w(), H, 1.0f, dz.data(), H);
 }
 
 // FullAttentionMIMAgents (§5.6): tokens ReLU(E_c([logits_j, z_j])) of all agents, per target
 // agent a query token ReLU(D_c(logits_i)) last; RA_c attends from the last token only;
 // z_hat_i = P(ReLU(out)).
 void FusedPpo::State::AttentionMimForward(int V, double inv_v, FusedLosses* losses) {
-  const int N = n, H = h, TL = team_logits, heads = 2, d = H / heads;
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const int H = h;
+  const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
+  MimTokensForward(V);
+  for (int c = 0; c < layout.num_classes(); ++c) {
+    ClassBuffers& cb = buf[c];
+    const int rows = V * layout.cls(c).count;
+    MimProjectionsForward(c, V);
+    MimAttendForward(c, V);
+    cb.m1.resize(static_cast<size_t>(rows) * H);
+    nets[c].ra_out.Forward(rows, cb.mixed.data(), cb.m1.data());
+    Relu(cb.m1);
+    cb.zh.resize(cb.m1.size());
+    projection.Forward(rows, cb.m1.data(), cb.zh.data());
+    losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
+  }
+}
+
+void FusedPpo::State::MimTokensForward(int V) {
+  const int N = n, H = h, TL = team_logits;
   tokens.resize(static_cast<size_t>(V) * N * H);
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
@@ -120,145 +147,165 @@ void FusedPpo::State::AttentionMimForward(int V, double inv_v, FusedLosses* loss
                   sizeof(float) * nc * H);
     }
   }
-  const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
-  for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
-    ClassBuffers& cb = buf[c];
-    const ClassNets& net = nets[c];
-    const int nc = cl.count, rows = V * nc;
-    const float* w_in = net.ra_in_w.w();
-    const float* b_in = net.ra_in_b.w();
-    const auto bias = [](std::vector<float>& x, int rows_, int cols, const float* b) {
-      Eigen::Map<RowArray>(x.data(), rows_, cols).rowwise() +=
-          Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b, cols);
-    };
-    cb.kv.resize(static_cast<size_t>(V) * N * 2 * H);
-    Gemm(false, true, V * N, 2 * H, H, 1.0f, tokens.data(), H, w_in + H * H, H, 0.0f, cb.kv.data(), 2 * H);
-    bias(cb.kv, V * N, 2 * H, b_in + H);
-    cb.qt.resize(static_cast<size_t>(rows) * H);
-    net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
-    Relu(cb.qt);
-    cb.qq.resize(static_cast<size_t>(rows) * H);
-    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
-    bias(cb.qq, rows, H, b_in);
-    cb.own.resize(static_cast<size_t>(rows) * 2 * H);
-    Gemm(false, true, rows, 2 * H, H, 1.0f, cb.qt.data(), H, w_in + H * H, H, 0.0f, cb.own.data(), 2 * H);
-    bias(cb.own, rows, 2 * H, b_in + H);
-    cb.w.resize(static_cast<size_t>(rows) * heads * (N + 1));
-    cb.mixed.assign(static_cast<size_t>(rows) * H, 0.0f);
-    for (int v = 0; v < V; ++v) {
-      for (int a = 0; a < nc; ++a) {
-        const int i = cl.first_agent + a;
-        const size_t q = static_cast<size_t>(v) * nc + a;
-        for (int hd = 0; hd < heads; ++hd) {
-          const float* qv = &cb.qq[q * H + hd * d];
-          float* wts = &cb.w[(q * heads + hd) * (N + 1)];
-          float mx = -std::numeric_limits<float>::infinity();
-          for (int j = 0; j <= N; ++j) {
-            if (j < N && !include_self && j == i) {
-              wts[j] = -std::numeric_limits<float>::infinity();
-              continue;
-            }
-            const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-            float dot = 0.0f;
-            for (int x = 0; x < d; ++x) dot += qv[x] * kk[x];
-            wts[j] = dot * scale;
-            mx = std::max(mx, wts[j]);
+}
+
+void FusedPpo::State::MimProjectionsForward(int c, int V) {
+  const int N = n, H = h;
+  ClassBuffers& cb = buf[c];
+  const ClassNets& net = nets[c];
+  const int rows = V * layout.cls(c).count;
+  const float* w_in = net.ra_in_w.w();
+  const float* b_in = net.ra_in_b.w();
+  const auto bias = [](std::vector<float>& x, int rows_, int cols, const float* b) {
+    Eigen::Map<RowArray>(x.data(), rows_, cols).rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b, cols);
+  };
+  cb.kv.resize(static_cast<size_t>(V) * N * 2 * H);
+  Gemm(false, true, V * N, 2 * H, H, 1.0f, tokens.data(), H, w_in + H * H, H, 0.0f, cb.kv.data(), 2 * H);
+  bias(cb.kv, V * N, 2 * H, b_in + H);
+  cb.qt.resize(static_cast<size_t>(rows) * H);
+  net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
+  Relu(cb.qt);
+  cb.qq.resize(static_cast<size_t>(rows) * H);
+  Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
+  bias(cb.qq, rows, H, b_in);
+  cb.own.resize(static_cast<size_t>(rows) * 2 * H);
+  Gemm(false, true, rows, 2 * H, H, 1.0f, cb.qt.data(), H, w_in + H * H, H, 0.0f, cb.own.data(), 2 * H);
+  bias(cb.own, rows, 2 * H, b_in + H);
+}
+
+void FusedPpo::State::MimAttendForward(int c, int V) {
+  const int N = n, H = h, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const ClassLayout& cl = layout.cls(c);
+  ClassBuffers& cb = buf[c];
+  const int nc = cl.count, rows = V * nc;
+  cb.w.resize(static_cast<size_t>(rows) * heads * (N + 1));
+  cb.mixed.assign(static_cast<size_t>(rows) * H, 0.0f);
+  for (int v = 0; v < V; ++v) {
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      const size_t q = static_cast<size_t>(v) * nc + a;
+      for (int hd = 0; hd < heads; ++hd) {
+        const float* qv = &cb.qq[q * H + hd * d];
+        float* wts = &cb.w[(q * heads + hd) * (N + 1)];
+        float mx = -std::numeric_limits<float>::infinity();
+        for (int j = 0; j <= N; ++j) {
+          if (j < N && !include_self && j == i) {
+            wts[j] = -std::numeric_limits<float>::infinity();
+            continue;
           }
-          float sum = 0.0f;
-          for (int j = 0; j <= N; ++j) sum += (wts[j] = std::exp(wts[j] - mx));
-          float* out = &cb.mixed[q * H + hd * d];
-          for (int j = 0; j <= N; ++j) {
-            wts[j] /= sum;
-            const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-            for (int x = 0; x < d; ++x) out[x] += wts[j] * vv[x];
-          }
+          const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
+          float dot = 0.0f;
+          for (int x = 0; x < d; ++x) dot += qv[x] * kk[x];
+          wts[j] = dot * scale;
+          mx = std::max(mx, wts[j]);
+        }
+        float sum = 0.0f;
+        for (int j = 0; j <= N; ++j) sum += (wts[j] = std::exp(wts[j] - mx));
+        float* out = &cb.mixed[q * H + hd * d];
+        for (int j = 0; j <= N; ++j) {
+          wts[j] /= sum;
+          const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
+          for (int x = 0; x < d; ++x) out[x] += wts[j] * vv[x];
         }
       }
     }
-    cb.m1.resize(static_cast<size_t>(rows) * H);
-    net.ra_out.Forward(rows, cb.mixed.data(), cb.m1.data());
-    Relu(cb.m1);
-    cb.zh.resize(cb.m1.size());
-    projection.Forward(rows, cb.m1.data(), cb.zh.data());
-    losses->mim += lambda_mim * MimError(c, V, g_scale) * inv_v / H;
   }
 }
 
 void FusedPpo::State::AttentionMimBackward(int V) {
-  const int N = n, H = h, TL = team_logits, heads = 2, d = H / heads;
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
-  dtokens.assign(static_cast<size_t>(V) * N * H, 0.0f);
-  std::vector<float> dw(N + 1);
+  const int H = h;
+  dtokens.assign(static_cast<size_t>(V) * n * H, 0.0f);
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
-    const ClassNets& net = nets[c];
-    const int nc = cl.count, rows = V * nc, A = cl.num_logits;
+    const int rows = V * layout.cls(c).count;
     cb.dm1.resize(static_cast<size_t>(rows) * H);
     projection.Backward(rows, cb.m1.data(), cb.dzh.data(), cb.dm1.data());
     ReluBackward(cb.m1, cb.dm1);
     cb.dmixed.resize(static_cast<size_t>(rows) * H);
-    net.ra_out.Backward(rows, cb.mixed.data(), cb.dm1.data(), cb.dmixed.data());
-    cb.dq.assign(static_cast<size_t>(rows) * H, 0.0f);
-    cb.dkv.assign(static_cast<size_t>(V) * N * 2 * H, 0.0f);
-    cb.down.assign(static_cast<size_t>(rows) * 2 * H, 0.0f);
-    for (int v = 0; v < V; ++v) {
-      for (int a = 0; a < nc; ++a) {
-        const size_t q = static_cast<size_t>(v) * nc + a;
-        for (int hd = 0; hd < heads; ++hd) {
-          const float* wts = &cb.w[(q * heads + hd) * (N + 1)];
-          const float* dm = &cb.dmixed[q * H + hd * d];
-          float weighted = 0.0f;
-          for (int j = 0; j <= N; ++j) {
-            const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-            float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
-            float dot = 0.0f;
-            for (int x = 0; x < d; ++x) {
-              dot += dm[x] * vv[x];
-              dvv[x] += wts[j] * dm[x];
-            }
-            dw[j] = dot;
-            weighted += wts[j] * dot;
+    nets[c].ra_out.Backward(rows, cb.mixed.data(), cb.dm1.data(), cb.dmixed.data());
+    MimAttendBackward(c, V);
+    MimProjectionsBackward(c, V);
+  }
+  MimTokensBackward(V);
+}
+
+void FusedPpo::State::MimAttendBackward(int c, int V) {
+  const int N = n, H = h, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  ClassBuffers& cb = buf[c];
+  const int nc = layout.cls(c).count, rows = V * nc;
+  std::vector<float> dw(N + 1);
+  cb.dq.assign(static_cast<size_t>(rows) * H, 0.0f);
+  cb.dkv.assign(static_cast<size_t>(V) * N * 2 * H, 0.0f);
+  cb.down.assign(static_cast<size_t>(rows) * 2 * H, 0.0f);
+  for (int v = 0; v < V; ++v) {
+    for (int a = 0; a < nc; ++a) {
+      const size_t q = static_cast<size_t>(v) * nc + a;
+      for (int hd = 0; hd < heads; ++hd) {
+        const float* wts = &cb.w[(q * heads + hd) * (N + 1)];
+        const float* dm = &cb.dmixed[q * H + hd * d];
+        float weighted = 0.0f;
+        for (int j = 0; j <= N; ++j) {
+          const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
+          float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
+          float dot = 0.0f;
+          for (int x = 0; x < d; ++x) {
+            dot += dm[x] * vv[x];
+            dvv[x] += wts[j] * dm[x];
           }
-          const float* qv = &cb.qq[q * H + hd * d];
-          float* dqv = &cb.dq[q * H + hd * d];
-          for (int j = 0; j <= N; ++j) {
-            if (wts[j] == 0.0f) continue;
-            const float ds = wts[j] * (dw[j] - weighted) * scale;
-            const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-            float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
-            for (int x = 0; x < d; ++x) {
-              dqv[x] += ds * kk[x];
-              dk[x] += ds * qv[x];
-            }
+          dw[j] = dot;
+          weighted += wts[j] * dot;
+        }
+        const float* qv = &cb.qq[q * H + hd * d];
+        float* dqv = &cb.dq[q * H + hd * d];
+        for (int j = 0; j <= N; ++j) {
+          if (wts[j] == 0.0f) continue;
+          const float ds = wts[j] * (dw[j] - weighted) * scale;
+          const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
+          float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
+          for (int x = 0; x < d; ++x) {
+            dqv[x] += ds * kk[x];
+            dk[x] += ds * qv[x];
           }
         }
       }
     }
-    const float* w_in = net.ra_in_w.w();
-    float* dw_in = net.ra_in_w.g();
-    float* db_in = net.ra_in_b.g();
-    Gemm(true, false, H, H, rows, 1.0f, cb.dq.data(), H, cb.qt.data(), H, 1.0f, dw_in, H);
-    Gemm(true, false, 2 * H, H, V * N, 1.0f, cb.dkv.data(), 2 * H, tokens.data(), H, 1.0f, dw_in + H * H, H);
-    Gemm(true, false, 2 * H, H, rows, 1.0f, cb.down.data(), 2 * H, cb.qt.data(), H, 1.0f, dw_in + H * H, H);
-    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in, H) += Eigen::Map<const RowArray>(cb.dq.data(), rows, H).colwise().sum();
-    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in + H, 2 * H) +=
-        Eigen::Map<const RowArray>(cb.dkv.data(), V * N, 2 * H).colwise().sum() +
-        Eigen::Map<const RowArray>(cb.down.data(), rows, 2 * H).colwise().sum();
-    cb.dqt.resize(static_cast<size_t>(rows) * H);
-    Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 0.0f, cb.dqt.data(), H);
-    Gemm(false, false, rows, H, 2 * H, 1.0f, cb.down.data(), 2 * H, w_in + H * H, H, 1.0f, cb.dqt.data(), H);
-    Gemm(false, false, V * N, H, 2 * H, 1.0f, cb.dkv.data(), 2 * H, w_in + H * H, H, 1.0f, dtokens.data(), H);
-    ReluBackward(cb.qt, cb.dqt);
-    cb.dtin.resize(static_cast<size_t>(rows) * A);
-    net.decode.Backward(rows, cb.lg.data(), cb.dqt.data(), cb.dtin.data());
-    for (int v = 0; v < V; ++v) {
-      float* dl = &dlg[static_cast<size_t>(v) * TL + cl.logit_offset];
-      const float* g = &cb.dtin[static_cast<size_t>(v) * nc * A];
-      for (int x = 0; x < nc * A; ++x) dl[x] += g[x];
-    }
   }
+}
+
+void FusedPpo::State::MimProjectionsBackward(int c, int V) {
+  const int N = n, H = h, TL = team_logits;
+  const ClassLayout& cl = layout.cls(c);
+  ClassBuffers& cb = buf[c];
+  const ClassNets& net = nets[c];
+  const int nc = cl.count, rows = V * nc, A = cl.num_logits;
+  const float* w_in = net.ra_in_w.w();
+  float* dw_in = net.ra_in_w.g();
+  float* db_in = net.ra_in_b.g();
+  Gemm(true, false, H, H, rows, 1.0f, cb.dq.data(), H, cb.qt.data(), H, 1.0f, dw_in, H);
+  Gemm(true, false, 2 * H, H, V * N, 1.0f, cb.dkv.data(), 2 * H, tokens.data(), H, 1.0f, dw_in + H * H, H);
+  Gemm(true, false, 2 * H, H, rows, 1.0f, cb.down.data(), 2 * H, cb.qt.data(), H, 1.0f, dw_in + H * H, H);
+  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in, H) += Eigen::Map<const RowArray>(cb.dq.data(), rows, H).colwise().sum();
+  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in + H, 2 * H) +=
+      Eigen::Map<const RowArray>(cb.dkv.data(), V * N, 2 * H).colwise().sum() +
+      Eigen::Map<const RowArray>(cb.down.data(), rows, 2 * H).colwise().sum();
+  cb.dqt.resize(static_cast<size_t>(rows) * H);
+  Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 0.0f, cb.dqt.data(), H);
+  Gemm(false, false, rows, H, 2 * H, 1.0f, cb.down.data(), 2 * H, w_in + H * H, H, 1.0f, cb.dqt.data(), H);
+  Gemm(false, false, V * N, H, 2 * H, 1.0f, cb.dkv.data(), 2 * H, w_in + H * H, H, 1.0f, dtokens.data(), H);
+  ReluBackward(cb.qt, cb.dqt);
+  cb.dtin.resize(static_cast<size_t>(rows) * A);
+  net.decode.Backward(rows, cb.lg.data(), cb.dqt.data(), cb.dtin.data());
+  for (int v = 0; v < V; ++v) {
+    float* dl = &dlg[static_cast<size_t>(v) * TL + cl.logit_offset];
+    const float* g = &cb.dtin[static_cast<size_t>(v) * nc * A];
+    for (int x = 0; x < nc * A; ++x) dl[x] += g[x];
+  }
+}
+
+void FusedPpo::State::MimTokensBackward(int V) {
+  const int N = n, H = h, TL = team_logits;
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];

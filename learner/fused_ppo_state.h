@@ -130,6 +130,9 @@ struct FusedPpo::State {
   void EncoderGruBackward(int V);
   void CommForward(int V);
   void CommBackward(int V);  // dyc -> dz
+  // Its stages: LayerNorm + residual (dyc -> dxr, dz), the attention (dmix -> dqkv).
+  void CommNormBackward(int V);
+  void CommAttentionBackward(int V);
   // Class c's reverse-model error: sum of (z_hat - z)^2 over its agents' computed steps;
   // d/dz_hat = g_scale * (z_hat - z) into dzh, minus that into dz unless the target is detached.
   double MimError(int c, int V, float g_scale);
@@ -138,6 +141,15 @@ struct FusedPpo::State {
   void LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp);
   void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
   void AttentionMimBackward(int V);
+  // Their stages: every agent's token (E_c), class c's projections (keys / values of the
+  // tokens, its query token's query, key and value), its attention from the query token, and
+  // the backward of each.
+  void MimTokensForward(int V);
+  void MimProjectionsForward(int c, int V);
+  void MimAttendForward(int c, int V);
+  void MimAttendBackward(int c, int V);
+  void MimProjectionsBackward(int c, int V);
+  void MimTokensBackward(int V);
 };
 
 }  // namespace mixture::learner
