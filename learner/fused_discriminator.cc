@@ -19,14 +19,73 @@ namespace {
 constexpr int kMaxThreads = 64;  // the most update_threads allows
 }  // namespace
 
+namespace {
+// The critic's values of team steps r0 .. r0 + R (R <= the chunk size of the buffers):
+// per class, inputs [o_j, onehot_j of the others in `others` order; o_i], the 3-layer MLP.
+struct CriticChunk {
+  const TeamLayout& layout;
+  const std::vector<std::vector<Dense>>& nets;
+  const std::vector<std::vector<int>>& others;
+  const float* obs;
+  const int64_t* actions;
+  const int64_t* messages;
+  std::vector<float> onehot, in, h1, h2, out;
+
+  void Run(int64_t r0, int R, float* values) {
+    const int N = layout.num_agents(), k = layout.comm_size(), TL = layout.team_logits();
+    onehot.assign(static_cast<size_t>(R) * TL, 0.0f);
+    for (int v = 0; v < R; ++v) {
+      const int64_t row = r0 + v;
+      for (int i = 0; i < N; ++i) {
+        float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
+        oh[k + actions[row * N + i]] = 1.0f;
+        if (k > 0) oh[messages[row * N + i]] = 1.0f;
+      }
+    }
+    for (int c = 0; c < layout.num_classes(); ++c) ClassValues(c, r0, R, values);
+  }
+
+  void ClassValues(int c, int64_t r0, int R, float* values) {
+    const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
+    const ClassLayout& cl = layout.cls(c);
+    const std::vector<Dense>& mlp = nets[c];
+    const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in, H = mlp[0].out;
+    in.resize(static_cast<size_t>(n_rows) * in_c);
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      for (int v = 0; v < R; ++v) {
+        const float* o = obs + (r0 + v) * F;
+        float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
+        for (int j : others[i]) {
+          const int O = layout.obs_size(j), A = layout.num_logits(j);
+          std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
+          std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+          dst += O + A;
+        }
+        std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+      }
+    }
+    h1.resize(static_cast<size_t>(n_rows) * H);
+    h2.resize(h1.size());
+    out.resize(n_rows);
+    mlp[0].Forward(n_rows, in.data(), h1.data());
+    Relu(h1);
+    mlp[1].Forward(n_rows, h1.data(), h2.data());
+    Relu(h2);
+    mlp[2].Forward(n_rows, h2.data(), out.data());
+    for (int v = 0; v < R; ++v) {
+      for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
+    }
+  }
+};
+}  // namespace
+
 void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
                        const int64_t* messages, float* values, const RunOnThreadsFn* threads) {
   torch::NoGradGuard no_grad;
   const TeamLayout& layout = critic.layout();
-  const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
-  const int TL = layout.team_logits();
   // One permutation per target agent for the whole call, as Critic::Forward draws them.
-  std::vector<std::vector<int>> others(N);
+  std::vector<std::vector<int>> others(layout.num_agents());
   std::vector<std::vector<Dense>> nets;
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
@@ -34,53 +93,12 @@ void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int
     nets.push_back(DenseLayers(critic.mlp(c)));
     MIXTURE_CHECK(nets.back().size() == 3 && nets.back().back().out == 1);
   }
-  const int H = nets[0][0].out;
   constexpr int64_t kChunk = 1024;  // team steps per pass (bounds the buffers)
   // Block b of kChunk rows goes to part b % parts.
   auto part_work = [&](int part, int parts) {
-    std::vector<float> onehot(static_cast<size_t>(kChunk) * TL), in, h1, h2, out;
+    CriticChunk chunk{layout, nets, others, obs, actions, messages, {}, {}, {}, {}, {}};
     for (int64_t r0 = static_cast<int64_t>(part) * kChunk; r0 < rows; r0 += static_cast<int64_t>(parts) * kChunk) {
-      const int R = static_cast<int>(std::min(kChunk, rows - r0));
-      std::fill(onehot.begin(), onehot.end(), 0.0f);
-      for (int v = 0; v < R; ++v) {
-        const int64_t row = r0 + v;
-        for (int i = 0; i < N; ++i) {
-          float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
-          oh[k + actions[row * N + i]] = 1.0f;
-          if (k > 0) oh[messages[row * N + i]] = 1.0f;
-        }
-      }
-      for (int c = 0; c < layout.num_classes(); ++c) {
-        const ClassLayout& cl = layout.cls(c);
-        const std::vector<Dense>& mlp = nets[c];
-        const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in;
-        in.resize(static_cast<size_t>(n_rows) * in_c);
-        for (int a = 0; a < nc; ++a) {
-          const int i = cl.first_agent + a;
-          for (int v = 0; v < R; ++v) {
-            const float* o = obs + (r0 + v) * F;
-            float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
-            for (int j : others[i]) {
-              const int O = layout.obs_size(j), A = layout.num_logits(j);
-              std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
-              std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-              dst += O + A;
-            }
-            std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
-          }
-        }
-        h1.resize(static_cast<size_t>(n_rows) * H);
-        h2.resize(h1.size());
-        out.resize(n_rows);
-        mlp[0].Forward(n_rows, in.data(), h1.data());
-        Relu(h1);
-        mlp[1].Forward(n_rows, h1.data(), h2.data());
-        Relu(h2);
-        mlp[2].Forward(n_rows, h2.data(), out.data());
-        for (int v = 0; v < R; ++v) {
-          for (int a = 0; a < nc; ++a) values[(r0 + v) * N + cl.first_agent + a] = out[static_cast<size_t>(v) * nc + a];
-        }
-      }
+      chunk.Run(r0, static_cast<int>(std::min(kChunk, rows - r0)), values);
     }
   };
   if (threads != nullptr) {
@@ -113,6 +131,8 @@ struct FusedDiscriminator::State {
   // Logits [count, N] of `steps` into pass.logits, activations kept in `pass`.
   // `order`: the mixed discriminator's permutation of the agents (empty for local ones).
   void Forward(const Steps& steps, const std::vector<int>& order, Pass& pass);
+  // Class c's part of Forward: its inputs, MLP and logits.
+  void ClassLogits(int c, const Steps& steps, const std::vector<int>& order, Pass& pass);
   std::vector<int> DrawOrder() { return mixed ? d.permuter().Draw() : std::vector<int>(); }
   // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated into the
   // gradient buffers of `layers` (nets or expert_nets).
@@ -158,13 +178,11 @@ FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
 FusedDiscriminator::~FusedDiscriminator() = default;
 
 void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>& order, Pass& pass) {
-  const int N = layout.num_agents(), F = layout.team_obs_size(), k = layout.comm_size();
-  const int TL = layout.team_logits();
+  const int N = layout.num_agents(), k = layout.comm_size(), TL = layout.team_logits();
   const int64_t count = st.count;
-  auto row_of = [&st](int64_t j) { return st.rows != nullptr ? st.rows[j] : j; };
   pass.onehot.assign(static_cast<size_t>(count) * TL, 0.0f);
   for (int64_t j = 0; j < count; ++j) {
-    const int64_t row = row_of(j);
+    const int64_t row = st.rows != nullptr ? st.rows[j] : j;
     for (int i = 0; i < N; ++i) {
       float* oh = &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)];
       oh[k + st.actions[row * N + i]] = 1.0f;
@@ -177,44 +195,46 @@ void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>&
   pass.h2.resize(C);
   pass.out.resize(C);
   pass.logits.resize(static_cast<size_t>(count) * N);
-  for (int c = 0; c < C; ++c) {
-    const ClassLayout& cl = layout.cls(c);
-    const std::vector<Dense>& mlp = nets[c];
-    const int nc = cl.count, in_c = mlp[0].in, W = mlp[0].out;
-    const int64_t rows = count * nc;
-    std::vector<float>& in = pass.in[c];
-    in.resize(static_cast<size_t>(rows) * in_c);
-    for (int64_t j = 0; j < count; ++j) {
-      const float* o = st.obs + row_of(j) * F;
-      for (int a = 0; a < nc; ++a) {
-        const int i = cl.first_agent + a;
-        float* dst = &in[(static_cast<size_t>(j) * nc + a) * in_c];
-        if (mixed) {
-          for (int x : order) {
-            std::memcpy(dst, o + layout.obs_offset(x), sizeof(float) * layout.obs_size(x));
-            dst += layout.obs_size(x);
-          }
-        } else {
-          std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * cl.obs_size);
-          dst += cl.obs_size;
+  for (int c = 0; c < C; ++c) ClassLogits(c, st, order, pass);
+}
+
+void FusedDiscriminator::State::ClassLogits(int c, const Steps& st, const std::vector<int>& order, Pass& pass) {
+  const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
+  const ClassLayout& cl = layout.cls(c);
+  const std::vector<Dense>& mlp = nets[c];
+  const int nc = cl.count, in_c = mlp[0].in, W = mlp[0].out;
+  const int64_t count = st.count, rows = count * nc;
+  // Inputs: every agent's observation in `order` (mixed) or the agent's own (local), then the
+  // agent's one-hot action (and message).
+  std::vector<float>& in = pass.in[c];
+  in.resize(static_cast<size_t>(rows) * in_c);
+  for (int64_t j = 0; j < count; ++j) {
+    const float* o = st.obs + (st.rows != nullptr ? st.rows[j] : j) * F;
+    for (int a = 0; a < nc; ++a) {
+      const int i = cl.first_agent + a;
+      float* dst = &in[(static_cast<size_t>(j) * nc + a) * in_c];
+      if (mixed) {
+        for (int x : order) {
+          std::memcpy(dst, o + layout.obs_offset(x), sizeof(float) * layout.obs_size(x));
+          dst += layout.obs_size(x);
         }
-        std::memcpy(dst, &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)],
-                    sizeof(float) * cl.num_logits);
+      } else {
+        std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * cl.obs_size);
+        dst += cl.obs_size;
       }
+      std::memcpy(dst, &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)], sizeof(float) * cl.num_logits);
     }
-    pass.h1[c].resize(static_cast<size_t>(rows) * W);
-    pass.h2[c].resize(pass.h1[c].size());
-    pass.out[c].resize(rows);
-    mlp[0].Forward(static_cast<int>(rows), in.data(), pass.h1[c].data());
-    Relu(pass.h1[c]);
-    mlp[1].Forward(static_cast<int>(rows), pass.h1[c].data(), pass.h2[c].data());
-    Relu(pass.h2[c]);
-    mlp[2].Forward(static_cast<int>(rows), pass.h2[c].data(), pass.out[c].data());
-    for (int64_t j = 0; j < count; ++j) {
-      for (int a = 0; a < nc; ++a) {
-        pass.logits[j * N + cl.first_agent + a] = pass.out[c][static_cast<size_t>(j) * nc + a];
-      }
-    }
+  }
+  pass.h1[c].resize(static_cast<size_t>(rows) * W);
+  pass.h2[c].resize(pass.h1[c].size());
+  pass.out[c].resize(rows);
+  mlp[0].Forward(static_cast<int>(rows), in.data(), pass.h1[c].data());
+  Relu(pass.h1[c]);
+  mlp[1].Forward(static_cast<int>(rows), pass.h1[c].data(), pass.h2[c].data());
+  Relu(pass.h2[c]);
+  mlp[2].Forward(static_cast<int>(rows), pass.h2[c].data(), pass.out[c].data());
+  for (int64_t j = 0; j < count; ++j) {
+    for (int a = 0; a < nc; ++a) pass.logits[j * N + cl.first_agent + a] = pass.out[c][static_cast<size_t>(j) * nc + a];
   }
 }
 
