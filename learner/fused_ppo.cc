@@ -193,8 +193,6 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
     cb.z.resize(cb.hprev.size());
     cb.n.resize(cb.hprev.size());
     cb.y.resize(cb.hprev.size());
-    const float* bih = net.b_ih.w();
-    const float* bhh = net.b_hh.w();
     for (int t = 0; t < L && nt[t] > 0; ++t) {
       const int q0 = off[t] * nc, cnt = nt[t] * nc;
       float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
@@ -206,21 +204,8 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
       } else {
         std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
       }
-      float* gh = &cb.gh[static_cast<size_t>(q0) * 3 * H];
-      Gemm(false, true, cnt, 3 * H, H, 1.0f, hp, H, net.w_hh.w(), H, 0.0f, gh, 3 * H);
-      // Gates of the whole step block at once (Eigen's vectorised exp / tanh).
-      Eigen::Map<RowArray> gi(&cb.gi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-      Eigen::Map<RowArray> ghm(gh, cnt, 3 * H);
-      gi.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(bih, 3 * H);
-      ghm.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(bhh, 3 * H);
-      const size_t e0 = static_cast<size_t>(q0) * H;
-      Eigen::Map<RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
-      Eigen::Map<RowArray> y(&cb.y[e0], cnt, H);
-      const Eigen::Map<const RowArray> hprev(hp, cnt, H);
-      r = 1.0f / (1.0f + (-(gi.leftCols(H) + ghm.leftCols(H))).exp());
-      u = 1.0f / (1.0f + (-(gi.middleCols(H, H) + ghm.middleCols(H, H))).exp());
-      nn = (gi.rightCols(H) + r * ghm.rightCols(H)).tanh();
-      y = (1.0f - u) * nn + u * hprev;
+      Gemm(false, true, cnt, 3 * H, H, 1.0f, hp, H, net.w_hh.w(), H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
+      GruGatesForward(cb, net, q0, cnt);
     }
     for (int v = 0; v < V; ++v) {
       std::memcpy(&z[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.y[static_cast<size_t>(v) * nc * H],
@@ -569,27 +554,7 @@ void FusedPpo::State::EncoderGruBackward(int V) {
     int carried = 0;  // rows of `carry` holding the gradient from step t + 1
     for (int t = last; t >= 0; --t) {
       const int q0 = off[t] * nc, cnt = nt[t] * nc;
-      {
-        // The step block's gate gradients at once (rows q0 .. q0 + cnt).
-        const size_t e0 = static_cast<size_t>(q0) * H;
-        cb.dh.resize(static_cast<size_t>(cnt) * H);
-        cb.dan.resize(cb.dh.size());
-        Eigen::Map<RowArray> dh(cb.dh.data(), cnt, H), dan(cb.dan.data(), cnt, H);
-        dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
-        if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
-        const Eigen::Map<const RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
-        const Eigen::Map<const RowArray> hq(&cb.hprev[e0], cnt, H);
-        const Eigen::Map<const RowArray> gh(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-        Eigen::Map<RowArray> dgi(&cb.dgi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-        Eigen::Map<RowArray> dgh(&cb.dgh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-        dan = dh * (1.0f - u) * (1.0f - nn * nn);
-        dgi.middleCols(H, H) = dh * (hq - nn) * u * (1.0f - u);
-        dgi.leftCols(H) = dan * gh.rightCols(H) * r * (1.0f - r);
-        dgi.rightCols(H) = dan;
-        dgh.leftCols(2 * H) = dgi.leftCols(2 * H);
-        dgh.rightCols(H) = dan * r;
-        Eigen::Map<RowArray>(cb.next.data(), cnt, H) = dh * u;
-      }
+      GruGatesBackward(cb, q0, cnt, carried);
       if (t > 0) {
         Gemm(false, false, cnt, H, 3 * H, 1.0f, &cb.dgh[static_cast<size_t>(q0) * 3 * H], 3 * H, net.w_hh.w(), H,
              1.0f, cb.next.data(), H);
@@ -608,6 +573,48 @@ void FusedPpo::State::EncoderGruBackward(int V) {
     ReluBackward(cb.enc, cb.denc);
     net.encoder.Backward(rows, cb.xin.data(), cb.denc.data(), nullptr);
   }
+}
+
+// The gates of one step block (rows q0 .. q0 + cnt: gi, gh hold the input and hidden
+// products) at once, with Eigen's vectorised exp / tanh: r, z, n and the new state y.
+void FusedPpo::State::GruGatesForward(ClassBuffers& cb, const ClassNets& net, int q0, int cnt) {
+  const int H = h;
+  Eigen::Map<RowArray> gi(&cb.gi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+  Eigen::Map<RowArray> ghm(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+  gi.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_ih.w(), 3 * H);
+  ghm.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_hh.w(), 3 * H);
+  const size_t e0 = static_cast<size_t>(q0) * H;
+  Eigen::Map<RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
+  Eigen::Map<RowArray> y(&cb.y[e0], cnt, H);
+  const Eigen::Map<const RowArray> hprev(&cb.hprev[e0], cnt, H);
+  r = 1.0f / (1.0f + (-(gi.leftCols(H) + ghm.leftCols(H))).exp());
+  u = 1.0f / (1.0f + (-(gi.middleCols(H, H) + ghm.middleCols(H, H))).exp());
+  nn = (gi.rightCols(H) + r * ghm.rightCols(H)).tanh();
+  y = (1.0f - u) * nn + u * hprev;
+}
+
+// The gate gradients of one step block: dh = dy (+ the carry from step t + 1 in its first
+// `carried` rows) -> dgi, dgh, and next = dh * z (the carry's part that skips the products).
+void FusedPpo::State::GruGatesBackward(ClassBuffers& cb, int q0, int cnt, int carried) {
+  const int H = h;
+  const size_t e0 = static_cast<size_t>(q0) * H;
+  cb.dh.resize(static_cast<size_t>(cnt) * H);
+  cb.dan.resize(cb.dh.size());
+  Eigen::Map<RowArray> dh(cb.dh.data(), cnt, H), dan(cb.dan.data(), cnt, H);
+  dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
+  if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
+  const Eigen::Map<const RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
+  const Eigen::Map<const RowArray> hq(&cb.hprev[e0], cnt, H);
+  const Eigen::Map<const RowArray> gh(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+  Eigen::Map<RowArray> dgi(&cb.dgi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+  Eigen::Map<RowArray> dgh(&cb.dgh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
+  dan = dh * (1.0f - u) * (1.0f - nn * nn);
+  dgi.middleCols(H, H) = dh * (hq - nn) * u * (1.0f - u);
+  dgi.leftCols(H) = dan * gh.rightCols(H) * r * (1.0f - r);
+  dgi.rightCols(H) = dan;
+  dgh.leftCols(2 * H) = dgi.leftCols(2 * H);
+  dgh.rightCols(H) = dan * r;
+  Eigen::Map<RowArray>(cb.next.data(), cnt, H) = dh * u;
 }
 
 }  // namespace mixture::learner

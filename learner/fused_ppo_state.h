@@ -128,6 +128,8 @@ struct FusedPpo::State {
   void MlpMimBackward(int V);
   void HeadsBackward(int V);
   void EncoderGruBackward(int V);
+  void GruGatesForward(fused_ppo_detail::ClassBuffers& cb, const ClassNets& net, int q0, int cnt);
+  void GruGatesBackward(fused_ppo_detail::ClassBuffers& cb, int q0, int cnt, int carried);
   void CommForward(int V);
   void CommBackward(int V);  // dyc -> dz
   // Its stages: LayerNorm + residual (dyc -> dxr, dz), the attention (dmix -> dqkv).

@@ -29,10 +29,37 @@ bool FusedPpo::Supports(const TrainerConfig& config) {
 }
 
 namespace {
+// Class c's modules: encoder, GRU, head, critic MLP and the reverse model's per-class parts.
+FusedPpo::State::ClassNets TrackClass(FusedPpo::State& s, int c) {
+  FusedPpo::State::ClassNets net;
+  TeamPolicy& policy = s.policy;
+  net.encoder = s.TrackLinear(policy.encoder(c));
+  auto gru = policy.gru(c)->named_parameters();
+  net.w_ih = s.Track(gru["weight_ih_l0"]);
+  net.w_hh = s.Track(gru["weight_hh_l0"]);
+  net.b_ih = s.Track(gru["bias_ih_l0"]);
+  net.b_hh = s.Track(gru["bias_hh_l0"]);
+  net.head = s.TrackLinear(policy.head(c));
+  net.critic = s.TrackMlp(s.critic.mlp(c));
+  MIXTURE_CHECK(net.critic.size() == 3 && net.critic.back().out == 1);
+  if (s.mim) {
+    net.mim = s.TrackMlp(policy.mlp_reverse_model()->mlp(c));
+    MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
+  }
+  if (s.attention_mim) {
+    AttentionReverseModel& rm = *policy.attention_reverse_model();
+    net.embed = s.TrackLinear(rm.embed(c));
+    net.decode = s.TrackLinear(rm.decode(c));
+    net.ra_in_w = s.Track(rm.attention(c)->in_proj_weight);
+    net.ra_in_b = s.Track(rm.attention(c)->in_proj_bias);
+    net.ra_out = s.TrackLinear(rm.attention(c)->out_proj);
+  }
+  return net;
+}
+
 // Tracks every parameter of the policy and the critic in `s` (with its own gradient buffers).
 void InitState(FusedPpo::State& s, const TrainerConfig& config) {
   TeamPolicy& policy = s.policy;
-  Critic& critic = s.critic;
   const TeamLayout& layout = s.layout;
   s.fully_connected = config.model.comm == CommKind::kFullyConnected;
   s.attention_comm = config.model.comm == CommKind::kAttention;
@@ -60,37 +87,13 @@ void InitState(FusedPpo::State& s, const TrainerConfig& config) {
     s.ln_eps = policy.comm_norm()->options.eps();
   }
   if (s.attention_mim) s.projection = s.TrackLinear(policy.attention_reverse_model()->projection());
-  for (int c = 0; c < layout.num_classes(); ++c) {
-    FusedPpo::State::ClassNets net;
-    net.encoder = s.TrackLinear(policy.encoder(c));
-    auto gru = policy.gru(c)->named_parameters();
-    net.w_ih = s.Track(gru["weight_ih_l0"]);
-    net.w_hh = s.Track(gru["weight_hh_l0"]);
-    net.b_ih = s.Track(gru["bias_ih_l0"]);
-    net.b_hh = s.Track(gru["bias_hh_l0"]);
-    net.head = s.TrackLinear(policy.head(c));
-    net.critic = s.TrackMlp(critic.mlp(c));
-    MIXTURE_CHECK(net.critic.size() == 3 && net.critic.back().out == 1);
-    if (s.mim) {
-      net.mim = s.TrackMlp(policy.mlp_reverse_model()->mlp(c));
-      MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
-    }
-    if (s.attention_mim) {
-      AttentionReverseModel& rm = *policy.attention_reverse_model();
-      net.embed = s.TrackLinear(rm.embed(c));
-      net.decode = s.TrackLinear(rm.decode(c));
-      net.ra_in_w = s.Track(rm.attention(c)->in_proj_weight);
-      net.ra_in_b = s.Track(rm.attention(c)->in_proj_bias);
-      net.ra_out = s.TrackLinear(rm.attention(c)->out_proj);
-    }
-    s.nets.push_back(std::move(net));
-  }
+  for (int c = 0; c < layout.num_classes(); ++c) s.nets.push_back(TrackClass(s, c));
   // Every parameter of the policy and the critic must be covered (so none keeps a stale
   // gradient that the clip or Adam would see).
   int64_t covered = 0, total = 0;
   for (const Param& p : s.params) covered += p.value.numel();
   for (const auto& p : policy.parameters()) total += p.numel();
-  for (const auto& p : critic.parameters()) total += p.numel();
+  for (const auto& p : s.critic.parameters()) total += p.numel();
   MIXTURE_CHECK(covered == total);
   s.buf.resize(layout.num_classes());
 }
