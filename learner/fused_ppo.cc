@@ -249,11 +249,43 @@ void FusedPpo::State::HeadsForward(int V, const Shared& sh) {
 }
 
 void FusedPpo::State::PolicyLossForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses) {
+  const int N = n;
+  LogProbs(b, V);
+  dlg.assign(lg.size(), 0.0f);
+  dz.assign(z.size(), 0.0f);
+  if (bc_mode) {
+    // d(-w * sum_i mean_v lp) / d logits = -w / V * (onehot - softmax), per part.
+    const float g_lp = static_cast<float>(-bc_weight * inv_v);
+    for (int v = 0; v < V; ++v) {
+      const int64_t row = src[v];
+      for (int i = 0; i < N; ++i) {
+        losses->policy -= lp[static_cast<size_t>(v) * N + i] * inv_v;
+        LogProbGrad(b, v, i, row, g_lp);
+      }
+    }
+    return;
+  }
+  // PPO clipped surrogate on the normalised advantages.
+  const float lo = static_cast<float>(1.0 - clip), hi = static_cast<float>(1.0 + clip);
+  for (int i = 0; i < N; ++i) {
+    const double mean = sh.adv_mean[i], scale = sh.adv_scale[i];
+    for (int v = 0; v < V; ++v) {
+      const int64_t row = src[v];
+      const float adv = static_cast<float>((b.advantages[row * N + i] - mean) * scale);
+      const float ratio = std::exp(lp[static_cast<size_t>(v) * N + i] - b.old_log_probs[row * N + i]);
+      const float clipped = std::min(std::max(ratio, lo), hi);
+      const float s1 = ratio * adv, s2 = clipped * adv;
+      losses->policy -= std::min(s1, s2) * inv_v;
+      const float in_range = (ratio >= lo && ratio <= hi) ? 1.0f : 0.0f;
+      const float g_ratio = s1 < s2 ? adv : (s1 > s2 ? adv * in_range : 0.5f * adv * (1.0f + in_range));
+      LogProbGrad(b, v, i, row, static_cast<float>(-inv_v) * g_ratio * ratio);
+    }
+  }
+}
+
+void FusedPpo::State::LogProbs(const FusedBatch& b, int V) {
   const int N = n, TL = team_logits;
   lp.assign(static_cast<size_t>(V) * N, 0.0f);
-  // Log-probabilities (message part + action part), PPO clipped surrogate.
-  dlg.assign(lg.size(), 0.0f);
-  const float lo = static_cast<float>(1.0 - clip), hi = static_cast<float>(1.0 + clip);
   std::vector<float>& prob = buf[0].prob;  // scratch, team layout [V, TL]
   prob.resize(lg.size());
   auto log_softmax_pick = [](const float* l, float* p, int size, int pick) {
@@ -275,33 +307,6 @@ void FusedPpo::State::PolicyLossForward(const FusedBatch& b, int V, const Shared
       float value = log_softmax_pick(l + k, p + k, cl.num_actions, static_cast<int>(b.actions[row * N + i]));
       if (k > 0) value += log_softmax_pick(l, p, k, static_cast<int>(b.messages[row * N + i]));
       lp[static_cast<size_t>(v) * N + i] = value;
-    }
-  }
-  dz.assign(z.size(), 0.0f);
-  if (bc_mode) {
-    // d(-w * sum_i mean_v lp) / d logits = -w / V * (onehot - softmax), per part.
-    const float g_lp = static_cast<float>(-bc_weight * inv_v);
-    for (int v = 0; v < V; ++v) {
-      const int64_t row = src[v];
-      for (int i = 0; i < N; ++i) {
-        losses->policy -= lp[static_cast<size_t>(v) * N + i] * inv_v;
-        LogProbGrad(b, v, i, row, g_lp);
-      }
-    }
-    return;
-  }
-  for (int i = 0; i < N; ++i) {
-    const double mean = sh.adv_mean[i], scale = sh.adv_scale[i];
-    for (int v = 0; v < V; ++v) {
-      const int64_t row = src[v];
-      const float adv = static_cast<float>((b.advantages[row * N + i] - mean) * scale);
-      const float ratio = std::exp(lp[static_cast<size_t>(v) * N + i] - b.old_log_probs[row * N + i]);
-      const float clipped = std::min(std::max(ratio, lo), hi);
-      const float s1 = ratio * adv, s2 = clipped * adv;
-      losses->policy -= std::min(s1, s2) * inv_v;
-      const float in_range = (ratio >= lo && ratio <= hi) ? 1.0f : 0.0f;
-      const float g_ratio = s1 < s2 ? adv : (s1 > s2 ? adv * in_range : 0.5f * adv * (1.0f + in_range));
-      LogProbGrad(b, v, i, row, static_cast<float>(-inv_v) * g_ratio * ratio);
     }
   }
 }
@@ -347,7 +352,7 @@ void FusedPpo::State::MlpMimForward(int V, const Shared& sh, double inv_v, Fused
 }
 
 void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses) {
-  const int N = n, F = f, H = h, TL = team_logits;
+  const int N = n, H = h, TL = team_logits;
   // Critic: V_i = MLP([o_j, onehot_j] of the others, permuted; o_i). Its gradient stays in
   // the critic.
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
@@ -363,23 +368,8 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].critic;
-    const int nc = cl.count, rows = V * nc, in_c = mlp[0].in;
-    cb.ci.resize(static_cast<size_t>(rows) * in_c);
-    for (int a = 0; a < nc; ++a) {
-      const int i = cl.first_agent + a;
-      const std::vector<int>& others = sh.critic[c][a];
-      for (int v = 0; v < V; ++v) {
-        const float* obs = b.obs + static_cast<int64_t>(src[v]) * F;
-        float* dst = &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c];
-        for (int j : others) {
-          const int O = layout.obs_size(j), A = layout.num_logits(j);
-          std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
-          std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-          dst += O + A;
-        }
-        std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
-      }
-    }
+    const int nc = cl.count, rows = V * nc;
+    CriticInputs(b, V, sh, c);
     cb.c1.resize(static_cast<size_t>(rows) * H);
     cb.c2.resize(cb.c1.size());
     cb.val.resize(rows);
@@ -397,6 +387,29 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
         losses->value += static_cast<double>(d) * d * inv_v;
         cb.dval[q] = g_scale * d;
       }
+    }
+  }
+}
+
+void FusedPpo::State::CriticInputs(const FusedBatch& b, int V, const Shared& sh, int c) {
+  const int F = f, TL = team_logits;
+  const ClassLayout& cl = layout.cls(c);
+  ClassBuffers& cb = buf[c];
+  const int nc = cl.count, in_c = nets[c].critic[0].in;
+  cb.ci.resize(static_cast<size_t>(V) * nc * in_c);
+  for (int a = 0; a < nc; ++a) {
+    const int i = cl.first_agent + a;
+    const std::vector<int>& others = sh.critic[c][a];
+    for (int v = 0; v < V; ++v) {
+      const float* obs = b.obs + static_cast<int64_t>(src[v]) * F;
+      float* dst = &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c];
+      for (int j : others) {
+        const int O = layout.obs_size(j), A = layout.num_logits(j);
+        std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
+        std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
+        dst += O + A;
+      }
+      std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
     }
   }
 }

@@ -121,8 +121,12 @@ struct FusedPpo::State {
   void EncoderGruForward(const FusedBatch& b, int V);
   void HeadsForward(int V, const Shared& sh);
   void PolicyLossForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses);
+  // Each computed step's log-probability of its action (+ message) into lp, softmaxes into prob.
+  void LogProbs(const FusedBatch& b, int V);
   void MlpMimForward(int V, const Shared& sh, double inv_v, FusedLosses* losses);
   void CriticForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses);
+  // Class c's critic inputs [o_j, onehot_j of the others, permuted; o_i] into its ci buffer.
+  void CriticInputs(const FusedBatch& b, int V, const Shared& sh, int c);
   void Backward(int V);
   void CriticBackward(int V);
   void MlpMimBackward(int V);
