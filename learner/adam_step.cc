@@ -22,12 +22,6 @@
 namespace mixture::learner {
 namespace {
 
-// Whether the parameter whose elements start at `start` (of `total`) is in share `part` of
-// `parts` (contiguous runs of about total / parts elements).
-bool InShare(int64_t start, int64_t total, int part, int parts) {
-  return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
-}
-
 // One pass over a parameter: both moments and the weight (vectorised; no aliasing). Built
 // for AVX2 + FMA as well as the baseline, picked at load time by the CPU (the divide and the
 // square root bound the loop: 8 lanes instead of 4). inv_root_bc2 = 1 / sqrt(bias

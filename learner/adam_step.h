@@ -8,6 +8,8 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <vector>
 
 namespace mixture::learner {
@@ -28,6 +30,13 @@ void AdamStep(torch::optim::Adam& opt, int part = 0, int parts = 1, float grad_s
 // The squared 2-norm of the defined gradients of `params` in share `part` of `parts`
 // (contiguous runs of about numel / parts elements), for a clip split over threads.
 double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int parts);
+
+// Whether the parameter whose elements start at `start` (of `total`) is in share `part` of
+// `parts`: contiguous runs of about total / parts elements, the split every parameter-wise
+// step over threads uses (AdamStep, GradNormSquared, FusedPpo::SumGradients).
+inline bool InShare(int64_t start, int64_t total, int part, int parts) {
+  return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
+}
 
 // Creates the optimiser state of every parameter with a gradient that has none yet.
 void AdamEnsureState(torch::optim::Adam& opt);

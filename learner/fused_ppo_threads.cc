@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "common/logging.h"
+#include "learner/adam_step.h"
 #include "learner/critic.h"
 #include "learner/fused_ppo_state.h"
 #include "learner/helper_thread.h"
@@ -242,14 +243,6 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
   return losses;
 }
-
-namespace {
-// Whether the parameter whose elements start at `start` (of `total`) is in share `part` of
-// `parts` (contiguous runs of about total / parts elements; the rule of learner/adam_step.h).
-bool InShare(int64_t start, int64_t total, int part, int parts) {
-  return parts == 1 || std::min<int64_t>(parts - 1, start * parts / total) == part;
-}
-}  // namespace
 
 int64_t FusedPpo::tracked_elements() const {
   int64_t total = 0;
