@@ -117,6 +117,8 @@ struct FusedPpo::Workers {
   bool pending = false;  // the helpers' buffers hold gradient not yet added to worker 0's
 
   FusedLosses Run(const FusedBatch& b, bool bc, double weight, float* final_hidden);
+  // The parts' summed losses; with final_hidden, each BC segment's end state to its slot.
+  FusedLosses Gather(float* final_hidden) const;
   // After states[0]->Prepare(b): the segments to parts, longest first, each to the part with
   // the fewest steps so far, and each part's sub-batch (rows, lengths, start states).
   void Split(const FusedBatch& b, bool bc);
@@ -188,9 +190,12 @@ void FusedPpo::Workers::Split(const FusedBatch& b, bool bc) {
   }
 }
 
+// Steps: the minibatch-wide statistics and draws on the caller; the segments to parts; every
+// part's forward + backward on its thread into its own buffers (summed later by SumGradients);
+// the parts' losses and BC end states gathered.
 FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, float* final_hidden) {
   State& lead = *states[0];
-  const int W = static_cast<int>(states.size()), N = lead.n, H = lead.h;
+  const int W = static_cast<int>(states.size());
   lead.bc_mode = bc;
   lead.bc_weight = weight;
   // The whole minibatch's steps, advantage statistics and draws, as one pass would take them.
@@ -222,25 +227,28 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
   for (auto& helper : helpers) helper->Wait();
   pending = true;
   for (Param& p : lead.params) p.value.mutable_grad() = p.grad;
-  if (bc) {
-    for (const Part& part : parts) {
-      for (size_t j = 0; j < part.segments.size(); ++j) {
-        std::memcpy(final_hidden + static_cast<size_t>(part.segments[j]) * N * H, &part.final_hidden[j * N * H],
-                    sizeof(float) * N * H);
-      }
-    }
-  }
   lead.bc_mode = false;
+  FusedLosses losses = Gather(bc ? final_hidden : nullptr);
+  // The caller's share of the time; waiting for the others counts as backward.
+  losses.forward_seconds = parts[0].losses.forward_seconds;
+  losses.backward_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
+  return losses;
+}
+
+FusedLosses FusedPpo::Workers::Gather(float* final_hidden) const {
+  const int N = states[0]->n, H = states[0]->h;
   FusedLosses losses;
   for (const Part& part : parts) {
     losses.policy += part.losses.policy;
     losses.value += part.losses.value;
     losses.mim += part.losses.mim;
+    if (final_hidden == nullptr) continue;
+    for (size_t j = 0; j < part.segments.size(); ++j) {
+      std::memcpy(final_hidden + static_cast<size_t>(part.segments[j]) * N * H, &part.final_hidden[j * N * H],
+                  sizeof(float) * N * H);
+    }
   }
-  // The caller's share of the time; waiting for the others and the sum count as backward.
-  losses.forward_seconds = parts[0].losses.forward_seconds;
-  losses.backward_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() - losses.forward_seconds;
   return losses;
 }
 
