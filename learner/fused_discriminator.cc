@@ -32,16 +32,9 @@ struct CriticChunk {
   std::vector<float> onehot, in, h1, h2, out;
 
   void Run(int64_t r0, int R, float* values) {
-    const int N = layout.num_agents(), k = layout.comm_size(), TL = layout.team_logits();
+    const int TL = layout.team_logits();
     onehot.assign(static_cast<size_t>(R) * TL, 0.0f);
-    for (int v = 0; v < R; ++v) {
-      const int64_t row = r0 + v;
-      for (int i = 0; i < N; ++i) {
-        float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
-        oh[k + actions[row * N + i]] = 1.0f;
-        if (k > 0) oh[messages[row * N + i]] = 1.0f;
-      }
-    }
+    for (int v = 0; v < R; ++v) OneHotRow(layout, actions, messages, r0 + v, &onehot[static_cast<size_t>(v) * TL]);
     for (int c = 0; c < layout.num_classes(); ++c) ClassValues(c, r0, R, values);
   }
 
@@ -54,15 +47,8 @@ struct CriticChunk {
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
       for (int v = 0; v < R; ++v) {
-        const float* o = obs + (r0 + v) * F;
-        float* dst = &in[(static_cast<size_t>(v) * nc + a) * in_c];
-        for (int j : others[i]) {
-          const int O = layout.obs_size(j), A = layout.num_logits(j);
-          std::memcpy(dst, o + layout.obs_offset(j), sizeof(float) * O);
-          std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-          dst += O + A;
-        }
-        std::memcpy(dst, o + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+        CriticInputRow(layout, others[i], i, obs + (r0 + v) * F, &onehot[static_cast<size_t>(v) * TL],
+                       &in[(static_cast<size_t>(v) * nc + a) * in_c]);
       }
     }
     h1.resize(static_cast<size_t>(n_rows) * H);
@@ -178,16 +164,11 @@ FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
 FusedDiscriminator::~FusedDiscriminator() = default;
 
 void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>& order, Pass& pass) {
-  const int N = layout.num_agents(), k = layout.comm_size(), TL = layout.team_logits();
+  const int N = layout.num_agents(), TL = layout.team_logits();
   const int64_t count = st.count;
   pass.onehot.assign(static_cast<size_t>(count) * TL, 0.0f);
   for (int64_t j = 0; j < count; ++j) {
-    const int64_t row = st.rows != nullptr ? st.rows[j] : j;
-    for (int i = 0; i < N; ++i) {
-      float* oh = &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)];
-      oh[k + st.actions[row * N + i]] = 1.0f;
-      if (k > 0) oh[st.messages[row * N + i]] = 1.0f;
-    }
+    OneHotRow(layout, st.actions, st.messages, st.rows != nullptr ? st.rows[j] : j, &pass.onehot[static_cast<size_t>(j) * TL]);
   }
   const int C = layout.num_classes();
   pass.in.resize(C);

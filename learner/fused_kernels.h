@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "learner/layers.h"
+#include "learner/team_layout.h"
 
 namespace mixture::learner::fused_kernels {
 
@@ -190,6 +191,31 @@ inline void CommForwardPass(int V, int N, int H, const float* z, const float* in
       yr[x] = xr[x] * gamma[x] + beta[x];
     }
   }
+}
+
+// Team step `row`'s one-hot actions (and messages, with comm) into oh [TL] (team logit
+// layout; oh must be zero): the critic's and the discriminator's action inputs.
+inline void OneHotRow(const TeamLayout& layout, const int64_t* actions, const int64_t* messages, int64_t row,
+                      float* oh) {
+  const int N = layout.num_agents(), k = layout.comm_size();
+  for (int i = 0; i < N; ++i) {
+    float* o = oh + layout.logit_offset(i);
+    o[k + actions[row * N + i]] = 1.0f;
+    if (k > 0) o[messages[row * N + i]] = 1.0f;
+  }
+}
+
+// Agent i's critic input [o_j, onehot_j of `others` in order; o_i] of one team step (obs
+// [F], onehot [TL]) into dst.
+inline void CriticInputRow(const TeamLayout& layout, const std::vector<int>& others, int i, const float* obs,
+                           const float* onehot, float* dst) {
+  for (int j : others) {
+    const int O = layout.obs_size(j), A = layout.num_logits(j);
+    std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
+    std::memcpy(dst + O, onehot + layout.logit_offset(j), sizeof(float) * A);
+    dst += O + A;
+  }
+  std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
 }
 
 }  // namespace mixture::learner::fused_kernels

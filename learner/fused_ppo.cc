@@ -356,14 +356,7 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
   // Critic: V_i = MLP([o_j, onehot_j] of the others, permuted; o_i). Its gradient stays in
   // the critic.
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
-  for (int v = 0; v < V; ++v) {
-    const int64_t row = src[v];
-    for (int i = 0; i < N; ++i) {
-      float* oh = &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(i)];
-      oh[k + b.actions[row * N + i]] = 1.0f;
-      if (k > 0) oh[b.messages[row * N + i]] = 1.0f;
-    }
-  }
+  for (int v = 0; v < V; ++v) OneHotRow(layout, b.actions, b.messages, src[v], &onehot[static_cast<size_t>(v) * TL]);
   for (int c = 0; c < layout.num_classes(); ++c) {
     const ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
@@ -401,15 +394,8 @@ void FusedPpo::State::CriticInputs(const FusedBatch& b, int V, const Shared& sh,
     const int i = cl.first_agent + a;
     const std::vector<int>& others = sh.critic[c][a];
     for (int v = 0; v < V; ++v) {
-      const float* obs = b.obs + static_cast<int64_t>(src[v]) * F;
-      float* dst = &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c];
-      for (int j : others) {
-        const int O = layout.obs_size(j), A = layout.num_logits(j);
-        std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
-        std::memcpy(dst + O, &onehot[static_cast<size_t>(v) * TL + layout.logit_offset(j)], sizeof(float) * A);
-        dst += O + A;
-      }
-      std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+      CriticInputRow(layout, others, i, b.obs + static_cast<int64_t>(src[v]) * F, &onehot[static_cast<size_t>(v) * TL],
+                     &cb.ci[(static_cast<size_t>(v) * nc + a) * in_c]);
     }
   }
 }
