@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "learner/layers.h"
+#include "learner/small_gemm.h"
 #include "learner/team_layout.h"
 
 namespace mixture::learner::fused_kernels {
@@ -34,10 +35,15 @@ inline SgemmFn FindSgemm() {
 }
 
 // Row-major C[m, n] = alpha * op(A) op(B) + beta * C with op(A) [m, k], op(B) [k, n]; `ta` /
-// `tb`: A is stored [k, m] / B is stored [n, k]. beta 0 ignores C's contents.
+// `tb`: A is stored [k, m] / B is stored [n, k]. beta 0 ignores C's contents. Small products
+// go to SmallGemm (learner/small_gemm.h) where the CPU has AVX2 + FMA, the rest to the BLAS.
 inline void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
   if (m == 0 || n == 0) return;
+  if (k > 0 && static_cast<int64_t>(m) * n * k <= kSmallGemmMaxWork && SmallGemmEnabled()) {
+    SmallGemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+    return;
+  }
   if (k > 0) {
     if (SgemmFn fn = FindSgemm()) {
       // Row-major C = op(A) op(B) is column-major C^T = op(B)^T op(A)^T.

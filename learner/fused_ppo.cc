@@ -193,6 +193,9 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
     cb.z.resize(cb.hprev.size());
     cb.n.resize(cb.hprev.size());
     cb.y.resize(cb.hprev.size());
+    // The recurrent weight transposed once: every step's product then reads it in place.
+    cb.w_hh_t.resize(static_cast<size_t>(3) * H * H);
+    Transpose(3 * H, H, net.w_hh.w(), H, cb.w_hh_t.data(), 3 * H);
     for (int t = 0; t < L && nt[t] > 0; ++t) {
       const int q0 = off[t] * nc, cnt = nt[t] * nc;
       float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
@@ -204,7 +207,7 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
       } else {
         std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
       }
-      Gemm(false, true, cnt, 3 * H, H, 1.0f, hp, H, net.w_hh.w(), H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
+      Gemm(false, false, cnt, 3 * H, H, 1.0f, hp, H, cb.w_hh_t.data(), 3 * H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
       GruGatesForward(cb, net, q0, cnt);
     }
     for (int v = 0; v < V; ++v) {

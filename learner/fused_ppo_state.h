@@ -19,6 +19,7 @@ namespace fused_ppo_detail {
 // Per-class working buffers, resized per minibatch (they keep their capacity).
 struct ClassBuffers {
   std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
+  std::vector<float> w_hh_t;                               // W_hh^T [H, 3H] for the steps
   std::vector<float> hi, lg, prob, dlg, dhi;               // head
   std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
   std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic

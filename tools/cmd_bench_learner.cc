@@ -12,9 +12,11 @@
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
 #include "envs/kmeans.h"
+#include "learner/fused_kernels.h"
 #include "learner/fused_ppo.h"
 #include "learner/learner.h"
 #include "learner/rollout_worker.h"
+#include "learner/small_gemm.h"
 #include "learner/threads.h"
 #include "learner/trainer_config.h"
 #include "tools/commands.h"
@@ -151,6 +153,79 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   return Status::Ok();
 }
 
+struct GemmBenchFlags {
+  int hidden = 64, rows = 128;
+  double seconds = 0.2;
+  bool json = false;
+};
+
+// Nanoseconds per call of `fn`, best of 3 rounds of about `seconds` / 3 each.
+template <typename Fn>
+double NanosPerCall(double seconds, Fn&& fn) {
+  double best = 1e30;
+  for (int round = 0; round < 3; ++round) {
+    int64_t calls = 0;
+    const auto t = Clock::now();
+    do {
+      for (int i = 0; i < 16; ++i) fn();
+      calls += 16;
+    } while (Since(t) < seconds / 3);
+    best = std::min(best, Since(t) * 1e9 / calls);
+  }
+  return best;
+}
+
+// The fused passes' product shapes at hidden size h and `rows` rows: the BLAS LibTorch loads
+// against SmallGemm, one thread each.
+Status RunGemmBench(const GemmBenchFlags& f) {
+  if (f.hidden <= 0 || f.rows <= 0) return InvalidArgumentError("--hidden and --rows must be > 0");
+  if (f.seconds <= 0) return InvalidArgumentError("--seconds must be > 0");
+  const learner::fused_kernels::SgemmFn sgemm = learner::fused_kernels::FindSgemm();
+  if (sgemm == nullptr) return FailedPreconditionError("bench gemm: no sgemm_ in the loaded BLAS");
+  if (!learner::SmallGemmEnabled()) return FailedPreconditionError("bench gemm: SmallGemm is off (no AVX2 + FMA, or MIXTURE_SMALL_GEMM=0)");
+  learner::SetComputeThreads(1, 1);  // both single-threaded, as in the update threads
+  const int h = f.hidden, r = f.rows;
+  struct Shape {
+    const char* name;
+    bool ta, tb;
+    int m, n, k;
+  };
+  const Shape shapes[] = {
+      {"encoder x W^T", false, true, r, h, 24},       {"gates x W^T", false, true, r, 3 * h, h},
+      {"GRU step h W^T", false, true, 8, 3 * h, h},    {"GRU step h W^T", false, true, 4, 3 * h, h},
+      {"GRU step dg W", false, false, 8, h, 3 * h},    {"dW = dy^T x", true, false, 3 * h, h, r},
+      {"dx = dy W", false, false, r, h, 3 * h},        {"head x W^T", false, true, r, 10, h},
+  };
+  JsonObject out;
+  out.Add("hidden", h).Add("rows", r);
+  std::vector<float> a, b, c;
+  for (const Shape& s : shapes) {
+    a.assign(static_cast<size_t>(s.m) * s.k, 0.5f);
+    b.assign(static_cast<size_t>(s.n) * s.k, 0.25f);
+    c.assign(static_cast<size_t>(s.m) * s.n, 0.0f);
+    const int lda = s.ta ? s.m : s.k, ldb = s.tb ? s.k : s.n, ldc = s.n;
+    const char ca = s.ta ? 'T' : 'N', cb = s.tb ? 'T' : 'N';
+    const float one = 1.0f, beta = 1.0f;
+    const double blas = NanosPerCall(f.seconds, [&] {
+      sgemm(&cb, &ca, &s.n, &s.m, &s.k, &one, b.data(), &ldb, a.data(), &lda, &beta, c.data(), &ldc);
+    });
+    const double small = NanosPerCall(f.seconds, [&] {
+      learner::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+    });
+    const double flops = 2.0 * s.m * s.n * s.k;
+    JsonObject row;
+    row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small);
+    row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
+    out.Add(std::string(s.name) + " m" + std::to_string(s.m), row);
+    if (!f.json) {
+      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), %.2fx\n",
+                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, blas / small);
+    }
+  }
+  if (f.json) std::printf("%s\n", out.ToString().c_str());
+  return Status::Ok();
+}
+
 }  // namespace
 
 void RegisterLearnerBench(CLI::App* bench, Status* result) {
@@ -169,6 +244,14 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
                 "LibTorch operators everywhere (fused_update: false), for comparison");
   cmd->add_flag("--json", f->json, "print one JSON object");
   cmd->callback([f, result] { *result = RunLearnerBench(*f); });
+
+  auto g = std::make_shared<GemmBenchFlags>();
+  auto* gemm = bench->add_subcommand("gemm", "the fused passes' matrix products: BLAS against SmallGemm");
+  gemm->add_option("--hidden", g->hidden, "hidden size (64 easy, 256 medium)")->capture_default_str();
+  gemm->add_option("--rows", g->rows, "rows of a minibatch's products")->capture_default_str();
+  gemm->add_option("--seconds", g->seconds, "time per measurement")->capture_default_str();
+  gemm->add_flag("--json", g->json, "print one JSON object");
+  gemm->callback([g, result] { *result = RunGemmBench(*g); });
 }
 
 }  // namespace mixture::tools

@@ -32,7 +32,7 @@ struct DistributedFlags {
 };
 Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags& flags);
 
-// `bench learner`, added under the `bench` subcommand.
+// `bench learner` and `bench gemm`, added under the `bench` subcommand.
 void RegisterLearnerBench(CLI::App* bench, Status* result);
 // `bench ingest` and `bench weights` (DDS).
 void RegisterDdsBench(CLI::App* bench, Status* result);
