@@ -8,3 +8,5 @@ if(MIXTURE_LEARNER_SRCS)
 endif()
 # The optimiser loop's sqrt needs no errno: lets the compiler vectorise it.
 set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/adam_step.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
+# The GRU gates' loops: no FP traps assumed, so their selects vectorise (results unchanged).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/gru_gates.cc PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")

@@ -12,6 +12,7 @@
 #include "common/logging.h"
 #include "learner/fused_kernels.h"
 #include "learner/fused_ppo_state.h"
+#include "learner/gru_gates.h"
 #include "learner/critic.h"
 #include "learner/reverse_models.h"
 #include "learner/team_policy.h"
@@ -581,18 +582,9 @@ void FusedPpo::State::EncoderGruBackward(int V) {
 // products) at once, with Eigen's vectorised exp / tanh: r, z, n and the new state y.
 void FusedPpo::State::GruGatesForward(ClassBuffers& cb, const ClassNets& net, int q0, int cnt) {
   const int H = h;
-  Eigen::Map<RowArray> gi(&cb.gi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-  Eigen::Map<RowArray> ghm(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-  gi.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_ih.w(), 3 * H);
-  ghm.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_hh.w(), 3 * H);
-  const size_t e0 = static_cast<size_t>(q0) * H;
-  Eigen::Map<RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
-  Eigen::Map<RowArray> y(&cb.y[e0], cnt, H);
-  const Eigen::Map<const RowArray> hprev(&cb.hprev[e0], cnt, H);
-  r = 1.0f / (1.0f + (-(gi.leftCols(H) + ghm.leftCols(H))).exp());
-  u = 1.0f / (1.0f + (-(gi.middleCols(H, H) + ghm.middleCols(H, H))).exp());
-  nn = (gi.rightCols(H) + r * ghm.rightCols(H)).tanh();
-  y = (1.0f - u) * nn + u * hprev;
+  const size_t e0 = static_cast<size_t>(q0) * H, g0 = e0 * 3;
+  learner::GruGatesForward(cnt, H, &cb.gi[g0], &cb.gh[g0], net.b_ih.w(), net.b_hh.w(), &cb.hprev[e0], &cb.r[e0],
+                           &cb.z[e0], &cb.n[e0], &cb.y[e0]);
 }
 
 // The gate gradients of one step block: dh = dy (+ the carry from step t + 1 in its first
@@ -601,22 +593,12 @@ void FusedPpo::State::GruGatesBackward(ClassBuffers& cb, int q0, int cnt, int ca
   const int H = h;
   const size_t e0 = static_cast<size_t>(q0) * H;
   cb.dh.resize(static_cast<size_t>(cnt) * H);
-  cb.dan.resize(cb.dh.size());
-  Eigen::Map<RowArray> dh(cb.dh.data(), cnt, H), dan(cb.dan.data(), cnt, H);
+  Eigen::Map<RowArray> dh(cb.dh.data(), cnt, H);
   dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
   if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
-  const Eigen::Map<const RowArray> r(&cb.r[e0], cnt, H), u(&cb.z[e0], cnt, H), nn(&cb.n[e0], cnt, H);
-  const Eigen::Map<const RowArray> hq(&cb.hprev[e0], cnt, H);
-  const Eigen::Map<const RowArray> gh(&cb.gh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-  Eigen::Map<RowArray> dgi(&cb.dgi[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-  Eigen::Map<RowArray> dgh(&cb.dgh[static_cast<size_t>(q0) * 3 * H], cnt, 3 * H);
-  dan = dh * (1.0f - u) * (1.0f - nn * nn);
-  dgi.middleCols(H, H) = dh * (hq - nn) * u * (1.0f - u);
-  dgi.leftCols(H) = dan * gh.rightCols(H) * r * (1.0f - r);
-  dgi.rightCols(H) = dan;
-  dgh.leftCols(2 * H) = dgi.leftCols(2 * H);
-  dgh.rightCols(H) = dan * r;
-  Eigen::Map<RowArray>(cb.next.data(), cnt, H) = dh * u;
+  const size_t g0 = e0 * 3;
+  learner::GruGatesBackward(cnt, H, cb.dh.data(), &cb.r[e0], &cb.z[e0], &cb.n[e0], &cb.hprev[e0], &cb.gh[g0],
+                            &cb.dgi[g0], &cb.dgh[g0], cb.next.data());
 }
 
 }  // namespace mixture::learner

@@ -23,7 +23,7 @@ struct ClassBuffers {
   std::vector<float> hi, lg, prob, dlg, dhi;               // head
   std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
   std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
-  std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dan;  // backward of GRU + encoder
+  std::vector<float> dy, dgi, dgh, denc, carry, next, dh;  // backward of GRU + encoder
   // Attention reverse model (medium / hard): tokens of this class's agents and, as target
   // class, its reverse attention over all tokens plus each agent's query token.
   std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;

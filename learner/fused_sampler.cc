@@ -9,6 +9,7 @@
 
 #include "common/logging.h"
 #include "learner/fused_kernels.h"
+#include "learner/gru_gates.h"
 #include "learner/team_policy.h"
 
 namespace mixture::learner {
@@ -97,14 +98,9 @@ void FusedSampler::State::EncodeStep(int c, int B, const float* obs, const float
   gh.resize(gi.size());
   Gemm(false, true, rows, 3 * H, H, 1.0f, enc.data(), H, net.w_ih.data_ptr<float>(), H, 0.0f, gi.data(), 3 * H);
   Gemm(false, true, rows, 3 * H, H, 1.0f, hp.data(), H, net.w_hh.data_ptr<float>(), H, 0.0f, gh.data(), 3 * H);
-  Eigen::Map<RowArray> gim(gi.data(), rows, 3 * H), ghm(gh.data(), rows, 3 * H);
-  gim.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_ih.data_ptr<float>(), 3 * H);
-  ghm.rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_hh.data_ptr<float>(), 3 * H);
   y.resize(hp.size());
-  const RowArray r = 1.0f / (1.0f + (-(gim.leftCols(H) + ghm.leftCols(H))).exp());
-  const RowArray u = 1.0f / (1.0f + (-(gim.middleCols(H, H) + ghm.middleCols(H, H))).exp());
-  const RowArray nn = (gim.rightCols(H) + r * ghm.rightCols(H)).tanh();
-  Eigen::Map<RowArray>(y.data(), rows, H) = (1.0f - u) * nn + u * Eigen::Map<const RowArray>(hp.data(), rows, H);
+  GruGatesForward(rows, H, gi.data(), gh.data(), net.b_ih.data_ptr<float>(), net.b_hh.data_ptr<float>(), hp.data(),
+                  nullptr, nullptr, nullptr, y.data());
   for (int b = 0; b < B; ++b) {
     std::memcpy(next_hidden + (static_cast<int64_t>(b) * N + cl.first_agent) * H, &y[static_cast<size_t>(b) * nc * H],
                 sizeof(float) * nc * H);
