@@ -10,9 +10,10 @@
 //   FusedCriticValues   the critic values GAE needs.
 // Each computes what the LibTorch path computes, with the same permutation draws from the same
 // permuters in the same order (tests/learner/fused_ppo_test.cc compares losses and every
-// parameter's gradient). Matrix products go to the BLAS LibTorch loads; the rest is
-// vectorised loops over preallocated buffers, so a minibatch costs a few dozen BLAS calls
-// instead of the autograd graph's hundreds of small operators.
+// parameter's gradient). Small matrix products go to SmallGemm (learner/small_gemm.h), large
+// ones to the BLAS LibTorch loads; the rest is vectorised loops over preallocated buffers, so a
+// minibatch costs a few dozen products instead of the autograd graph's hundreds of small
+// operators.
 //
 // Differences from the autograd path, none of which changes a result beyond float rounding:
 // padded steps after a segment's end are not computed at all (the losses mask them out, and
