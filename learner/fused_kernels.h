@@ -40,7 +40,7 @@ inline SgemmFn FindSgemm() {
 inline void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
   if (m == 0 || n == 0) return;
-  if (k > 0 && static_cast<int64_t>(m) * n * k <= kSmallGemmMaxWork && SmallGemmEnabled()) {
+  if (k > 0 && SmallGemmPreferred(ta, tb, m, n, k)) {
     SmallGemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
     return;
   }

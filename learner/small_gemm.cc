@@ -205,9 +205,6 @@ const float* PackB(bool tb, int n, int k, const float* b, int ldb, int* ldp) {
   return pack.data();
 }
 
-// Below this many rows A B^T takes dot products instead of transposing B for the block kernel.
-constexpr int kDotRows = 8;
-
 bool CpuHasAvx2Fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
 
 }  // namespace
@@ -231,7 +228,7 @@ void SmallGemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* 
     }
     return;
   }
-  if (!ta && tb && m < kDotRows) {
+  if (!ta && tb && m < kSmallGemmDotRows) {
     DotProduct(m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
     return;
   }

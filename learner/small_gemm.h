@@ -17,8 +17,21 @@ namespace mixture::learner {
 // (the switch lets a benchmark compare both paths in one binary). Read once.
 bool SmallGemmEnabled();
 
-// Products up to this many multiply-adds (m * n * k) go to SmallGemm when it is enabled.
+// Products up to this many multiply-adds (m * n * k) go to SmallGemm when it is enabled ...
 inline constexpr int64_t kSmallGemmMaxWork = int64_t{1} << 21;
+// A B^T of fewer rows than this takes dot products of rows; of more, B is transposed first
+// (n x k elements at every call, which only pays while B stays in the L2 cache: above
+// kSmallGemmMaxPacked elements such products go to the BLAS).
+inline constexpr int kSmallGemmDotRows = 8;
+inline constexpr int64_t kSmallGemmMaxPacked = int64_t{1} << 15;
+
+// Whether fused_kernels::Gemm sends this product to SmallGemm (enabled, and the limits above).
+inline bool SmallGemmPreferred(bool ta, bool tb, int m, int n, int k) {
+  const int64_t nk = static_cast<int64_t>(n) * k;
+  if (nk * m > kSmallGemmMaxWork) return false;
+  if (!ta && tb && m >= kSmallGemmDotRows && nk > kSmallGemmMaxPacked) return false;
+  return SmallGemmEnabled();
+}
 
 // Row-major C[m, n] = alpha * op(A) op(B) + beta * C, op(A) [m, k], op(B) [k, n]; `ta` / `tb`:
 // A is stored [k, m] / B is stored [n, k]; beta 0 ignores C's contents (as BLAS). Requires

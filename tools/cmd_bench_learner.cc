@@ -216,10 +216,13 @@ Status RunGemmBench(const GemmBenchFlags& f) {
     JsonObject row;
     row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small);
     row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
+    const bool used = learner::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
+    row.Add("fused_passes_use", used ? "small" : "blas");
     out.Add(std::string(s.name) + " m" + std::to_string(s.m), row);
     if (!f.json) {
-      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), %.2fx\n",
-                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, blas / small);
+      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), %.2fx; "
+                  "the passes use %s\n",
+                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, blas / small, used ? "small" : "BLAS");
     }
   }
   if (f.json) std::printf("%s\n", out.ToString().c_str());
