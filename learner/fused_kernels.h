@@ -17,6 +17,7 @@
 #include "learner/layers.h"
 #include "learner/small_gemm.h"
 #include "learner/team_layout.h"
+#include "learner/vector_ops.h"
 
 namespace mixture::learner::fused_kernels {
 
@@ -155,10 +156,7 @@ inline void CommForwardPass(int V, int N, int H, const float* z, const float* in
         float* row = a + i * N;
         float mx = -std::numeric_limits<float>::infinity();
         for (int j = 0; j < N; ++j) {
-          const float* kk = base + j * 3 * H + H + hd * d;
-          float dot = 0.0f;
-          for (int x = 0; x < d; ++x) dot += q[x] * kk[x];
-          row[j] = dot * scale;
+          row[j] = Dot(d, q, base + j * 3 * H + H + hd * d) * scale;
           mx = std::max(mx, row[j]);
         }
         float sum = 0.0f;
@@ -166,8 +164,7 @@ inline void CommForwardPass(int V, int N, int H, const float* z, const float* in
         float* out = &mix[(static_cast<size_t>(v) * N + i) * H + hd * d];
         for (int j = 0; j < N; ++j) {
           row[j] /= sum;
-          const float* vv = base + j * 3 * H + 2 * H + hd * d;
-          for (int x = 0; x < d; ++x) out[x] += row[j] * vv[x];
+          Axpy(d, row[j], base + j * 3 * H + 2 * H + hd * d, out);
         }
       }
     }

@@ -10,6 +10,7 @@
 #include "common/logging.h"
 #include "learner/fused_kernels.h"
 #include "learner/fused_ppo_state.h"
+#include "learner/vector_ops.h"
 
 namespace mixture::learner {
 using namespace fused_kernels;  // NOLINT(build/namespaces)
@@ -79,11 +80,7 @@ void FusedPpo::State::CommAttentionBackward(int V) {
         for (int j = 0; j < N; ++j) {
           const float* vv = base + j * 3 * H + 2 * H + hd * d;
           float* dvv = dbase + j * 3 * H + 2 * H + hd * d;
-          float dot = 0.0f;
-          for (int x = 0; x < d; ++x) {
-            dot += dm[x] * vv[x];
-            dvv[x] += row[j] * dm[x];
-          }
+          const float dot = DotAxpy(d, dm, vv, row[j], dvv);
           da[j] = dot;
           weighted += row[j] * dot;
         }
@@ -93,10 +90,7 @@ void FusedPpo::State::CommAttentionBackward(int V) {
           const float ds = row[j] * (da[j] - weighted) * scale;
           const float* kk = base + j * 3 * H + H + hd * d;
           float* dk = dbase + j * 3 * H + H + hd * d;
-          for (int x = 0; x < d; ++x) {
-            dq[x] += ds * kk[x];
-            dk[x] += ds * q[x];
-          }
+          Axpy2(d, ds, kk, q, dq, dk);
         }
       }
     }
@@ -195,9 +189,7 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
             continue;
           }
           const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-          float dot = 0.0f;
-          for (int x = 0; x < d; ++x) dot += qv[x] * kk[x];
-          wts[j] = dot * scale;
+          wts[j] = Dot(d, qv, kk) * scale;
           mx = std::max(mx, wts[j]);
         }
         float sum = 0.0f;
@@ -206,7 +198,7 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
         for (int j = 0; j <= N; ++j) {
           wts[j] /= sum;
           const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-          for (int x = 0; x < d; ++x) out[x] += wts[j] * vv[x];
+          Axpy(d, wts[j], vv, out);
         }
       }
     }
@@ -249,11 +241,7 @@ void FusedPpo::State::MimAttendBackward(int c, int V) {
         for (int j = 0; j <= N; ++j) {
           const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
           float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
-          float dot = 0.0f;
-          for (int x = 0; x < d; ++x) {
-            dot += dm[x] * vv[x];
-            dvv[x] += wts[j] * dm[x];
-          }
+          const float dot = DotAxpy(d, dm, vv, wts[j], dvv);
           dw[j] = dot;
           weighted += wts[j] * dot;
         }
@@ -264,10 +252,7 @@ void FusedPpo::State::MimAttendBackward(int c, int V) {
           const float ds = wts[j] * (dw[j] - weighted) * scale;
           const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
           float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
-          for (int x = 0; x < d; ++x) {
-            dqv[x] += ds * kk[x];
-            dk[x] += ds * qv[x];
-          }
+          Axpy2(d, ds, kk, qv, dqv, dk);
         }
       }
     }
