@@ -12,12 +12,7 @@
 #include <string>
 
 #include "common/logging.h"
-
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define MIXTURE_AVX2_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define MIXTURE_AVX2_CLONES
-#endif
+#include "learner/cpu_clones.h"
 
 namespace mixture::learner {
 namespace {

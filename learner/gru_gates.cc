@@ -3,11 +3,7 @@
 #include <cstdint>
 #include <cstring>
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define MIXTURE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define MIXTURE_CLONES
-#endif
+#include "learner/cpu_clones.h"
 
 namespace mixture::learner {
 namespace {
@@ -92,7 +88,7 @@ inline void BackwardRow(int H, const float* __restrict d, const float* __restric
 
 }  // namespace
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 void GruGatesForward(int rows, int H, float* gi, float* gh, const float* b_ih, const float* b_hh,
                      const float* hprev, float* r, float* z, float* n, float* y) {
   for (int q = 0; q < rows; ++q) {
@@ -111,7 +107,7 @@ void GruGatesForward(int rows, int H, float* gi, float* gh, const float* b_ih, c
   }
 }
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 void GruGatesBackward(int rows, int H, const float* dh, const float* r, const float* z, const float* n,
                       const float* hprev, const float* gh, float* dgi, float* dgh, float* next) {
   for (int q = 0; q < rows; ++q) {

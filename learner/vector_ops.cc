@@ -1,10 +1,6 @@
 #include "learner/vector_ops.h"
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define MIXTURE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define MIXTURE_CLONES
-#endif
+#include "learner/cpu_clones.h"
 
 namespace mixture::learner {
 namespace {
@@ -19,7 +15,7 @@ inline float SumLanes(const float* acc) {
 
 }  // namespace
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 float Dot(int d, const float* __restrict a, const float* __restrict b) {
   float acc[kLanes] = {};
   int x = 0;
@@ -31,12 +27,12 @@ float Dot(int d, const float* __restrict a, const float* __restrict b) {
   return s;
 }
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 void Axpy(int d, float alpha, const float* __restrict x, float* __restrict y) {
   for (int i = 0; i < d; ++i) y[i] += alpha * x[i];
 }
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 float DotAxpy(int d, const float* __restrict dm, const float* __restrict v, float w, float* __restrict dv) {
   float acc[kLanes] = {};
   int x = 0;
@@ -54,7 +50,7 @@ float DotAxpy(int d, const float* __restrict dm, const float* __restrict v, floa
   return s;
 }
 
-MIXTURE_CLONES
+MIXTURE_AVX2_CLONES
 void Axpy2(int d, float s, const float* __restrict k, const float* __restrict q, float* __restrict dq,
            float* __restrict dk) {
   for (int x = 0; x < d; ++x) {
