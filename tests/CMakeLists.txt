@@ -20,6 +20,12 @@ mixture_add_folder_tests(common mixture_common mixture_proto)
 mixture_add_folder_tests(envs mixture_envs)
 if(TARGET mixture_learner)
   mixture_add_folder_tests(learner mixture_learner)
+  # The fused passes' gradients once more with every product in the BLAS (the path CPUs
+  # without AVX2 + FMA take; MIXTURE_SMALL_GEMM=0).
+  add_test(NAME FusedPpoBlasPath.LossesAndGradientsMatchAutograd
+           COMMAND fused_ppo_test --gtest_filter=*LossesAndGradientsMatchAutograd*:*Discriminator*)
+  set_tests_properties(FusedPpoBlasPath.LossesAndGradientsMatchAutograd PROPERTIES
+                       ENVIRONMENT MIXTURE_SMALL_GEMM=0 TIMEOUT 300)
 endif()
 
 mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
