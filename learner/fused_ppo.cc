@@ -169,8 +169,7 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
 }
 
 void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
-  const int L = static_cast<int>(b.L), N = n, F = f, H = h;
-  auto h0_row = [&b](int segment) -> int64_t { return b.h0_rows != nullptr ? b.h0_rows[segment] : segment; };
+  const int N = n, F = f, H = h;
   z.assign(static_cast<size_t>(V) * N * H, 0.0f);
   // Encoder + GRU per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
@@ -188,33 +187,43 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
     Relu(cb.enc);
     cb.gi.resize(static_cast<size_t>(rows) * 3 * H);
     Gemm(false, true, rows, 3 * H, H, 1.0f, cb.enc.data(), H, net.w_ih.w(), H, 0.0f, cb.gi.data(), 3 * H);
-    cb.gh.resize(cb.gi.size());
-    cb.hprev.resize(static_cast<size_t>(rows) * H);
-    cb.r.resize(cb.hprev.size());
-    cb.z.resize(cb.hprev.size());
-    cb.n.resize(cb.hprev.size());
-    cb.y.resize(cb.hprev.size());
-    // The recurrent weight transposed once: every step's product then reads it in place.
-    cb.w_hh_t.resize(static_cast<size_t>(3) * H * H);
-    Transpose(3 * H, H, net.w_hh.w(), H, cb.w_hh_t.data(), 3 * H);
-    for (int t = 0; t < L && nt[t] > 0; ++t) {
-      const int q0 = off[t] * nc, cnt = nt[t] * nc;
-      float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
-      if (t == 0) {
-        for (int j = 0; j < nt[0]; ++j) {
-          std::memcpy(hp + static_cast<size_t>(j) * nc * H,
-                      b.h0 + (h0_row(order[j]) * N + cl.first_agent) * H, sizeof(float) * nc * H);
-        }
-      } else {
-        std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
-      }
-      Gemm(false, false, cnt, 3 * H, H, 1.0f, hp, H, cb.w_hh_t.data(), 3 * H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
-      GruGatesForward(cb, net, q0, cnt);
-    }
+    GruStepsForward(b, c, rows);
     for (int v = 0; v < V; ++v) {
       std::memcpy(&z[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.y[static_cast<size_t>(v) * nc * H],
                   sizeof(float) * nc * H);
     }
+  }
+}
+
+void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
+  const int L = static_cast<int>(b.L), N = n, H = h;
+  const ClassLayout& cl = layout.cls(c);
+  const ClassNets& net = nets[c];
+  ClassBuffers& cb = buf[c];
+  const int nc = cl.count;
+  auto h0_row = [&b](int segment) -> int64_t { return b.h0_rows != nullptr ? b.h0_rows[segment] : segment; };
+  cb.gh.resize(cb.gi.size());
+  cb.hprev.resize(static_cast<size_t>(rows) * H);
+  cb.r.resize(cb.hprev.size());
+  cb.z.resize(cb.hprev.size());
+  cb.n.resize(cb.hprev.size());
+  cb.y.resize(cb.hprev.size());
+  // The recurrent weight transposed once: every step's product then reads it in place.
+  cb.w_hh_t.resize(static_cast<size_t>(3) * H * H);
+  Transpose(3 * H, H, net.w_hh.w(), H, cb.w_hh_t.data(), 3 * H);
+  for (int t = 0; t < L && nt[t] > 0; ++t) {
+    const int q0 = off[t] * nc, cnt = nt[t] * nc;
+    float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
+    if (t == 0) {
+      for (int j = 0; j < nt[0]; ++j) {
+        std::memcpy(hp + static_cast<size_t>(j) * nc * H, b.h0 + (h0_row(order[j]) * N + cl.first_agent) * H,
+                    sizeof(float) * nc * H);
+      }
+    } else {
+      std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
+    }
+    Gemm(false, false, cnt, 3 * H, H, 1.0f, hp, H, cb.w_hh_t.data(), 3 * H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
+    GruGatesForward(cb, net, q0, cnt);
   }
 }
 

@@ -120,6 +120,9 @@ struct FusedPpo::State {
   // the PPO surrogate (or the BC likelihood), reverse model, critic; Backward the reverse.
   void Forward(const FusedBatch& b, int V, const Shared& sh, FusedLosses* losses);
   void EncoderGruForward(const FusedBatch& b, int V);
+  // Class c's GRU over the steps (rows = its V * count rows; gi holds x W_ih^T): gh, the
+  // gates and y, from each segment's start state.
+  void GruStepsForward(const FusedBatch& b, int c, int rows);
   void HeadsForward(int V, const Shared& sh);
   void PolicyLossForward(const FusedBatch& b, int V, const Shared& sh, double inv_v, FusedLosses* losses);
   // Each computed step's log-probability of its action (+ message) into lp, softmaxes into prob.
