@@ -1,6 +1,7 @@
 // The attention pieces of the fused PPO pass (learner/fused_ppo.h): the attention
 // communication's forward / backward (MHA + ReLU + residual + LayerNorm, §5.5) and the attention
-// reverse model (FullAttentionMIMAgents, §5.6). The rest of the pass is learner/fused_ppo.cc.
+// reverse model (FullAttentionMIMAgents, §5.6). The rest of the pass is learner/fused_ppo.cc
+// (forward) and learner/fused_ppo_backward.cc.
 #include <algorithm>
 #include <cmath>
 #include <cstring>

@@ -1,6 +1,7 @@
-// Internal to the fused PPO pass (learner/fused_ppo.cc, learner/fused_ppo_threads.cc): one
-// worker's state: the tracked parameters with its own gradient buffers, and the working buffers
-// of one minibatch. Includes <torch/torch.h> (through fused_kernels.h): those two files only.
+// Internal to the fused PPO pass (learner/fused_ppo.cc, fused_ppo_backward.cc,
+// fused_ppo_attention.cc, fused_ppo_threads.cc): one worker's state: the tracked parameters with
+// its own gradient buffers, and the working buffers of one minibatch. Includes <torch/torch.h>
+// (through fused_kernels.h): those files only.
 #pragma once
 
 #include <cstdint>

@@ -1,5 +1,5 @@
 // FusedPpo's set-up and its split of a minibatch over threads (learner/fused_ppo.h); the pass
-// itself is learner/fused_ppo.cc.
+// itself is learner/fused_ppo.cc and fused_ppo_backward.cc.
 #include "learner/fused_ppo.h"
 
 #include <algorithm>

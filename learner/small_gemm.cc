@@ -205,7 +205,10 @@ const float* PackB(bool tb, int n, int k, const float* b, int ldb, int* ldp) {
   return pack.data();
 }
 
-bool CpuHasAvx2Fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
+bool CpuHasAvx2Fma() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
 
 }  // namespace
 
@@ -244,7 +247,7 @@ void SmallGemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* 
 }
 
 void Transpose(int n, int k, const float* b, int ldb, float* out, int ldo) {
-  if (SmallGemmEnabled()) {
+  if (CpuHasAvx2Fma()) {  // the CPU alone decides (MIXTURE_SMALL_GEMM only picks the products' path)
     TransposeAvx2(n, k, b, ldb, out, ldo);
   } else {
     TransposePlain(n, k, b, ldb, out, ldo);
@@ -254,7 +257,6 @@ void Transpose(int n, int k, const float* b, int ldb, float* out, int ldo) {
 #else  // not x86-64 with GCC / Clang: never enabled
 
 void Transpose(int n, int k, const float* b, int ldb, float* out, int ldo) { TransposePlain(n, k, b, ldb, out, ldo); }
-
 
 bool SmallGemmEnabled() { return false; }
 

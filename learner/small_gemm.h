@@ -40,7 +40,7 @@ void SmallGemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* 
                const float* b, int ldb, float beta, float* c, int ldc);
 
 // out[p * ldo + j] = b[j * ldb + p] for B [n, k]: out = B^T as [k, n] rows (8 x 8 AVX2 blocks
-// where SmallGemm is enabled, else a plain loop).
+// where the CPU has AVX2 + FMA, else a plain loop).
 void Transpose(int n, int k, const float* b, int ldb, float* out, int ldo);
 
 }  // namespace mixture::learner

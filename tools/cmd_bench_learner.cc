@@ -1,6 +1,7 @@
 // `mixture bench learner`: seconds per training iteration (rollout + learner update) with the
 // reference settings of a preset and method, where the time goes, an estimate of the learner's
-// achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison.
+// achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison;
+// `mixture bench gemm`: the fused passes' product shapes in OpenBLAS against SmallGemm.
 #include <chrono>
 #include <cstdio>
 #include <memory>
