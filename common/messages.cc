@@ -1,5 +1,6 @@
 #include "common/messages.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -165,6 +166,34 @@ Status ValidateWeights(const mixture_msg_PolicyWeights& m, uint64_t layout_hash,
   return CheckFinite(m.values, "values");
 }
 
+std::string DemoOrigin(int32_t source_id, int64_t episode) {
+  return std::to_string(source_id) + ":" + std::to_string(episode);
+}
+
+bool ParseDemoOrigin(const std::string& origin, int32_t* source_id, int64_t* episode) {
+  const size_t colon = origin.find(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == origin.size()) return false;
+  auto digits = [](const std::string& s) {
+    return s.size() <= 18 && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  const std::string a = origin.substr(0, colon), b = origin.substr(colon + 1);
+  if (!digits(a) || !digits(b) || a.size() > 9) return false;
+  *source_id = static_cast<int32_t>(std::stol(a));
+  *episode = std::stoll(b);
+  return true;
+}
+
+void ToMessageWithOrigin(const proto::DemoEpisode& e, int64_t index, const proto::DemoHeader& header,
+                         mixture_msg_Demonstration* m) {
+  int32_t source = -1;
+  int64_t episode = index;
+  if (!ParseDemoOrigin(e.origin(), &source, &episode)) {
+    source = -1;
+    episode = index;
+  }
+  ToMessage(e, source, episode, header, m);
+}
+
 void ToMessage(const proto::DemoEpisode& e, int32_t source_id, int64_t index,
                const proto::DemoHeader& header, mixture_msg_Demonstration* m) {
   std::memset(m, 0, sizeof(*m));
@@ -205,6 +234,7 @@ StatusOr<proto::DemoEpisode> FromMessage(const mixture_msg_Demonstration& m,
   e.mutable_actions()->Add(m.actions._buffer, m.actions._buffer + m.actions._length);
   e.mutable_messages()->Add(m.messages._buffer, m.messages._buffer + m.messages._length);
   RETURN_IF_ERROR(envs::ValidateDemoEpisode(header, e));
+  if (m.source_id >= 0 && m.episode >= 0) e.set_origin(DemoOrigin(m.source_id, m.episode));
   return e;
 }
 

@@ -47,8 +47,19 @@ Status ValidateWeights(const mixture_msg_PolicyWeights& msg, uint64_t layout_has
                        size_t num_values);
 
 // Demonstration episodes (borrowed view / validated copy against the run's demo header).
+// A live sample is identified by its origin "<source_id>:<episode>" (DemoEpisode.origin).
+std::string DemoOrigin(int32_t source_id, int64_t episode);
+// Parses an origin written by DemoOrigin; false for "" (an episode read from a file) or any
+// other text.
+bool ParseDemoOrigin(const std::string& origin, int32_t* source_id, int64_t* episode);
+// A live sample of source `source_id` (a publisher).
 void ToMessage(const proto::DemoEpisode& episode, int32_t source_id, int64_t index,
                const proto::DemoHeader& header, mixture_msg_Demonstration* msg);
+// A stored episode (the replay's expert table, into a SampleBatch): source_id / episode carry
+// the episode's origin, or -1 / `index` when it has none.
+void ToMessageWithOrigin(const proto::DemoEpisode& episode, int64_t index,
+                         const proto::DemoHeader& header, mixture_msg_Demonstration* msg);
+// The copy's origin is DemoOrigin(source_id, episode) when both are >= 0, else empty.
 StatusOr<proto::DemoEpisode> FromMessage(const mixture_msg_Demonstration& msg,
                                          const proto::DemoHeader& header);
 

@@ -19,11 +19,11 @@ torch::Tensor Long(const std::vector<int64_t>& v) {
   return torch::tensor(v, torch::kInt64);
 }
 
-DemoTensors MakeDemoTensors(const envs::EnvSpec& spec, const envs::Demonstrations& demos,
+DemoTensors MakeDemoTensors(const envs::EnvSpec& spec, const std::vector<proto::DemoEpisode>& episodes,
                             int comm_size) {
   DemoTensors d;
   int64_t total = 0;
-  for (const auto& e : demos.episodes) total += e.length();
+  for (const auto& e : episodes) total += e.length();
   const int n = spec.num_agents(), f = spec.team_obs_size(comm_size);
   d.obs = torch::empty({total, f});
   d.actions = torch::empty({total, n}, torch::kInt64);
@@ -31,7 +31,7 @@ DemoTensors MakeDemoTensors(const envs::EnvSpec& spec, const envs::Demonstration
   float* obs = d.obs.data_ptr<float>();
   int64_t* act = d.actions.data_ptr<int64_t>();
   int64_t row = 0;
-  for (const auto& e : demos.episodes) {
+  for (const auto& e : episodes) {
     d.lengths.push_back(e.length());
     for (int t = 0; t < e.length(); ++t, ++row) {
       if (comm_size > 0) {
@@ -124,7 +124,7 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
     s.fused_discriminator = std::make_unique<FusedDiscriminator>(*s.discriminator);
   }
   if (demos != nullptr && !demos->episodes.empty()) {
-    s.demos = MakeDemoTensors(*spec, *demos, config.model.comm_size);
+    s.demos = MakeDemoTensors(*spec, demos->episodes, config.model.comm_size);
     s.demo_order.resize(s.demos.steps());
     std::iota(s.demo_order.begin(), s.demo_order.end(), 0);
     for (int64_t i = s.demos.steps() - 1; i > 0; --i) {
@@ -147,6 +147,61 @@ StatusOr<std::unique_ptr<Learner>> Learner::Create(const TrainerConfig& config,
   }
   return std::unique_ptr<Learner>(new Learner(std::move(impl)));
 }
+
+Status Learner::Impl::GrowDemoSamplers(int64_t old_steps, const BcSampler::State* old_bc) {
+  const int64_t total = demos.steps();
+  if (old_steps > total || static_cast<int64_t>(demo_order.size()) != old_steps) {
+    return InternalError("demo_order does not fit the demonstrations");
+  }
+  for (int64_t i = old_steps; i < total; ++i) demo_order.push_back(i);
+  // Uniform shuffle of the part the discriminator has not drawn yet, new steps included.
+  const int64_t from = std::clamp<int64_t>(demo_ptr, 0, old_steps);
+  for (int64_t i = total - 1; i > from; --i) {
+    const int64_t j = from + rng.UniformInt(static_cast<uint32_t>(i - from + 1));
+    std::swap(demo_order[i], demo_order[j]);
+  }
+  if (!bc) return Status::Ok();
+  BcSampler::State st = old_bc != nullptr ? *old_bc : bc->state();
+  const size_t trajectories = demos.lengths.size();
+  if (st.cursor.size() > trajectories) return InvalidArgumentError("BC state has more trajectories than the demonstrations");
+  int64_t old_segments = 0;  // segments of the trajectories the state covers
+  for (size_t t = 0; t < st.cursor.size(); ++t) {
+    old_segments += (demos.lengths[t] + config.segment_length - 1) / config.segment_length;
+  }
+  if (static_cast<int64_t>(st.hidden.size()) != old_segments * n * h) {
+    return InvalidArgumentError("BC state does not fit the demonstrations");
+  }
+  auto grown = std::make_unique<BcSampler>(demos.lengths, config.segment_length, n * h,
+                                           Rng::DeriveSeed(config.seed, 15));
+  st.cursor.resize(trajectories, 0);  // the new trajectories: unstarted in the current epoch
+  st.hidden.resize(static_cast<size_t>(grown->num_segments()) * grown->hidden_floats(), 0.0f);
+  if (!grown->Restore(st)) return InternalError("cannot extend the BC sampler");
+  bc = std::move(grown);
+  return Status::Ok();
+}
+
+Status Learner::AddDemonstrations(const std::vector<proto::DemoEpisode>& episodes) {
+  Impl& s = *impl_;
+  if (episodes.empty()) return Status::Ok();
+  if (s.demos.steps() == 0) return FailedPreconditionError("this learner has no demonstrations to add to");
+  proto::DemoHeader header = envs::MakeDemoHeader(*s.spec, proto::DEMO_SOURCE_UNKNOWN, "", 0, s.k);
+  header.set_max_steps(1 << 24);  // the episode cap is the demo source's business (it may differ, §4.5)
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    Status st = envs::ValidateDemoEpisode(header, episodes[i]);
+    if (!st.ok()) return Status(st.code(), "demonstration " + std::to_string(i) + ": " + st.message());
+  }
+  DemoTensors more = MakeDemoTensors(*s.spec, episodes, s.k);
+  const int64_t old_steps = s.demos.steps();
+  const BcSampler::State old_bc = s.bc ? s.bc->state() : BcSampler::State{};
+  s.demos.obs = torch::cat({s.demos.obs, more.obs});
+  s.demos.actions = torch::cat({s.demos.actions, more.actions});
+  if (s.k > 0) s.demos.messages = torch::cat({s.demos.messages, more.messages});
+  s.demos.lengths.insert(s.demos.lengths.end(), more.lengths.begin(), more.lengths.end());
+  return s.GrowDemoSamplers(old_steps, s.bc ? &old_bc : nullptr);
+}
+
+int64_t Learner::demo_episodes() const { return static_cast<int64_t>(impl_->demos.lengths.size()); }
+int64_t Learner::demo_steps() const { return impl_->demos.steps(); }
 
 void Learner::Impl::ReseedForIteration() {
   const uint64_t base = Rng::DeriveSeed(config.seed, 1000 + static_cast<uint64_t>(iteration));

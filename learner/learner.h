@@ -52,6 +52,16 @@ class Learner {
   // One offline BC epoch (BC+DC).
   IterationMetrics RunBcEpoch();
 
+  // Appends demonstration episodes to the expert set (the live demonstrations of a running
+  // training). From the next iteration the discriminator and BC see them: the new steps join
+  // the discriminator's current pass over the expert steps (its unconsumed part is
+  // reshuffled with them) and the new trajectories BC's current epoch; nothing already drawn
+  // is repeated. Every episode is validated against the spec first (sizes, action and message
+  // ranges); an error changes nothing. Fails for a learner created without demonstrations.
+  Status AddDemonstrations(const std::vector<proto::DemoEpisode>& episodes);
+  int64_t demo_episodes() const;
+  int64_t demo_steps() const;
+
   FlatWeights PolicyWeights() const;
   // Every trainable tensor's current values, flattened, named "policy.<name>", "critic.<name>"
   // and "discriminator.<name>" (LibTorch parameter names, registration order). For tests and
@@ -67,7 +77,10 @@ class Learner {
   int64_t iteration() const;
 
   // Writes the full training state (models, optimisers, normaliser, BC and demo cursors,
-  // counters) into `dir` (created; the caller makes it atomic). Load restores it.
+  // counters) into `dir` (created; the caller makes it atomic). Load restores it; the
+  // learner's demonstrations must be the checkpoint's or extend them (the checkpoint's
+  // episodes first, in the same order, as after AddDemonstrations): the extra episodes then
+  // join the restored samplers as AddDemonstrations would add them.
   Status Save(const std::string& dir) const;
   Status Load(const std::string& dir);
   // Only the policy weights (for evaluation checkpoints).

@@ -76,6 +76,10 @@ struct Learner::Impl {
   int64_t version = 0;
 
   void ReseedForIteration();
+  // After `demos` grew from `old_steps` steps (and trajectories appended to its lengths): the
+  // new steps join demo_order's unconsumed part, and BC gets a sampler over every trajectory
+  // that continues `old_bc` (the state of the sampler over the old trajectories).
+  Status GrowDemoSamplers(int64_t old_steps, const BcSampler::State* old_bc);
   PackedRollout Pack(const std::vector<TrajectoryChunk>& chunks) const;
   torch::Tensor TrainingRewards(const PackedRollout& r);
   void UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m);

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <filesystem>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -35,7 +36,17 @@ class Service {
   Status PublishWeights();
   // Sends a request and waits for its batch (repeating the request every request_timeout).
   Status Request(mixture_msg_Table table, int64_t team_steps,
-                 const std::function<void(const mixture_msg_SampleBatch&)>& on_batch);
+                 const std::function<void(const mixture_msg_SampleBatch&)>& on_batch,
+                 int64_t first_episode = 0);
+  // Asks the replay for its expert episodes from expert_cursor_ on; the valid ones that are
+  // new go into `*added` (the caller adds them to demos_ and the learner).
+  Status FetchDemos(std::vector<proto::DemoEpisode>* added);
+  // Adds the live episodes that reached the replay since the last call (from the next
+  // iteration on); cheap when there are none.
+  Status AddLiveDemos();
+  // Writes demos_ to RUN_DIR/expert.demo (atomically) when it holds live episodes the file
+  // does not have yet.
+  Status PersistDemos();
   void PublishMetrics(const IterationMetrics& m, double lag);
 
   LearnerServiceOptions o_;
@@ -52,9 +63,16 @@ class Service {
   std::unique_ptr<dds::MetricsMessage> metrics_;
   dds::ChunkShape shape_;
   dds::DropCounter bad_chunks_{"SampleBatch chunk"};
+  dds::DropCounter bad_demos_{"SampleBatch demonstration"};
   // Request ids increase across restarts of the learner (the replay ignores older ids).
   int64_t request_id_ = dds::NowNs() / 1000;
   int64_t env_steps_ = 0;
+  // The expert set: the replay's expert table is append-only, so the next episode to ask for
+  // is the replay's index after the last one received (rejected ones included).
+  int64_t expert_cursor_ = 0;
+  int64_t live_episodes_ = 0, live_rejected_ = 0;  // since this process started
+  std::set<std::string> origins_;                   // of the live episodes in demos_
+  size_t persisted_episodes_ = 0;                   // episodes in RUN_DIR/expert.demo
   double wall_before_ = 0;
   std::vector<std::string> csv_rows_;  // metrics.csv (rollout_seconds = waiting for the batch)
   Clock::time_point start_ = Clock::now();
@@ -89,16 +107,12 @@ Status Service::Setup() {
   if (NeedsDemos(c_)) {
     demos_.header = envs::MakeDemoHeader(*spec_, proto::DEMO_SOURCE_UNKNOWN, "replay", c_.seed,
                                          c_.model.comm_size);
-    demos_.header.set_with_comm(c_.model.comm_size > 0);
-    dds::DropCounter bad("Demonstration");
-    RETURN_IF_ERROR(Request(mixture_msg_TABLE_EXPERT, 0, [&](const mixture_msg_SampleBatch& b) {
-      for (uint32_t i = 0; i < b.demos._length; ++i) {
-        auto e = dds::FromMessage(b.demos._buffer[i], demos_.header);
-        if (!e.ok()) { bad.Drop("replay", e.status()); continue; }
-        demos_.header.set_num_steps(demos_.header.num_steps() + e->length());
-        demos_.episodes.push_back(std::move(*e));
-      }
-    }));
+    std::vector<proto::DemoEpisode> fetched;
+    RETURN_IF_ERROR(FetchDemos(&fetched));
+    for (auto& e : fetched) {
+      demos_.header.set_num_steps(demos_.header.num_steps() + e.length());
+      demos_.episodes.push_back(std::move(e));
+    }
     demos_.header.set_num_episodes(static_cast<int64_t>(demos_.episodes.size()));
     if (demos_.episodes.empty()) {
       return FailedPreconditionError("the replay's expert table is empty: start `mixture replay` "
@@ -108,6 +122,7 @@ Status Service::Setup() {
              demos_.episodes.size(), demos_.header.num_steps());
   }
   ASSIGN_OR_RETURN(learner_, Learner::Create(c_, spec_, NeedsDemos(c_) ? &demos_ : nullptr));
+  if (NeedsDemos(c_)) RETURN_IF_ERROR(PersistDemos());
   if (o_.resume) {
     RETURN_IF_ERROR(learner_->Load(o_.dir + "/state"));
     env_steps_ = manifest.env_steps();
@@ -130,13 +145,71 @@ Status Service::Setup() {
   return Status::Ok();
 }
 
+Status Service::FetchDemos(std::vector<proto::DemoEpisode>* added) {
+  const int64_t first = expert_cursor_;
+  int64_t received = 0;
+  RETURN_IF_ERROR(Request(mixture_msg_TABLE_EXPERT, 0, [&](const mixture_msg_SampleBatch& b) {
+    received = b.demos._length;
+    for (uint32_t i = 0; i < b.demos._length; ++i) {
+      auto e = dds::FromMessage(b.demos._buffer[i], demos_.header);
+      if (!e.ok()) {
+        ++live_rejected_;
+        bad_demos_.Drop("replay", e.status());
+        continue;
+      }
+      if (!e->origin().empty() && !origins_.insert(e->origin()).second) {
+        ++live_rejected_;
+        bad_demos_.Drop("replay", InvalidArgumentError("episode " + e->origin() + " is already held"));
+        continue;
+      }
+      added->push_back(std::move(*e));
+    }
+  }, first));
+  expert_cursor_ = first + received;
+  return Status::Ok();
+}
+
+Status Service::AddLiveDemos() {
+  std::vector<proto::DemoEpisode> added;
+  RETURN_IF_ERROR(FetchDemos(&added));
+  if (added.empty()) return Status::Ok();
+  Status st = learner_->AddDemonstrations(added);
+  if (!st.ok()) {  // validated against the same spec: not expected; never trusted
+    live_rejected_ += static_cast<int64_t>(added.size());
+    for (const auto& e : added) origins_.erase(e.origin());
+    bad_demos_.Drop("replay", st);
+    return Status::Ok();
+  }
+  int64_t steps = 0;
+  for (auto& e : added) {
+    steps += e.length();
+    demos_.episodes.push_back(std::move(e));
+  }
+  demos_.header.set_num_episodes(static_cast<int64_t>(demos_.episodes.size()));
+  demos_.header.set_num_steps(demos_.header.num_steps() + steps);
+  live_episodes_ += static_cast<int64_t>(added.size());
+  LOG_INFO("learner: {} live demonstration episodes ({} steps) added: the expert set holds {} episodes, {} steps",
+           added.size(), steps, learner_->demo_episodes(), learner_->demo_steps());
+  return PersistDemos();
+}
+
+Status Service::PersistDemos() {
+  if (demos_.episodes.size() == persisted_episodes_ || origins_.empty()) return Status::Ok();
+  Status st = envs::WriteDemoFile(o_.dir + "/expert.demo", demos_.header, demos_.episodes);
+  if (!st.ok()) return Status(st.code(), o_.dir + "/expert.demo: " + st.message());
+  persisted_episodes_ = demos_.episodes.size();
+  return Status::Ok();
+}
+
 Status Service::Request(mixture_msg_Table table, int64_t team_steps,
-                        const std::function<void(const mixture_msg_SampleBatch&)>& on_batch) {
+                        const std::function<void(const mixture_msg_SampleBatch&)>& on_batch,
+                        int64_t first_episode) {
   mixture_msg_SampleRequest r{};
   r.learner_id = o_.learner_id;
   r.request_id = ++request_id_;
   r.table = table;
   r.team_steps = team_steps;
+  r.first_episode = first_episode;
   r.current_version = learner_ ? learner_->version() : 0;
   r.min_policy_version = std::max<int64_t>(0, r.current_version - o_.max_policy_lag);
   Clock::time_point sent = Clock::now() - std::chrono::hours(1);
@@ -208,6 +281,10 @@ void Service::PublishMetrics(const IterationMetrics& m, double lag) {
       .Set("rollout_length", m.rollout_length)
       .Set("policy_lag", lag)
       .Set("dropped_invalid", static_cast<double>(bad_chunks_.total()))
+      .Set("expert_episodes", static_cast<double>(learner_->demo_episodes()))
+      .Set("expert_steps", static_cast<double>(learner_->demo_steps()))
+      .Set("live_episodes", static_cast<double>(live_episodes_))
+      .Set("live_rejected", static_cast<double>(live_rejected_))
       .Set("wall_seconds", wall_before_ + Since(start_))
       .Set("done", learner_->iteration() >= c_.iterations ? 1 : 0);
   (void)metrics_writer_.Write(metrics_->Build(learner_->iteration()));
@@ -223,6 +300,11 @@ Status Service::Go() {
     const auto t0 = Clock::now();
     IterationMetrics m;
     double lag = 0;
+    if (NeedsDemos(c_)) {  // live demonstrations, from this iteration on
+      Status st = AddLiveDemos();
+      if (st.code() == StatusCode::kUnavailable) break;  // stop requested while waiting
+      RETURN_IF_ERROR(st);
+    }
     if (c_.method == Method::kBcDc) {
       m = learner_->RunBcEpoch();
     } else {

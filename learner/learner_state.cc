@@ -54,6 +54,7 @@ Status Learner::Save(const std::string& dir) const {
     ar.write("norm_m2", ToTensor(ns.m2, torch::kFloat64));
     ar.write("demo_order", ToTensor(s.demo_order, torch::kInt64));
     ar.write("demo_ptr", Scalar(s.demo_ptr));
+    ar.write("demo_episodes", Scalar(static_cast<int64_t>(s.demos.lengths.size())));
     ar.write("iteration", Scalar(s.iteration));
     ar.write("version", Scalar(s.version));
     if (s.bc) {
@@ -93,21 +94,40 @@ Status Learner::Load(const std::string& dir) {
     ns.m2 = FromTensor<double>(read("norm_m2"));
     RETURN_IF_ERROR(s.normalizer.Restore(ns));
     std::vector<int64_t> order = FromTensor<int64_t>(read("demo_order"));
-    if (order.size() != s.demo_order.size()) {
+    const int64_t have = s.demos.steps();
+    const int64_t saved = static_cast<int64_t>(order.size());
+    // The checkpoint's demonstrations may be a prefix of ours (live demonstrations arrived
+    // after it was written): the first episodes covering exactly its steps.
+    int64_t prefix_episodes = 0, prefix_steps = 0;
+    while (prefix_steps < saved && prefix_episodes < static_cast<int64_t>(s.demos.lengths.size())) {
+      prefix_steps += s.demos.lengths[prefix_episodes++];
+    }
+    torch::Tensor saved_episodes;
+    const bool prefix = saved <= have && prefix_steps == saved &&
+                        (!ar.try_read("demo_episodes", saved_episodes) ||
+                         saved_episodes.item<int64_t>() == prefix_episodes);
+    if (saved != have && !prefix) {
       return InvalidArgumentError(dir + ": checkpoint was made with other demonstrations (" +
-                                  std::to_string(order.size()) + " steps, now " +
-                                  std::to_string(s.demo_order.size()) + ")");
+                                  std::to_string(saved) + " steps, now " + std::to_string(have) + ")");
     }
     s.demo_order = order;
     s.demo_ptr = read("demo_ptr").item<int64_t>();
     s.iteration = read("iteration").item<int64_t>();
     s.version = read("version").item<int64_t>();
+    BcSampler::State bs;
     if (s.bc) {
-      BcSampler::State bs;
       bs.cursor = FromTensor<int32_t>(read("bc_cursor"));
       bs.hidden = FromTensor<float>(read("bc_hidden"));
       bs.epochs = read("bc_epochs").item<int64_t>();
-      if (!s.bc->Restore(bs)) return InvalidArgumentError(dir + ": BC state does not fit the demonstrations");
+    }
+    if (saved < have) {
+      if (s.bc && static_cast<int64_t>(bs.cursor.size()) != prefix_episodes) {
+        return InvalidArgumentError(dir + ": BC state does not fit the demonstrations");
+      }
+      Status grown = s.GrowDemoSamplers(saved, s.bc ? &bs : nullptr);
+      if (!grown.ok()) return Status(grown.code(), dir + ": " + grown.message());
+    } else if (s.bc && !s.bc->Restore(bs)) {
+      return InvalidArgumentError(dir + ": BC state does not fit the demonstrations");
     }
   } catch (const c10::Error& e) {
     return DataLossError(dir + ": cannot load learner state: " + e.what_without_backtrace());

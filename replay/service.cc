@@ -1,5 +1,6 @@
 #include "replay/service.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <set>
@@ -35,12 +36,16 @@ Status RunReplay(const ReplayOptions& o) {
   RateLimiter limiter(c.rollout_steps,
                       o.max_inserts_per_sample > 0 ? o.max_inserts_per_sample : 2LL * c.rollout_steps);
   ExpertTable expert;
+  int64_t file_duplicates = 0;
   proto::DemoHeader header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_UNKNOWN, "live", 0,
                                                   c.model.comm_size);
   if (!o.demo_file.empty()) {
     ASSIGN_OR_RETURN(envs::Demonstrations demos, envs::ReadDemoFile(o.demo_file, spec.get()));
     header = demos.header;
-    for (auto& e : demos.episodes) expert.Add(std::move(e));
+    for (auto& e : demos.episodes) {
+      if (!expert.Add(std::move(e))) ++file_duplicates;
+    }
+    if (file_duplicates > 0) LOG_WARN("replay: {} repeated episodes of {} left out", file_duplicates, o.demo_file);
     LOG_INFO("replay: expert table holds {} episodes, {} steps from {}", expert.episodes().size(),
              expert.steps(), o.demo_file);
   }
@@ -64,6 +69,7 @@ Status RunReplay(const ReplayOptions& o) {
   std::set<int32_t> live_actors, lost_actors;
   std::map<int32_t, int64_t> last_seq;
   int64_t throttled_chunks = 0, throttled_steps = 0;
+  int64_t live_episodes = 0, live_rejected = 0, live_duplicates = 0;
   int64_t lost_events = 0, batches = 0, bytes_in = 0, steps_in = 0, current_version = 0;
   double max_lag_seen = 0;
   const auto start = Clock::now();
@@ -78,9 +84,25 @@ Status RunReplay(const ReplayOptions& o) {
     RETURN_IF_ERROR(demo_reader
                         .Take(64, [&](const mixture_msg_Demonstration& m, const dds::SampleInfo& info) {
                           if (!info.valid_data) return;
+                          const std::string source = "demo source " + std::to_string(m.source_id);
+                          if (m.source_id < 0 || m.episode < 0) {
+                            ++live_rejected;
+                            return bad_demos.Drop(source, InvalidArgumentError("negative source_id or episode"));
+                          }
                           auto e = dds::FromMessage(m, header);
-                          if (!e.ok()) return bad_demos.Drop("demo source " + std::to_string(m.source_id), e.status());
-                          expert.Add(std::move(*e));
+                          if (!e.ok()) {
+                            ++live_rejected;
+                            return bad_demos.Drop(source, e.status());
+                          }
+                          const std::string origin = e->origin();
+                          if (!expert.Add(std::move(*e))) {
+                            ++live_duplicates;  // delivered again (a transient-local replay)
+                            return;
+                          }
+                          if (live_episodes++ == 0 || live_episodes % 100 == 0) {
+                            LOG_INFO("replay: live demonstration {} added (expert table: {} episodes, {} steps)",
+                                     origin, expert.episodes().size(), expert.steps());
+                          }
                         })
                         .status());
     // Trajectories, while the rate limiter allows.
@@ -141,9 +163,13 @@ Status RunReplay(const ReplayOptions& o) {
       std::vector<learner::TrajectoryChunk> chunks;
       std::vector<mixture_msg_Trajectory> chunk_msgs;
       if (r.table == mixture_msg_TABLE_EXPERT) {
-        demo_msgs.resize(expert.episodes().size());
+        // Episodes [first_episode, end) of the append-only table (none: an empty batch).
+        const int64_t size = static_cast<int64_t>(expert.episodes().size());
+        const int64_t first = std::clamp<int64_t>(r.first_episode, 0, size);
+        demo_msgs.resize(static_cast<size_t>(size - first));
         for (size_t i = 0; i < demo_msgs.size(); ++i) {
-          dds::ToMessage(expert.episodes()[i], 0, static_cast<int64_t>(i), header, &demo_msgs[i]);
+          dds::ToMessageWithOrigin(expert.episodes()[first + i], first + static_cast<int64_t>(i), header,
+                                   &demo_msgs[i]);
         }
         batch.demos._buffer = demo_msgs.data();
         batch.demos._length = batch.demos._maximum = static_cast<uint32_t>(demo_msgs.size());
@@ -187,6 +213,10 @@ Status RunReplay(const ReplayOptions& o) {
       metrics.Set("online_steps", online.size_steps())
           .Set("online_chunks", online.size_chunks())
           .Set("expert_episodes", static_cast<double>(expert.episodes().size()))
+          .Set("expert_steps", static_cast<double>(expert.steps()))
+          .Set("live_episodes", static_cast<double>(live_episodes))
+          .Set("live_rejected", static_cast<double>(live_rejected))
+          .Set("live_duplicates", static_cast<double>(live_duplicates))
           .Set("ingest_steps_per_second", steps_per_s)
           .Set("ingest_mb_per_second", mb_per_s)
           .Set("inserted_steps", s.inserted_steps)

@@ -58,9 +58,11 @@ std::vector<learner::TrajectoryChunk> OnlineTable::Sample(int64_t team_steps, in
   return out;
 }
 
-void ExpertTable::Add(proto::DemoEpisode episode) {
+bool ExpertTable::Add(proto::DemoEpisode episode) {
+  if (!episode.origin().empty() && !origins_.insert(episode.origin()).second) return false;
   steps_ += episode.length();
   episodes_.push_back(std::move(episode));
+  return true;
 }
 
 RateLimiter::RateLimiter(int64_t min_fill_steps, int64_t max_inserts_per_sample)

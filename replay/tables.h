@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -46,14 +47,20 @@ class OnlineTable {
   OnlineStats stats_;
 };
 
+// Append-only (a learner asks for the episodes from index n on): episodes are never removed
+// or reordered. An episode with an origin (a live sample, "<source_id>:<episode>") is added
+// only once: Add returns false, adding nothing, for an origin the table already holds (a
+// publisher's transient-local samples are delivered again after a replay restart).
 class ExpertTable {
  public:
-  void Add(proto::DemoEpisode episode);
+  bool Add(proto::DemoEpisode episode);
+  bool Has(const std::string& origin) const { return origins_.count(origin) > 0; }
   const std::vector<proto::DemoEpisode>& episodes() const { return episodes_; }
   int64_t steps() const { return steps_; }
 
  private:
   std::vector<proto::DemoEpisode> episodes_;
+  std::set<std::string> origins_;
   int64_t steps_ = 0;
 };
 

@@ -229,6 +229,13 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   std::string demos;
   if (learner::NeedsDemos(config)) {
     ASSIGN_OR_RETURN(demos, learner::PrepareDemoFile(config, spec, dir));
+    // The learner's whole expert set, live demonstrations included (written whenever it grew):
+    // a resumed run starts its replay with it, so that every live episode is kept.
+    const std::string expert = dir + "/expert.demo";
+    if (options.resume && std::filesystem::exists(expert)) {
+      demos = expert;
+      if (options.progress) std::fprintf(stderr, "train: the replay starts with %s\n", expert.c_str());
+    }
   }
   const std::string run_id = d.run_id.empty() ? MakeRunId(dir) : d.run_id;
   RETURN_IF_ERROR(dds::ValidateRunId(run_id));
@@ -411,8 +418,9 @@ std::string Num(const std::map<std::string, double>& v, const char* key, const c
 std::string Table(const std::map<std::string, Seen>& seen) {
   std::string out;
   char line[512];
-  std::snprintf(line, sizeof(line), "%-12s %-8s %6s %9s %10s %6s %9s %10s %8s %9s\n", "source", "role",
-                "age_s", "step", "rate/s", "lag", "queue", "pol_loss", "bc_loss", "last_eval");
+  std::snprintf(line, sizeof(line), "%-12s %-8s %6s %9s %10s %6s %9s %10s %8s %9s %7s %9s\n", "source",
+                "role", "age_s", "step", "rate/s", "lag", "queue", "pol_loss", "bc_loss", "last_eval",
+                "expert", "live/rej");
   out += line;
   for (const auto& [source, s] : seen) {
     const auto& v = s.values;
@@ -420,10 +428,16 @@ std::string Table(const std::map<std::string, Seen>& seen) {
     std::string rate = v.count("steps_per_second") ? Num(v, "steps_per_second", "%.0f")
                                                    : Num(v, "ingest_steps_per_second", "%.0f");
     std::string lag = v.count("policy_lag") ? Num(v, "policy_lag", "%.0f") : Num(v, "max_policy_lag", "%.0f");
-    std::snprintf(line, sizeof(line), "%-12s %-8s %6.1f %9lld %10s %6s %9s %10s %8s %9s\n",
+    // Expert episodes (replay: its table, learner: the set it trains on) and the live
+    // episodes received / rejected since the process started.
+    const std::string live = v.count("live_episodes")
+                                 ? Num(v, "live_episodes", "%.0f") + "/" + Num(v, "live_rejected", "%.0f")
+                                 : "-";
+    std::snprintf(line, sizeof(line), "%-12s %-8s %6.1f %9lld %10s %6s %9s %10s %8s %9s %7s %9s\n",
                   source.c_str(), s.role.c_str(), age, static_cast<long long>(s.step), rate.c_str(),
                   lag.c_str(), Num(v, "online_steps", "%.0f").c_str(), Num(v, "policy_loss").c_str(),
-                  Num(v, "bc_loss").c_str(), Num(v, "eval_steps_to_win", "%.3f").c_str());
+                  Num(v, "bc_loss").c_str(), Num(v, "eval_steps_to_win", "%.3f").c_str(),
+                  Num(v, "expert_episodes", "%.0f").c_str(), live.c_str());
     out += line;
   }
   return out;
@@ -629,6 +643,7 @@ struct PublishFlags {
 // that joins later still gets them while this process lives; it waits for one reader).
 Status RunPublishDemos(const PublishFlags& f) {
   ASSIGN_OR_RETURN(dds::RunAddress run, Address(f.run));
+  if (f.source_id < 0) return InvalidArgumentError("--source-id must be >= 0");
   ASSIGN_OR_RETURN(envs::Demonstrations demos, envs::ReadDemoFile(f.file, nullptr));
   ASSIGN_OR_RETURN(auto p, dds::Participant::Create(run.domain, dds::RunPartition(run.run_id)));
   ASSIGN_OR_RETURN(auto writer, dds::Writer<mixture_msg_Demonstration>::Create(*p));
@@ -652,7 +667,9 @@ void RegisterRuntimeCommands(CLI::App& app, Status* result) {
   auto* publish = app.add_subcommand("publish-demos", "send a demo file's episodes to a run's replay (live Demonstration samples)");
   AddRunFlags(publish, &dp->run);
   publish->add_option("--file", dp->file, "demonstration file")->required();
-  publish->add_option("--source-id", dp->source_id, "id of this demonstration source")->capture_default_str();
+  publish->add_option("--source-id", dp->source_id,
+                      "id of this demonstration source: episode i is \"ID:i\", and the replay keeps each "
+                      "once (give every file its own id)")->capture_default_str();
   publish->add_option("--wait", dp->wait, "seconds to wait for the replay")->capture_default_str();
   publish->callback([dp, result] { *result = RunPublishDemos(*dp); });
 

@@ -1,11 +1,20 @@
-// Replay tables, the rate limiter and sample validation, without DDS traffic.
+// Replay tables, the rate limiter and sample validation, without DDS traffic; live
+// demonstrations: their identity (origin) through the messages, the replay's de-duplication,
+// and a Learner that adds episodes while it trains and resumes from a shorter checkpoint.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <unistd.h>
 
 #include "common/messages.h"
+#include "envs/demo_gen.h"
 #include "envs/env_spec.h"
+#include "envs/kmeans.h"
+#include "learner/learner.h"
+#include "learner/rollout_worker.h"
+#include "learner/trainer_config.h"
 #include "replay/tables.h"
 
 namespace mixture {
@@ -141,6 +150,111 @@ TEST(DropCounter, CountsPerSource) {
   d.Drop("actor 2", InvalidArgumentError("y"));
   EXPECT_EQ(d.total(), 3);
   EXPECT_EQ(d.by_source().at("actor 1"), 2);
+}
+
+envs::Demonstrations MakeDemos(std::shared_ptr<const envs::EnvSpec> spec, int64_t steps, uint64_t seed,
+                               int comm_size) {
+  envs::Demonstrations d;
+  d.episodes = *envs::GenerateDemos(spec, steps, seed);
+  if (comm_size > 0) EXPECT_TRUE(envs::AddHeuristicComm(*spec, &d.episodes, seed).ok());
+  d.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", seed, comm_size);
+  return d;
+}
+
+TEST(LiveDemonstrations, OriginTravelsThroughTheMessagesAndTheTableKeepsEachOnce) {
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  const envs::Demonstrations d = MakeDemos(spec, 60, 3, 0);
+  ASSERT_GE(d.episodes.size(), 2u);
+  mixture_msg_Demonstration m;
+  dds::ToMessage(d.episodes[0], 5, 3, d.header, &m);  // a publisher's sample
+  auto live = dds::FromMessage(m, d.header);
+  ASSERT_TRUE(live.ok()) << live.status().ToString();
+  EXPECT_EQ(live->origin(), "5:3");
+  // Stored episodes into a SampleBatch: with their origin, or -1 / their index from a file.
+  dds::ToMessageWithOrigin(*live, 9, d.header, &m);
+  EXPECT_EQ(m.source_id, 5);
+  EXPECT_EQ(m.episode, 3);
+  EXPECT_EQ(dds::FromMessage(m, d.header)->origin(), "5:3");
+  dds::ToMessageWithOrigin(d.episodes[1], 9, d.header, &m);
+  EXPECT_EQ(m.source_id, -1);
+  EXPECT_EQ(m.episode, 9);
+  EXPECT_EQ(dds::FromMessage(m, d.header)->origin(), "");
+  int32_t source = 0;
+  int64_t episode = 0;
+  for (const char* bad : {"", ":1", "1:", "a:1", "1:2:3", "-1:2"}) {
+    EXPECT_FALSE(dds::ParseDemoOrigin(bad, &source, &episode)) << bad;
+  }
+
+  replay::ExpertTable t;
+  EXPECT_TRUE(t.Add(d.episodes[0]));
+  EXPECT_TRUE(t.Add(d.episodes[0])) << "episodes without origin (from a file) are all kept";
+  EXPECT_TRUE(t.Add(*live));
+  EXPECT_FALSE(t.Add(*live)) << "a live episode delivered again";
+  EXPECT_TRUE(t.Has("5:3"));
+  EXPECT_EQ(t.episodes().size(), 3u);
+  EXPECT_EQ(t.steps(), 2 * d.episodes[0].length() + live->length());
+}
+
+TEST(LiveDemonstrations, LearnerAddsEpisodesWhileTrainingAndResumesFromAShorterCheckpoint) {
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  const std::string dir = "/tmp/mixture_test_live_learner_" + std::to_string(getpid());
+  ASSERT_EQ(std::system(("rm -rf " + dir + " && mkdir -p " + dir).c_str()), 0);
+  // MixTURE (mixed discriminator, no messages) and MA-GAIL (demonstrated messages).
+  for (learner::Method method : {learner::Method::kMixture, learner::Method::kMaGail}) {
+    SCOPED_TRACE(learner::MethodName(method));
+    learner::TrainerConfig c = *learner::ReferenceTrainerConfig("pp_easy", method);
+    const int comm = c.model.comm_size;
+    const envs::Demonstrations a = MakeDemos(spec, 300, 1, comm), b = MakeDemos(spec, 200, 2, comm);
+    envs::Demonstrations ab = a;
+    ab.episodes.insert(ab.episodes.end(), b.episodes.begin(), b.episodes.end());
+    int64_t steps_a = 0, steps_b = 0;
+    for (const auto& e : a.episodes) steps_a += e.length();
+    for (const auto& e : b.episodes) steps_b += e.length();
+    const int64_t eps_a = static_cast<int64_t>(a.episodes.size()), eps_b = static_cast<int64_t>(b.episodes.size());
+    const std::string sub = dir + "/" + learner::MethodName(method);
+
+    auto l1 = *learner::Learner::Create(c, spec, &a);
+    EXPECT_EQ(l1->demo_episodes(), eps_a);
+    EXPECT_EQ(l1->demo_steps(), steps_a);
+    ASSERT_TRUE(l1->Save(sub + "/a").ok());
+    learner::RolloutWorker worker(spec, c.model, 4, c.segment_length, 7);
+    ASSERT_TRUE(worker.SetWeights(l1->PolicyWeights(), 0).ok());
+    const std::vector<learner::TrajectoryChunk> chunks = worker.Collect(256);
+
+    // An episode that does not fit the env is refused, and nothing is added.
+    proto::DemoEpisode bad = b.episodes[0];
+    bad.set_actions(0, 99);
+    Status st = l1->AddDemonstrations({b.episodes[1], bad});
+    EXPECT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("demonstration 1"), std::string::npos) << st.ToString();
+    EXPECT_EQ(l1->demo_episodes(), eps_a);
+    // The live episodes join the expert set; the next iteration trains on it.
+    ASSERT_TRUE(l1->AddDemonstrations(b.episodes).ok());
+    EXPECT_EQ(l1->demo_episodes(), eps_a + eps_b);
+    EXPECT_EQ(l1->demo_steps(), steps_a + steps_b);
+    const learner::IterationMetrics m = l1->RunIteration(chunks);
+    EXPECT_TRUE(std::isfinite(m.discriminator_loss));
+    EXPECT_GT(m.discriminator_loss, 0);
+    ASSERT_TRUE(l1->Save(sub + "/ab").ok());
+
+    // A learner with every episode resumes from the checkpoint made before the live ones came
+    // (a learner restarted while the replay runs), and from the one made after.
+    auto l2 = *learner::Learner::Create(c, spec, &ab);
+    st = l2->Load(sub + "/a");
+    ASSERT_TRUE(st.ok()) << st.ToString();
+    EXPECT_EQ(l2->demo_steps(), steps_a + steps_b);
+    EXPECT_TRUE(std::isfinite(l2->RunIteration(chunks).discriminator_loss));
+    auto l3 = *learner::Learner::Create(c, spec, &ab);
+    st = l3->Load(sub + "/ab");
+    ASSERT_TRUE(st.ok()) << st.ToString();
+    EXPECT_EQ(l3->version(), 1);
+    // A learner holding fewer episodes than the checkpoint does not.
+    auto l4 = *learner::Learner::Create(c, spec, &a);
+    st = l4->Load(sub + "/ab");
+    EXPECT_FALSE(st.ok());
+    EXPECT_NE(st.message().find("other demonstrations"), std::string::npos) << st.ToString();
+  }
+  std::system(("rm -rf " + dir).c_str());
 }
 
 }  // namespace
