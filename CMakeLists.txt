@@ -38,6 +38,7 @@ add_subdirectory(envs)
 add_subdirectory(learner)
 add_subdirectory(actor)
 add_subdirectory(replay)
+add_subdirectory(ui)
 add_subdirectory(tools)
 
 if(MIXTURE_BUILD_TESTS)

@@ -10,6 +10,8 @@ PACKAGES=(
   libeigen3-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
   iproute2 gnuplot-nox
+  libcpp-httplib-dev nlohmann-json3-dev
+  chromium nodejs
 )
 
 missing=()
@@ -19,8 +21,21 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
+# The browser tests' driver (tests/ui/package.json, pinned by its package-lock.json).
+install_node_modules() {
+  local dir="$(cd "$(dirname "$0")/.." && pwd)/tests/ui"
+  [ -f "$dir/package-lock.json" ] || return 0
+  if [ -d "$dir/node_modules/puppeteer-core" ]; then return 0; fi
+  echo "setup: installing the browser tests' node modules (tests/ui)"
+  if ! (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error) >/tmp/mixture-npm.log 2>&1; then
+    echo "setup: FAILED: npm ci in tests/ui (log: /tmp/mixture-npm.log): $(tail -1 /tmp/mixture-npm.log)" >&2
+    exit 1
+  fi
+}
+
 if [ ${#missing[@]} -eq 0 ]; then
   echo "setup: all ${#PACKAGES[@]} packages present"
+  install_node_modules
   exit 0
 fi
 
@@ -40,3 +55,4 @@ if ! { $SUDO apt-get update -q && DEBIAN_FRONTEND=noninteractive $SUDO apt-get i
 fi
 rm -f "$log"
 echo "setup: installed ${#missing[@]} packages"
+install_node_modules

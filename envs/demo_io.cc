@@ -270,6 +270,25 @@ Status ValidateDemoHeader(const proto::DemoHeader& header) {
   return Status::Ok();
 }
 
+namespace {
+
+// Human episodes: one finite, non-negative duration per step (at most a day), or none.
+Status ValidateStepSeconds(const proto::DemoEpisode& episode) {
+  if (episode.step_seconds_size() == 0) return Status::Ok();
+  RETURN_IF_ERROR(CheckSize(episode.step_seconds_size(), episode.length(), "step_seconds",
+                            "length (or none)"));
+  for (int k = 0; k < episode.step_seconds_size(); ++k) {
+    const float s = episode.step_seconds(k);
+    if (!std::isfinite(s) || s < 0 || s > 86400) {
+      return InvalidArgumentError("step_seconds at step " + std::to_string(k) + " is " +
+                                  std::to_string(s) + ", outside [0, 86400]");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpisode& episode) {
   const int64_t t = episode.length();
   if (t < 1 || t > header.max_steps()) {
@@ -293,7 +312,7 @@ Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpi
                                   " index " + std::to_string(k % obs_size));
     }
   }
-  return Status::Ok();
+  return ValidateStepSeconds(episode);
 }
 
 Status CheckDemoHeaderMatchesSpec(const proto::DemoHeader& header, const EnvSpec& spec) {

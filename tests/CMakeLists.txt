@@ -28,6 +28,9 @@ if(TARGET mixture_learner)
                        ENVIRONMENT MIXTURE_SMALL_GEMM=0 TIMEOUT 300)
 endif()
 
+# The human side (ui/): sessions and server without a browser.
+mixture_add_folder_tests(ui mixture_ui)
+
 mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
 target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
 add_dependencies(cli_test mixture)

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "common/json.h"
 #include "common/logging.h"
 #include "common/text_proto.h"
@@ -79,6 +81,11 @@ Status RunInspect(const std::string& path, bool json) {
   }
   const envs::LengthStats s = envs::Summarize(lengths);
   const double won = lengths.empty() ? 0.0 : static_cast<double>(wins) / lengths.size();
+  std::vector<double> seconds;  // human files: the demonstrator's time per step
+  for (const auto& e : demos.episodes) {
+    for (float v : e.step_seconds()) seconds.push_back(v);
+  }
+  const envs::LengthStats t = envs::Summarize(seconds);
   if (json) {
     JsonObject classes;
     for (const auto& c : h.classes()) {
@@ -94,6 +101,14 @@ Status RunInspect(const std::string& path, bool json) {
         .Add("steps", static_cast<long long>(h.num_steps()));
     out.Add("mean", s.mean).Add("std", s.std).Add("median", s.median).Add("max", s.max);
     out.Add("won_fraction", won).Add("max_steps", h.max_steps()).Add("classes", classes);
+    if (!seconds.empty()) {
+      out.Add("step_seconds_mean", t.mean).Add("step_seconds_median", t.median)
+          .Add("step_seconds_max", t.max);
+    }
+    if (!h.participant().empty()) {
+      out.Add("participant", h.participant()).Add("condition", h.condition())
+          .Add("level", h.level());
+    }
     std::printf("%s\n", out.ToString().c_str());
     return Status::Ok();
   }
@@ -107,6 +122,53 @@ Status RunInspect(const std::string& path, bool json) {
     std::printf("  class %s x %d: obs %d, actions %d\n", c.name().c_str(), c.count(),
                 c.obs_size(), c.num_actions());
   }
+  if (!seconds.empty()) {
+    std::printf("  demonstration time per step: mean %.2f s, median %.2f s, max %.2f s "
+                "(%zu timed steps)\n", t.mean, t.median, t.max, seconds.size());
+  }
+  if (!h.participant().empty()) {
+    std::printf("  participant %s, condition %s, level %s\n", h.participant().c_str(),
+                h.condition().c_str(), h.level().c_str());
+  }
+  return Status::Ok();
+}
+
+// Every episode's length, outcome, actions (and messages, seconds) as one JSON object:
+// {"preset", "episodes": [{"length", "won", "actions": [[a per robot] per step], ...}]}.
+Status RunExport(const std::string& path, bool with_obs) {
+  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path));
+  const auto& h = demos.header;
+  int n = 0;
+  int64_t obs_size = 0;
+  for (const auto& c : h.classes()) {
+    n += c.count();
+    obs_size += static_cast<int64_t>(c.count()) * c.obs_size();
+  }
+  auto rows = [](const auto& values, int64_t width, int64_t length) {
+    nlohmann::json out = nlohmann::json::array();
+    for (int64_t t = 0; t < length; ++t) {
+      nlohmann::json row = nlohmann::json::array();
+      for (int64_t k = 0; k < width; ++k) row.push_back(values[t * width + k]);
+      out.push_back(std::move(row));
+    }
+    return out;
+  };
+  nlohmann::json episodes = nlohmann::json::array();
+  for (const auto& e : demos.episodes) {
+    nlohmann::json j = {{"length", e.length()}, {"won", e.won()},
+                        {"actions", rows(e.actions(), n, e.length())}};
+    if (h.with_comm()) j["messages"] = rows(e.messages(), n, e.length());
+    if (e.step_seconds_size() > 0) {
+      j["step_seconds"] = std::vector<float>(e.step_seconds().begin(), e.step_seconds().end());
+    }
+    if (with_obs) j["obs"] = rows(e.obs(), obs_size, e.length());
+    episodes.push_back(std::move(j));
+  }
+  const nlohmann::json out = {{"file", path}, {"preset", h.preset()},
+                              {"source", proto::DemoSource_Name(h.source())},
+                              {"with_comm", h.with_comm()}, {"seed", h.seed()},
+                              {"episodes", std::move(episodes)}};
+  std::printf("%s\n", out.dump().c_str());
   return Status::Ok();
 }
 
@@ -151,6 +213,14 @@ void RegisterDemosCommand(CLI::App& app, Status* result) {
   i->add_option("file", *inspect_path, "demonstration file")->required();
   i->add_flag("--json", *inspect_json, "print one JSON object");
   i->callback([=] { *result = RunInspect(*inspect_path, *inspect_json); });
+
+  auto export_path = std::make_shared<std::string>();
+  auto export_obs = std::make_shared<bool>(false);
+  auto* x = demos->add_subcommand("export", "print a demonstration file's episodes as JSON");
+  x->add_option("file", *export_path, "demonstration file")->required();
+  x->add_flag("--json", "JSON output (the only format; accepted for clarity)");
+  x->add_flag("--obs", *export_obs, "include the observations (large)");
+  x->callback([=] { *result = RunExport(*export_path, *export_obs); });
 
   auto validate_path = std::make_shared<std::string>();
   auto validate_preset = std::make_shared<std::string>();

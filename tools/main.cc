@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterDemosCommand(app, &result);
   mixture::tools::RegisterBenchCommand(app, &result);
   mixture::tools::RegisterTrainCommands(app, &result);
+  mixture::tools::RegisterRecordCommand(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

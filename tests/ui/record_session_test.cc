@@ -1,0 +1,262 @@
+// RecordSession without a browser: the game's rules, the file it writes, and its refusals.
+#include "ui/record_session.h"
+
+#include <chrono>
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "common/file_util.h"
+#include "common/rng.h"
+#include "envs/demo_gen.h"
+#include "envs/demo_io.h"
+#include "envs/heuristic.h"
+
+namespace mixture::ui {
+namespace {
+
+std::string TempPath(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("mixture_record_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  return (dir / name).string();
+}
+
+std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
+  auto spec = envs::MakeEnvSpec(preset);
+  EXPECT_TRUE(spec.ok());
+  return *spec;
+}
+
+std::unique_ptr<RecordSession> MakeSession(RecordOptions o) {
+  auto s = RecordSession::Create(std::move(o));
+  EXPECT_TRUE(s.ok()) << s.status().message();
+  return s.ok() ? std::move(*s) : nullptr;
+}
+
+Reply Act(RecordSession& s, int robot, int action) {
+  return s.Post("action", {{"robot", robot}, {"action", action}});
+}
+
+// Plays `episode`'s actions robot by robot, as a person would.
+void PlayRound(RecordSession& s, const proto::DemoEpisode& episode, int n) {
+  ASSERT_EQ(s.Post("start", nlohmann::json::object()).status, 200);
+  for (int t = 0; t < episode.length(); ++t) {
+    for (int i = n - 1; i >= 0; --i) {  // any order
+      ASSERT_EQ(Act(s, i, episode.actions(t * n + i)).status, 200) << "step " << t;
+    }
+  }
+  ASSERT_EQ(s.State()["status"], "round_over");
+}
+
+class RecordHeuristic : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RecordHeuristic, RoundsPlayedWithTheExpertsActionsEqualItsEpisodes) {
+  auto spec = Spec(GetParam());
+  const uint64_t seed = 7;
+  auto expert = envs::GenerateDemos(spec, 60, seed);
+  ASSERT_TRUE(expert.ok());
+  const int rounds = std::min<int>(4, static_cast<int>(expert->size()));
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath(GetParam() + ".demo");
+  std::filesystem::remove(o.out);
+  o.episodes = rounds;
+  o.seed = seed;
+  auto s = MakeSession(o);
+  const int n = spec->num_agents();
+  for (int k = 0; k < rounds; ++k) {
+    PlayRound(*s, (*expert)[k], n);
+    ASSERT_EQ(s->Post("next", nlohmann::json::object()).status, 200);
+  }
+  EXPECT_EQ(s->State()["status"], "finished");
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  EXPECT_EQ(file->header.source(), proto::DEMO_SOURCE_HUMAN);
+  ASSERT_EQ(static_cast<int>(file->episodes.size()), rounds);
+  for (int k = 0; k < rounds; ++k) {
+    const auto& got = file->episodes[k];
+    const auto& want = (*expert)[k];
+    EXPECT_EQ(got.length(), want.length());
+    EXPECT_EQ(got.won(), want.won());
+    EXPECT_EQ(std::vector<int>(got.actions().begin(), got.actions().end()),
+              std::vector<int>(want.actions().begin(), want.actions().end()));
+    EXPECT_EQ(std::vector<float>(got.obs().begin(), got.obs().end()),
+              std::vector<float>(want.obs().begin(), want.obs().end()));
+    EXPECT_EQ(got.step_seconds_size(), got.length());
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Presets, RecordHeuristic,
+                         ::testing::Values("pp_easy", "pcp_easy", "fc_easy", "sfc_easy"));
+
+TEST(RecordSession, BadRequestsAreRefusedAndChangeNothing) {
+  auto spec = Spec("fc_easy");
+  auto expert = envs::GenerateDemos(spec, 1, 3);
+  ASSERT_TRUE(expert.ok());
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath("bad.demo");
+  std::filesystem::remove(o.out);
+  o.episodes = 2;
+  o.seed = 3;
+  auto s = MakeSession(o);
+  EXPECT_EQ(Act(*s, 0, 0).status, 409);  // before start
+  EXPECT_EQ(s->Post("next", nlohmann::json::object()).status, 409);
+  PlayRound(*s, (*expert)[0], spec->num_agents());
+  const auto bytes = ReadFile(o.out);
+  ASSERT_TRUE(bytes.ok());
+  const int64_t version = s->State()["version"];
+  EXPECT_EQ(Act(*s, 0, 0).status, 409);  // after the round ended
+  EXPECT_EQ(s->Post("start", nlohmann::json::object()).status, 409);
+  ASSERT_EQ(s->Post("next", nlohmann::json::object()).status, 200);
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  const int64_t playing = s->State()["version"];
+  EXPECT_GT(playing, version);
+  EXPECT_EQ(Act(*s, 99, 0).status, 400);
+  EXPECT_EQ(Act(*s, -1, 0).status, 400);
+  EXPECT_EQ(Act(*s, 0, 5).status, 400);   // perception robots have 5 actions
+  EXPECT_EQ(Act(*s, 2, 6).status, 400);   // action robots 6
+  EXPECT_EQ(s->Post("action", {{"robot", "0"}, {"action", 1}}).status, 400);
+  EXPECT_EQ(s->Post("action", {{"robot", 0}}).status, 400);
+  EXPECT_EQ(s->Post("action", {{"robot", 0}, {"action", 1.5}}).status, 400);
+  EXPECT_EQ(s->Post("action", {{"robot", 0}, {"action", 1LL << 40}}).status, 400);
+  EXPECT_EQ(s->Post("message", {{"robot", 0}, {"message", 1}}).status, 409);  // no comm
+  EXPECT_EQ(s->Post("jump", nlohmann::json::object()).status, 404);
+  EXPECT_EQ(s->State()["version"], playing);
+  EXPECT_EQ(s->State()["step"], 0);
+  EXPECT_EQ(*ReadFile(o.out), *bytes);
+}
+
+TEST(RecordSession, WithCommStoresTheChosenMessages) {
+  auto spec = Spec("pp_easy");
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath("comm.demo");
+  std::filesystem::remove(o.out);
+  o.with_comm = true;
+  o.episodes = 1;
+  auto s = MakeSession(o);
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  const int n = spec->num_agents();
+  int steps = 0;
+  while (s->State()["status"] == "playing") {
+    for (int i = 0; i < n; ++i) {
+      ASSERT_EQ(Act(*s, i, (steps + i) % 5).status, 200);
+      ASSERT_EQ(s->State()["step"], steps) << "stepped before every message was chosen";
+      ASSERT_EQ(s->Post("message", {{"robot", i}, {"message", (3 * steps + i) % 26}}).status, 200);
+    }
+    ++steps;
+  }
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  ASSERT_TRUE(file->header.with_comm());
+  const auto& e = file->episodes[0];
+  ASSERT_EQ(e.length(), steps);
+  for (int t = 0; t < steps; ++t) {
+    for (int i = 0; i < n; ++i) EXPECT_EQ(e.messages(t * n + i), (3 * t + i) % 26);
+  }
+  EXPECT_EQ(s->Post("message", {{"robot", 0}, {"message", 26}}).status, 409);  // round over
+}
+
+TEST(RecordSession, TickModeAdvancesWithoutInput) {
+  auto spec = Spec("sfc_easy");
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath("tick.demo");
+  std::filesystem::remove(o.out);
+  o.tick_seconds = 0.05;
+  o.episodes = 1;
+  auto s = MakeSession(o);
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  ASSERT_EQ(Act(*s, 0, envs::kRight).status, 200);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (s->State()["step"] < 3 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  EXPECT_GE(s->State()["step"], 3);
+  // The whole round ends at the cap on its own and is written.
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (s->State()["status"] == "playing" && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  const auto& e = file->episodes[0];
+  EXPECT_EQ(e.actions(0), envs::kRight);  // robot 0's chosen action, the rest stayed
+  for (int i = 1; i < spec->num_agents(); ++i) EXPECT_EQ(e.actions(i), envs::kStay);
+  for (float v : e.step_seconds()) EXPECT_GT(v, 0.02f);
+}
+
+TEST(RecordSession, AppendsToItsFileAndRefusesAnotherOne) {
+  auto spec = Spec("pp_easy");
+  auto expert = envs::GenerateDemos(spec, 40, 11);
+  ASSERT_TRUE(expert.ok());
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath("append.demo");
+  std::filesystem::remove(o.out);
+  o.episodes = 1;
+  o.seed = 11;
+  {
+    auto s = MakeSession(o);
+    PlayRound(*s, (*expert)[0], spec->num_agents());
+  }
+  {  // a second session continues with round 1's seed
+    auto s = MakeSession(o);
+    EXPECT_EQ(s->rounds_recorded(), 1);
+    PlayRound(*s, (*expert)[1], spec->num_agents());
+  }
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok());
+  ASSERT_EQ(file->episodes.size(), 2u);
+  EXPECT_EQ(file->episodes[1].length(), (*expert)[1].length());
+  RecordOptions other = o;
+  other.seed = 12;
+  EXPECT_FALSE(RecordSession::Create(other).ok());
+  other = o;
+  other.with_comm = true;
+  EXPECT_FALSE(RecordSession::Create(other).ok());
+  other = o;
+  other.spec = Spec("pcp_easy");
+  EXPECT_FALSE(RecordSession::Create(other).ok());
+  other = o;
+  other.tick_seconds = -1;
+  EXPECT_FALSE(RecordSession::Create(other).ok());
+  // A heuristic file is not appended to.
+  const std::string heuristic = TempPath("heuristic.demo");
+  ASSERT_TRUE(envs::WriteDemoFile(heuristic,
+                                  envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC,
+                                                       "heuristic", 11),
+                                  *expert).ok());
+  other = o;
+  other.out = heuristic;
+  auto refused = RecordSession::Create(other);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("HEURISTIC"), std::string::npos);
+}
+
+TEST(RecordSession, FiresStayHiddenUntilARobotSeesThem) {
+  auto spec = Spec("fc_medium");
+  RecordOptions o;
+  o.spec = spec;
+  o.out = TempPath("hidden.demo");
+  std::filesystem::remove(o.out);
+  auto s = MakeSession(o);
+  const nlohmann::json state = s->State();
+  std::set<std::pair<int, int>> seen;
+  for (const auto& c : state["seen"]) seen.insert({c[0].get<int>(), c[1].get<int>()});
+  for (const auto& f : state["fires"]) {
+    EXPECT_TRUE(seen.count({f["x"].get<int>(), f["y"].get<int>()})) << "a fire no robot sees";
+  }
+  o.reveal = true;
+  o.out = TempPath("revealed.demo");
+  std::filesystem::remove(o.out);
+  auto r = MakeSession(o);
+  EXPECT_GE(r->State()["fires"].size(), 1u);
+}
+
+}  // namespace
+}  // namespace mixture::ui

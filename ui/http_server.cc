@@ -1,0 +1,142 @@
+#include "ui/http_server.h"
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <thread>
+
+#include <httplib.h>
+
+#include "common/logging.h"
+
+namespace mixture::ui {
+namespace {
+
+void SendJson(httplib::Response& res, int status, const nlohmann::json& body) {
+  res.status = status;
+  res.set_content(body.dump(), "application/json");
+}
+
+void SendError(httplib::Response& res, int status, const std::string& reason) {
+  SendJson(res, status, nlohmann::json{{"error", reason}});
+}
+
+// A thread that waits for SIGINT / SIGTERM (blocked by BlockTerminationSignals) and then calls
+// `on_signal`.
+std::thread SignalThread(std::function<void()> on_signal, sigset_t* set) {
+  BlockTerminationSignals();
+  sigemptyset(set);
+  sigaddset(set, SIGINT);
+  sigaddset(set, SIGTERM);
+  return std::thread([set, on_signal] {
+    int sig = 0;
+    sigwait(set, &sig);
+    if (sig != 0) on_signal();
+  });
+}
+
+void AddRoutes(httplib::Server& server, PageSession& session) {
+  server.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    const Asset* a = FindAsset("index.html");
+    if (a == nullptr) return SendError(res, 404, "this build has no page (ui/assets/index.html)");
+    res.set_content(a->data, a->size, a->content_type);
+  });
+  server.Get(R"(/([A-Za-z0-9_.-]+\.(?:js|css|html|png|svg)))",
+             [](const httplib::Request& req, httplib::Response& res) {
+               const Asset* a = FindAsset(req.matches[1]);
+               if (a == nullptr) return SendError(res, 404, "no such page: " + req.path);
+               res.set_content(a->data, a->size, a->content_type);
+             });
+  server.Get("/api/state", [&session](const httplib::Request&, httplib::Response& res) {
+    SendJson(res, 200, session.State());
+  });
+  server.Post(R"(/api/([a-z_]+))", [&session](const httplib::Request& req, httplib::Response& res) {
+    nlohmann::json body = nlohmann::json::object();
+    if (!req.body.empty()) {
+      body = nlohmann::json::parse(req.body, nullptr, /*allow_exceptions=*/false);
+      if (body.is_discarded()) return SendError(res, 400, "the body is not valid JSON");
+      if (!body.is_object()) return SendError(res, 400, "the body must be a JSON object");
+    }
+    const Reply r = session.Post(req.matches[1], body);
+    SendJson(res, r.status, r.body);
+  });
+}
+
+void ConfigureServer(httplib::Server& server) {
+  server.set_payload_max_length(kMaxBodyBytes);
+  server.set_default_headers({{"X-Content-Type-Options", "nosniff"},
+                              {"Cache-Control", "no-store"},
+                              {"Content-Security-Policy",
+                               "default-src 'self'; img-src 'self' data:; style-src 'self'"}});
+  // Errors without a body of their own (404 of unknown paths, 413, 400 of a bad request line).
+  server.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    std::string reason = "request refused";
+    if (res.status == 404) reason = "no such page: " + req.path;
+    if (res.status == 413) {
+      reason = "the body is larger than " + std::to_string(kMaxBodyBytes) + " bytes";
+    }
+    if (res.status == 405) reason = "method not allowed on " + req.path;
+    if (res.status == 400) reason = "malformed HTTP request (a POST needs a Content-Length)";
+    SendError(res, res.status, reason);
+  });
+  server.set_exception_handler([](const httplib::Request&, httplib::Response& res,
+                                  std::exception_ptr ep) {
+    std::string what = "internal error";
+    try {
+      if (ep) std::rethrow_exception(ep);
+    } catch (const std::exception& e) {
+      what = std::string("internal error: ") + e.what();
+    } catch (...) {
+    }
+    LOG_ERROR("ui: {}", what);
+    SendError(res, 500, what);
+  });
+}
+
+}  // namespace
+
+void BlockTerminationSignals() {
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+}
+
+Status ServePage(PageSession& session, const ServeOptions& o, const std::function<bool()>& stop) {
+  if (o.port < 0 || o.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
+  httplib::Server server;
+  ConfigureServer(server);
+  AddRoutes(server, session);
+  int port = o.port;
+  if (port == 0) {
+    port = server.bind_to_any_port(o.bind.c_str());
+    if (port < 0) return UnavailableError("cannot bind " + o.bind + " (--bind)");
+  } else if (!server.bind_to_port(o.bind.c_str(), port)) {
+    return UnavailableError("cannot listen on " + o.bind + ":" + std::to_string(port) +
+                            " (--bind / --port: in use or not an address of this host)");
+  }
+  const std::string url = "http://" + o.bind + ":" + std::to_string(port) + "/";
+  std::printf("%s: serving %s %s\n", o.banner.c_str(), url.c_str(), o.detail.c_str());
+  std::fflush(stdout);
+  if (o.on_listening) o.on_listening(url);
+  sigset_t set;
+  std::thread signals = SignalThread([&server] { server.stop(); }, &set);
+  std::thread poller;
+  std::atomic<bool> done{false};
+  if (stop) {
+    poller = std::thread([&] {
+      while (!done && !stop()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      server.stop();
+    });
+  }
+  server.listen_after_bind();
+  done = true;
+  if (poller.joinable()) poller.join();
+  pthread_kill(signals.native_handle(), SIGTERM);  // wakes the signal thread if no signal came
+  signals.join();
+  return Status::Ok();
+}
+
+}  // namespace mixture::ui

@@ -1,0 +1,43 @@
+// The page's HTTP server (cpp-httplib): GET / and the page's assets (compiled into the binary),
+// GET /api/state, POST /api/<verb> with a JSON object body (docs/human-demos.md, "HTTP API").
+// Every request is checked before the session sees it: bodies over kMaxBodyBytes get 413, a body
+// that is not a JSON object 400, unknown paths 404, each with {"error": "<one line>"}.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "common/status.h"
+#include "ui/page_session.h"
+
+namespace mixture::ui {
+
+inline constexpr size_t kMaxBodyBytes = 4096;
+
+struct ServeOptions {
+  std::string bind = "127.0.0.1";
+  int port = 8080;       // 0 = any free port
+  std::string banner;    // first word of the line that prints the URL, e.g. "record"
+  std::string detail;    // printed after the URL, e.g. "pp_easy -> out.demo"
+  // Called once the server listens, with its URL (tests, study server).
+  std::function<void(const std::string& url)> on_listening;
+};
+
+// One embedded asset: its bytes and content type; null when `path` is not an asset.
+struct Asset {
+  const char* data;
+  size_t size;
+  const char* content_type;
+};
+const Asset* FindAsset(const std::string& path);
+
+// Blocks SIGINT / SIGTERM in the calling thread and the threads it starts later, so that
+// ServePage's signal thread receives them: call it first, before a session or DDS starts threads.
+void BlockTerminationSignals();
+
+// Serves `session` until SIGINT or SIGTERM (or `stop` returns true, polled every 100 ms).
+// Prints "<banner>: serving http://ADDR:PORT/ <detail>" on stdout when listening.
+Status ServePage(PageSession& session, const ServeOptions& options,
+                 const std::function<bool()>& stop = nullptr);
+
+}  // namespace mixture::ui

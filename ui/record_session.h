@@ -1,0 +1,108 @@
+// RecordSession: the game behind `mixture record` (docs/human-demos.md). A person chooses each
+// robot's environment action (and, with comm, its message) one robot at a time; the team steps
+// when every robot has chosen, or every tick_seconds of wall-clock time in tick mode (robots
+// without a choice stay and repeat their last message). Every finished round is appended to the
+// output demo file (source HUMAN, the observations the robots had, the actions, the messages and
+// the demonstrator's seconds per step), written atomically, then handed to `on_episode`.
+// Round k plays the env seed Rng::DeriveSeed(seed, k), as episode k of `demos generate`.
+// Thread-safe: one mutex guards the whole game; a tick thread runs in tick mode.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "common/status.h"
+#include "demo.pb.h"
+#include "envs/env.h"
+#include "envs/env_spec.h"
+#include "ui/page_session.h"
+#include "ui/round_view.h"
+
+namespace mixture::ui {
+
+struct RecordOptions {
+  std::shared_ptr<const envs::EnvSpec> spec;
+  std::string out;           // demo file; appended to when it exists (same preset and settings)
+  bool with_comm = false;    // the demonstrator also picks each robot's message
+  bool reveal = false;       // show every prey / fire, not only what the robots have seen
+  double tick_seconds = 0;   // 0 = step when every robot has chosen
+  int episodes = 0;          // rounds to record (0 = until the server stops)
+  uint64_t seed = 0;
+  // Written into the file's header (user study); empty outside a study.
+  std::string participant, condition, level;
+  // Called (outside the game's lock) after a round was written to the file, e.g. to publish it.
+  std::function<void(const proto::DemoEpisode&)> on_episode;
+};
+
+// Upper bounds of the options (documented in docs/human-demos.md).
+inline constexpr double kMaxTickSeconds = 600;
+inline constexpr int kMaxEpisodes = 100000;
+
+class RecordSession : public PageSession {
+ public:
+  // Checks the options; reads `out` when it exists (its header must match). Errors name the
+  // flag or the file.
+  static StatusOr<std::unique_ptr<RecordSession>> Create(RecordOptions options);
+  ~RecordSession() override;
+
+  nlohmann::json State() override;
+  Reply Post(const std::string& verb, const nlohmann::json& body) override;
+  std::string Mode() const override { return "record"; }
+
+  // Rounds in the file (earlier sessions' and this one's).
+  int64_t rounds_recorded() const;
+  // The last error of a file write (OK when none); the page shows it too.
+  Status write_status() const;
+
+ private:
+  enum class Phase { kReady, kPlaying, kRoundOver, kFinished };
+  explicit RecordSession(RecordOptions options);
+
+  Reply Start();
+  Reply Choose(const nlohmann::json& body, bool message);
+  Reply Next();
+  // Steps the team with the chosen actions (missing ones: stay) and records the step.
+  void StepTeam();
+  void BeginRound();
+  void EndRound(bool won);
+  void TickLoop();
+  nlohmann::json RobotsJson() const;
+  nlohmann::json RoundsJson() const;
+
+  RecordOptions o_;
+  const envs::EnvSpec& spec_;
+  std::unique_ptr<envs::Env> env_;
+  RoundView view_;
+  proto::DemoHeader header_;
+
+  mutable std::mutex mu_;  // guards everything below (and env_, view_)
+  std::condition_variable tick_cv_;
+  std::vector<proto::DemoEpisode> episodes_;  // the file's episodes
+  int64_t first_round_ = 0;                   // rounds in the file when the session started
+  Phase phase_ = Phase::kReady;
+  int64_t round_ = 0;                         // index in the file of the round being played
+  int64_t version_ = 0;
+  proto::DemoEpisode current_;
+  std::vector<int32_t> actions_, messages_, last_messages_;
+  double step_started_ = 0;   // wall-clock seconds (steady) when the current step began
+  double next_tick_ = 0;
+  Status write_status_;
+  struct RoundResult {
+    int64_t round;
+    bool won;
+    int steps;
+    int score;
+  };
+  std::vector<RoundResult> results_;
+  bool unpublished_ = false;  // the newest round is written but not yet given to on_episode
+  bool stopping_ = false;
+  std::thread ticker_;
+};
+
+}  // namespace mixture::ui

@@ -1,0 +1,119 @@
+#include "ui/round_view.h"
+
+#include <algorithm>
+
+#include "envs/fire_commander.h"
+#include "envs/predator_prey.h"
+
+namespace mixture::ui {
+namespace {
+
+const envs::FireEnvBase* AsFire(const envs::Env& env) {
+  return dynamic_cast<const envs::FireEnvBase*>(&env);
+}
+
+// The prey cell of PP / PCP, or false for the fire domains.
+bool PreyOf(const envs::Env& env, envs::Cell* prey) {
+  if (const auto* pp = dynamic_cast<const envs::PredatorPrey*>(&env)) {
+    *prey = pp->prey();
+    return true;
+  }
+  if (const auto* pcp = dynamic_cast<const envs::PredatorCapture*>(&env)) {
+    *prey = pcp->prey();
+    return true;
+  }
+  return false;
+}
+
+nlohmann::json CellJson(int x, int y) { return nlohmann::json{{"x", x}, {"y", y}}; }
+
+}  // namespace
+
+const char* DomainName(envs::Domain domain) {
+  switch (domain) {
+    case envs::Domain::kPredatorPrey: return "pp";
+    case envs::Domain::kPredatorCapture: return "pcp";
+    case envs::Domain::kFireCommander: return "fc";
+    case envs::Domain::kSimpleFireCommander: return "sfc";
+  }
+  return "?";
+}
+
+void RoundView::Reset(const envs::Env& env) {
+  seen_.clear();
+  found_fires_.clear();
+  known_burning_.clear();
+  prey_found_ = false;
+  extinguished_ = 0;
+  Look(env);
+}
+
+void RoundView::Look(const envs::Env& env) {
+  seen_.clear();
+  const int m = spec_.map_size;
+  const int v = spec_.vision;
+  for (int i = 0; i < spec_.num_agents(); ++i) {
+    if (spec_.class_of(i).blind) continue;
+    const envs::Cell c = env.agent_pos()[i];
+    for (int y = std::max(0, c.y - v); y <= std::min(m - 1, c.y + v); ++y) {
+      for (int x = std::max(0, c.x - v); x <= std::min(m - 1, c.x + v); ++x) seen_.insert({x, y});
+    }
+  }
+  if (const auto* fire = AsFire(env)) {
+    for (const CellKey& c : seen_) {
+      if (fire->burning(c.first, c.second)) {
+        found_fires_.insert(c);
+        known_burning_.insert(c);
+      } else {
+        known_burning_.erase(c);
+      }
+    }
+  }
+  envs::Cell prey;
+  if (PreyOf(env, &prey) && Seen(prey.x, prey.y)) prey_found_ = true;
+}
+
+void RoundView::BeforeStep(const envs::Env& env, const int32_t* actions) {
+  const auto* fire = AsFire(env);
+  if (fire == nullptr) return;
+  std::set<CellKey> put_out;
+  for (int i = 0; i < spec_.num_agents(); ++i) {
+    if (actions[i] != envs::kInteract) continue;
+    const envs::Cell c = env.agent_pos()[i];
+    if (fire->burning(c.x, c.y)) put_out.insert({c.x, c.y});
+  }
+  extinguished_ += static_cast<int>(put_out.size());
+  for (const CellKey& c : put_out) known_burning_.erase(c);
+}
+
+nlohmann::json RoundView::Json(const envs::Env& env, bool reveal) const {
+  nlohmann::json prey = nlohmann::json::array();
+  nlohmann::json fires = nlohmann::json::array();
+  nlohmann::json seen = nlohmann::json::array();
+  for (const CellKey& c : seen_) seen.push_back({c.first, c.second});
+  envs::Cell p;
+  if (PreyOf(env, &p) && (reveal || prey_found_)) prey.push_back(CellJson(p.x, p.y));
+  nlohmann::json stats = nlohmann::json::object();
+  if (const auto* fire = AsFire(env)) {
+    const int m = spec_.map_size;
+    for (int y = 0; y < m; ++y) {
+      for (int x = 0; x < m; ++x) {
+        if (!fire->burning(x, y)) continue;
+        if (reveal || known_burning_.count({x, y})) fires.push_back(CellJson(x, y));
+      }
+    }
+    stats = {{"fires_found", fires_found()},
+             {"fires_extinguished", extinguished_},
+             {"fires_burning", static_cast<int>(fires.size())}};
+  }
+  return {{"prey", prey}, {"fires", fires}, {"seen", seen}, {"stats", stats}};
+}
+
+int RoundView::Score(const envs::Env& env, bool won) const {
+  if (const auto* fire = AsFire(env)) {
+    return 10 * extinguished_ + fires_found() - 5 * fire->num_burning();
+  }
+  return won ? spec_.max_steps - env.t() : 0;
+}
+
+}  // namespace mixture::ui
