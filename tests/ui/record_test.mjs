@@ -7,11 +7,15 @@
 // tests/ui/out) receives demo files, server logs and PNG screenshots. Every process started
 // here inherits the caller's environment (CYCLONEDDS_URI included).
 // Optional environment: ROUNDS (rounds per preset in scenario a, default 20), SCENARIOS
-// (comma list of a,b,c,d; default all), SEED (default 7), CHROMIUM (default /usr/bin/chromium).
+// (comma list of a,b,c,d; default all), SEED (default 7), CHROMIUM (default /usr/bin/chromium),
+// MIXTURE_UI_ASSETS (a directory such as ui/assets: the browser then loads the page from there
+// through a local proxy that forwards /api/ to the server, to try an edited page without
+// rebuilding the binary; the default tests the page compiled into the binary).
 //
 // Prints one line per check; exits non-zero at the first failure. Servers started here are
 // stopped on every exit path.
 import {spawn, execFile} from 'node:child_process';
+import http from 'node:http';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
@@ -25,6 +29,7 @@ const ROUNDS = Number(process.env.ROUNDS || 20);
 const SEED = Number(process.env.SEED || 7);
 const SCENARIOS = (process.env.SCENARIOS || 'a,b,c,d').split(',').map((s) => s.trim());
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const ASSETS = process.env.MIXTURE_UI_ASSETS ? path.resolve(process.env.MIXTURE_UI_ASSETS) : '';
 const CHROME_FLAGS = [
   '--headless=new', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
   '--disable-background-networking', '--disable-component-update', '--disable-sync',
@@ -118,7 +123,11 @@ function startServer(args, logName) {
           clearTimeout(timer);
           let url = m[0];
           if (!url.endsWith('/')) url += '/';
-          resolve({url, proc, logPath});
+          if (ASSETS) {
+            startAssetProxy(url).then((proxied) => resolve({url: proxied, serverUrl: url, proc, logPath}));
+          } else {
+            resolve({url, serverUrl: url, proc, logPath});
+          }
           return;
         }
       }
@@ -131,6 +140,32 @@ function startServer(args, logName) {
       }
     });
   });
+}
+
+// MIXTURE_UI_ASSETS: a proxy serving the page from ASSETS and /api/ from the server at `url`.
+function startAssetProxy(url) {
+  const target = new URL(url);
+  const types = {html: 'text/html; charset=utf-8', js: 'text/javascript; charset=utf-8', css: 'text/css; charset=utf-8'};
+  const server = http.createServer((req, res) => {
+    const p = req.url.split('?')[0];
+    if (req.method === 'GET' && !p.startsWith('/api/')) {
+      const f = p === '/' ? 'index.html' : p.slice(1);
+      const file = path.join(ASSETS, path.basename(f));
+      if (!fs.existsSync(file)) { res.writeHead(404); res.end('{"error": "no such page"}'); return; }
+      res.writeHead(200, {'Content-Type': types[f.split('.').pop()] || 'application/octet-stream',
+        'Content-Security-Policy': "default-src 'self'; img-src 'self' data:; style-src 'self'"});
+      res.end(fs.readFileSync(file));
+      return;
+    }
+    const fwd = http.request({host: target.hostname, port: target.port, path: req.url, method: req.method,
+      headers: req.headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
+    fwd.on('error', (e) => { res.writeHead(502); res.end(JSON.stringify({error: `proxy: ${e.message}`})); });
+    req.pipe(fwd);
+  });
+  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => {
+    server.unref();
+    resolve(`http://127.0.0.1:${server.address().port}/`);
+  }));
 }
 
 // Stops a server the way a person would (Ctrl-C), waiting for it to finish writing.
@@ -566,6 +601,7 @@ async function main() {
     args: [...CHROME_FLAGS, `--user-data-dir=${userDataDir}`],
   });
   ok(`browser ${await browser.version()}`);
+  if (ASSETS) ok(`the page comes from ${ASSETS} (MIXTURE_UI_ASSETS), the API from the server`);
 
   if (SCENARIOS.includes('d')) await scenarioBadRequests();
   if (SCENARIOS.includes('c')) await scenarioTick();

@@ -119,8 +119,15 @@
     return p;
   }
 
+  // One GET /api/state at a time, so that answers cannot arrive out of order (an older state
+  // drawn over a newer one); a poll asked for while one is in flight runs right after it.
+  let polling = false;
+  let pollAgain = false;
+
   async function poll() {
     pollTimer = null;
+    if (polling) { pollAgain = true; return; }
+    polling = true;
     let next = SLOW_POLL_MS;
     try {
       const res = await fetch('/api/state', {cache: 'no-store'});
@@ -140,10 +147,19 @@
       showError(`cannot reach the server (${err.message}); retrying`);
       next = RETRY_MS;
     }
+    polling = false;
+    if (pollAgain) {
+      pollAgain = false;
+      next = 0;
+    }
     schedulePoll(next);
   }
 
   function schedulePoll(ms) {
+    if (polling) {                   // the running poll schedules the next one
+      if (ms === 0) pollAgain = true;
+      return;
+    }
     if (pollTimer !== null) {
       if (ms > 0) return;           // one is already due
       clearTimeout(pollTimer);
