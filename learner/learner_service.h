@@ -1,4 +1,6 @@
-// The learner role: asks the replay for the expert table once, then per iteration for
+// The learner role: asks the replay for the expert table at start and, at the start of every
+// iteration, for the episodes added since (live demonstrations: Learner::AddDemonstrations,
+// the whole set written to dir/expert.demo whenever it grew), then per iteration for
 // config.rollout_steps team steps of the online table (policy versions within
 // max_policy_lag), runs Learner::RunIteration (BC+DC: RunBcEpoch, no actors), publishes the new
 // PolicyWeights (version = iteration count, monotonic across --resume) and its metrics, and

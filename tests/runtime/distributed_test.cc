@@ -9,6 +9,7 @@
 #include <fstream>
 #include <regex>
 #include <sstream>
+#include <tuple>
 
 #include "checkpoint.pb.h"
 #include "common/file_util.h"
@@ -262,6 +263,110 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
 
 namespace mixture {
 namespace {
+
+// Issue 13 §2: demonstrations published while a distributed run trains reach the learner's
+// expert set without a restart, are written to RUN/expert.demo, and a whole-run --resume after
+// a kill -9 of the learner keeps every one (the replay starts with expert.demo; the same
+// episodes published again are recognised by their origin and dropped).
+TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("dist_live");
+  const std::string bin = MIXTURE_BIN;
+  for (const auto& [name, steps, seed] : {std::tuple<const char*, const char*, const char*>{"a", "200", "1"},
+                                          {"b", "150", "2"}}) {
+    Process gen(bin, {"demos", "generate", "--env", "pp_easy", "--steps", steps, "--seed", seed, "--out",
+                      dir + "/" + name + ".demo"}, dir + "/generate.log");
+    ASSERT_EQ(gen.Wait(60), 0) << gen.log_text();
+  }
+  auto spec = *envs::MakeEnvSpec("pp_easy");
+  const envs::Demonstrations a = *envs::ReadDemoFile(dir + "/a.demo", spec.get());
+  const envs::Demonstrations b = *envs::ReadDemoFile(dir + "/b.demo", spec.get());
+  const double na = static_cast<double>(a.episodes.size()), nb = static_cast<double>(b.episodes.size());
+  const double steps = static_cast<double>(a.header.num_steps() + b.header.num_steps());
+  {
+    std::ofstream cfg(dir + "/cfg.pbtxt");
+    cfg << "demo_file: \"" << dir << "/a.demo\"\n";
+  }
+  const std::string out = dir + "/run";
+  auto train_args = [&](const std::string& run, bool resume) {
+    std::vector<std::string> args = {"train", "--run-id", run, "--actors", "1", "--quiet"};
+    if (resume) {
+      args.insert(args.end(), {"--resume", out});
+    } else {
+      args.insert(args.end(), {"--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
+                               "--config", dir + "/cfg.pbtxt", "--out", out});
+    }
+    return args;
+  };
+  auto publish = [&](const std::string& run, const std::string& log) {
+    Process p(bin, {"publish-demos", "--run-id", run, "--file", dir + "/b.demo", "--source-id", "7"}, log);
+    return p.Wait(60) == 0 ? std::string() : p.log_text();
+  };
+
+  // A run on a.demo; b.demo's episodes are published while it trains.
+  const std::string run1 = testing::UniqueRunId("live");
+  auto p1 = *dds::Participant::Create(-1, dds::RunPartition(run1));
+  MetricsWatch m1(*p1);
+  auto train = std::make_unique<Process>(bin, train_args(run1, false), dir + "/train-1.log");
+  ASSERT_TRUE(m1.WaitFor(60, [&] { return m1.Get("learner/0", "iteration") >= 1; }))
+      << train->log_text() << Slurp(out + "/logs/learner.log");
+  EXPECT_EQ(m1.Get("learner/0", "expert_episodes"), na);
+  EXPECT_EQ(m1.Get("learner/0", "live_episodes"), 0);
+  EXPECT_FALSE(std::filesystem::exists(out + "/expert.demo")) << "written once the set holds live episodes";
+  ASSERT_EQ(publish(run1, dir + "/publish-1.log"), "");
+  // A sample of another env is rejected by the replay (counted, never added).
+  {
+    auto writer = *dds::Writer<mixture_msg_Demonstration>::Create(*p1);
+    proto::DemoHeader other = a.header;
+    other.set_preset("fc_easy");
+    mixture_msg_Demonstration m;
+    dds::ToMessage(a.episodes[0], 8, 0, other, &m);
+    ASSERT_TRUE(writer.Write(m).ok());
+    EXPECT_TRUE(m1.WaitFor(20, [&] { return m1.Get("replay/0", "live_rejected") >= 1; }));
+  }
+  // The same learner process takes them in: its live count is since its start.
+  const double iteration = m1.Get("learner/0", "iteration");
+  ASSERT_TRUE(m1.WaitFor(30, [&] { return m1.Get("learner/0", "expert_episodes") == na + nb; }))
+      << m1.Get("learner/0", "expert_episodes") << " of " << na + nb << "\n" << Slurp(out + "/logs/learner.log");
+  EXPECT_EQ(m1.Get("learner/0", "live_episodes"), nb);
+  EXPECT_EQ(m1.Get("learner/0", "live_rejected"), 0);
+  EXPECT_EQ(m1.Get("learner/0", "expert_steps"), steps);
+  EXPECT_EQ(m1.Get("replay/0", "live_episodes"), nb);
+  EXPECT_EQ(m1.Get("replay/0", "expert_episodes"), na + nb);
+  EXPECT_TRUE(train->running());
+  auto saved = envs::ReadDemoFile(out + "/expert.demo", spec.get());
+  ASSERT_TRUE(saved.ok()) << saved.status().ToString();
+  ASSERT_EQ(saved->episodes.size(), a.episodes.size() + b.episodes.size());
+  EXPECT_EQ(saved->episodes[0].origin(), "");
+  EXPECT_EQ(saved->episodes[a.episodes.size()].origin(), "7:0");
+  EXPECT_EQ(saved->episodes.back().origin(), "7:" + std::to_string(b.episodes.size() - 1));
+  // The learner trains on with them.
+  ASSERT_TRUE(m1.WaitFor(30, [&] { return m1.Get("learner/0", "iteration") >= iteration + 2; }));
+
+  // kill -9 the learner: train stops the run; --resume restarts it on expert.demo.
+  ASSERT_EQ(std::system(("pkill -9 -f 'mixture learne[r] --run-id " + run1 + "'").c_str()), 0);
+  EXPECT_NE(train->Wait(90), 0);
+  proto::CheckpointManifest manifest;
+  ASSERT_TRUE(LoadTextProto(out + "/state/manifest.pbtxt", &manifest).ok());
+  const std::string run2 = testing::UniqueRunId("live2");
+  auto p2 = *dds::Participant::Create(-1, dds::RunPartition(run2));
+  MetricsWatch m2(*p2);
+  train = std::make_unique<Process>(bin, train_args(run2, true), dir + "/train-2.log");
+  ASSERT_TRUE(m2.WaitFor(60, [&] { return m2.Get("learner/0", "iteration") >= manifest.iteration() + 1; }))
+      << train->log_text() << Slurp(out + "/logs/learner.log");
+  EXPECT_EQ(m2.Get("learner/0", "expert_episodes"), na + nb);
+  EXPECT_EQ(m2.Get("learner/0", "expert_steps"), steps);
+  EXPECT_EQ(m2.Get("learner/0", "live_episodes"), 0) << "fetched at start, not live";
+  EXPECT_EQ(m2.Get("replay/0", "expert_episodes"), na + nb);
+  EXPECT_NE(Slurp(out + "/logs/replay.log").find("from " + out + "/expert.demo"), std::string::npos);
+  // The same episodes published again (a live source that outlived a replay): dropped.
+  ASSERT_EQ(publish(run2, dir + "/publish-2.log"), "");
+  EXPECT_TRUE(m2.WaitFor(20, [&] { return m2.Get("replay/0", "live_duplicates") == nb; }));
+  EXPECT_EQ(m2.Get("replay/0", "expert_episodes"), na + nb);
+  EXPECT_EQ(m2.Get("learner/0", "expert_episodes"), na + nb);
+  kill(train->pid(), SIGINT);
+  EXPECT_NE(train->Wait(90), -1) << "train did not stop";
+}
 
 bool AnyProcessOf(const std::string& run) {
   // (the bracket keeps the pattern from matching the shell that runs pgrep)
