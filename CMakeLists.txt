@@ -39,6 +39,7 @@ add_subdirectory(learner)
 add_subdirectory(actor)
 add_subdirectory(replay)
 add_subdirectory(ui)
+add_subdirectory(study)
 add_subdirectory(tools)
 
 if(MIXTURE_BUILD_TESTS)

@@ -28,8 +28,25 @@ if(TARGET mixture_learner)
                        ENVIRONMENT MIXTURE_SMALL_GEMM=0 TIMEOUT 300)
 endif()
 
-# The human side (ui/): sessions and server without a browser.
+# The human side (ui/): sessions and server without a browser, then the real page in headless
+# Chromium (tests/ui/*.mjs, puppeteer-core installed by deploy/setup.sh). Screenshots and the
+# recorded files are kept under build/ui_browser_out.
 mixture_add_folder_tests(ui mixture_ui)
+add_test(NAME ui_browser_record
+         COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/record_test.mjs $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/record)
+set_tests_properties(ui_browser_record PROPERTIES LABELS browser TIMEOUT 600
+                     FIXTURES_SETUP recorded_rounds)
+add_test(NAME ui_live_record
+         COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/live_record_test.mjs $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/live)
+set_tests_properties(ui_live_record PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+add_test(NAME ui_train_on_recorded
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/ui/train_on_recorded.sh $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/record/a_pp_easy/rec.demo
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/train)
+set_tests_properties(ui_train_on_recorded PROPERTIES LABELS browser TIMEOUT 600
+                     FIXTURES_REQUIRED recorded_rounds)
 
 mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
 target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
