@@ -1,9 +1,18 @@
 // `mixture watch`: the page in viewing mode (ui/watch_session.h) — a checkpoint's policy
-// playing episodes, or a demonstration file replayed — served over HTTP.
+// playing episodes, a running training's newest policy (--run-id, over DDS), or a
+// demonstration file replayed — served over HTTP.
+#include <chrono>
+#include <cstdio>
 #include <memory>
 #include <string>
 
+#include "common/dds.h"
+#include "common/logging.h"
+#include "common/messages.h"
+#include "common/runtime.h"
+#include "learner/policy_layout.h"
 #include "learner/threads.h"
+#include "learner/trainer.h"
 #include "tools/commands.h"
 #include "ui/http_server.h"
 #include "ui/watch_session.h"
@@ -12,7 +21,9 @@ namespace mixture::tools {
 namespace {
 
 struct WatchFlags {
-  std::string checkpoint, demos;
+  std::string checkpoint, demos, run_id, dir, config;
+  int domain = -1;
+  double wait = 30;
   int episodes = 5;
   uint64_t seed = 0;
   double speed = 1.0;
@@ -23,8 +34,18 @@ struct WatchFlags {
 
 // Everything checked before a session or a server starts; errors name the flag.
 Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
-  const bool checkpoint = !f.checkpoint.empty(), demos = !f.demos.empty();
-  if (checkpoint == demos) return InvalidArgumentError("give exactly one of --checkpoint DIR and --demos FILE");
+  const bool checkpoint = !f.checkpoint.empty(), demos = !f.demos.empty(), run = !f.run_id.empty();
+  if (checkpoint + demos + run != 1) {
+    return InvalidArgumentError("give exactly one of --checkpoint DIR, --demos FILE and --run-id ID");
+  }
+  if (run) {
+    RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
+    if (f.dir.empty() && f.config.empty()) return InvalidArgumentError("--run-id needs --dir RUN_DIR or --config FILE");
+    if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+    if (!(f.wait > 0)) return InvalidArgumentError("--wait must be > 0");
+  } else if (!f.dir.empty() || !f.config.empty()) {
+    return InvalidArgumentError("--dir and --config apply to --run-id only");
+  }
   const bool episodes_set = cmd.get_option("--episodes")->count() > 0;
   if (episodes_set && (f.episodes < 1 || f.episodes > ui::kMaxWatchEpisodes)) {
     return InvalidArgumentError("--episodes must be in [1, " + std::to_string(ui::kMaxWatchEpisodes) + "]");
@@ -40,6 +61,73 @@ Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
   return Status::Ok();
 }
 
+// The run's newest PolicyWeights over DDS: Wait blocks for the first, Poll takes what arrived.
+class WeightsFollower {
+ public:
+  static StatusOr<std::unique_ptr<WeightsFollower>> Create(const WatchFlags& f,
+                                                           const learner::TrainerConfig& config) {
+    ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(config.preset));
+    auto w = std::make_unique<WeightsFollower>();
+    w->layout_ = learner::PolicyLayout(*spec, config.model);
+    ASSIGN_OR_RETURN(w->participant_, dds::Participant::Create(f.domain, dds::RunPartition(f.run_id)));
+    ASSIGN_OR_RETURN(w->reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*w->participant_));
+    return w;
+  }
+  StatusOr<ui::PolicyUpdate> Wait(const std::string& run_id, double seconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    ui::PolicyUpdate u;
+    while (!Poll(&u)) {
+      if (std::chrono::steady_clock::now() >= deadline) {
+        return DeadlineExceededError("no PolicyWeights of run " + run_id + " within " +
+                                     std::to_string(static_cast<int>(seconds)) + " s (--wait)");
+      }
+      bool ready = false;
+      RETURN_IF_ERROR(reader_.Wait(100'000'000, &ready));
+    }
+    return u;
+  }
+  // The newest valid sample since the last call (invalid ones are logged and dropped).
+  bool Poll(ui::PolicyUpdate* u) {
+    bool got = false;
+    auto taken = reader_.Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
+      if (!info.valid_data) return;
+      const Status st = dds::ValidateWeights(m, layout_.layout_hash, layout_.num_values);
+      if (!st.ok()) return LOG_WARN("watch: PolicyWeights dropped: {}", st.message());
+      if (got && m.version < u->version) return;
+      u->version = m.version;
+      u->iteration = m.iteration;
+      u->weights.layout_hash = m.layout_hash;
+      u->weights.values = dds::CopyOut<float>(m.values);
+      got = true;
+    });
+    if (!taken.ok()) LOG_WARN("watch: {}", taken.status().message());
+    return got;
+  }
+
+ private:
+  learner::PolicyLayoutInfo layout_;
+  std::unique_ptr<dds::Participant> participant_;
+  dds::Reader<mixture_msg_PolicyWeights> reader_;
+};
+
+StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const WatchFlags& f,
+                                                      ui::WatchOptions o,
+                                                      std::shared_ptr<WeightsFollower>* follower) {
+  const std::string path = f.config.empty() ? f.dir + "/config.pbtxt" : f.config;
+  auto config = learner::LoadRunConfig(path);
+  if (!config.ok()) return Status(config.status().code(), path + ": " + config.status().message());
+  ASSIGN_OR_RETURN(auto created, WeightsFollower::Create(f, *config));
+  *follower = std::move(created);
+  std::printf("watch: waiting for the first PolicyWeights of run %s\n", f.run_id.c_str());
+  std::fflush(stdout);
+  ASSIGN_OR_RETURN(ui::PolicyUpdate first, (*follower)->Wait(f.run_id, f.wait));
+  const int episodes = cmd.get_option("--episodes")->count() > 0 ? f.episodes : 0;
+  WeightsFollower* w = follower->get();
+  return ui::WatchSession::FromRun(*config, f.run_id, first,
+                                   [w](ui::PolicyUpdate* u) { return w->Poll(u); }, episodes,
+                                   f.seed, o);
+}
+
 Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   RETURN_IF_ERROR(ValidateWatchFlags(cmd, f));
   ui::BlockTerminationSignals();
@@ -47,9 +135,13 @@ Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   ui::WatchOptions o;
   o.playing = !f.paused;
   o.speed = f.speed;
+  std::shared_ptr<WeightsFollower> follower;  // outlives the session, which polls it
   std::unique_ptr<ui::WatchSession> session;
   std::string detail;
-  if (!f.checkpoint.empty()) {
+  if (!f.run_id.empty()) {
+    ASSIGN_OR_RETURN(session, FollowRun(cmd, f, o, &follower));
+    detail = "(run " + f.run_id + ", its newest policy at every episode)";
+  } else if (!f.checkpoint.empty()) {
     ASSIGN_OR_RETURN(session, ui::WatchSession::FromCheckpoint(f.checkpoint, f.episodes, f.seed, o));
     detail = "(" + f.checkpoint + ", " + std::to_string(f.episodes) + " episodes, seed " +
              std::to_string(f.seed) + ")";
@@ -63,7 +155,9 @@ Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   serve.port = f.port;
   serve.banner = "watch";
   serve.detail = detail;
-  return ui::ServePage(*session, serve);
+  Status served = ui::ServePage(*session, serve);
+  session.reset();  // stops the playback thread before the follower goes
+  return served;
 }
 
 }  // namespace
@@ -75,8 +169,17 @@ void RegisterWatchCommand(CLI::App& app, Status* result) {
                "file is replayed");
   cmd->add_option("--checkpoint", f->checkpoint, "checkpoint directory (RUN/best)");
   cmd->add_option("--demos", f->demos, "demonstration file to replay");
+  cmd->add_option("--run-id", f->run_id,
+                  "follow this running training: its newest PolicyWeights at every episode");
+  cmd->add_option("--dir", f->dir, "--run-id: the run directory (its config.pbtxt)");
+  cmd->add_option("--config", f->config, "--run-id: the run's config (default DIR/config.pbtxt)");
+  cmd->add_option("--domain", f->domain, "--run-id: DDS domain id (-1 = the configured default)")
+      ->capture_default_str();
+  cmd->add_option("--wait", f->wait, "--run-id: seconds to wait for the first PolicyWeights")
+      ->capture_default_str();
   cmd->add_option("--episodes", f->episodes,
-                  "episodes to play (--demos: the file's first N, default all)")
+                  "episodes to play (--demos: the file's first N, default all; --run-id: default "
+                  "unlimited)")
       ->capture_default_str();
   cmd->add_option("--seed", f->seed,
                   "--checkpoint: episode k plays env seed DeriveSeed(DeriveSeed(seed, 0), k)")

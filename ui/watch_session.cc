@@ -1,5 +1,6 @@
 #include "ui/watch_session.h"
 
+#include <cctype>
 #include <cmath>
 
 #include "common/logging.h"
@@ -38,6 +39,14 @@ nlohmann::json Matrix(const std::vector<std::vector<float>>& rows) {
   return m;
 }
 
+// "heuristic", "human" or "unknown".
+std::string SourceName(proto::DemoSource source) {
+  std::string name = proto::DemoSource_Name(source);
+  name = name.substr(name.rfind('_') + 1);
+  for (char& ch : name) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return name;
+}
+
 Status CheckOptions(const WatchOptions& o) {
   if (!(o.speed >= kMinWatchSpeed && o.speed <= kMaxWatchSpeed)) {
     return InvalidArgumentError("speed " + std::to_string(o.speed) + " outside [0.1, 50]");
@@ -68,33 +77,34 @@ class WatchSession::Source {
 
 namespace {
 
-// A checkpoint's policy in a one-env VectorEnv (which builds the comm observations); the
-// page's env plays the same seeds and actions alongside and must stay in step with it.
+// A checkpoint's (or a run's) policy in a one-env VectorEnv (which builds the comm
+// observations); the page's env plays the same seeds and actions alongside and must stay in
+// step with it. With a feed, the newest weights are taken at every episode start.
 class PolicySource : public WatchSession::Source {
  public:
-  PolicySource(std::string dir, learner::PolicyCheckpoint c,
+  PolicySource(nlohmann::json info, learner::PolicyCheckpoint c,
                std::unique_ptr<learner::PolicyProbe> probe, int episodes, uint64_t seed)
-      : dir_(std::move(dir)),
+      : info_(std::move(info)),
         checkpoint_(std::move(c)),
         probe_(std::move(probe)),
         episodes_(episodes),
         seed_(seed),
         venv_(checkpoint_.spec, 1, seed, checkpoint_.model.comm_size) {}
+  void Follow(PolicyFeed feed, int64_t version) {
+    feed_ = std::move(feed);
+    info_["policy_version"] = version;
+  }
 
   std::shared_ptr<const envs::EnvSpec> spec() const override { return checkpoint_.spec; }
-  nlohmann::json Info() const override {
-    return {{"source", "checkpoint"},
-            {"checkpoint", dir_},
-            {"method", checkpoint_.method},
-            {"iteration", checkpoint_.iteration},
-            {"comm", learner::CommKindName(checkpoint_.model.comm)}};
-  }
+  nlohmann::json Info() const override { return info_; }
   int episodes() const override { return episodes_; }
   bool with_comm() const override { return checkpoint_.model.comm_size > 0; }
   uint64_t EpisodeSeed(int episode) const override {
     return Rng::DeriveSeed(Rng::DeriveSeed(seed_, 0), episode);
   }
   void BeginEpisode(const envs::Env& env, int episode, std::string* mismatch) override {
+    PolicyUpdate update;
+    if (feed_ && feed_(&update)) Refresh(update, mismatch);
     probe_->Reset();
     InStep(env, episode, mismatch);
   }
@@ -113,18 +123,28 @@ class PolicySource : public WatchSession::Source {
   }
 
  private:
+  void Refresh(const PolicyUpdate& update, std::string* mismatch) {
+    const Status st = probe_->SetWeights(update.weights);
+    if (!st.ok()) {
+      *mismatch = "policy version " + std::to_string(update.version) + ": " + st.message();
+      return;
+    }
+    info_["policy_version"] = update.version;
+    info_["iteration"] = update.iteration;
+  }
   void InStep(const envs::Env& env, int episode, std::string* mismatch) const {
     if (venv_.env(0).agent_pos() == env.agent_pos()) return;
     *mismatch = "episode " + std::to_string(episode) + " step " + std::to_string(env.t()) +
                 ": the policy's env and the shown env disagree on the robots' cells";
   }
 
-  std::string dir_;
+  nlohmann::json info_;
   learner::PolicyCheckpoint checkpoint_;
   std::unique_ptr<learner::PolicyProbe> probe_;
   int episodes_;
   uint64_t seed_;
   envs::VectorEnv venv_;
+  PolicyFeed feed_;
 };
 
 // A demo file's episodes, replayed by their actions from the seeds they were recorded with.
@@ -144,7 +164,7 @@ class DemoSource : public WatchSession::Source {
     return {{"source", "demos"},
             {"demos", file_},
             {"generator", h.generator()},
-            {"demo_source", proto::DemoSource_Name(h.source())}};
+            {"demo_source", SourceName(h.source())}};
   }
   int episodes() const override { return episodes_; }
   bool with_comm() const override { return demos_.header.with_comm(); }
@@ -222,7 +242,46 @@ StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromCheckpoint(const std::
   ASSIGN_OR_RETURN(learner::PolicyCheckpoint c, learner::LoadPolicyCheckpoint(dir));
   auto probe = learner::PolicyProbe::Create(c.spec, c.model, c.weights, Rng::DeriveSeed(seed, 1));
   if (!probe.ok()) return Status(probe.status().code(), dir + ": " + probe.status().message());
-  auto source = std::make_unique<PolicySource>(dir, std::move(c), std::move(*probe), episodes, seed);
+  nlohmann::json info = {{"source", "checkpoint"},
+                         {"checkpoint", dir},
+                         {"method", c.method},
+                         {"iteration", c.iteration},
+                         {"comm", learner::CommKindName(c.model.comm)}};
+  auto source = std::make_unique<PolicySource>(std::move(info), std::move(c), std::move(*probe),
+                                               episodes, seed);
+  return std::unique_ptr<WatchSession>(new WatchSession(std::move(source), options));
+}
+
+StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromRun(const learner::TrainerConfig& config,
+                                                               const std::string& run_id,
+                                                               const PolicyUpdate& first,
+                                                               PolicyFeed feed, int episodes,
+                                                               uint64_t seed, WatchOptions options) {
+  if (episodes < 0 || episodes > kMaxWatchEpisodes) {
+    return InvalidArgumentError("episodes must be in [0, " + std::to_string(kMaxWatchEpisodes) +
+                                "] (0 = unlimited), got " + std::to_string(episodes));
+  }
+  RETURN_IF_ERROR(CheckOptions(options));
+  learner::PolicyCheckpoint c;
+  ASSIGN_OR_RETURN(c.spec, envs::MakeEnvSpec(config.preset));
+  c.preset = config.preset;
+  c.method = learner::MethodName(config.method);
+  c.model = config.model;
+  c.iteration = first.iteration;
+  auto probe = learner::PolicyProbe::Create(c.spec, c.model, first.weights, Rng::DeriveSeed(seed, 1));
+  if (!probe.ok()) {
+    return Status(probe.status().code(), "run " + run_id + ": policy version " +
+                                             std::to_string(first.version) + ": " +
+                                             probe.status().message());
+  }
+  nlohmann::json info = {{"source", "run"},
+                         {"run_id", run_id},
+                         {"method", c.method},
+                         {"iteration", c.iteration},
+                         {"comm", learner::CommKindName(c.model.comm)}};
+  auto source = std::make_unique<PolicySource>(std::move(info), std::move(c), std::move(*probe),
+                                               episodes, seed);
+  source->Follow(std::move(feed), first.version);
   return std::unique_ptr<WatchSession>(new WatchSession(std::move(source), options));
 }
 
@@ -302,8 +361,11 @@ void WatchSession::BeginEpisode(int episode) {
 
 void WatchSession::EndEpisode(bool won) {
   results_.push_back({episode_, won, env_->t(), view_.Score(*env_, won)});
+  if (results_.size() > kShownEpisodes) results_.erase(results_.begin());
+  steps_to_win_sum_ += won ? env_->t() : spec_.max_steps;
+  ++episodes_done_;
   episode_over_ = true;
-  if (episode_ + 1 >= source_->episodes()) {
+  if (source_->episodes() > 0 && episode_ + 1 >= source_->episodes()) {
     finished_ = true;
     playing_ = false;
   }
@@ -446,11 +508,7 @@ nlohmann::json WatchSession::EpisodesJson() const {
 // over the finished episodes, a lost episode counting the cap; null before the first ends.
 nlohmann::json WatchSession::WatchJson() const {
   nlohmann::json so_far = nullptr;
-  if (!results_.empty()) {
-    double sum = 0;
-    for (const EpisodeResult& r : results_) sum += r.won ? r.steps : spec_.max_steps;
-    so_far = sum / static_cast<double>(results_.size());
-  }
+  if (episodes_done_ > 0) so_far = steps_to_win_sum_ / static_cast<double>(episodes_done_);
   nlohmann::json w = {{"playing", playing_},
                       {"speed", speed_},
                       {"episode", episode_},

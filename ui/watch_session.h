@@ -5,7 +5,10 @@
 // one team step every 0.5 s / speed while playing; POST /api/control plays, pauses, steps and
 // sets the speed.
 //
-// Episodes: checkpoint episode k plays env seed DeriveSeed(DeriveSeed(seed, 0), k) (env 0 of a
+// Following a run (`--run-id`): the same as a checkpoint, the policy refreshed from a feed of
+// the run's newest PolicyWeights at the start of every episode; episodes 0 = unlimited.
+//
+// Episodes: checkpoint (and run) episode k plays env seed DeriveSeed(DeriveSeed(seed, 0), k) (env 0 of a
 // one-env VectorEnv seeded `seed`); demo episode k replays DeriveSeed(header.seed, k), the seed
 // `demos generate` and `record` gave it, and checks every recorded observation against the
 // env's: a difference is reported once as the state's "error" line and the replay goes on.
@@ -19,6 +22,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -28,6 +32,8 @@
 #include "common/status.h"
 #include "envs/env.h"
 #include "envs/env_spec.h"
+#include "learner/flat_weights.h"
+#include "learner/trainer_config.h"
 #include "ui/page_session.h"
 #include "ui/round_view.h"
 
@@ -38,11 +44,22 @@ inline constexpr double kMinWatchSpeed = 0.1;
 inline constexpr double kMaxWatchSpeed = 50;
 inline constexpr double kWatchStepSeconds = 0.5;  // at speed 1
 inline constexpr int kMaxWatchEpisodes = 100000;
+inline constexpr size_t kShownEpisodes = 100;  // "rounds" lists the last 100 episodes
 
 struct WatchOptions {
   bool playing = true;  // start playing (false: paused until "play" or "step")
   double speed = 1.0;   // in [kMinWatchSpeed, kMaxWatchSpeed]
 };
+
+// One PolicyWeights sample of a run.
+struct PolicyUpdate {
+  learner::FlatWeights weights;
+  int64_t version = -1;
+  int64_t iteration = 0;
+};
+// Called at every episode start (with the session's lock held; must not block): fills *update
+// with the newest weights that arrived since the last call and returns true, or returns false.
+using PolicyFeed = std::function<bool(PolicyUpdate* update)>;
 
 class WatchSession : public PageSession {
  public:
@@ -54,6 +71,13 @@ class WatchSession : public PageSession {
   static StatusOr<std::unique_ptr<WatchSession>> FromDemos(const std::string& file,
                                                            int max_episodes = 0,
                                                            WatchOptions options = {});
+  // Follows run `run_id` (trained with `config`): starts from `first`, then takes the feed's
+  // newest weights at every episode start. `episodes` 0 = until the server stops.
+  static StatusOr<std::unique_ptr<WatchSession>> FromRun(const learner::TrainerConfig& config,
+                                                         const std::string& run_id,
+                                                         const PolicyUpdate& first, PolicyFeed feed,
+                                                         int episodes, uint64_t seed,
+                                                         WatchOptions options = {});
   ~WatchSession() override;
 
   nlohmann::json State() override;
@@ -108,7 +132,9 @@ class WatchSession : public PageSession {
     int steps;
     int score;
   };
-  std::vector<EpisodeResult> results_;
+  std::vector<EpisodeResult> results_;  // the last kShownEpisodes
+  double steps_to_win_sum_ = 0;          // over every finished episode
+  int64_t episodes_done_ = 0;
   std::string error_;      // first mismatch, empty when none
   bool stopping_ = false;
   std::thread player_;

@@ -16,6 +16,7 @@
 #include "envs/demo_io.h"
 #include "envs/fire_commander.h"
 #include "envs/predator_prey.h"
+#include "learner/policy_probe.h"
 #include "learner/threads.h"
 #include "learner/trainer.h"
 
@@ -194,12 +195,16 @@ TEST(WatchSession, ControlsAndTheirRefusals) {
   const int64_t before_play = s->State()["version"];
   ASSERT_EQ(Control(*s, "play").status, 200);
   EXPECT_TRUE(s->State()["playing"]);
-  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  const auto patience = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (s->State()["version"].get<int64_t>() < before_play + 4 &&  // play and 3 steps
+         std::chrono::steady_clock::now() < patience) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   ASSERT_EQ(Control(*s, "pause").status, 200);
   state = s->State();
   EXPECT_FALSE(state["playing"]);
   const int64_t paused_version = state["version"];
-  EXPECT_GT(state["version"].get<int64_t>(), before_play + 3);  // play, pause and steps
+  EXPECT_GE(paused_version, before_play + 5);  // play, 3 steps, pause
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
   EXPECT_EQ(s->State()["version"], paused_version);
 
@@ -306,6 +311,42 @@ TEST(WatchCheckpoint, AttentionPolicyRowsSumToOne) {
   }
   EXPECT_GT(checked, 0);
   EXPECT_TRUE(s->error().ok()) << s->error().message();
+}
+
+TEST(WatchRun, TakesTheFeedsNewestWeightsAtEveryEpisodeStart) {
+  const std::string best = TrainTiny(learner::Method::kMixture, "followed_run");
+  auto checkpoint = learner::LoadPolicyCheckpoint(best);
+  ASSERT_TRUE(checkpoint.ok()) << checkpoint.status().message();
+  auto config = learner::LoadRunConfig(best + "/../config.pbtxt");
+  ASSERT_TRUE(config.ok()) << config.status().message();
+  PolicyUpdate first{checkpoint->weights, 1, 1};
+  std::vector<PolicyUpdate> queue = {{checkpoint->weights, 7, 3}, {checkpoint->weights, 8, 4}};
+  queue[1].weights.layout_hash ^= 1;  // a sample that does not fit the model
+  size_t next = 0;
+  PolicyFeed feed = [&](PolicyUpdate* u) {
+    if (next >= queue.size()) return false;
+    *u = queue[next++];
+    return true;
+  };
+  auto s = Paused(WatchSession::FromRun(*config, "test-run", first, feed, 3, 4, {false, 1.0}));
+  ASSERT_NE(s, nullptr);
+  nlohmann::json state = s->State();
+  EXPECT_EQ(state["source"], "run");
+  EXPECT_EQ(state["run_id"], "test-run");
+  EXPECT_EQ(state["policy_version"], 7);  // episode 0 started with the feed's newest
+  EXPECT_EQ(state["iteration"], 3);
+  EXPECT_TRUE(state["error"].is_null());
+  while (s->State()["episode"] == 0) ASSERT_EQ(Control(*s, "step").status, 200);
+  state = s->State();
+  EXPECT_EQ(state["policy_version"], 7);  // the misfit sample was refused ...
+  ASSERT_TRUE(state["error"].is_string());  // ... and said so
+  EXPECT_NE(state["error"].get<std::string>().find("policy version 8"), std::string::npos);
+  PlayToTheEnd(*s, 3 * (state["max_steps"].get<int>() + 1));
+  EXPECT_EQ(next, queue.size());
+  auto bad = first;
+  bad.weights.values.pop_back();
+  EXPECT_FALSE(WatchSession::FromRun(*config, "test-run", bad, nullptr, 0, 0).ok());
+  EXPECT_FALSE(WatchSession::FromRun(*config, "test-run", first, nullptr, -1, 0).ok());
 }
 
 TEST(WatchCheckpoint, DiscreteCommPolicyShowsItsMessages) {
