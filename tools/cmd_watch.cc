@@ -40,18 +40,24 @@ Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
   }
   if (run) {
     RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
-    if (f.dir.empty() && f.config.empty()) return InvalidArgumentError("--run-id needs --dir RUN_DIR or --config FILE");
-    if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+    if (f.dir.empty() && f.config.empty()) {
+      return InvalidArgumentError("--run-id needs --dir RUN_DIR or --config FILE");
+    }
+    if (f.domain < -1 || f.domain > 232) {
+      return InvalidArgumentError("--domain must be in [-1, 232]");
+    }
     if (!(f.wait > 0)) return InvalidArgumentError("--wait must be > 0");
   } else if (!f.dir.empty() || !f.config.empty()) {
     return InvalidArgumentError("--dir and --config apply to --run-id only");
   }
   const bool episodes_set = cmd.get_option("--episodes")->count() > 0;
   if (episodes_set && (f.episodes < 1 || f.episodes > ui::kMaxWatchEpisodes)) {
-    return InvalidArgumentError("--episodes must be in [1, " + std::to_string(ui::kMaxWatchEpisodes) + "]");
+    return InvalidArgumentError("--episodes must be in [1, " +
+                                std::to_string(ui::kMaxWatchEpisodes) + "]");
   }
   if (demos && cmd.get_option("--seed")->count() > 0) {
-    return InvalidArgumentError("--seed applies to --checkpoint only (demo episodes replay their recorded seeds)");
+    return InvalidArgumentError(
+        "--seed applies to --checkpoint and --run-id only (demo episodes replay their recorded seeds)");
   }
   if (!(f.speed >= ui::kMinWatchSpeed && f.speed <= ui::kMaxWatchSpeed)) {
     return InvalidArgumentError("--speed must be in [0.1, 50]");
