@@ -35,32 +35,50 @@ std::thread SignalThread(std::function<void()> on_signal, sigset_t* set) {
   });
 }
 
-void AddRoutes(httplib::Server& server, PageSession& session) {
-  server.Get("/", [](const httplib::Request&, httplib::Response& res) {
-    const Asset* a = FindAsset("index.html");
-    if (a == nullptr) return SendError(res, 404, "this build has no page (ui/assets/index.html)");
-    res.set_content(a->data, a->size, a->content_type);
+// The last path segment, or "" for a path ending in "/".
+std::string LastSegment(const std::string& path) {
+  const size_t slash = path.rfind('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+void AddRoutes(httplib::Server& server, HttpApp& app) {
+  server.Get(R"(/[A-Za-z0-9_./-]*)", [&app](const httplib::Request& req, httplib::Response& res) {
+    const std::string last = LastSegment(req.path);
+    std::string asset = last;
+    if (last.empty()) {
+      asset = app.Page(req.path);
+      if (asset.empty()) return SendError(res, 404, "no such page: " + req.path);
+    }
+    if (const Asset* a = FindAsset(asset)) return res.set_content(a->data, a->size, a->content_type);
+    if (last.empty()) return SendError(res, 404, "this build has no page " + asset + " (ui/assets)");
+    const Reply r = app.Handle("GET", req.path, nlohmann::json::object());
+    SendJson(res, r.status, r.body);
   });
-  server.Get(R"(/([A-Za-z0-9_.-]+\.(?:js|css|html|png|svg)))",
-             [](const httplib::Request& req, httplib::Response& res) {
-               const Asset* a = FindAsset(req.matches[1]);
-               if (a == nullptr) return SendError(res, 404, "no such page: " + req.path);
-               res.set_content(a->data, a->size, a->content_type);
-             });
-  server.Get("/api/state", [&session](const httplib::Request&, httplib::Response& res) {
-    SendJson(res, 200, session.State());
-  });
-  server.Post(R"(/api/([a-z_]+))", [&session](const httplib::Request& req, httplib::Response& res) {
+  server.Post(R"(/[A-Za-z0-9_./-]*)", [&app](const httplib::Request& req, httplib::Response& res) {
     nlohmann::json body = nlohmann::json::object();
     if (!req.body.empty()) {
       body = nlohmann::json::parse(req.body, nullptr, /*allow_exceptions=*/false);
       if (body.is_discarded()) return SendError(res, 400, "the body is not valid JSON");
       if (!body.is_object()) return SendError(res, 400, "the body must be a JSON object");
     }
-    const Reply r = session.Post(req.matches[1], body);
+    const Reply r = app.Handle("POST", req.path, body);
     SendJson(res, r.status, r.body);
   });
 }
+
+// One session at "/".
+class SessionApp : public HttpApp {
+ public:
+  explicit SessionApp(PageSession& session) : session_(session) {}
+  std::string Page(const std::string& path) override { return path == "/" ? "index.html" : ""; }
+  Reply Handle(const std::string& method, const std::string& path,
+               const nlohmann::json& body) override {
+    return HandleSession(session_, method, path.substr(1), body);
+  }
+
+ private:
+  PageSession& session_;
+};
 
 void ConfigureServer(httplib::Server& server) {
   server.set_payload_max_length(kMaxBodyBytes);
@@ -104,11 +122,25 @@ void BlockTerminationSignals() {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 }
 
+Reply HandleSession(PageSession& session, const std::string& method, const std::string& rest,
+                    const nlohmann::json& body) {
+  if (method == "GET" && rest == "api/state") return Reply::Ok(session.State());
+  if (method == "POST" && rest.rfind("api/", 0) == 0 && rest.find('/', 4) == std::string::npos) {
+    return session.Post(rest.substr(4), body);
+  }
+  return Reply::Error(404, "no such page: " + rest);
+}
+
 Status ServePage(PageSession& session, const ServeOptions& o, const std::function<bool()>& stop) {
+  SessionApp app(session);
+  return ServeApp(app, o, stop);
+}
+
+Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>& stop) {
   if (o.port < 0 || o.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
   httplib::Server server;
   ConfigureServer(server);
-  AddRoutes(server, session);
+  AddRoutes(server, app);
   int port = o.port;
   if (port == 0) {
     port = server.bind_to_any_port(o.bind.c_str());

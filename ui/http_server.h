@@ -35,9 +35,30 @@ const Asset* FindAsset(const std::string& path);
 // ServePage's signal thread receives them: call it first, before a session or DDS starts threads.
 void BlockTerminationSignals();
 
-// Serves `session` until SIGINT or SIGTERM (or `stop` returns true, polled every 100 ms).
+// A site behind the server. GET of a path whose last segment names an asset ("app.js") serves the
+// asset; GET of a path ending in "/" serves the asset Page(path) names (404 when empty); every
+// other request goes to Handle with its method ("GET" / "POST"), path and body (a JSON object,
+// empty for GET). Implementations are thread-safe.
+class HttpApp {
+ public:
+  virtual ~HttpApp() = default;
+  virtual std::string Page(const std::string& path) = 0;
+  virtual Reply Handle(const std::string& method, const std::string& path,
+                       const nlohmann::json& body) = 0;
+};
+
+// Serves `app` until SIGINT or SIGTERM (or `stop` returns true, polled every 100 ms).
 // Prints "<banner>: serving http://ADDR:PORT/ <detail>" on stdout when listening.
+Status ServeApp(HttpApp& app, const ServeOptions& options,
+                const std::function<bool()>& stop = nullptr);
+
+// Serves one page session at "/" (index.html, GET /api/state, POST /api/<verb>).
 Status ServePage(PageSession& session, const ServeOptions& options,
                  const std::function<bool()>& stop = nullptr);
+
+// The PageSession's routes, for sites that mount a session under a prefix: `rest` is the path
+// after the prefix ("api/state", "api/action").
+Reply HandleSession(PageSession& session, const std::string& method, const std::string& rest,
+                    const nlohmann::json& body);
 
 }  // namespace mixture::ui

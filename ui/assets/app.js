@@ -94,7 +94,7 @@
     const run = async () => {
       let res;
       try {
-        res = await fetch(`/api/${verb}`, {
+        res = await fetch(`api/${verb}`, {
           method: 'POST',
           headers: {'Content-Type': 'application/json'},
           body: JSON.stringify(body || {}),
@@ -130,7 +130,7 @@
     polling = true;
     let next = SLOW_POLL_MS;
     try {
-      const res = await fetch('/api/state', {cache: 'no-store'});
+      const res = await fetch('api/state', {cache: 'no-store'});
       if (!res.ok) throw new Error(`HTTP ${res.status}`);
       const s = await res.json();
       if (s.version !== lastVersion || state === null) {
