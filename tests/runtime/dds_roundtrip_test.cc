@@ -126,10 +126,12 @@ TEST_F(RoundTrip, EveryMessageType) {
   rq.team_steps = 4096;
   rq.current_version = 9;
   rq.min_policy_version = 8;
+  rq.first_episode = 12;
   Expect(rq, [&](const mixture_msg_SampleRequest& m) {
     EXPECT_EQ(m.request_id, 17);
     EXPECT_EQ(m.team_steps, 4096);
     EXPECT_EQ(m.min_policy_version, 8);
+    EXPECT_EQ(m.first_episode, 12);
     EXPECT_EQ(m.table, mixture_msg_TABLE_ONLINE);
   });
 
@@ -144,7 +146,10 @@ TEST_F(RoundTrip, EveryMessageType) {
   Expect(dm, [&](const mixture_msg_Demonstration& m) {
     auto e = dds::FromMessage(m, header);
     ASSERT_TRUE(e.ok()) << e.status().ToString();
-    EXPECT_EQ(e->SerializeAsString(), ep.SerializeAsString());
+    EXPECT_EQ(e->origin(), "5:0");  // a live sample's identity
+    proto::DemoEpisode with_origin = ep;
+    with_origin.set_origin("5:0");
+    EXPECT_EQ(e->SerializeAsString(), with_origin.SerializeAsString());
   });
 
   mixture_msg_SampleBatch bm{};
