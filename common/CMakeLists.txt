@@ -4,7 +4,7 @@ target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf
 
 # Protobuf messages shared by several roles (config, demonstrations, checkpoint manifests).
 protobuf_generate_cpp(MIXTURE_PROTO_SRCS MIXTURE_PROTO_HDRS
-  proto/config.proto proto/demo.proto proto/checkpoint.proto)
+  proto/config.proto proto/demo.proto proto/checkpoint.proto proto/study.proto)
 add_library(mixture_proto STATIC ${MIXTURE_PROTO_SRCS})
 target_include_directories(mixture_proto SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(mixture_proto PUBLIC protobuf::libprotobuf)

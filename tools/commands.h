@@ -18,6 +18,8 @@ void RegisterBenchCommand(CLI::App& app, Status* result);
 void RegisterTrainCommands(CLI::App& app, Status* result);
 // record (the demonstration page).
 void RegisterRecordCommand(CLI::App& app, Status* result);
+// watch (the page in viewing mode).
+void RegisterWatchCommand(CLI::App& app, Status* result);
 // actor, replay, learner, top, plot.
 void RegisterRuntimeCommands(CLI::App& app, Status* result);
 // Adds the role-mode flags (--run-id, --dir, ...) to `eval`; the returned function runs the

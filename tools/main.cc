@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterBenchCommand(app, &result);
   mixture::tools::RegisterTrainCommands(app, &result);
   mixture::tools::RegisterRecordCommand(app, &result);
+  mixture::tools::RegisterWatchCommand(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
