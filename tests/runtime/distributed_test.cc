@@ -340,6 +340,18 @@ TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
   EXPECT_EQ(saved->episodes[0].origin(), "");
   EXPECT_EQ(saved->episodes[a.episodes.size()].origin(), "7:0");
   EXPECT_EQ(saved->episodes.back().origin(), "7:" + std::to_string(b.episodes.size() - 1));
+  // `top` shows the learner's expert episodes and its live / rejected counts.
+  {
+    Process top(bin, {"top", "--run-id", run1, "--once", "--wait", "2"}, dir + "/top.txt");
+    ASSERT_EQ(top.Wait(30), 0) << top.log_text();
+    std::smatch row;
+    const std::string table = top.log_text();
+    ASSERT_TRUE(std::regex_search(table, row, std::regex("\\n(learner/0 [^\\n]*)"))) << table;
+    const std::string expect = " " + std::to_string(a.episodes.size() + b.episodes.size()) + " +" +
+                               std::to_string(b.episodes.size()) + "/0$";
+    EXPECT_TRUE(std::regex_search(row[1].str(), std::regex(expect))) << table;
+    EXPECT_NE(table.find("live/rej"), std::string::npos) << table;
+  }
   // The learner trains on with them.
   ASSERT_TRUE(m1.WaitFor(30, [&] { return m1.Get("learner/0", "iteration") >= iteration + 2; }));
 
