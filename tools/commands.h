@@ -18,6 +18,9 @@ void RegisterBenchCommand(CLI::App& app, Status* result);
 void RegisterTrainCommands(CLI::App& app, Status* result);
 // record (the demonstration page).
 void RegisterRecordCommand(CLI::App& app, Status* result);
+// study serve / study report (the user study).
+void RegisterStudyCommands(CLI::App& app, Status* result);
+void RegisterStudyReportCommand(CLI::App* study, Status* result);
 // watch (the page in viewing mode).
 void RegisterWatchCommand(CLI::App& app, Status* result);
 // actor, replay, learner, top, plot.

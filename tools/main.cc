@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterTrainCommands(app, &result);
   mixture::tools::RegisterRecordCommand(app, &result);
   mixture::tools::RegisterWatchCommand(app, &result);
+  mixture::tools::RegisterStudyCommands(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

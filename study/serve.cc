@@ -1,0 +1,202 @@
+#include "study/serve.h"
+
+#include <filesystem>
+#include <random>
+
+#include <google/protobuf/text_format.h>
+#include <google/protobuf/util/message_differencer.h>
+
+#include "common/file_util.h"
+#include "common/text_proto.h"
+#include "study/protocol.h"
+#include "study/serve_live.h"
+#include "study/stats.h"
+
+namespace mixture::study {
+
+using nlohmann::json;
+using ui::Reply;
+using Clock = std::chrono::steady_clock;
+
+
+namespace {
+
+std::vector<std::string> Split(const std::string& path) {
+  std::vector<std::string> parts;
+  size_t at = 0;
+  while (at <= path.size()) {
+    const size_t slash = path.find('/', at);
+    const size_t end = slash == std::string::npos ? path.size() : slash;
+    if (end > at) parts.push_back(path.substr(at, end - at));
+    if (slash == std::string::npos) break;
+    at = slash + 1;
+  }
+  return parts;
+}
+
+std::string NewToken() {
+  std::random_device rd;
+  static const char kHex[] = "0123456789abcdef";
+  std::string t;
+  for (int i = 0; i < 32; ++i) t += kHex[rd() % 16];
+  return t;
+}
+
+bool IsToken(const std::string& t) {
+  return t.size() == 32 && t.find_first_not_of("0123456789abcdef") == std::string::npos;
+}
+
+double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
+
+}  // namespace
+
+StatusOr<std::unique_ptr<StudySite>> StudySite::Create(proto::StudyProtocol protocol,
+                                                       std::string study_dir) {
+  RETURN_IF_ERROR(ValidateProtocol(protocol, "protocol"));
+  RETURN_IF_ERROR(MakeDirs(study_dir + "/participants"));
+  const std::string copy = study_dir + "/protocol.pbtxt";
+  if (std::filesystem::exists(copy)) {
+    proto::StudyProtocol served;
+    RETURN_IF_ERROR(LoadTextProto(copy, &served));
+    if (!google::protobuf::util::MessageDifferencer::Equals(served, protocol)) {
+      return FailedPreconditionError(study_dir + " was served with another protocol (" + copy +
+                                     "); use a new --dir");
+    }
+  } else {
+    std::string text;
+    google::protobuf::TextFormat::PrintToString(protocol, &text);
+    RETURN_IF_ERROR(WriteFileAtomically(copy, text));
+  }
+  return std::unique_ptr<StudySite>(new StudySite(std::move(protocol), std::move(study_dir)));
+}
+
+StudySite::StudySite(proto::StudyProtocol protocol, std::string study_dir)
+    : protocol_(std::move(protocol)), dir_(std::move(study_dir)) {}
+
+StudySite::~StudySite() {
+  std::vector<std::shared_ptr<ui::RecordSession>> sessions;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (auto& [id, live] : participants_) {
+      sessions.push_back(std::move(live->session));
+      sessions.push_back(std::move(live->finished));
+    }
+  }
+  sessions.clear();  // joins their tick threads, which may wait for mu_
+}
+
+std::string StudySite::Page(const std::string& path) {
+  if (path == "/") return "study.html";
+  const std::vector<std::string> parts = Split(path);
+  if (parts.size() == 6 && parts[0] == "study" && parts[1] == "p" && parts[4] == "play") {
+    return "index.html";
+  }
+  return "";
+}
+
+Reply StudySite::Handle(const std::string& method, const std::string& path, const json& body) {
+  Reply reply = Route(method, path, body);
+  std::vector<std::shared_ptr<ui::RecordSession>> left;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    left.swap(graveyard_);
+  }
+  return reply;  // `left` goes here, outside mu_
+}
+
+Reply StudySite::Route(const std::string& method, const std::string& path, const json& body) {
+  const std::vector<std::string> parts = Split(path);
+  if (method == "POST" && parts.size() == 2 && parts[0] == "api" && parts[1] == "join") {
+    return Join(body);
+  }
+  // /api/p/<id>/<token>/<verb> and /study/p/<id>/<token>/play/<key>/api/<verb>
+  if (parts.size() >= 5 && parts[1] == "p" && (parts[0] == "api" || parts[0] == "study")) {
+    std::string rest;
+    for (size_t i = 4; i < parts.size(); ++i) rest += (rest.empty() ? "" : "/") + parts[i];
+    if (parts[0] == "study" && parts[4] != "play") return Reply::Error(404, "no such page: " + path);
+    return ForParticipant(parts[2], parts[3], method, rest, body);
+  }
+  return Reply::Error(404, "no such page: " + path);
+}
+
+std::string StudySite::NextId() const {
+  for (int k = 1;; ++k) {
+    char id[16];
+    std::snprintf(id, sizeof(id), "p%03d", k);
+    if (!participants_.count(id) && !std::filesystem::exists(dir_ + "/participants/" + id)) return id;
+  }
+}
+
+Reply StudySite::Join(const json& body) {
+  std::unique_lock<std::mutex> lock(mu_);
+  std::string id;
+  if (body.contains("id") && !(body["id"].is_string() && body["id"].get<std::string>().empty())) {
+    if (!body["id"].is_string()) return Reply::Error(400, "field \"id\" must be a string");
+    id = body["id"].get<std::string>();
+    if (!IsValidName(id)) {
+      return Reply::Error(400, "participant id: 1 to 32 characters of A-Z a-z 0-9 _ -");
+    }
+  } else {
+    id = NextId();
+  }
+  if (!participants_.count(id) && participants_.size() >= static_cast<size_t>(kMaxParticipants)) {
+    return Reply::Error(429, "the study already holds " + std::to_string(kMaxParticipants) + " participants");
+  }
+  auto live = LoadOrCreate(id);
+  if (!live.ok()) return Reply::Error(400, live.status().message());
+  Live& l = **live;
+  const double idle = Seconds(Clock::now() - l.last_seen);
+  if (!l.token.empty() && idle < kTabTimeoutSeconds) {
+    return Reply::Error(409, "participant " + id + " is playing in another tab; close it (or wait " +
+                                 std::to_string(static_cast<int>(kTabTimeoutSeconds - idle) + 1) +
+                                 " s) to continue here");
+  }
+  l.token = NewToken();
+  l.last_seen = Clock::now();
+  return Reply::Ok({{"id", id}, {"token", l.token}, {"stage", l.stage}});
+}
+
+Reply StudySite::ForParticipant(const std::string& id, const std::string& token,
+                             const std::string& method, const std::string& rest, const json& body) {
+  std::unique_lock<std::mutex> lock(mu_);
+  auto it = participants_.find(id);
+  if (!IsValidName(id) || it == participants_.end()) {
+    return Reply::Error(404, "unknown participant (join first)");
+  }
+  Live& live = *it->second;
+  if (!IsToken(token) || token != live.token) {
+    return Reply::Error(403, "this tab no longer holds participant " + id +
+                                 " (it joined in another tab); reload to join again");
+  }
+  live.last_seen = Clock::now();
+  if (rest.rfind("play/", 0) == 0) return Play(live, method, rest.substr(5), body, lock);
+  if (method == "GET" && rest == "status") return Status(live);
+  if (method != "POST") return Reply::Error(404, "no such request: " + method + " " + rest);
+  if (rest == "demographics") return Demographics(live, body);
+  if (rest == "continue") return Continue(live);
+  if (rest == "tlx") return Tlx(live, body);
+  if (rest == "sus") return Sus(live, body);
+  return Reply::Error(404, "no such request: " + rest);
+}
+
+Reply StudySite::Play(Live& live, const std::string& method, const std::string& rest,
+                      const json& body, std::unique_lock<std::mutex>& lock) {
+  const size_t slash = rest.find('/');
+  const std::string key = rest.substr(0, slash);
+  const std::string inner = slash == std::string::npos ? "" : rest.substr(slash + 1);
+  mixture::Status ensured = EnsureSession(live);
+  if (!ensured.ok()) return Reply::Error(500, ensured.message());
+  std::shared_ptr<ui::RecordSession> session;
+  if (key == live.session_key && live.session) {
+    session = live.session;
+  } else if (key == live.finished_key && live.finished) {
+    if (method != "GET") return Reply::Error(409, "round " + key + " is over");
+    session = live.finished;
+  } else {
+    return Reply::Error(404, "round " + key + " is not being played");
+  }
+  lock.unlock();  // the session's own lock from here; its on_episode takes mu_
+  return ui::HandleSession(*session, method, inner, body);
+}
+
+}  // namespace mixture::study

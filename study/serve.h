@@ -1,0 +1,76 @@
+// StudySite: the site behind `mixture study serve` (docs/user-study.md). Participants join with an
+// id (entered, or assigned), and walk through the protocol in their browser: demographics, for
+// each condition its instructions, practice rounds, the condition's rounds (the record page,
+// mounted per participant and round), the NASA-TLX and SUS forms; then a closing screen.
+// Everything is stored under STUDY/participants/<id>/ as it happens (participant.json rewritten
+// atomically, one demo file per round), so a closed browser resumes where it stopped.
+// A joined participant holds a random token; every request names it in its path, so one
+// participant cannot read or change another's data, and a second tab of an id in use is refused.
+// Thread-safe: one mutex guards the participants; each round's RecordSession has its own lock.
+#pragma once
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "study.pb.h"
+#include "study/participant.h"
+#include "ui/http_server.h"
+#include "ui/record_session.h"
+
+namespace mixture::study {
+
+// Seconds after a tab's last request before its participant may join again (resume).
+inline constexpr double kTabTimeoutSeconds = 8;
+inline constexpr int kMaxParticipants = 10000;
+
+class StudySite : public ui::HttpApp {
+ public:
+  // Creates STUDY (and STUDY/protocol.pbtxt, a copy of the protocol; an existing study must have
+  // been served with the same protocol).
+  static StatusOr<std::unique_ptr<StudySite>> Create(proto::StudyProtocol protocol,
+                                                     std::string study_dir);
+  ~StudySite() override;
+
+  std::string Page(const std::string& path) override;
+  ui::Reply Handle(const std::string& method, const std::string& path,
+                   const nlohmann::json& body) override;
+
+  struct Live;  // one joined participant (study/serve_live.h)
+
+ private:
+  StudySite(proto::StudyProtocol protocol, std::string study_dir);
+
+  ui::Reply Route(const std::string& method, const std::string& path, const nlohmann::json& body);
+  ui::Reply Join(const nlohmann::json& body);
+  ui::Reply ForParticipant(const std::string& id, const std::string& token, const std::string& method,
+                        const std::string& rest, const nlohmann::json& body);
+  ui::Reply Play(Live& live, const std::string& method, const std::string& rest,
+                 const nlohmann::json& body, std::unique_lock<std::mutex>& lock);
+  ui::Reply Status(Live& live);
+  ui::Reply Demographics(Live& live, const nlohmann::json& body);
+  ui::Reply Continue(Live& live);
+  ui::Reply Tlx(Live& live, const nlohmann::json& body);
+  ui::Reply Sus(Live& live, const nlohmann::json& body);
+
+  StatusOr<Live*> LoadOrCreate(const std::string& id);
+  mixture::Status Save(const Live& live);
+  nlohmann::json ToJson(const Live& live) const;
+  // The round being played (practice or not), its session created on first use.
+  mixture::Status EnsureSession(Live& live);
+  void RoundFinished(const std::string& id, const std::string& key, const proto::DemoEpisode& e);
+  void Advance(Live& live);
+  std::string NextId() const;
+
+  const proto::StudyProtocol protocol_;
+  const std::string dir_;
+  mutable std::mutex mu_;  // guards participants_ (and every Live in it)
+  std::map<std::string, std::unique_ptr<Live>> participants_;
+  // Sessions of left rounds, destroyed outside mu_ (their tick threads may be waiting for it).
+  std::vector<std::shared_ptr<ui::RecordSession>> graveyard_;
+};
+
+}  // namespace mixture::study

@@ -1,0 +1,51 @@
+// `mixture study serve|report`: the user study (docs/user-study.md).
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "study/protocol.h"
+#include "study/serve.h"
+#include "tools/commands.h"
+#include "ui/http_server.h"
+
+namespace mixture::tools {
+namespace {
+
+struct ServeFlags {
+  std::string protocol;
+  std::string dir;
+  std::string bind = "127.0.0.1";
+  int port = 8080;
+};
+
+Status RunStudyServe(const ServeFlags& f) {
+  ui::BlockTerminationSignals();
+  ASSIGN_OR_RETURN(auto protocol, study::LoadProtocol(f.protocol));
+  if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
+  ASSIGN_OR_RETURN(auto site, study::StudySite::Create(protocol, f.dir));
+  ui::ServeOptions serve;
+  serve.bind = f.bind;
+  serve.port = f.port;
+  serve.banner = "study";
+  serve.detail = "(" + protocol.name() + " -> " + f.dir + ")";
+  return ui::ServeApp(*site, serve);
+}
+
+}  // namespace
+
+void RegisterStudyCommands(CLI::App& app, Status* result) {
+  auto* study = app.add_subcommand("study", "run the user study (serve) and analyse it (report)");
+  study->require_subcommand(1);
+  auto f = std::make_shared<ServeFlags>();
+  auto* serve = study->add_subcommand(
+      "serve", "serve the study's pages: participants join, play the protocol's rounds, answer the forms");
+  serve->add_option("--protocol", f->protocol, "StudyProtocol text proto (e.g. configs/study_fc.pbtxt)")
+      ->required();
+  serve->add_option("--dir", f->dir, "study directory (created; resumed when it exists)")->required();
+  serve->add_option("--bind", f->bind, "address to listen on")->capture_default_str();
+  serve->add_option("--port", f->port, "port (0 = any free port)")->capture_default_str();
+  serve->callback([f, result] { *result = RunStudyServe(*f); });
+  RegisterStudyReportCommand(study, result);
+}
+
+}  // namespace mixture::tools
