@@ -48,6 +48,15 @@ add_test(NAME ui_train_on_recorded
 set_tests_properties(ui_train_on_recorded PROPERTIES LABELS browser TIMEOUT 600
                      FIXTURES_REQUIRED recorded_rounds)
 
+# The user study (study/): statistics, report, the study server's flow.
+mixture_add_folder_tests(study mixture_study)
+foreach(t serve_test report_test)
+  if(TARGET ${t})
+    target_compile_definitions(${t} PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                               MIXTURE_BIN="$<TARGET_FILE:mixture>")
+  endif()
+endforeach()
+
 mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
 target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
 add_dependencies(cli_test mixture)
