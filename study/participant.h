@@ -1,0 +1,69 @@
+// participant.json of a user study directory (docs/user-study.md): parsing with every field
+// checked, so that `study report` computes nothing from a malformed or tampered file. Errors are
+// one line, "FILE: FIELD: what is wrong" (e.g. "p07/participant.json: rounds[2].score: expected
+// a number, got string"). Keys the contract does not name are ignored (forward compatible).
+#pragma once
+
+#include <array>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "common/status.h"
+#include "study/stats.h"
+
+namespace mixture::study {
+
+inline constexpr char kNoComm[] = "noComm";
+inline constexpr char kWithComm[] = "withComm";
+
+// 1 to 32 characters of [A-Za-z0-9_-]: participant ids and level names (both name files).
+bool IsValidName(const std::string& s);
+bool IsValidCondition(const std::string& s);
+
+struct StudyCell {
+  std::string condition;
+  std::string level;
+};
+
+// One played round (a row of "rounds").
+struct StudyRound {
+  std::string condition;
+  std::string level;
+  int round = 0;
+  bool practice = false;
+  std::string file;  // <condition>_<level>_r<round>.demo (practice: _p<round>), in the folder
+  bool won = false;
+  int steps = 0;
+  double score = 0;
+  int fires_found = 0;
+  int fires_extinguished = 0;  // "tasks completed"
+  double seconds_per_step = 0;
+};
+
+// The post-condition questionnaires of one condition.
+struct Questionnaire {
+  std::array<double, kTlxSubscales> tlx{};  // kTlxSubscaleNames order, 0-100 in steps of 5
+  std::array<int, kSusItems> sus{};         // 1-5 each
+  double tlx_score = 0;                     // RawTlx
+  double sus_score = 0;                     // SusScore
+};
+
+struct Participant {
+  std::string id;
+  std::vector<StudyCell> order;
+  std::vector<std::pair<std::string, std::string>> demographics;  // numbers as text
+  std::vector<StudyRound> rounds;
+  std::map<std::string, Questionnaire> questionnaires;  // by condition; absent until filled in
+  bool done = false;
+};
+
+// Parses the text of one participant.json; `file` names it in errors.
+StatusOr<Participant> ParseParticipant(const std::string& text, const std::string& file);
+
+// Reads STUDY/participants/*/participant.json, sorted by id. Each id must equal its folder's
+// name; a folder without participant.json is an error (a study serve writes it first).
+StatusOr<std::vector<Participant>> LoadParticipants(const std::string& study_dir);
+
+}  // namespace mixture::study

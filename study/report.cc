@@ -1,0 +1,669 @@
+#include "study/report.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <map>
+#include <set>
+
+#include <nlohmann/json.hpp>
+
+#include "common/file_util.h"
+#include "envs/demo_io.h"
+#include "study/participant.h"
+#include "study/plot.h"
+#include "study/stats.h"
+
+namespace mixture::study {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+const char* const kConditions[2] = {kNoComm, kWithComm};
+
+// One participant's values in one condition x level: means over their non-practice rounds.
+struct CellValue {
+  int rounds = 0;
+  int won = 0;
+  double score = 0;
+  double tasks = 0;             // fires extinguished
+  double seconds_per_step = 0;
+};
+
+// Everything the tables and tests are computed from.
+struct StudyData {
+  std::vector<Participant> participants;
+  std::vector<std::string> levels;  // easy, medium, hard first, then other names sorted
+  // [condition][id]
+  std::map<std::string, std::map<std::string, Questionnaire>> questionnaires;
+  // [condition][level][id]
+  std::map<std::string, std::map<std::string, std::map<std::string, CellValue>>> cells;
+};
+
+using CellField = double CellValue::*;
+struct Measure {
+  const char* name;   // in CSV / report
+  const char* label;  // axis label
+  CellField field;
+};
+const Measure kMeasures[3] = {{"score", "Score", &CellValue::score},
+                              {"tasks", "Tasks completed (fires extinguished)", &CellValue::tasks},
+                              {"seconds_per_step", "Time per step (s)",
+                               &CellValue::seconds_per_step}};
+
+// A number in a table: "NA" for NaN, else up to 10 significant digits.
+std::string Fmt(double v, const char* format = "%.10g") {
+  if (!std::isfinite(v)) return "NA";
+  char buf[48];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+std::string CsvRow(const std::vector<std::string>& fields) {
+  std::string row;
+  for (size_t i = 0; i < fields.size(); ++i) row += (i ? "," : "") + CsvField(fields[i]);
+  return row + "\n";
+}
+
+int LevelRank(const std::string& level) {
+  static const char* const known[3] = {"easy", "medium", "hard"};
+  for (int k = 0; k < 3; ++k) {
+    if (level == known[k]) return k;
+  }
+  return 3;
+}
+
+StudyData Aggregate(std::vector<Participant> participants) {
+  StudyData d;
+  std::set<std::string> levels;
+  for (const Participant& p : participants) {
+    for (const auto& [condition, q] : p.questionnaires) d.questionnaires[condition][p.id] = q;
+    for (const StudyRound& r : p.rounds) {
+      if (r.practice) continue;
+      levels.insert(r.level);
+      CellValue& c = d.cells[r.condition][r.level][p.id];
+      ++c.rounds;
+      c.won += r.won;
+      c.score += r.score;
+      c.tasks += r.fires_extinguished;
+      c.seconds_per_step += r.seconds_per_step;
+    }
+  }
+  for (auto& [condition, by_level] : d.cells) {
+    for (auto& [level, by_id] : by_level) {
+      for (auto& [id, c] : by_id) {
+        c.score /= c.rounds;
+        c.tasks /= c.rounds;
+        c.seconds_per_step /= c.rounds;
+      }
+    }
+  }
+  d.levels.assign(levels.begin(), levels.end());
+  std::stable_sort(d.levels.begin(), d.levels.end(), [](const auto& a, const auto& b) {
+    return LevelRank(a) < LevelRank(b);
+  });
+  d.participants = std::move(participants);
+  return d;
+}
+
+// ---- Summary tables -------------------------------------------------------------------------
+
+std::vector<double> Column(const std::map<std::string, Questionnaire>& by_id,
+                           const std::function<double(const Questionnaire&)>& get) {
+  std::vector<double> out;
+  for (const auto& [id, q] : by_id) out.push_back(get(q));
+  return out;
+}
+
+std::vector<double> Column(const std::map<std::string, CellValue>& by_id, CellField field) {
+  std::vector<double> out;
+  for (const auto& [id, c] : by_id) out.push_back(c.*field);
+  return out;
+}
+
+template <typename Map>
+const typename Map::mapped_type& Find(const Map& m, const typename Map::key_type& key) {
+  static const typename Map::mapped_type empty{};
+  auto it = m.find(key);
+  return it == m.end() ? empty : it->second;
+}
+
+std::string QuestionnairesCsv(const StudyData& d) {
+  std::vector<std::string> header = {"condition", "participants", "tlx_mean", "tlx_std"};
+  for (const char* s : kTlxSubscaleNames) {
+    header.push_back(std::string(s) + "_mean");
+    header.push_back(std::string(s) + "_std");
+  }
+  header.insert(header.end(), {"sus_mean", "sus_std"});
+  std::string csv = CsvRow(header);
+  for (const char* condition : kConditions) {
+    const auto& by_id = Find(d.questionnaires, condition);
+    std::vector<std::string> row = {condition, std::to_string(by_id.size())};
+    auto add = [&](const std::function<double(const Questionnaire&)>& get) {
+      const std::vector<double> v = Column(by_id, get);
+      row.push_back(Fmt(Mean(v)));
+      row.push_back(Fmt(SampleStd(v)));
+    };
+    add([](const Questionnaire& q) { return q.tlx_score; });
+    for (int i = 0; i < kTlxSubscales; ++i) add([i](const Questionnaire& q) { return q.tlx[i]; });
+    add([](const Questionnaire& q) { return q.sus_score; });
+    csv += CsvRow(row);
+  }
+  return csv;
+}
+
+std::string PerformanceCsv(const StudyData& d) {
+  std::string csv = CsvRow({"condition", "level", "participants", "rounds", "score_mean",
+                            "score_std", "tasks_mean", "tasks_std", "seconds_per_step_mean",
+                            "seconds_per_step_std", "win_rate"});
+  for (const char* condition : kConditions) {
+    for (const std::string& level : d.levels) {
+      const auto& by_id = Find(Find(d.cells, condition), level);
+      int rounds = 0, won = 0;
+      for (const auto& [id, c] : by_id) rounds += c.rounds, won += c.won;
+      std::vector<std::string> row = {condition, level, std::to_string(by_id.size()),
+                                      std::to_string(rounds)};
+      for (const Measure& m : kMeasures) {
+        const std::vector<double> v = Column(by_id, m.field);
+        row.push_back(Fmt(Mean(v)));
+        row.push_back(Fmt(SampleStd(v)));
+      }
+      row.push_back(Fmt(rounds ? static_cast<double>(won) / rounds : kNaN));
+      csv += CsvRow(row);
+    }
+  }
+  return csv;
+}
+
+std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
+  std::vector<std::string> header = {"participant", "done", "condition", "tlx", "sus"};
+  for (const char* s : kTlxSubscaleNames) header.push_back(s);
+  std::string csv = CsvRow(header);
+  *cells = CsvRow({"participant", "condition", "level", "rounds", "won", "score", "tasks",
+                   "seconds_per_step"});
+  for (const Participant& p : d.participants) {
+    for (const char* condition : kConditions) {
+      auto q = p.questionnaires.find(condition);
+      if (q != p.questionnaires.end()) {
+        std::vector<std::string> row = {p.id, p.done ? "true" : "false", condition,
+                                        Fmt(q->second.tlx_score), Fmt(q->second.sus_score)};
+        for (double v : q->second.tlx) row.push_back(Fmt(v));
+        csv += CsvRow(row);
+      }
+      for (const std::string& level : d.levels) {
+        const auto& by_id = Find(Find(d.cells, condition), level);
+        auto c = by_id.find(p.id);
+        if (c == by_id.end()) continue;
+        *cells += CsvRow({p.id, condition, level, std::to_string(c->second.rounds),
+                          std::to_string(c->second.won), Fmt(c->second.score),
+                          Fmt(c->second.tasks), Fmt(c->second.seconds_per_step)});
+      }
+    }
+  }
+  return csv;
+}
+
+// ---- Tests ----------------------------------------------------------------------------------
+
+struct TestRow {
+  std::string measure, level, test, statistic_name, effect_name, note;
+  int n = 0;
+  double statistic = kNaN, df1 = kNaN, df2 = kNaN, p = kNaN, effect = kNaN;
+  double nocomm_mean = kNaN, withcomm_mean = kNaN, change_percent = kNaN;
+};
+
+// Values of the ids present in both conditions, in id order.
+struct Pairs {
+  std::vector<double> nocomm, withcomm;
+};
+
+TestRow Comparison(const std::string& measure, const std::string& level, const Pairs& pairs) {
+  TestRow row;
+  row.measure = measure;
+  row.level = level;
+  row.n = static_cast<int>(pairs.nocomm.size());
+  row.nocomm_mean = Mean(pairs.nocomm);
+  row.withcomm_mean = Mean(pairs.withcomm);
+  row.change_percent = row.withcomm_mean != 0
+                           ? 100 * (row.nocomm_mean - row.withcomm_mean) / row.withcomm_mean
+                           : kNaN;
+  return row;
+}
+
+// H1 for one questionnaire score: normality of the differences, equal variances, paired t.
+void QuestionnaireTests(const std::string& measure, const Pairs& pairs,
+                        std::vector<TestRow>* rows) {
+  const TestRow base = Comparison(measure, "all", pairs);
+  std::vector<double> diff;
+  for (size_t i = 0; i < pairs.nocomm.size(); ++i) {
+    diff.push_back(pairs.nocomm[i] - pairs.withcomm[i]);
+  }
+  TestRow sw = base;
+  sw.test = "shapiro_wilk_differences";
+  sw.statistic_name = "W";
+  if (auto r = ShapiroWilk(diff); r.ok()) {
+    sw.statistic = r->w, sw.p = r->p;
+  } else {
+    sw.note = r.status().message();
+  }
+  rows->push_back(sw);
+  for (auto center : {LeveneCenter::kMean, LeveneCenter::kMedian}) {
+    TestRow lv = base;
+    lv.test = center == LeveneCenter::kMean ? "levene_mean" : "levene_median";
+    lv.statistic_name = "F";
+    if (auto r = Levene({pairs.nocomm, pairs.withcomm}, center); r.ok()) {
+      lv.statistic = r->f, lv.df1 = r->df1, lv.df2 = r->df2, lv.p = r->p;
+    } else {
+      lv.note = r.status().message();
+    }
+    rows->push_back(lv);
+  }
+  TestRow t = base;
+  t.test = "paired_t";
+  t.statistic_name = "t";
+  t.effect_name = "cohen_dz";
+  if (auto r = PairedTTest(pairs.nocomm, pairs.withcomm); r.ok()) {
+    t.statistic = r->t, t.df1 = r->df, t.p = r->p, t.effect = r->cohen_dz;
+  } else {
+    t.note = r.status().message();
+  }
+  rows->push_back(t);
+}
+
+TestRow WilcoxonRow(const std::string& measure, const std::string& level, const Pairs& pairs) {
+  TestRow w = Comparison(measure, level, pairs);
+  w.test = "wilcoxon_signed_rank";
+  w.statistic_name = "V";
+  w.effect_name = "r";
+  if (auto r = WilcoxonSignedRank(pairs.nocomm, pairs.withcomm); r.ok()) {
+    w.statistic = r->v, w.p = r->p, w.effect = r->r;
+    w.note = std::string(r->exact ? "exact" : "normal approximation") +
+             (r->zeros ? ", " + std::to_string(r->zeros) + " zero differences dropped" : "");
+  } else {
+    w.note = r.status().message();
+  }
+  return w;
+}
+
+std::vector<TestRow> RunTests(const StudyData& d) {
+  std::vector<TestRow> rows;
+  const auto& qn = Find(d.questionnaires, kNoComm);
+  const auto& qw = Find(d.questionnaires, kWithComm);
+  for (const char* measure : {"tlx", "sus"}) {
+    Pairs pairs;
+    for (const auto& [id, q] : qn) {
+      auto other = qw.find(id);
+      if (other == qw.end()) continue;
+      const bool tlx = measure[0] == 't';
+      pairs.nocomm.push_back(tlx ? q.tlx_score : q.sus_score);
+      pairs.withcomm.push_back(tlx ? other->second.tlx_score : other->second.sus_score);
+    }
+    QuestionnaireTests(measure, pairs, &rows);
+  }
+  for (const Measure& m : kMeasures) {
+    Pairs all;
+    for (const std::string& level : d.levels) {
+      Pairs pairs;
+      const auto& cn = Find(Find(d.cells, kNoComm), level);
+      const auto& cw = Find(Find(d.cells, kWithComm), level);
+      for (const auto& [id, c] : cn) {
+        auto other = cw.find(id);
+        if (other == cw.end()) continue;
+        pairs.nocomm.push_back(c.*m.field);
+        pairs.withcomm.push_back(other->second.*m.field);
+      }
+      rows.push_back(WilcoxonRow(m.name, level, pairs));
+      all.nocomm.insert(all.nocomm.end(), pairs.nocomm.begin(), pairs.nocomm.end());
+      all.withcomm.insert(all.withcomm.end(), pairs.withcomm.begin(), pairs.withcomm.end());
+    }
+    rows.push_back(WilcoxonRow(m.name, "all", all));
+  }
+  return rows;
+}
+
+std::string TestsCsv(const std::vector<TestRow>& rows) {
+  std::string csv = CsvRow({"measure", "level", "test", "n", "statistic", "value", "df1", "df2",
+                            "p", "effect", "effect_value", "nocomm_mean", "withcomm_mean",
+                            "change_percent", "note"});
+  for (const TestRow& r : rows) {
+    csv += CsvRow({r.measure, r.level, r.test, std::to_string(r.n), r.statistic_name,
+                   Fmt(r.statistic), Fmt(r.df1), Fmt(r.df2), Fmt(r.p), r.effect_name,
+                   Fmt(r.effect), Fmt(r.nocomm_mean), Fmt(r.withcomm_mean),
+                   Fmt(r.change_percent), r.note});
+  }
+  return csv;
+}
+
+// ---- Training sets --------------------------------------------------------------------------
+
+// Participants kept by --min-rating (all when not given).
+StatusOr<std::set<std::string>> RatedParticipants(const ReportOptions& o,
+                                                  const std::vector<Participant>& ps) {
+  std::set<std::string> keep;
+  if (!o.min_rating) {
+    for (const Participant& p : ps) keep.insert(p.id);
+    return keep;
+  }
+  ASSIGN_OR_RETURN(std::string text, ReadFile(o.ratings_file));
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    return InvalidArgumentError(o.ratings_file + ": not JSON (" + e.what() + ")");
+  }
+  if (!j.is_object()) {
+    return InvalidArgumentError(o.ratings_file + ": expected an object {\"<id>\": rating}");
+  }
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!IsValidName(it.key())) {
+      return InvalidArgumentError(o.ratings_file + ": " + nlohmann::json(it.key()).dump() +
+                                  " is not a participant id");
+    }
+    if (!it->is_number() || !std::isfinite(it->get<double>())) {
+      return InvalidArgumentError(o.ratings_file + ": " + it.key() + ": expected a number, got " +
+                                  it->type_name());
+    }
+    if (it->get<double>() >= *o.min_rating) keep.insert(it.key());
+  }
+  return keep;
+}
+
+// The merged file of one level x condition.
+struct TrainingSet {
+  std::string path;  // relative to out_dir
+  proto::DemoHeader header;
+  std::vector<proto::DemoEpisode> episodes;
+  std::set<std::string> participants;
+  int files = 0;
+};
+
+// The first file's header (participant cleared) or, for later files, a check that they were
+// recorded in the same setting; the merged cap is the largest.
+Status MergeHeader(const proto::DemoHeader& h, const std::string& file, TrainingSet* set) {
+  if (set->files == 0) {
+    set->header = h;
+    set->header.clear_participant();
+    return Status::Ok();
+  }
+  const proto::DemoHeader& first = set->header;
+  std::string classes_a, classes_b;
+  for (const auto& c : first.classes()) classes_a += c.SerializeAsString();
+  for (const auto& c : h.classes()) classes_b += c.SerializeAsString();
+  if (h.preset() != first.preset() || h.with_comm() != first.with_comm() ||
+      h.comm_size() != first.comm_size() || h.map_size() != first.map_size() ||
+      h.vision() != first.vision() || h.n_fires() != first.n_fires() ||
+      classes_a != classes_b) {
+    return InvalidArgumentError(
+        file + ": recorded with preset " + h.preset() + (h.with_comm() ? " with" : " without") +
+        " comm (K = " + std::to_string(h.comm_size()) + ", " + std::to_string(h.n_fires()) +
+        " fires), the training set " + set->path + " has preset " + first.preset() +
+        (first.with_comm() ? " with" : " without") + " comm (K = " +
+        std::to_string(first.comm_size()) + ", " + std::to_string(first.n_fires()) + " fires)");
+  }
+  set->header.set_max_steps(std::max(first.max_steps(), h.max_steps()));
+  return Status::Ok();
+}
+
+Status AddRound(const std::string& study_dir, const Participant& p, const StudyRound& r,
+                TrainingSet* set) {
+  const std::string file =
+      (std::filesystem::path(study_dir) / "participants" / p.id / r.file).string();
+  ASSIGN_OR_RETURN(envs::Demonstrations demos, envs::ReadDemoFile(file));
+  const proto::DemoHeader& h = demos.header;
+  if (h.source() != proto::DEMO_SOURCE_HUMAN || h.participant() != p.id ||
+      h.condition() != r.condition || h.level() != r.level) {
+    return InvalidArgumentError(file + ": header says source " +
+                                proto::DemoSource_Name(h.source()) + ", participant \"" +
+                                h.participant() + "\", condition \"" + h.condition() +
+                                "\", level \"" + h.level() + "\"; participant.json says HUMAN, " +
+                                p.id + ", " + r.condition + ", " + r.level);
+  }
+  RETURN_IF_ERROR(MergeHeader(h, file, set));
+  ++set->files;
+  set->participants.insert(p.id);
+  for (auto& e : demos.episodes) set->episodes.push_back(std::move(e));
+  return Status::Ok();
+}
+
+std::string LowerCondition(const std::string& condition) {
+  return condition == kNoComm ? "nocomm" : "withcomm";
+}
+
+StatusOr<std::vector<TrainingSet>> BuildTrainingSets(const ReportOptions& o,
+                                                     const StudyData& d) {
+  ASSIGN_OR_RETURN(std::set<std::string> keep, RatedParticipants(o, d.participants));
+  std::vector<TrainingSet> sets;
+  for (const std::string& level : d.levels) {
+    for (const char* condition : kConditions) {
+      TrainingSet set;
+      set.path = "demos/" + level + "_" + LowerCondition(condition) + ".demo";
+      for (const Participant& p : d.participants) {
+        if (!keep.count(p.id)) continue;
+        for (const StudyRound& r : p.rounds) {
+          if (r.practice || r.level != level || r.condition != condition) continue;
+          if (o.wins_only && !r.won) continue;
+          RETURN_IF_ERROR(AddRound(o.study_dir, p, r, &set));
+        }
+      }
+      sets.push_back(std::move(set));
+    }
+  }
+  return sets;
+}
+
+// ---- report.md and figures ------------------------------------------------------------------
+
+std::string MeanSd(const std::vector<double>& v) {
+  return Fmt(Mean(v), "%.2f") + " ± " + Fmt(SampleStd(v), "%.2f");
+}
+
+std::string PValue(double p) {
+  if (!std::isfinite(p)) return "NA";
+  return p < 0.001 ? "< 0.001" : Fmt(p, "%.3f");
+}
+
+std::string TestsMarkdown(const std::vector<TestRow>& rows) {
+  std::string md =
+      "| measure | level | test | n | statistic | df | p | effect size | noComm | withComm | "
+      "change |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const TestRow& r : rows) {
+    std::string df = Fmt(r.df1);
+    if (std::isfinite(r.df2)) df += ", " + Fmt(r.df2);
+    const bool comparison = r.test == "paired_t" || r.test == "wilcoxon_signed_rank";
+    md += "| " + r.measure + " | " + r.level + " | " + r.test + " | " + std::to_string(r.n) +
+          " | " +
+          (r.note.empty() || std::isfinite(r.statistic)
+               ? r.statistic_name + " = " + Fmt(r.statistic, "%.4g")
+               : "not run: " + r.note) +
+          " | " + (std::isfinite(r.df1) ? df : "") + " | " + PValue(r.p) + " | " +
+          (r.effect_name.empty() ? "" : r.effect_name + " = " + Fmt(r.effect, "%.3f")) + " | " +
+          (comparison ? Fmt(r.nocomm_mean, "%.2f") + " | " + Fmt(r.withcomm_mean, "%.2f") +
+                            " | " + Fmt(r.change_percent, "%+.1f") + " %"
+                      : " | | ") +
+          " |\n";
+  }
+  return md;
+}
+
+std::string Demographics(const std::vector<Participant>& ps) {
+  std::map<std::string, std::map<std::string, int>> counts;
+  for (const Participant& p : ps) {
+    for (const auto& [field, value] : p.demographics) ++counts[field][value];
+  }
+  std::string md;
+  for (const auto& [field, values] : counts) {
+    md += "- " + field + ":";
+    for (const auto& [value, n] : values) md += " " + value + " (" + std::to_string(n) + ")";
+    md += "\n";
+  }
+  return md;
+}
+
+std::string ReportMarkdown(const ReportOptions& o, const StudyData& d,
+                           const std::vector<TestRow>& tests,
+                           const std::vector<TrainingSet>& sets) {
+  int done = 0;
+  for (const Participant& p : d.participants) done += p.done;
+  std::string md = "# User study report\n\n";
+  md += "Study: `" + o.study_dir + "`. Participants: " + std::to_string(d.participants.size()) +
+        " (" + std::to_string(done) + " done). Levels: ";
+  for (size_t i = 0; i < d.levels.size(); ++i) md += (i ? ", " : "") + d.levels[i];
+  md += ".\n\n" + Demographics(d.participants);
+  md += "\n## H1: workload (raw NASA-TLX) and usability (SUS), mean ± sd\n\n";
+  md += "| condition | participants | TLX | SUS |\n|---|---|---|---|\n";
+  for (const char* condition : kConditions) {
+    const auto& by_id = Find(d.questionnaires, condition);
+    md += std::string("| ") + condition + " | " + std::to_string(by_id.size()) + " | " +
+          MeanSd(Column(by_id, [](const Questionnaire& q) { return q.tlx_score; })) + " | " +
+          MeanSd(Column(by_id, [](const Questionnaire& q) { return q.sus_score; })) + " |\n";
+  }
+  md += "\n## H2: performance by level, mean ± sd over participants\n\n";
+  md += "| condition | level | participants | score | tasks completed | time per step (s) | "
+        "win rate |\n|---|---|---|---|---|---|---|\n";
+  for (const char* condition : kConditions) {
+    for (const std::string& level : d.levels) {
+      const auto& by_id = Find(Find(d.cells, condition), level);
+      int rounds = 0, won = 0;
+      for (const auto& [id, c] : by_id) rounds += c.rounds, won += c.won;
+      md += std::string("| ") + condition + " | " + level + " | " +
+            std::to_string(by_id.size());
+      for (const Measure& m : kMeasures) md += " | " + MeanSd(Column(by_id, m.field));
+      md += " | " + Fmt(rounds ? 100.0 * won / rounds : kNaN, "%.0f") + " % |\n";
+    }
+  }
+  md += "\n## Tests (differences noComm - withComm; change = (noComm - withComm) / withComm)"
+        "\n\n" + TestsMarkdown(tests);
+  if (o.plots) {
+    md += "\n![Fig. 4: TLX and SUS](fig4_workload_sus.png)\n\n"
+          "![Fig. 5: performance](fig5_performance.png)\n";
+  }
+  md += "\n## Training sets (non-practice rounds";
+  md += o.wins_only ? ", won rounds only" : "";
+  md += o.min_rating ? ", participants rated >= " + Fmt(*o.min_rating) : "";
+  md += ")\n\n| file | participants | rounds | episodes | steps |\n|---|---|---|---|---|\n";
+  for (const TrainingSet& s : sets) {
+    int64_t steps = 0;
+    for (const auto& e : s.episodes) steps += e.length();
+    md += "| " + (s.files ? s.path : s.path + " (none, not written)") + " | " +
+          std::to_string(s.participants.size()) + " | " + std::to_string(s.files) + " | " +
+          std::to_string(s.episodes.size()) + " | " + std::to_string(steps) + " |\n";
+  }
+  return md;
+}
+
+std::vector<BarPanel> Fig4Panels(const StudyData& d) {
+  std::vector<BarPanel> panels;
+  for (bool tlx : {true, false}) {
+    BarPanel panel;
+    panel.title = tlx ? "Workload (raw NASA-TLX)" : "System usability (SUS)";
+    panel.ylabel = tlx ? "TLX (0-100, lower is better)" : "SUS (0-100, higher is better)";
+    panel.categories = {"all levels"};
+    for (const char* condition : kConditions) {
+      const std::vector<double> v =
+          Column(Find(d.questionnaires, condition), [tlx](const Questionnaire& q) {
+            return tlx ? q.tlx_score : q.sus_score;
+          });
+      panel.series.push_back({condition, {Mean(v)}, {SampleStd(v)}});
+    }
+    panels.push_back(std::move(panel));
+  }
+  return panels;
+}
+
+std::vector<BarPanel> Fig5Panels(const StudyData& d) {
+  std::vector<BarPanel> panels;
+  for (const Measure& m : kMeasures) {
+    BarPanel panel;
+    panel.title = m.label;
+    panel.ylabel = m.label;
+    panel.categories = d.levels;
+    for (const char* condition : kConditions) {
+      BarSeries series{condition, {}, {}};
+      for (const std::string& level : d.levels) {
+        const std::vector<double> v = Column(Find(Find(d.cells, condition), level), m.field);
+        series.mean.push_back(Mean(v));
+        series.err.push_back(SampleStd(v));
+      }
+      panel.series.push_back(std::move(series));
+    }
+    panels.push_back(std::move(panel));
+  }
+  return panels;
+}
+
+Status Write(const ReportOptions& o, const std::string& name, const std::string& data,
+             ReportSummary* summary) {
+  RETURN_IF_ERROR(WriteFileAtomically((std::filesystem::path(o.out_dir) / name).string(), data));
+  summary->files.push_back(name);
+  return Status::Ok();
+}
+
+Status CheckOptions(const ReportOptions& o) {
+  if (o.study_dir.empty()) return InvalidArgumentError("no study directory given");
+  if (o.out_dir.empty()) return InvalidArgumentError("no output directory given (--out)");
+  if (o.min_rating.has_value() != !o.ratings_file.empty()) {
+    return InvalidArgumentError("--min-rating and --ratings go together");
+  }
+  if (o.min_rating && !std::isfinite(*o.min_rating)) {
+    return InvalidArgumentError("--min-rating must be a finite number");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<ReportSummary> WriteStudyReport(const ReportOptions& o) {
+  RETURN_IF_ERROR(CheckOptions(o));
+  ASSIGN_OR_RETURN(std::vector<Participant> participants, LoadParticipants(o.study_dir));
+  if (participants.empty()) {
+    return FailedPreconditionError(o.study_dir + "/participants: no participants yet");
+  }
+  const StudyData d = Aggregate(std::move(participants));
+  // Everything is read and checked before the first file is written.
+  ASSIGN_OR_RETURN(std::vector<TrainingSet> sets, BuildTrainingSets(o, d));
+  std::vector<BarPanel> fig4 = Fig4Panels(d), fig5 = Fig5Panels(d);
+  std::string png4, png5;
+  if (o.plots) {
+    ASSIGN_OR_RETURN(png4, RenderBarChart(o.gnuplot, fig4, 900, 450));
+    ASSIGN_OR_RETURN(png5, RenderBarChart(o.gnuplot, fig5, 1500, 450));
+  }
+  const std::vector<TestRow> tests = RunTests(d);
+  RETURN_IF_ERROR(MakeDirs((std::filesystem::path(o.out_dir) / "demos").string()));
+  ReportSummary summary;
+  summary.participants = static_cast<int>(d.participants.size());
+  std::string cells_csv;
+  const std::string participants_csv = ParticipantCsvs(d, &cells_csv);
+  RETURN_IF_ERROR(Write(o, "questionnaires.csv", QuestionnairesCsv(d), &summary));
+  RETURN_IF_ERROR(Write(o, "performance.csv", PerformanceCsv(d), &summary));
+  RETURN_IF_ERROR(Write(o, "tests.csv", TestsCsv(tests), &summary));
+  RETURN_IF_ERROR(Write(o, "participant_questionnaires.csv", participants_csv, &summary));
+  RETURN_IF_ERROR(Write(o, "participant_cells.csv", cells_csv, &summary));
+  if (o.plots) {
+    RETURN_IF_ERROR(Write(o, "fig4_workload_sus.png", png4, &summary));
+    RETURN_IF_ERROR(Write(o, "fig5_performance.png", png5, &summary));
+  }
+  for (const TrainingSet& s : sets) {
+    if (s.files == 0) {  // no rounds kept: no file, and none left over from an earlier run
+      std::error_code ec;
+      std::filesystem::remove(std::filesystem::path(o.out_dir) / s.path, ec);
+      continue;
+    }
+    RETURN_IF_ERROR(envs::WriteDemoFile((std::filesystem::path(o.out_dir) / s.path).string(),
+                                        s.header, s.episodes));
+    summary.files.push_back(s.path);
+    summary.training_episodes += static_cast<int64_t>(s.episodes.size());
+  }
+  RETURN_IF_ERROR(Write(o, "report.md", ReportMarkdown(o, d, tests, sets), &summary));
+  return summary;
+}
+
+}  // namespace mixture::study
