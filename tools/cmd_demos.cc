@@ -10,6 +10,7 @@
 #include "common/logging.h"
 #include "common/text_proto.h"
 #include "config.pb.h"
+#include "envs/demo_augment.h"
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
 #include "envs/kmeans.h"
@@ -133,6 +134,21 @@ Status RunInspect(const std::string& path, bool json) {
   return Status::Ok();
 }
 
+// The file's episodes under the eight symmetries of the grid (envs/demo_augment.h).
+Status RunAugment(const std::string& in, const std::string& out) {
+  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(in));
+  const auto& h = demos.header;
+  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(h.preset(), {h.n_fires(), h.max_steps()}));
+  RETURN_IF_ERROR(envs::CheckDemoHeaderMatchesSpec(h, *spec));
+  ASSIGN_OR_RETURN(auto episodes, envs::AugmentWithSymmetries(*spec, demos.episodes));
+  proto::DemoHeader header = h;
+  header.set_generator(h.generator() + "+symmetries");
+  RETURN_IF_ERROR(envs::WriteDemoFile(out, header, episodes));
+  std::printf("wrote %s: %zu episodes (%zu x 8 symmetries)\n", out.c_str(), episodes.size(),
+              demos.episodes.size());
+  return Status::Ok();
+}
+
 // Every episode's length, outcome, actions (and messages, seconds) as one JSON object:
 // {"preset", "episodes": [{"length", "won", "actions": [[a per robot] per step], ...}]}.
 Status RunExport(const std::string& path, bool with_obs) {
@@ -221,6 +237,18 @@ void RegisterDemosCommand(CLI::App& app, Status* result) {
   x->add_flag("--json", "JSON output (the only format; accepted for clarity)");
   x->add_flag("--obs", *export_obs, "include the observations (large)");
   x->callback([=] { *result = RunExport(*export_path, *export_obs); });
+
+  auto aug = std::make_shared<std::pair<std::string, std::string>>();
+  auto aug_sym = std::make_shared<bool>(false);
+  auto* a = demos->add_subcommand(
+      "augment", "write a file with every episode under the grid's 8 symmetries (rotations, reflections)");
+  a->add_option("file", aug->first, "demonstration file")->required();
+  a->add_option("--out", aug->second, "output file (8x the episodes, the originals first)")->required();
+  a->add_flag("--symmetries", *aug_sym, "the dihedral symmetries of the square (the one augmentation)");
+  a->callback([=] {
+    *result = *aug_sym ? RunAugment(aug->first, aug->second)
+                       : InvalidArgumentError("demos augment: choose an augmentation (--symmetries)");
+  });
 
   auto validate_path = std::make_shared<std::string>();
   auto validate_preset = std::make_shared<std::string>();

@@ -70,7 +70,7 @@ class LivePublisher {
 };
 
 Status RunRecord(const RecordFlags& f) {
-  ui::BlockTerminationSignals();
+  ui::InstallTerminationHandlers();
   if (f.out.empty()) return InvalidArgumentError("--out is required");
   if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));

@@ -19,7 +19,7 @@ struct ServeFlags {
 };
 
 Status RunStudyServe(const ServeFlags& f) {
-  ui::BlockTerminationSignals();
+  ui::InstallTerminationHandlers();
   ASSIGN_OR_RETURN(auto protocol, study::LoadProtocol(f.protocol));
   if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
   ASSIGN_OR_RETURN(auto site, study::StudySite::Create(protocol, f.dir));

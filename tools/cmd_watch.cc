@@ -136,7 +136,7 @@ StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const
 
 Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   RETURN_IF_ERROR(ValidateWatchFlags(cmd, f));
-  ui::BlockTerminationSignals();
+  ui::InstallTerminationHandlers();
   learner::SetComputeThreads(1);
   ui::WatchOptions o;
   o.playing = !f.paused;

@@ -21,20 +21,6 @@ void SendError(httplib::Response& res, int status, const std::string& reason) {
   SendJson(res, status, nlohmann::json{{"error", reason}});
 }
 
-// A thread that waits for SIGINT / SIGTERM (blocked by BlockTerminationSignals) and then calls
-// `on_signal`.
-std::thread SignalThread(std::function<void()> on_signal, sigset_t* set) {
-  BlockTerminationSignals();
-  sigemptyset(set);
-  sigaddset(set, SIGINT);
-  sigaddset(set, SIGTERM);
-  return std::thread([set, on_signal] {
-    int sig = 0;
-    sigwait(set, &sig);
-    if (sig != 0) on_signal();
-  });
-}
-
 // The last path segment, or "" for a path ending in "/".
 std::string LastSegment(const std::string& path) {
   const size_t slash = path.rfind('/');
@@ -114,12 +100,18 @@ void ConfigureServer(httplib::Server& server) {
 
 }  // namespace
 
-void BlockTerminationSignals() {
-  sigset_t set;
-  sigemptyset(&set);
-  sigaddset(&set, SIGINT);
-  sigaddset(&set, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
+namespace {
+std::atomic<bool> g_stop_requested{false};  // set by the SIGINT / SIGTERM handler
+extern "C" void OnTerminationSignal(int) { g_stop_requested.store(true); }
+}  // namespace
+
+void InstallTerminationHandlers() {
+  static_assert(std::atomic<bool>::is_always_lock_free, "the signal handler needs a lock-free flag");
+  struct sigaction sa {};
+  sa.sa_handler = OnTerminationSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
 }
 
 Reply HandleSession(PageSession& session, const std::string& method, const std::string& rest,
@@ -153,21 +145,17 @@ Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>
   std::printf("%s: serving %s %s\n", o.banner.c_str(), url.c_str(), o.detail.c_str());
   std::fflush(stdout);
   if (o.on_listening) o.on_listening(url);
-  sigset_t set;
-  std::thread signals = SignalThread([&server] { server.stop(); }, &set);
-  std::thread poller;
+  InstallTerminationHandlers();
   std::atomic<bool> done{false};
-  if (stop) {
-    poller = std::thread([&] {
-      while (!done && !stop()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      server.stop();
-    });
-  }
+  std::thread poller([&] {
+    while (!done && !g_stop_requested && !(stop && stop())) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    server.stop();
+  });
   server.listen_after_bind();
   done = true;
-  if (poller.joinable()) poller.join();
-  pthread_kill(signals.native_handle(), SIGTERM);  // wakes the signal thread if no signal came
-  signals.join();
+  poller.join();
   return Status::Ok();
 }
 

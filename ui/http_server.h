@@ -31,9 +31,9 @@ struct Asset {
 };
 const Asset* FindAsset(const std::string& path);
 
-// Blocks SIGINT / SIGTERM in the calling thread and the threads it starts later, so that
-// ServePage's signal thread receives them: call it first, before a session or DDS starts threads.
-void BlockTerminationSignals();
+// Makes SIGINT / SIGTERM stop the server (ServeApp returns, the command ends normally) instead of
+// killing the process: call it first, before a long set-up (ServeApp installs it too).
+void InstallTerminationHandlers();
 
 // A site behind the server. GET of a path whose last segment names an asset ("app.js") serves the
 // asset; GET of a path ending in "/" serves the asset Page(path) names (404 when empty); every
