@@ -146,7 +146,11 @@ StatusOr<Questionnaire> ParseQuestionnaire(const json& j, const Where& w) {
     return wt.Error("expected exactly the six subscales, got " + std::to_string(tlx->size()) +
                     " keys");
   }
-  ASSIGN_OR_RETURN(const json* sus, Member(j, "sus", w));
+  auto sus = j.find("sus");
+  if (sus == j.end() || sus->is_null() || *sus == json(std::vector<int>(kSusItems, 0))) {
+    ASSIGN_OR_RETURN(q.tlx_score, RawTlx(q.tlx));
+    return q;  // the SUS form is not answered yet
+  }
   const Where ws = w.At("sus");
   RETURN_IF_ERROR(ExpectType(*sus, json::value_t::array, "an array", ws));
   if (sus->size() != kSusItems) {
@@ -159,6 +163,7 @@ StatusOr<Questionnaire> ParseQuestionnaire(const json& j, const Where& w) {
     }
     q.sus[i] = a.get<int>();
   }
+  q.has_sus = true;
   ASSIGN_OR_RETURN(q.tlx_score, RawTlx(q.tlx));
   ASSIGN_OR_RETURN(q.sus_score, SusScore(q.sus));
   return q;
@@ -262,6 +267,7 @@ StatusOr<std::vector<Participant>> LoadParticipants(const std::string& study_dir
   std::vector<Participant> out;
   for (const fs::path& folder : folders) {
     const std::string file = (folder / "participant.json").string();
+    if (!fs::exists(file, ec)) continue;  // joined a moment ago, not saved yet
     ASSIGN_OR_RETURN(std::string text, ReadFile(file));
     ASSIGN_OR_RETURN(Participant p, ParseParticipant(text, file));
     if (p.id != folder.filename().string()) {

@@ -42,12 +42,14 @@ struct StudyRound {
   double seconds_per_step = 0;
 };
 
-// The post-condition questionnaires of one condition.
+// The post-condition questionnaires of one condition: NASA-TLX first, then SUS. Between the
+// two forms "sus" is absent, null or ten zeros (as study serve saves an unanswered form).
 struct Questionnaire {
   std::array<double, kTlxSubscales> tlx{};  // kTlxSubscaleNames order, 0-100 in steps of 5
-  std::array<int, kSusItems> sus{};         // 1-5 each
+  std::array<int, kSusItems> sus{};         // 1-5 each when has_sus
   double tlx_score = 0;                     // RawTlx
   double sus_score = 0;                     // SusScore
+  bool has_sus = false;                     // set by ParseParticipant
 };
 
 struct Participant {
@@ -63,7 +65,8 @@ struct Participant {
 StatusOr<Participant> ParseParticipant(const std::string& text, const std::string& file);
 
 // Reads STUDY/participants/*/participant.json, sorted by id. Each id must equal its folder's
-// name; a folder without participant.json is an error (a study serve writes it first).
+// name. A folder without participant.json is skipped: study serve creates the folder just
+// before it writes the file.
 StatusOr<std::vector<Participant>> LoadParticipants(const std::string& study_dir);
 
 }  // namespace mixture::study

@@ -117,10 +117,17 @@ StudyData Aggregate(std::vector<Participant> participants) {
 
 // ---- Summary tables -------------------------------------------------------------------------
 
+// SUS of a questionnaire, NaN while its form is not answered.
+double SusOf(const Questionnaire& q) { return q.has_sus ? q.sus_score : kNaN; }
+double TlxOf(const Questionnaire& q) { return q.tlx_score; }
+
+// The values of `get` over participants, leaving out unanswered ones (NaN).
 std::vector<double> Column(const std::map<std::string, Questionnaire>& by_id,
                            const std::function<double(const Questionnaire&)>& get) {
   std::vector<double> out;
-  for (const auto& [id, q] : by_id) out.push_back(get(q));
+  for (const auto& [id, q] : by_id) {
+    if (std::isfinite(get(q))) out.push_back(get(q));
+  }
   return out;
 }
 
@@ -143,7 +150,7 @@ std::string QuestionnairesCsv(const StudyData& d) {
     header.push_back(std::string(s) + "_mean");
     header.push_back(std::string(s) + "_std");
   }
-  header.insert(header.end(), {"sus_mean", "sus_std"});
+  header.insert(header.end(), {"sus_participants", "sus_mean", "sus_std"});
   std::string csv = CsvRow(header);
   for (const char* condition : kConditions) {
     const auto& by_id = Find(d.questionnaires, condition);
@@ -153,9 +160,10 @@ std::string QuestionnairesCsv(const StudyData& d) {
       row.push_back(Fmt(Mean(v)));
       row.push_back(Fmt(SampleStd(v)));
     };
-    add([](const Questionnaire& q) { return q.tlx_score; });
+    add(TlxOf);
     for (int i = 0; i < kTlxSubscales; ++i) add([i](const Questionnaire& q) { return q.tlx[i]; });
-    add([](const Questionnaire& q) { return q.sus_score; });
+    row.push_back(std::to_string(Column(by_id, SusOf).size()));
+    add(SusOf);
     csv += CsvRow(row);
   }
   return csv;
@@ -195,7 +203,7 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
       auto q = p.questionnaires.find(condition);
       if (q != p.questionnaires.end()) {
         std::vector<std::string> row = {p.id, p.done ? "true" : "false", condition,
-                                        Fmt(q->second.tlx_score), Fmt(q->second.sus_score)};
+                                        Fmt(q->second.tlx_score), Fmt(SusOf(q->second))};
         for (double v : q->second.tlx) row.push_back(Fmt(v));
         csv += CsvRow(row);
       }
@@ -303,9 +311,10 @@ std::vector<TestRow> RunTests(const StudyData& d) {
     for (const auto& [id, q] : qn) {
       auto other = qw.find(id);
       if (other == qw.end()) continue;
-      const bool tlx = measure[0] == 't';
-      pairs.nocomm.push_back(tlx ? q.tlx_score : q.sus_score);
-      pairs.withcomm.push_back(tlx ? other->second.tlx_score : other->second.sus_score);
+      const auto get = measure[0] == 't' ? TlxOf : SusOf;
+      if (!std::isfinite(get(q)) || !std::isfinite(get(other->second))) continue;
+      pairs.nocomm.push_back(get(q));
+      pairs.withcomm.push_back(get(other->second));
     }
     QuestionnaireTests(measure, pairs, &rows);
   }
@@ -523,8 +532,7 @@ std::string ReportMarkdown(const ReportOptions& o, const StudyData& d,
   for (const char* condition : kConditions) {
     const auto& by_id = Find(d.questionnaires, condition);
     md += std::string("| ") + condition + " | " + std::to_string(by_id.size()) + " | " +
-          MeanSd(Column(by_id, [](const Questionnaire& q) { return q.tlx_score; })) + " | " +
-          MeanSd(Column(by_id, [](const Questionnaire& q) { return q.sus_score; })) + " |\n";
+          MeanSd(Column(by_id, TlxOf)) + " | " + MeanSd(Column(by_id, SusOf)) + " |\n";
   }
   md += "\n## H2: performance by level, mean ± sd over participants\n\n";
   md += "| condition | level | participants | score | tasks completed | time per step (s) | "
@@ -568,10 +576,7 @@ std::vector<BarPanel> Fig4Panels(const StudyData& d) {
     panel.ylabel = tlx ? "TLX (0-100, lower is better)" : "SUS (0-100, higher is better)";
     panel.categories = {"all levels"};
     for (const char* condition : kConditions) {
-      const std::vector<double> v =
-          Column(Find(d.questionnaires, condition), [tlx](const Questionnaire& q) {
-            return tlx ? q.tlx_score : q.sus_score;
-          });
+      const std::vector<double> v = Column(Find(d.questionnaires, condition), tlx ? TlxOf : SusOf);
       panel.series.push_back({condition, {Mean(v)}, {SampleStd(v)}});
     }
     panels.push_back(std::move(panel));

@@ -357,6 +357,28 @@ TEST_F(StudyReportTest, TamperedParticipantJsonIsRefusedNamingTheField) {
   EXPECT_NE(m.find("done: missing"), std::string::npos) << m;
 }
 
+// Between the TLX and the SUS form study serve saves "sus" as ten zeros: that questionnaire
+// counts for TLX, not for SUS (p02 withComm: SUS over p01, p03 = (50 + 35) / 2).
+TEST_F(StudyReportTest, UnansweredSusFormCountsForTlxOnly) {
+  for (const json& sus : {json(std::vector<int>(10, 0)), json(nullptr)}) {
+    json j = ParticipantJson(kParticipants[1]);
+    j["questionnaires"]["withComm"]["sus"] = sus;
+    j["done"] = false;
+    ASSERT_TRUE(WriteFileAtomically(
+                    (fs::path(study_) / "participants" / "p02" / "participant.json").string(),
+                    j.dump()).ok());
+    ASSERT_TRUE(WriteStudyReport(Options("partial")).ok());
+    const std::string csv = (root_ / "partial" / "questionnaires.csv").string();
+    auto qw = Row(csv, {"withComm"});
+    EXPECT_EQ(qw["participants"], "3");
+    EXPECT_EQ(qw["sus_participants"], "2");
+    EXPECT_NEAR(Num(qw, "sus_mean"), 42.5, 1e-12);
+    EXPECT_NEAR(Num(qw, "tlx_mean"), (45 + 50 + 190.0 / 3) / 3, 1e-8);
+    EXPECT_EQ(Row((root_ / "partial" / "tests.csv").string(), {"sus", "all", "paired_t"})["n"],
+              "2");
+  }
+}
+
 TEST(StudyPlotTest, GnuplotStringsAreEscaped) {
   EXPECT_EQ(GnuplotString("it's"), "'it''s'");
   EXPECT_EQ(GnuplotString("a\nset output '/etc/x'"), "'a set output ''/etc/x'''");
