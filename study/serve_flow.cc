@@ -83,7 +83,8 @@ json StudySite::ToJson(const Live& live) const {
   for (const auto& [condition, q] : live.p.questionnaires) {
     json tlx = json::object();
     for (int i = 0; i < kTlxSubscales; ++i) tlx[kTlxSubscaleNames[i]] = q.tlx[i];
-    questionnaires[condition] = {{"tlx", tlx}, {"sus", q.sus}};
+    questionnaires[condition] = {{"tlx", tlx}};
+    if (q.has_sus) questionnaires[condition]["sus"] = q.sus;  // written once answered
   }
   return {{"id", live.p.id}, {"order", order}, {"demographics", demographics},
           {"rounds", rounds}, {"questionnaires", questionnaires}, {"done", live.p.done},
@@ -329,6 +330,7 @@ Reply StudySite::Sus(Live& live, const json& body) {
   if (!score.ok()) return Reply::Error(400, score.status().message());
   q.sus = sus;
   q.sus_score = *score;
+  q.has_sus = true;
   if (++live.block >= protocol_.conditions_size()) {
     live.stage = "done";
     live.p.done = true;

@@ -2,7 +2,9 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "study/compare.h"
 #include "study/protocol.h"
 #include "study/serve.h"
 #include "tools/commands.h"
@@ -45,6 +47,26 @@ void RegisterStudyCommands(CLI::App& app, Status* result) {
   serve->add_option("--bind", f->bind, "address to listen on")->capture_default_str();
   serve->add_option("--port", f->port, "port (0 = any free port)")->capture_default_str();
   serve->callback([f, result] { *result = RunStudyServe(*f); });
+  auto runs = std::make_shared<std::vector<std::string>>();
+  auto out = std::make_shared<std::string>();
+  auto* compare = study->add_subcommand(
+      "compare", "Fig. 3: steps-to-win of the runs trained on a study's data, per level and method");
+  compare->add_option("--run", *runs, "LEVEL=RUN_DIR (repeat; RUN_DIR/summary.json names the method)")
+      ->required();
+  compare->add_option("--out", *out, "output folder (compare.md, compare.csv, compare.png)")->required();
+  compare->callback([runs, out, result] {
+    std::vector<study::CompareRun> parsed;
+    for (const std::string& r : *runs) {
+      auto run = study::ParseCompareRun(r);
+      if (!run.ok()) {
+        *result = run.status();
+        return;
+      }
+      parsed.push_back(*run);
+    }
+    *result = study::WriteComparison(parsed, *out);
+    if (result->ok()) std::printf("wrote %s/compare.md, compare.csv, compare.png\n", out->c_str());
+  });
   RegisterStudyReportCommand(study, result);
 }
 
