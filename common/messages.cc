@@ -177,8 +177,10 @@ bool ParseDemoOrigin(const std::string& origin, int32_t* source_id, int64_t* epi
     return s.size() <= 18 && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
   };
   const std::string a = origin.substr(0, colon), b = origin.substr(colon + 1);
-  if (!digits(a) || !digits(b) || a.size() > 9) return false;
-  *source_id = static_cast<int32_t>(std::stol(a));
+  if (!digits(a) || !digits(b) || a.size() > 10) return false;
+  const long long source = std::stoll(a);
+  if (source > INT32_MAX) return false;
+  *source_id = static_cast<int32_t>(source);
   *episode = std::stoll(b);
   return true;
 }

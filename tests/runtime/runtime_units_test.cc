@@ -181,9 +181,13 @@ TEST(LiveDemonstrations, OriginTravelsThroughTheMessagesAndTheTableKeepsEachOnce
   EXPECT_EQ(dds::FromMessage(m, d.header)->origin(), "");
   int32_t source = 0;
   int64_t episode = 0;
-  for (const char* bad : {"", ":1", "1:", "a:1", "1:2:3", "-1:2"}) {
+  for (const char* bad : {"", ":1", "1:", "a:1", "1:2:3", "-1:2", "2147483648:0"}) {
     EXPECT_FALSE(dds::ParseDemoOrigin(bad, &source, &episode)) << bad;
   }
+  // Every non-negative int32 source id (record derives 10-digit ones from its file's path).
+  ASSERT_TRUE(dds::ParseDemoOrigin("2147483647:12", &source, &episode));
+  EXPECT_EQ(source, 2147483647);
+  EXPECT_EQ(episode, 12);
 
   replay::ExpertTable t;
   EXPECT_TRUE(t.Add(d.episodes[0]));
