@@ -4,7 +4,7 @@
 # its final steps-to-win (the §8.4 protocol) at least 2 steps below the random policy's.
 #   tests/ui/train_on_recorded.sh MIXTURE_BIN RECORDED.demo WORK_DIR [ITERATIONS]
 set -euo pipefail
-bin="$1"; demos="$2"; work="$3"; iterations="${4:-30}"
+bin="$1"; demos="$2"; work="$3"; iterations="${4:-60}"
 [ -f "$demos" ] || { echo "FAIL: $demos missing (run ui_browser_record first)"; exit 1; }
 "$bin" demos validate "$demos" --env pp_easy
 rm -rf "$work"; mkdir -p "$work"
