@@ -5,7 +5,8 @@
 //
 // For tests, window.mixtureView = {state, cells, selected} says what was drawn last:
 // cells = [{kind: "robot" | "prey" | "fire", id, x, y, px, py}] with (px, py) the canvas pixel
-// centre of each drawn item, selected = the selected robot's index.
+// centre of each drawn item, selected = the selected robot's index; in watch mode also
+// attentionLines = [{from, to, weight, x1, y1, x2, y2}] (sender -> receiver, canvas pixels).
 'use strict';
 
 (function () {
@@ -44,7 +45,7 @@
   let stateAt = 0;                // performance.now() when the shown state arrived
   let pollTimer = null;
 
-  window.mixtureView = {state: null, cells: [], selected: 0};
+  window.mixtureView = {state: null, cells: [], selected: 0, attentionLines: []};
 
   // ---------------------------------------------------------------- helpers
 
@@ -493,6 +494,7 @@
     }
 
     // watch mode: attention lines (under the robots)
+    const attentionLines = [];
     if (isWatch() && Array.isArray(state.attention)) {
       const pos = new Map(layout.map((it) => [it.index, it]));
       state.attention.forEach((row, recv) => {
@@ -511,6 +513,8 @@
           ctx.lineWidth = 1 + 7 * Math.min(1, w);
           ctx.strokeStyle = `rgba(200, 40, 160, ${0.15 + 0.7 * Math.min(1, w)})`;
           ctx.stroke();
+          attentionLines.push({from: send, to: recv, weight: w,
+            x1: a.px + ox, y1: a.py + oy, x2: b.px + ox, y2: b.py + oy});
         });
       });
     }
@@ -518,7 +522,7 @@
     for (const it of layout) {
       const r = it.robot;
       const st = styleOf(r.class);
-      const isSel = it.index === selected;
+      const isSel = isRecord() && it.index === selected;   // watch mode selects nothing
       if (isSel) {
         ctx.beginPath();
         ctx.arc(it.px, it.py, it.r * 1.45, 0, 2 * Math.PI);
@@ -595,7 +599,7 @@
         ctx.fillText(symbol(r.last_message), it.px - it.r * 1.05, it.py - it.r * 1.05);
       }
     }
-    window.mixtureView = {state, cells, selected};
+    window.mixtureView = {state, cells, selected, attentionLines};
   }
 
   // ---------------------------------------------------------------- panels
@@ -623,7 +627,7 @@
     if (isWatch()) {
       const ep = state.episodes_total > 0 ? `${state.episode + 1} of ${state.episodes_total}` : `${state.episode + 1}`;
       return `episode ${ep} · step ${state.step} / ${state.max_steps} · ` +
-        `${state.playing ? 'playing' : 'paused'} (speed ${fmt(state.speed)}) · ` +
+        `${state.status === 'finished' ? 'finished' : (state.playing ? 'playing' : 'paused')} (speed ${fmt(state.speed)}) · ` +
         `steps to win so far ${fmt(state.steps_to_win_so_far)}` + fireText();
     }
     const n = robots().length;
@@ -721,10 +725,15 @@
     const src = state.source ? ` · source ${state.source}` : '';
     $('watch-info').textContent = `episode ${state.episode + 1}` +
       (state.episodes_total > 0 ? ` of ${state.episodes_total}` : '') +
-      ` · step ${state.step} / ${state.max_steps} · steps to win so far ${fmt(state.steps_to_win_so_far)}` + src;
-    $('play-btn').disabled = !!state.playing;
+      ` · step ${state.step} / ${state.max_steps} · steps to win so far ${fmt(state.steps_to_win_so_far)}` + src +
+      (state.last_round ? ` · last episode ${state.last_round.round + 1}: ${state.last_round.won ? 'won' : 'not won'} ` +
+        `in ${state.last_round.steps} steps` : '') +
+      (state.status === 'finished' ? ' · every episode played' : '');
+    // after the last episode the server refuses play and step (409): nothing left to press
+    const finished = state.status === 'finished';
+    $('play-btn').disabled = !!state.playing || finished;
     $('pause-btn').disabled = !state.playing;
-    $('step-btn').disabled = !!state.playing;
+    $('step-btn').disabled = !!state.playing || finished;
     const speed = $('speed');
     if (document.activeElement !== speed && typeof state.speed === 'number') {
       let best = 0;
