@@ -37,6 +37,10 @@ add_test(NAME ui_browser_record
                  ${CMAKE_BINARY_DIR}/ui_browser_out/record)
 set_tests_properties(ui_browser_record PROPERTIES LABELS browser TIMEOUT 600
                      FIXTURES_SETUP recorded_rounds)
+add_test(NAME ui_browser_watch
+         COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/watch_test.mjs $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/watch)
+set_tests_properties(ui_browser_watch PROPERTIES LABELS browser TIMEOUT 600)
 add_test(NAME ui_live_record
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/live_record_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/live)

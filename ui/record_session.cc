@@ -21,22 +21,6 @@ const char* PhaseName(int phase) {
   return kNames[phase];
 }
 
-nlohmann::json ActionNames(const envs::EnvSpec& spec) {
-  nlohmann::json names = {"up", "right", "down", "left", "stay"};
-  if (spec.domain == envs::Domain::kPredatorCapture) names.push_back("capture");
-  if (spec.domain == envs::Domain::kFireCommander ||
-      spec.domain == envs::Domain::kSimpleFireCommander) {
-    names.push_back("extinguish");
-  }
-  return names;
-}
-
-nlohmann::json CommSymbols() {
-  nlohmann::json symbols = nlohmann::json::array();
-  for (int k = 0; k < envs::kCommSize; ++k) symbols.push_back(std::string(1, char('A' + k)));
-  return symbols;
-}
-
 // The integer field `name` of a request body, or an error naming it.
 StatusOr<int> IntField(const nlohmann::json& body, const char* name) {
   auto it = body.find(name);
@@ -296,36 +280,10 @@ Reply RecordSession::Post(const std::string& verb, const nlohmann::json& body) {
   return reply;
 }
 
-nlohmann::json RecordSession::RobotsJson() const {
-  nlohmann::json robots = nlohmann::json::array();
-  const auto* capture = dynamic_cast<const envs::PredatorCapture*>(env_.get());
-  int capture_index = 0;
-  for (int i = 0; i < spec_.num_agents(); ++i) {
-    const envs::AgentClass& c = spec_.class_of(i);
-    nlohmann::json r = {{"index", i},
-                        {"id", spec_.agent_ids[i]},
-                        {"class", c.name},
-                        {"blind", c.blind},
-                        {"num_actions", c.num_actions},
-                        {"x", env_->agent_pos()[i].x},
-                        {"y", env_->agent_pos()[i].y},
-                        {"action", actions_[i]},
-                        {"message", o_.with_comm ? messages_[i] : -1},
-                        {"last_message", o_.with_comm ? last_messages_[i] : -1},
-                        {"captured", false}};
-    if (capture != nullptr && c.name == "capture") {
-      r["captured"] = capture->has_captured(capture_index++);
-    }
-    robots.push_back(std::move(r));
-  }
-  return robots;
-}
-
 nlohmann::json RecordSession::RoundsJson() const {
   nlohmann::json rounds = nlohmann::json::array();
   for (const RoundResult& r : results_) {
-    rounds.push_back({{"round", r.round}, {"won", r.won}, {"steps", r.steps}, {"score", r.score},
-                      {"steps_to_win", r.won ? r.steps : spec_.max_steps}});
+    rounds.push_back(RoundRowJson(r.round, r.won, r.steps, r.score, spec_.max_steps));
   }
   return rounds;
 }
@@ -349,7 +307,9 @@ nlohmann::json RecordSession::State() {
                       {"rounds_total", o_.episodes},
                       {"file_rounds", static_cast<int64_t>(episodes_.size())},
                       {"step", env_->t()},
-                      {"robots", RobotsJson()},
+                      {"robots", RobotsJson(*env_, actions_.data(),
+                                            o_.with_comm ? messages_.data() : nullptr,
+                                            o_.with_comm ? last_messages_.data() : nullptr)},
                       {"actions", ActionNames(spec_)},
                       {"rounds", RoundsJson()},
                       {"write_error", write_status_.ok() ? "" : write_status_.message()}};

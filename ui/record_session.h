@@ -72,7 +72,6 @@ class RecordSession : public PageSession {
   void BeginRound();
   void EndRound(bool won);
   void TickLoop();
-  nlohmann::json RobotsJson() const;
   nlohmann::json RoundsJson() const;
 
   RecordOptions o_;

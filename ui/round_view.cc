@@ -39,6 +39,52 @@ const char* DomainName(envs::Domain domain) {
   return "?";
 }
 
+nlohmann::json ActionNames(const envs::EnvSpec& spec) {
+  nlohmann::json names = {"up", "right", "down", "left", "stay"};
+  if (spec.domain == envs::Domain::kPredatorCapture) names.push_back("capture");
+  if (spec.domain == envs::Domain::kFireCommander ||
+      spec.domain == envs::Domain::kSimpleFireCommander) {
+    names.push_back("extinguish");
+  }
+  return names;
+}
+
+nlohmann::json CommSymbols() {
+  nlohmann::json symbols = nlohmann::json::array();
+  for (int k = 0; k < envs::kCommSize; ++k) symbols.push_back(std::string(1, char('A' + k)));
+  return symbols;
+}
+
+nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const int32_t* messages,
+                          const int32_t* last_messages) {
+  const envs::EnvSpec& spec = env.spec();
+  nlohmann::json robots = nlohmann::json::array();
+  const auto* capture = dynamic_cast<const envs::PredatorCapture*>(&env);
+  int capture_index = 0;
+  for (int i = 0; i < spec.num_agents(); ++i) {
+    const envs::AgentClass& c = spec.class_of(i);
+    nlohmann::json r = {{"index", i},
+                        {"id", spec.agent_ids[i]},
+                        {"class", c.name},
+                        {"blind", c.blind},
+                        {"num_actions", c.num_actions},
+                        {"x", env.agent_pos()[i].x},
+                        {"y", env.agent_pos()[i].y},
+                        {"action", actions[i]},
+                        {"message", messages ? messages[i] : -1},
+                        {"last_message", last_messages ? last_messages[i] : -1},
+                        {"captured", false}};
+    if (capture != nullptr && c.name == "capture") r["captured"] = capture->has_captured(capture_index++);
+    robots.push_back(std::move(r));
+  }
+  return robots;
+}
+
+nlohmann::json RoundRowJson(int64_t round, bool won, int steps, int score, int max_steps) {
+  return {{"round", round}, {"won", won}, {"steps", steps}, {"score", score},
+          {"steps_to_win", won ? steps : max_steps}};
+}
+
 void RoundView::Reset(const envs::Env& env) {
   seen_.clear();
   found_fires_.clear();

@@ -51,4 +51,17 @@ class RoundView {
 // Domain short name: "pp", "pcp", "fc" or "sfc".
 const char* DomainName(envs::Domain domain);
 
+// The page's names of the env actions by index ("up" ... "stay", then "capture" / "extinguish").
+nlohmann::json ActionNames(const envs::EnvSpec& spec);
+// The comm wrapper's 26 symbols as the page labels them, "A" to "Z".
+nlohmann::json CommSymbols();
+
+// The page's "robots" array: env order, class, position, the step's choices (-1 = none) and, for
+// PCP capture robots, whether they have captured. `messages` / `last_messages` null without comm.
+nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const int32_t* messages,
+                          const int32_t* last_messages);
+
+// One row of the page's "rounds" table.
+nlohmann::json RoundRowJson(int64_t round, bool won, int steps, int score, int max_steps);
+
 }  // namespace mixture::ui

@@ -15,22 +15,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-nlohmann::json ActionNames(const envs::EnvSpec& spec) {
-  nlohmann::json names = {"up", "right", "down", "left", "stay"};
-  if (spec.domain == envs::Domain::kPredatorCapture) names.push_back("capture");
-  if (spec.domain == envs::Domain::kFireCommander ||
-      spec.domain == envs::Domain::kSimpleFireCommander) {
-    names.push_back("extinguish");
-  }
-  return names;
-}
-
-nlohmann::json CommSymbols() {
-  nlohmann::json symbols = nlohmann::json::array();
-  for (int k = 0; k < envs::kCommSize; ++k) symbols.push_back(std::string(1, char('A' + k)));
-  return symbols;
-}
-
 // Rows as a JSON array of arrays, null when there are none.
 nlohmann::json Matrix(const std::vector<std::vector<float>>& rows) {
   if (rows.empty()) return nullptr;
@@ -470,36 +454,18 @@ Reply WatchSession::Control(const nlohmann::json& body) {
 }
 
 nlohmann::json WatchSession::RobotsJson() const {
-  nlohmann::json robots = nlohmann::json::array();
-  const auto* capture = dynamic_cast<const envs::PredatorCapture*>(env_.get());
-  const bool comm = source_->with_comm();
-  int capture_index = 0;
-  for (int i = 0; i < spec_.num_agents(); ++i) {
-    const envs::AgentClass& c = spec_.class_of(i);
-    nlohmann::json r = {{"index", i},
-                        {"id", spec_.agent_ids[i]},
-                        {"class", c.name},
-                        {"blind", c.blind},
-                        {"num_actions", c.num_actions},
-                        {"x", env_->agent_pos()[i].x},
-                        {"y", env_->agent_pos()[i].y},
-                        {"action", actions_[i]},
-                        {"message", comm ? messages_[i] : -1},
-                        {"last_message", comm ? std::max(messages_[i], 0) : -1},
-                        {"captured", false}};
-    if (capture != nullptr && c.name == "capture") {
-      r["captured"] = capture->has_captured(capture_index++);
-    }
-    robots.push_back(std::move(r));
+  std::vector<int32_t> last;  // the message each robot sent in the step just taken
+  if (source_->with_comm()) {
+    for (int32_t m : messages_) last.push_back(std::max(m, 0));
   }
-  return robots;
+  return ui::RobotsJson(*env_, actions_.data(), last.empty() ? nullptr : messages_.data(),
+                        last.empty() ? nullptr : last.data());
 }
 
 nlohmann::json WatchSession::EpisodesJson() const {
   nlohmann::json rounds = nlohmann::json::array();
   for (const EpisodeResult& r : results_) {
-    rounds.push_back({{"round", r.episode}, {"won", r.won}, {"steps", r.steps}, {"score", r.score},
-                      {"steps_to_win", r.won ? r.steps : spec_.max_steps}});
+    rounds.push_back(RoundRowJson(r.episode, r.won, r.steps, r.score, spec_.max_steps));
   }
   return rounds;
 }
