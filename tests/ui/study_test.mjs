@@ -3,7 +3,8 @@
 //
 //   node tests/ui/study_test.mjs [MIXTURE_BIN] [OUT_DIR]
 //
-// MIXTURE_BIN (or argv[2]) is the mixture binary, OUT_DIR (or argv[3], default
+// MIXTURE_BIN (or argv[2]) is the mixture binary (the test runs a copy of it, and checks that it
+// serves the pages of ui/assets, which compile into it: rebuild after editing them), OUT_DIR (or argv[3], default
 // tests/ui/out_study) receives the study directory (OUT_DIR/study, recreated), the report
 // (OUT_DIR/report), the server log and PNG screenshots of every screen.
 // Three scripted participants walk through configs/study_test.pbtxt (one level, both
@@ -388,7 +389,12 @@ async function playRound(page, P, opts = {}) {
   } catch (_) {
     fail(`${who}: the record page in the iframe of ${key} never got a state`);
   }
-  // keys go to the focused iframe (the study page focuses it when it loads)
+  // keys go to the focused iframe: the study page focuses it when it loads
+  if (opts.checkFocus) {
+    await waitFor(page, () => document.activeElement && document.activeElement.id === 'play-frame', null,
+      `${who}: the study page focuses the game's iframe`, 5000);
+    ok(`${who}: the game's iframe has the keyboard focus once loaded`);
+  }
   await frame.evaluate(() => window.focus());
   let s = await frameState(frame);
   if (s.status === 'ready') {
@@ -582,6 +588,21 @@ async function badAccess(id, token) {
   check(r.status === 200 && r.json.id === id, 'the active tab\'s token still works after the refused join', r.status);
 }
 
+// Tampers the shown form in the page, presses Submit: the page must show the server's 400 and
+// participant.json stay as it was.
+async function pageTamper(page, P, tamper, want, what, restore) {
+  const before = pbytes(P.id);
+  const stage = await text(page, '#stage');
+  await page.evaluate(tamper);
+  await page.click('#submit-btn');
+  await waitFor(page, (re) => new RegExp(re).test(document.getElementById('error').textContent), want.source,
+    `${P.who}: the page shows the 400 of a ${what}`);
+  await sleep(100);
+  check(before.equals(pbytes(P.id)) && (await text(page, '#stage')) === stage,
+    `${P.who}: ${what}: the page shows "${await text(page, '#error')}", participant.json unchanged`);
+  await page.evaluate(restore);
+}
+
 // ------------------------------------------------------------------ one participant
 
 // P: {who, id (typed; '' = assign), seed, noise, delayMs, demo, practice: [n per block],
@@ -659,7 +680,7 @@ async function participant(srv, P) {
       }
       await waitVisible(page, '#play-frame', P.who);
       if (P.shots && k === 0) await shot(page, `practice_${cond}`);
-      const r = await playRound(page, P);
+      const r = await playRound(page, P, {checkFocus: P.shots && k === 0});
       r.practice = true; r.condition = cond; r.round = k;
       P.rounds.push(r);
       ok(`${P.who}: practice ${r.key}: ${r.won ? 'won' : 'not won'} in ${r.steps} steps, score ${r.score} (${elapsed()})`);
@@ -705,7 +726,18 @@ async function participant(srv, P) {
       }
       ok('TLX form names the six subscales');
     }
-    if (P.bad && block === 0) await badTlx(P.id, token);
+    if (P.bad && block === 0) {
+      await badTlx(P.id, token);
+      // through the page: a slider tampered to 103
+      await pageTamper(page, P, () => {
+        const e = document.querySelector('#tlx-form input[name="mental"]');
+        e.max = '200';
+        e.value = '103';
+      }, /TLX mental: 0 to 100/, 'TLX slider tampered to 103', () => {
+        const e = document.querySelector('#tlx-form input[name="mental"]');
+        e.max = '100';
+      });
+    }
     await fillTlx(page, ans.tlx);
     if (first && block === 0) await shot(page, 'tlx');
     await page.click('#submit-btn');
@@ -723,6 +755,17 @@ async function participant(srv, P) {
         'the page asks for the unanswered SUS statement');
       check(before.equals(pbytes(P.id)) && (await text(page, '#stage')) === 'sus',
         `${P.who}: an incomplete SUS form is not sent`);
+    }
+    if (P.bad && block === 0) {
+      await fillSus(page, ans.sus);
+      await pageTamper(page, P, () => {
+        const e = document.querySelector('#sus-form input[name="sus5"]:checked');
+        e.dataset.was = e.value;
+        e.value = '6';
+      }, /SUS item 5: an integer 1 to 5/, 'SUS radio tampered to 6', () => {
+        const e = document.querySelector('#sus-form input[data-was]');
+        e.value = e.dataset.was;
+      });
     }
     await fillSus(page, ans.sus);
     if (first && block === 0) await shot(page, 'sus');

@@ -189,11 +189,20 @@
 
   // ------------------------------------------------------------------ status
 
+  // One status request at a time, so that answers cannot arrive out of order (an older stage
+  // drawn over a newer one); a poll asked for while one is in flight runs right after it.
+  let polling = false;
+  let pollAgain = false;
+
   function stopPolling() {
     if (pollTimer !== null) clearTimeout(pollTimer);
     pollTimer = null;
   }
   function schedulePoll(ms) {
+    if (polling) {
+      if (ms === 0) pollAgain = true;
+      return;
+    }
     stopPolling();
     pollTimer = setTimeout(poll, ms);
   }
@@ -201,19 +210,23 @@
   async function poll() {
     pollTimer = null;
     if (!session) return;
+    if (polling) { pollAgain = true; return; }
+    polling = true;
     const mine = session.token;
     const r = await request('GET', api('status'));
-    if (!session || session.token !== mine) return;   // re-joined meanwhile
+    polling = false;
+    const again = pollAgain;
+    pollAgain = false;
+    if (!session || session.token !== mine) return;   // re-joined (or left) meanwhile
+    let next = null;                                   // ms to the next poll; null = none
     if (r.ok) {
-      if (/^cannot reach/.test($('error').textContent)) showError('');
+      if (/^cannot reach|^status \(/.test($('error').textContent)) showError('');
       status = r.body;
       render();
-      if (status.stage !== 'done') schedulePoll(POLL_MS);
-      return;
-    }
-    if (r.status === 0) {
+      next = status.stage === 'done' ? null : POLL_MS;
+    } else if (r.status === 0) {
       showError(`${r.body.error}; retrying`);
-      schedulePoll(NET_RETRY_MS);
+      next = NET_RETRY_MS;
     } else if (r.status === 404) {
       // the server does not know this id any more (restarted): join again with it
       join(session.id);
@@ -226,8 +239,9 @@
       showError(r.body.error);
     } else {
       showError(`status (${r.status}): ${r.body.error}`);
-      schedulePoll(NET_RETRY_MS);
+      next = NET_RETRY_MS;
     }
+    if (next !== null) schedulePoll(again ? 0 : next);
   }
 
   async function send(verb, body) {
