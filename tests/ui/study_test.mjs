@@ -429,8 +429,9 @@ async function playRound(page, P, opts = {}) {
       }, {polling: 10, timeout: 10000}, t);
       next = await h.jsonValue();
     } catch (e) {
-      // a frame gone means the round ended and the study page moved on at once
-      if (!/detached/i.test(String(e && e.message))) {
+      // anything but a timeout: the frame is gone (the round ended and the study page moved on
+      // at once); the server says how it ended
+      if (e && e.name === 'TimeoutError') {
         const v = await frameState(frame);
         fail(`${who}: ${key} step ${t} did not advance after keys for every robot (actions ` +
           `${JSON.stringify(v.robots.map((r) => r.action))}, messages ${JSON.stringify(v.robots.map((r) => r.message))}; ` +
@@ -712,6 +713,8 @@ async function participant(srv, P) {
     await waitStage(page, 'tlx', P.who);
     const res = await text(page, '#last-result');
     check(res && res.includes(`score ${r.score}`), `${P.who}: the last round's result is shown with the TLX form`, res);
+    const prog = await text(page, '#progress');
+    check(prog === `part ${block + 1} of ${order.length}`, `${P.who}: progress line "${prog}" at the questionnaires`, prog);
 
     // questionnaires
     const ans = answersFor(P, cond);

@@ -268,7 +268,15 @@
     const n = s.cells_total || 0;
     if (s.stage === 'done') return `all ${n} parts done`;
     if (s.stage === 'demographics') return `before part 1 of ${n}`;
-    const k = Math.min(n, (s.cells_done || 0) + 1);
+    let k = Math.min(n, (s.cells_done || 0) + 1);
+    if (s.stage === 'tlx' || s.stage === 'sus') {
+      // the questionnaires belong to the part just played; status counts that condition's cells
+      // as not done yet during them (cells_done = block x levels), so keep the last part shown
+      k = Math.max(k, session.part || 0);
+    } else if (session.part !== k) {
+      session.part = k;
+      saveSession();
+    }
     return `part ${k} of ${n}`;
   }
 
