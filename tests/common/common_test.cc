@@ -13,6 +13,7 @@
 #include "common/status.h"
 #include "common/text_proto.h"
 #include "config.pb.h"
+#include "study.pb.h"
 
 namespace mixture {
 namespace {
@@ -122,22 +123,27 @@ TEST(Json, EscapesAndFormats) {
 namespace mixture {
 namespace {
 
-// Every shipped config parses as the message its name says (train_* / demos_*).
+// Every shipped config parses as the message its name says (train_* and human_* training runs,
+// demos_* demonstration generation, study_* user-study protocols).
 TEST(Configs, ShippedConfigsParse) {
   int checked = 0;
   for (const auto& entry : std::filesystem::directory_iterator(MIXTURE_SOURCE_DIR "/configs")) {
     const std::string name = entry.path().filename().string();
     if (entry.path().extension() != ".pbtxt") continue;
     Status st;
-    if (name.rfind("train_", 0) == 0) {
+    if (name.rfind("train_", 0) == 0 || name.rfind("human_", 0) == 0) {
       proto::TrainConfig config;
       st = LoadTextProto(entry.path().string(), &config);
       EXPECT_TRUE(config.has_preset()) << name;
     } else if (name.rfind("demos_", 0) == 0) {
       proto::DemoGenConfig config;
       st = LoadTextProto(entry.path().string(), &config);
+    } else if (name.rfind("study_", 0) == 0) {
+      proto::StudyProtocol protocol;
+      st = LoadTextProto(entry.path().string(), &protocol);
+      EXPECT_GE(protocol.levels_size(), 1) << name;
     } else {
-      ADD_FAILURE() << name << ": config names start with train_ or demos_";
+      ADD_FAILURE() << name << ": config names start with train_, human_, demos_ or study_";
     }
     EXPECT_TRUE(st.ok()) << st.ToString();
     ++checked;
