@@ -29,6 +29,7 @@
 #include "learner/learner_service.h"
 #include "learner/trainer.h"
 #include "replay/service.h"
+#include "study/plot.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -575,31 +576,23 @@ StatusOr<std::vector<std::pair<double, double>>> CurvePoints(const std::string& 
   return pts;
 }
 
+// gnuplot runs without a shell (study::RunProgram: fork + exec), reads the script and the data
+// inline on its stdin and writes the PNG to its stdout; the title is escaped as a gnuplot string,
+// so no path or title reaches a command line.
 Status RunPlot(const PlotFlags& f) {
   ASSIGN_OR_RETURN(auto pts, CurvePoints(f.csv));
-  const std::string data = f.out + ".data.tmp";
-  std::string text;
-  for (const auto& [x, y] : pts) text += std::to_string(x) + " " + std::to_string(y) + "\n";
-  RETURN_IF_ERROR(WriteFileAtomically(data, text));
-  const std::string tmp_png = f.out + ".tmp.png";
-  const std::string script =
-      "set terminal pngcairo size 900,560; set output '" + tmp_png + "'; set grid; "
-      "set xlabel 'environment steps'; set ylabel 'steps to win (lower is better)'; "
-      "set title '" + (f.title.empty() ? f.csv : f.title) + "' noenhanced; "
-      "plot '" + data + "' using 1:2 with linespoints title 'evaluation (100 episodes)'";
-  const std::string cmd = "gnuplot -e \"" + script + "\" 2>&1";
-  std::FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return InternalError("cannot run gnuplot (install gnuplot-nox: deploy/setup.sh)");
-  std::string out;
-  char buf[256];
-  while (std::fgets(buf, sizeof(buf), p)) out += buf;
-  const int rc = pclose(p);
-  std::filesystem::remove(data);
-  if (rc != 0) {
-    std::filesystem::remove(tmp_png);
-    return InternalError("gnuplot failed: " + out.substr(0, out.find('\n')));
+  std::string script =
+      "set terminal pngcairo size 900,560\nset output\nset grid\n"
+      "set xlabel 'environment steps'\nset ylabel 'steps to win (lower is better)'\n"
+      "set title " + study::GnuplotString(f.title.empty() ? f.csv : f.title) + " noenhanced\n"
+      "plot '-' using 1:2 with linespoints title 'evaluation (100 episodes)'\n";
+  for (const auto& [x, y] : pts) script += std::to_string(x) + " " + std::to_string(y) + "\n";
+  script += "e\n";
+  auto png = study::RunProgram({"gnuplot"}, script);
+  if (!png.ok()) {
+    return Status(png.status().code(), png.status().message() + " (install gnuplot-nox: deploy/setup.sh)");
   }
-  std::filesystem::rename(tmp_png, f.out);
+  RETURN_IF_ERROR(WriteFileAtomically(f.out, *png));
   std::printf("plot: %zu evaluations -> %s\n", pts.size(), f.out.c_str());
   return Status::Ok();
 }

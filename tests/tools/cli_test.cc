@@ -50,7 +50,9 @@ TEST(Cli, EverySubcommandHasHelp) {
   for (const char* cmd : {"", "envs", "envs stats", "envs list", "demos", "demos generate",
                           "demos inspect", "demos validate", "bench", "bench envs",
                           "bench learner", "bench ingest", "bench weights", "train", "eval",
-                          "actor", "replay", "learner", "top", "plot", "publish-demos"}) {
+                          "actor", "replay", "learner", "top", "plot", "publish-demos",
+                          "demos export", "demos augment", "record", "watch", "study",
+                          "study serve", "study report", "study compare"}) {
     Result r = RunCli(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;
@@ -122,6 +124,27 @@ TEST(Cli, GenerateFromAConfigFileAndReportBadFields) {
   EXPECT_NE(bad.err.find("bad.pbtxt:2:"), std::string::npos) << bad.err;
   EXPECT_NE(bad.err.find("step"), std::string::npos) << bad.err;
   EXPECT_EQ(Lines(bad.err), 1) << bad.err;
+}
+
+// `plot` runs gnuplot without a shell: a title or path with quotes and shell syntax is drawn as
+// text, never run.
+TEST(Cli, PlotTitlesAreTextNotCommands) {
+  const std::string dir = TempDir() + "/plot";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir + "/evals.csv") << "iteration,env_steps,eval_steps_to_win\n0,0,19\n10,4000,15\n";
+  const std::string marker = dir + "/pwned";
+  const std::string title = "x'; system('touch " + marker + "'); print '$(touch " + marker + ")";
+  std::string quoted = "'";  // the test's own shell must pass the title through untouched
+  for (char c : title) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  quoted += "'";
+  Result r = RunCli("plot --csv " + dir + "/evals.csv --out " + dir + "/curve.png --title " + quoted);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(marker));
+  std::ifstream png(dir + "/curve.png", std::ios::binary);
+  std::string head(4, '\0');
+  png.read(head.data(), 4);
+  EXPECT_EQ(head.substr(1, 3), "PNG");
 }
 
 TEST(Cli, TrainThenEvalTheBestCheckpoint) {
