@@ -109,6 +109,9 @@ Reply StudySite::Route(const std::string& method, const std::string& path, const
   if (method == "POST" && parts.size() == 2 && parts[0] == "api" && parts[1] == "join") {
     return Join(body);
   }
+  if (method == "GET" && parts.size() == 2 && parts[0] == "api" && parts[1] == "study") {
+    return Reply::Ok({{"study", protocol_.name()}, {"welcome", protocol_.welcome()}});
+  }
   // /api/p/<id>/<token>/<verb> and /study/p/<id>/<token>/play/<key>/api/<verb>
   if (parts.size() >= 5 && parts[1] == "p" && (parts[0] == "api" || parts[0] == "study")) {
     std::string rest;
@@ -153,6 +156,8 @@ Reply StudySite::Join(const json& body) {
   }
   l.token = NewToken();
   l.last_seen = Clock::now();
+  // A resumed round: the time the participant was away is not demonstration time.
+  if (l.session) l.session->RestartStepClock();
   return Reply::Ok({{"id", id}, {"token", l.token}, {"stage", l.stage}});
 }
 

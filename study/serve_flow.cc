@@ -213,8 +213,9 @@ Reply StudySite::Status(Live& live) {
   if (!ensured.ok()) return Reply::Error(500, ensured.message());
   const StudyCell cell = CurrentCell(protocol_, live);
   const int levels = NumLevels(protocol_);
-  const int cells_done = live.stage == "done" ? static_cast<int>(live.p.order.size())
-                                              : live.block * levels + live.level_index;
+  int cells_done = live.block * levels + live.level_index;
+  if (live.stage == "done") cells_done = static_cast<int>(live.p.order.size());
+  if (live.stage == "tlx" || live.stage == "sus") cells_done = (live.block + 1) * levels;
   json s = {{"id", live.p.id}, {"stage", live.stage}, {"study", protocol_.name()},
             {"welcome", protocol_.welcome()}, {"condition", cell.condition}, {"level", cell.level},
             {"round", live.round}, {"rounds_per_cell", protocol_.rounds_per_cell()},

@@ -41,6 +41,10 @@ add_test(NAME ui_browser_watch
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/watch_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/watch)
 set_tests_properties(ui_browser_watch PROPERTIES LABELS browser TIMEOUT 600)
+add_test(NAME ui_browser_study
+         COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/study_test.mjs $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/study)
+set_tests_properties(ui_browser_study PROPERTIES LABELS browser TIMEOUT 600)
 add_test(NAME ui_live_record
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/live_record_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/live)

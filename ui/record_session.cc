@@ -110,6 +110,12 @@ int64_t RecordSession::rounds_recorded() const {
   return static_cast<int64_t>(episodes_.size());
 }
 
+void RecordSession::RestartStepClock() {
+  std::lock_guard<std::mutex> lock(mu_);
+  step_started_ = NowSeconds();
+  next_tick_ = step_started_ + o_.tick_seconds;
+}
+
 Status RecordSession::write_status() const {
   std::lock_guard<std::mutex> lock(mu_);
   return write_status_;

@@ -55,6 +55,10 @@ class RecordSession : public PageSession {
   Reply Post(const std::string& verb, const nlohmann::json& body) override;
   std::string Mode() const override { return "record"; }
 
+  // The current step's clock (and tick) starts again now: the demonstrator was away (a closed
+  // tab resumed), so that time does not count as demonstration time.
+  void RestartStepClock();
+
   // Rounds in the file (earlier sessions' and this one's).
   int64_t rounds_recorded() const;
   // The last error of a file write (OK when none); the page shows it too.

@@ -101,6 +101,9 @@ const json kSus = {{"answers", {4, 2, 4, 1, 5, 2, 4, 2, 4, 2}}};
 TEST(StudySite, AParticipantWalksTheWholeProtocolAndEverythingIsStored) {
   const std::string dir = FreshDir("walk");
   auto site = Site(dir);
+  const ui::Reply about = site->Handle("GET", "/api/study", json::object());
+  EXPECT_EQ(about.status, 200);
+  EXPECT_EQ(about.body["study"], "test");
   const json joined = Join(*site, json::object());
   EXPECT_EQ(joined["id"], "p001");
   Client c(*site, joined["id"], joined["token"]);
@@ -127,6 +130,7 @@ TEST(StudySite, AParticipantWalksTheWholeProtocolAndEverythingIsStored) {
       c.PlayRound();
     }
     ASSERT_EQ(c.Status()["stage"], "tlx");
+    EXPECT_EQ(c.Status()["cells_done"], (block + 1) * 2);
     json bad = kTlx;
     bad["mental"] = 103;
     EXPECT_EQ(c.Post("tlx", bad).status, 400);
