@@ -270,9 +270,8 @@
     if (s.stage === 'demographics') return `before part 1 of ${n}`;
     let k = Math.min(n, (s.cells_done || 0) + 1);
     if (s.stage === 'tlx' || s.stage === 'sus') {
-      // the questionnaires belong to the part just played; status counts that condition's cells
-      // as not done yet during them (cells_done = block x levels), so keep the last part shown
-      k = Math.max(k, session.part || 0);
+      // the questionnaires belong to the part just played: the last one done
+      k = Math.max(1, Math.min(n, s.cells_done || 0));
     } else if (session.part !== k) {
       session.part = k;
       saveSession();
