@@ -10,7 +10,7 @@ PACKAGES=(
   libeigen3-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
   iproute2 gnuplot-nox
-  libcpp-httplib-dev nlohmann-json3-dev
+  libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev
   chromium nodejs
 )
 
