@@ -90,8 +90,7 @@ TEST_P(RecordHeuristic, RoundsPlayedWithTheExpertsActionsEqualItsEpisodes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Presets, RecordHeuristic,
-                         ::testing::Values("pp_easy", "pcp_easy", "fc_easy", "sfc_easy", "sfc_medium",
-                                           "sfc_hard", "pp_hard", "pcp_medium", "fc_hard"));
+                         ::testing::ValuesIn(envs::PresetNames()));  // every preset
 
 TEST(RecordSession, BadRequestsAreRefusedAndChangeNothing) {
   auto spec = Spec("fc_easy");

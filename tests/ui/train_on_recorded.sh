@@ -7,6 +7,10 @@ set -euo pipefail
 bin="$1"; demos="$2"; work="$3"; iterations="${4:-60}"
 [ -f "$demos" ] || { echo "FAIL: $demos missing (run ui_browser_record first)"; exit 1; }
 "$bin" demos validate "$demos" --env pp_easy
+inspect=$("$bin" demos inspect "$demos")
+echo "$inspect"
+grep -q "source DEMO_SOURCE_HUMAN" <<<"$inspect" || { echo "FAIL: inspect does not say HUMAN"; exit 1; }
+grep -q "demonstration time per step: mean" <<<"$inspect" || { echo "FAIL: inspect shows no time per step"; exit 1; }
 rm -rf "$work"; mkdir -p "$work"
 cat > "$work/config.pbtxt" <<CFG
 preset: "pp_easy"
