@@ -1,6 +1,8 @@
 add_library(mixture_common STATIC status.cc logging.cc file_util.cc text_proto.cc json.cc)
 mixture_target_defaults(mixture_common)
-target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf Threads::Threads)
+find_package(ZLIB REQUIRED)  # CRC-32 of demo and weights files
+target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf Threads::Threads
+                      PRIVATE ZLIB::ZLIB)
 
 # Protobuf messages shared by several roles (config, demonstrations, checkpoint manifests).
 protobuf_generate_cpp(MIXTURE_PROTO_SRCS MIXTURE_PROTO_HDRS

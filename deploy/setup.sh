@@ -10,7 +10,7 @@ PACKAGES=(
   libeigen3-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
   iproute2 gnuplot-nox
-  libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev
+  libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev zlib1g-dev
   chromium nodejs
 )
 
