@@ -14,13 +14,13 @@
 //
 // Prints one line per check; exits non-zero at the first failure. Servers started here are
 // stopped on every exit path.
-import {spawn, execFile} from 'node:child_process';
-import http from 'node:http';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
 import {fileURLToPath} from 'node:url';
-import puppeteer from 'puppeteer-core';
+import {
+  ASSETS, check, exportJson, fail, installCleanup, launchBrowser, ok, openTab, pageState, run, runMain, runOk,
+  saveScreenshot, setBin, sleep, spawnServer, stopServer, view, waitForState, waitForView,
+} from './browser_util.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const BIN = process.argv[2] || process.env.MIXTURE_BIN;
@@ -28,171 +28,26 @@ const OUT = path.resolve(process.argv[3] || process.env.MIXTURE_UI_OUT || path.j
 const ROUNDS = Number(process.env.ROUNDS || 20);
 const SEED = Number(process.env.SEED || 7);
 const SCENARIOS = (process.env.SCENARIOS || 'a,b,c,d').split(',').map((s) => s.trim());
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ASSETS = process.env.MIXTURE_UI_ASSETS ? path.resolve(process.env.MIXTURE_UI_ASSETS) : '';
-const CHROME_FLAGS = [
-  '--headless=new', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-];
 // max_steps of the presets used (only to size `demos generate --steps` so that it yields at
 // least ROUNDS whole episodes; the server's state is checked against it too).
 const MAX_STEPS = {pp_easy: 20, fc_easy: 80};
 const ACTION_KEYS = [['ArrowUp', 'KeyW'], ['ArrowRight', 'KeyD'], ['ArrowDown', 'KeyS'],
   ['ArrowLeft', 'KeyA'], ['Space', 'Space'], ['KeyE', 'KeyX']];
 
-class Failure extends Error {}
-function fail(msg) { throw new Failure(msg); }
-function ok(msg) { console.log(`ok   ${msg}`); }
-function check(cond, msg, detail) {
-  if (!cond) fail(`${msg}${detail !== undefined ? `: ${typeof detail === 'string' ? detail : JSON.stringify(detail)}` : ''}`);
-  ok(msg);
-}
+installCleanup();
+setBin(BIN);
 
 // ------------------------------------------------------------------ processes
 
-const children = new Set();
-let browser = null;
-let userDataDir = null;
-
-function killAll(signal) {
-  for (const c of children) {
-    try { c.kill(signal); } catch (_) { /* gone */ }
-  }
-}
-process.on('exit', () => {
-  killAll('SIGKILL');
-  if (userDataDir) fs.rmSync(userDataDir, {recursive: true, force: true});
-});
-for (const sig of ['SIGINT', 'SIGTERM', 'SIGHUP']) {
-  process.on(sig, () => { console.log(`FAIL interrupted by ${sig}`); process.exit(2); });
-}
-
-function run(args, {timeoutMs = 120000} = {}) {
-  return new Promise((resolve) => {
-    execFile(BIN, args, {env: process.env, timeout: timeoutMs, maxBuffer: 256 << 20},
-      (err, stdout, stderr) => resolve({code: err ? (err.code ?? 1) : 0, err, stdout, stderr}));
-  });
-}
-
-async function runOk(args, what) {
-  const r = await run(args);
-  if (r.code !== 0) {
-    fail(`${what}: \`mixture ${args.join(' ')}\` exited ${r.code}: ${(r.stderr || r.stdout).trim().slice(0, 2000)}`);
-  }
-  return r.stdout;
-}
-
-async function exportJson(file) {
-  const out = await runOk(['demos', 'export', file, '--json'], `export ${path.basename(file)}`);
-  try {
-    return JSON.parse(out);
-  } catch (e) {
-    fail(`demos export ${file} --json did not print JSON (${e.message}): ${out.slice(0, 300)}`);
-  }
-  return null;
-}
-
-// Starts `mixture record <args> --port 0`; resolves {url, proc, log} once the URL is printed.
-function startServer(args, logName) {
-  const full = ['record', ...args, '--port', '0'];
-  const logPath = path.join(OUT, `${logName}.log`);
-  const log = fs.createWriteStream(logPath);
-  log.write(`$ mixture ${full.join(' ')}\n`);
-  const proc = spawn(BIN, full, {env: process.env, stdio: ['ignore', 'pipe', 'pipe']});
-  children.add(proc);
-  proc.exited = new Promise((resolve) => proc.on('exit', (code, sig) => {
-    children.delete(proc);
-    log.write(`[exit code ${code} signal ${sig}]\n`);
-    resolve({code, sig});
-  }));
-  proc.stderr.on('data', (d) => log.write(d));
-  return new Promise((resolve, reject) => {
-    let buf = '';
-    let found = false;
-    const timer = setTimeout(() => {
-      if (!found) reject(new Failure(`mixture ${full.join(' ')} printed no http:// URL within 30 s (log ${logPath})`));
-    }, 30000);
-    proc.stdout.on('data', (d) => {
-      log.write(d);
-      if (found) return;
-      buf += d.toString();
-      for (const line of buf.split('\n')) {
-        const m = line.includes('http://') && line.match(/http:\/\/[^\s'"]+/);
-        if (m) {
-          found = true;
-          clearTimeout(timer);
-          let url = m[0];
-          if (!url.endsWith('/')) url += '/';
-          if (ASSETS) {
-            startAssetProxy(url).then((proxied) => resolve({url: proxied, serverUrl: url, proc, logPath}));
-          } else {
-            resolve({url, serverUrl: url, proc, logPath});
-          }
-          return;
-        }
-      }
-    });
-    proc.on('exit', (code) => {
-      if (!found) {
-        clearTimeout(timer);
-        reject(new Failure(`mixture ${full.join(' ')} exited ${code} before printing its URL (log ${logPath}): ` +
-          fs.readFileSync(logPath, 'utf8').slice(-1500)));
-      }
-    });
-  });
-}
-
-// MIXTURE_UI_ASSETS: a proxy serving the page from ASSETS and /api/ from the server at `url`.
-function startAssetProxy(url) {
-  const target = new URL(url);
-  const types = {html: 'text/html; charset=utf-8', js: 'text/javascript; charset=utf-8', css: 'text/css; charset=utf-8'};
-  const server = http.createServer((req, res) => {
-    const p = req.url.split('?')[0];
-    if (req.method === 'GET' && !p.startsWith('/api/')) {
-      const f = p === '/' ? 'index.html' : p.slice(1);
-      const file = path.join(ASSETS, path.basename(f));
-      if (!fs.existsSync(file)) { res.writeHead(404); res.end('{"error": "no such page"}'); return; }
-      res.writeHead(200, {'Content-Type': types[f.split('.').pop()] || 'application/octet-stream',
-        'Content-Security-Policy': "default-src 'self'; img-src 'self' data:; style-src 'self'"});
-      res.end(fs.readFileSync(file));
-      return;
-    }
-    const fwd = http.request({host: target.hostname, port: target.port, path: req.url, method: req.method,
-      headers: req.headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
-    fwd.on('error', (e) => { res.writeHead(502); res.end(JSON.stringify({error: `proxy: ${e.message}`})); });
-    req.pipe(fwd);
-  });
-  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => {
-    server.unref();
-    resolve(`http://127.0.0.1:${server.address().port}/`);
-  }));
-}
-
-// Stops a server the way a person would (Ctrl-C), waiting for it to finish writing.
-async function stopServer(srv) {
-  if (srv.proc.exitCode !== null || srv.proc.signalCode !== null) return;
-  const wait = (ms) => Promise.race([srv.proc.exited, new Promise((r) => setTimeout(() => r(null), ms))]);
-  srv.proc.kill('SIGINT');
-  let r = await wait(10000);
-  if (r === null) { srv.proc.kill('SIGTERM'); r = await wait(5000); }
-  if (r === null) { srv.proc.kill('SIGKILL'); await srv.proc.exited; fail(`server ignored SIGINT and SIGTERM (log ${srv.logPath})`); }
-}
+// Starts `mixture record <args> --port 0`; resolves {url, serverUrl, proc, logPath} once the URL is printed.
+const startServer = (args, logName) => spawnServer(['record', ...args, '--port', '0'], path.join(OUT, `${logName}.log`));
 
 // ------------------------------------------------------------------ page helpers
 
 async function openPage(url) {
-  const page = await browser.newPage();
-  await page.setViewport({width: 1150, height: 860});
-  page.pageErrors = [];
-  page.on('pageerror', (e) => page.pageErrors.push(String(e)));
-  // 4xx answers show as "Failed to load resource" console lines; only script errors count
-  page.on('console', (m) => {
-    if (m.type() === 'error' && !/^Failed to load resource/.test(m.text())) page.pageErrors.push(`console: ${m.text()}`);
-  });
-  const resp = await page.goto(url, {waitUntil: 'load'});
-  check(resp && resp.status() === 200, `GET / answers 200`, resp && resp.status());
-  await page.waitForFunction(() => window.mixtureView && window.mixtureView.state, {timeout: 10000})
-    .catch(() => fail('the page never got a state from GET /api/state'));
+  const page = await openTab(url, {width: 1150, height: 860});
+  ok('GET / answers 200');
+  await waitForView(page);
   return page;
 }
 
@@ -200,28 +55,11 @@ function noPageErrors(page) {
   if (page.pageErrors.length) fail(`page errors: ${page.pageErrors.join(' | ')}`);
 }
 
-const view = (page) => page.evaluate(() => window.mixtureView);
-const pageState = (page) => page.evaluate(() => window.mixtureView.state);
+const waitState = (page, fn, arg, what, timeout = 15000) => waitForState(page, fn, arg, what, {timeout, polling: 15,
+  summary: (s) => ({status: s.status, round: s.round, step: s.step, version: s.version,
+    actions: (s.robots || []).map((r) => r.action), error: undefined})});
 
-async function waitState(page, fn, arg, what, timeout = 15000) {
-  try {
-    await page.waitForFunction(`(${fn})(window.mixtureView && window.mixtureView.state, ${JSON.stringify(arg)})`,
-      {polling: 15, timeout});
-  } catch (e) {
-    const s = await pageState(page).catch(() => null);
-    const short = s && {status: s.status, round: s.round, step: s.step, version: s.version,
-      actions: (s.robots || []).map((r) => r.action), error: undefined};
-    const err = await page.$eval('#error', (el) => el.textContent).catch(() => '');
-    fail(`timed out waiting for ${what}; page state ${JSON.stringify(short)}; #error "${err}"`);
-  }
-  return pageState(page);
-}
-
-async function shot(page, name) {
-  const p = path.join(OUT, `${name}.png`);
-  await page.screenshot({path: p});
-  ok(`screenshot ${path.relative(process.cwd(), p)}`);
-}
+const shot = (page, name) => saveScreenshot(page, path.join(OUT, `${name}.png`));
 
 // The drawn items must match the state: every robot, prey and fire at its cell.
 async function checkDrawing(page, what) {
@@ -267,8 +105,6 @@ async function playStepByKeys(page, actions, keyStyle) {
   }
 }
 
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
 // ------------------------------------------------------------------ scenario a
 
 async function scenarioHeuristicReplay(preset) {
@@ -280,7 +116,7 @@ async function scenarioHeuristicReplay(preset) {
   const steps = ROUNDS * MAX_STEPS[preset];
   await runOk(['demos', 'generate', '--env', preset, '--steps', String(steps), '--seed', String(SEED), '--out', heur],
     'demos generate');
-  const h = await exportJson(heur);
+  const h = await exportJson(heur, ['--json']);
   check(Array.isArray(h.episodes) && h.episodes.length >= ROUNDS,
     `[a ${preset}] heuristic file has >= ${ROUNDS} episodes`, h.episodes && h.episodes.length);
   const eps = h.episodes.slice(0, ROUNDS);
@@ -383,7 +219,7 @@ async function scenarioHeuristicReplay(preset) {
 
   await runOk(['demos', 'validate', rec], `demos validate ${rec}`);
   ok(`[a ${preset}] demos validate rec.demo`);
-  const r = await exportJson(rec);
+  const r = await exportJson(rec, ['--json']);
   check(Array.isArray(r.episodes) && r.episodes.length >= ROUNDS, `[a ${preset}] rec.demo has ${ROUNDS} episodes`,
     r.episodes && r.episodes.length);
   for (let k = 0; k < ROUNDS; k++) {
@@ -464,7 +300,7 @@ async function scenarioComm() {
   noPageErrors(page);
   await page.close();
   await stopServer(srv);
-  const r = await exportJson(rec);
+  const r = await exportJson(rec, ['--json']);
   const ep = r.episodes && r.episodes[0];
   check(ep && ep.length === sent.length, '[b] export has the comm round with its length', ep && ep.length);
   check(JSON.stringify(ep.actions) === JSON.stringify(sentActions), '[b] export shows the actions pressed');
@@ -594,12 +430,7 @@ async function main() {
   if (help.code !== 0) fail(`\`${BIN} record --help\` exited ${help.code}: ${(help.stderr || help.stdout).trim().slice(0, 500)}`);
   ok(`${BIN} has a record subcommand`);
 
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-ui-chromium-'));
-  browser = await puppeteer.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: [...CHROME_FLAGS, `--user-data-dir=${userDataDir}`],
-  });
+  const browser = await launchBrowser('mixture-ui-chromium-');
   ok(`browser ${await browser.version()}`);
   if (ASSETS) ok(`the page comes from ${ASSETS} (MIXTURE_UI_ASSETS), the API from the server`);
 
@@ -613,24 +444,4 @@ async function main() {
   console.log('PASS all record page checks');
 }
 
-let exitCode = 0;
-try {
-  await main();
-} catch (e) {
-  exitCode = 1;
-  console.log(`FAIL ${e instanceof Failure ? e.message : (e && e.stack) || e}`);
-  if (browser) {
-    try {
-      const pages = await browser.pages();
-      const p = pages[pages.length - 1];
-      if (p && p.url().startsWith('http')) {
-        await p.screenshot({path: path.join(OUT, 'failure.png')});
-        console.log(`     screenshot of the failing page: ${path.join(OUT, 'failure.png')}`);
-      }
-    } catch (_) { /* best effort */ }
-  }
-} finally {
-  killAll('SIGKILL');
-  if (browser) await browser.close().catch(() => {});
-}
-process.exit(exitCode);
+await runMain(main, {failureShot: path.join(OUT, 'failure.png')});

@@ -12,84 +12,48 @@
 // record rounds), pressed as keys. 1000x700 viewport; every PNG is checked to be <= 150 KB.
 // Every process inherits the caller's environment (CYCLONEDDS_URI included); servers started
 // here are stopped on every exit path.
-import {spawn, execFile} from 'node:child_process';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import {fileURLToPath} from 'node:url';
-import puppeteer from 'puppeteer-core';
+import {
+  exportJson, fail, hasExited, installCleanup, launchBrowser, openTab, pageState, runMain, runOk, setBin,
+  signalServer, sleep, spawnServer, view, waitForView,
+} from './browser_util.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const BIN = process.argv[2] || process.env.MIXTURE_BIN;
 const IMG = path.resolve(process.argv[3] || path.join(HERE, '..', '..', 'docs', 'img'));
 const WORK = path.resolve(process.argv[4] || fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-shots-')));
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 const MAX_BYTES = 150 * 1024;
 const KEYS = ['ArrowUp', 'ArrowRight', 'ArrowDown', 'ArrowLeft', 'Space', 'KeyE'];
 
-const children = new Set();
-let browser = null;
-let userDataDir = null;
-process.on('exit', () => {
-  for (const c of children) { try { c.kill('SIGKILL'); } catch (_) { /* gone */ } }
-  if (userDataDir) fs.rmSync(userDataDir, {recursive: true, force: true});
-});
-for (const sig of ['SIGINT', 'SIGTERM', 'SIGHUP']) process.on(sig, () => process.exit(2));
+installCleanup({quietSignals: true});
+setBin(BIN);
 
-function fail(msg) { throw new Error(msg); }
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
-
-function runOk(args) {
-  return new Promise((resolve, reject) => {
-    const child = execFile(BIN, args, {env: process.env, timeout: 120000, maxBuffer: 256 << 20}, (err, stdout, stderr) => {
-      children.delete(child);
-      if (err) reject(new Error(`mixture ${args.join(' ')}: ${(stderr || stdout || err.message).trim().slice(0, 1500)}`));
-      else resolve(stdout);
-    });
-    children.add(child);
-  });
-}
-
-// `mixture <cmd> <args> --port 0`: resolves {url, proc} once it prints its URL.
-function serve(cmd, args) {
-  const proc = spawn(BIN, [cmd, ...args, '--port', '0'], {env: process.env, stdio: ['ignore', 'pipe', 'pipe']});
-  children.add(proc);
-  proc.on('exit', () => children.delete(proc));
-  let err = '';
-  proc.stderr.on('data', (d) => { err += d; });
-  return new Promise((resolve, reject) => {
-    let buf = '';
-    const timer = setTimeout(() => reject(new Error(`mixture ${cmd}: no URL within 30 s: ${err}`)), 30000);
-    proc.stdout.on('data', (d) => {
-      buf += d;
-      const m = buf.match(/serving (http:\/\/[^\s'"]+)/);
-      if (m) { clearTimeout(timer); resolve({url: m[1].endsWith('/') ? m[1] : `${m[1]}/`, proc}); }
-    });
-    proc.on('exit', (code) => { clearTimeout(timer); reject(new Error(`mixture ${cmd} exited ${code}: ${err}`)); });
-  });
-}
+// `mixture <cmd> <args> --port 0` (the page compiled into the binary, MIXTURE_UI_ASSETS or not),
+// its output in WORK/<n>_<cmd>.log: resolves {url, proc} once it prints its URL.
+let servers = 0;
+const serve = (cmd, args) => spawnServer([cmd, ...args, '--port', '0'], path.join(WORK, `${++servers}_${cmd}.log`),
+  {assets: ''});
 
 async function stop(srv) {
-  if (srv.proc.exitCode !== null || srv.proc.signalCode !== null) return;
-  const gone = new Promise((r) => srv.proc.once('exit', r));
-  srv.proc.kill('SIGINT');
-  if (await Promise.race([gone.then(() => true), sleep(10000).then(() => false)])) return;
+  if (hasExited(srv)) return;
+  if (await signalServer(srv, 'SIGINT', 10000) !== null) return;
   srv.proc.kill('SIGKILL');
-  await gone;
+  await srv.proc.exited;
 }
 
 async function open(url) {
-  const page = await browser.newPage();
-  await page.setViewport({width: 1000, height: 700});
-  await page.goto(url, {waitUntil: 'load'});
-  await page.waitForFunction(() => window.mixtureView && window.mixtureView.state, {timeout: 10000});
+  const page = await openTab(url, {width: 1000, height: 700});
+  await waitForView(page);
   return page;
 }
 
 async function waitFor(page, fn, arg, what) {
   await page.waitForFunction(`(${fn})(window.mixtureView.state, ${JSON.stringify(arg)})`, {polling: 15, timeout: 15000})
     .catch(() => fail(`timed out waiting for ${what}`));
-  return page.evaluate(() => window.mixtureView.state);
+  return pageState(page);
 }
 
 async function shot(page, name) {
@@ -114,33 +78,41 @@ async function playStep(page, actions) {
 
 async function heuristicEpisode(env, seed) {
   const file = path.join(WORK, `${env}_${seed}.demo`);
-  await runOk(['demos', 'generate', '--env', env, '--steps', '100', '--seed', String(seed), '--out', file]);
-  return JSON.parse(await runOk(['demos', 'export', file])).episodes[0];
+  await runOk(['demos', 'generate', '--env', env, '--steps', '100', '--seed', String(seed), '--out', file], 'demos generate');
+  return (await exportJson(file)).episodes[0];
+}
+
+// `mixture record <args>`, its page open, the first round started by `start` (Enter by default).
+async function recordRound(args, start = (page) => page.keyboard.press('Enter')) {
+  const srv = await serve('record', args);
+  const page = await open(srv.url);
+  await start(page);
+  await waitFor(page, (s) => s.status === 'playing', null, 'playing');
+  return {srv, page};
+}
+
+// The screenshot `name`, then the page closed and the server stopped.
+async function finish(srv, page, name) {
+  await shot(page, name);
+  await page.close();
+  await stop(srv);
 }
 
 async function recordFcEasy() {
   const ep = await heuristicEpisode('fc_easy', 3);
-  const srv = await serve('record', ['--env', 'fc_easy', '--episodes', '2', '--seed', '3', '--out', path.join(WORK, 'fc.demo')]);
-  const page = await open(srv.url);
-  await page.keyboard.press('Enter');
-  await waitFor(page, (s) => s.status === 'playing', null, 'playing');
+  const {srv, page} = await recordRound(['--env', 'fc_easy', '--episodes', '2', '--seed', '3', '--out', path.join(WORK, 'fc.demo')]);
   const steps = Math.min(3, ep.length - 1);
   for (let t = 0; t < steps; t++) await playStep(page, ep.actions[t]);
   // the next step half chosen: robot 1's action, robot 2 selected
   await page.keyboard.press('Digit1');
   await page.keyboard.press(KEYS[ep.actions[steps][0]]);
   await waitFor(page, (s) => s.robots[0].action >= 0, null, 'robot 1\'s action in the state');
-  await shot(page, 'record_fc_easy.png');
-  await page.close();
-  await stop(srv);
+  await finish(srv, page, 'record_fc_easy.png');
 }
 
 async function recordWithComm() {
-  const srv = await serve('record', ['--env', 'pp_easy', '--episodes', '1', '--seed', '5', '--with-comm',
-    '--out', path.join(WORK, 'comm.demo')]);
-  const page = await open(srv.url);
-  await page.click('#start-btn');
-  await waitFor(page, (s) => s.status === 'playing', null, 'playing');
+  const {srv, page} = await recordRound(['--env', 'pp_easy', '--episodes', '1', '--seed', '5', '--with-comm',
+    '--out', path.join(WORK, 'comm.demo')], (p) => p.click('#start-btn'));
   // one whole step (messages C, A, B), then robot 1's message H and action, robot 2's message K
   const msgs = [2, 0, 1];
   for (let i = 0; i < 3; i++) {
@@ -154,29 +126,23 @@ async function recordWithComm() {
   await page.keyboard.press('ArrowDown');
   await page.click('#palette button[data-message="10"]');
   await waitFor(page, (s) => s.robots[1].message === 10, null, 'robot 2\'s message in the state');
-  await shot(page, 'record_with_comm.png');
-  await page.close();
-  await stop(srv);
+  await finish(srv, page, 'record_with_comm.png');
 }
 
 async function roundOver() {
   const ep = await heuristicEpisode('pp_easy', 4);
-  const srv = await serve('record', ['--env', 'pp_easy', '--episodes', '3', '--seed', '4', '--out', path.join(WORK, 'pp.demo')]);
-  const page = await open(srv.url);
-  await page.keyboard.press('Enter');
-  await waitFor(page, (s) => s.status === 'playing', null, 'playing');
+  const {srv, page} = await recordRound(['--env', 'pp_easy', '--episodes', '3', '--seed', '4', '--out', path.join(WORK, 'pp.demo')]);
   let s = null;
   for (const acts of ep.actions) s = await playStep(page, acts);
   if (s.status !== 'round_over') fail(`the heuristic episode did not end the round (${s.status})`);
-  await shot(page, 'round_over.png');
-  await page.close();
-  await stop(srv);
+  await finish(srv, page, 'round_over.png');
 }
 
 async function watchAttention() {
   const run = path.join(WORK, 'RUN');
   fs.rmSync(run, {recursive: true, force: true});
-  await runOk(['train', '--inprocess', '--preset', 'pp_easy', '--method', 'bc_dc', '--iterations', '2', '--out', run, '--quiet']);
+  await runOk(['train', '--inprocess', '--preset', 'pp_easy', '--method', 'bc_dc', '--iterations', '2', '--out', run, '--quiet'],
+    'train');
   const srv = await serve('watch', ['--checkpoint', path.join(run, 'best'), '--episodes', '3', '--paused']);
   const page = await open(srv.url);
   // step until the robots stand on distinct cells with attention lines between them
@@ -184,40 +150,23 @@ async function watchAttention() {
     const before = await page.evaluate(() => window.mixtureView.state.version);
     await page.click('#step-btn');
     const s = await waitFor(page, (st, v) => st.version > v, before, 'a new frame');
-    const v = await page.evaluate(() => window.mixtureView);
+    const v = await view(page);
     const cells = new Set(s.robots.map((r) => `${r.x},${r.y}`));
     if (s.step >= 2 && cells.size === s.robots.length && (v.attentionLines || []).length >= 3) break;
     if (s.status === 'finished') fail('no frame with the robots apart and attention lines');
   }
-  await shot(page, 'watch_attention.png');
-  await page.close();
-  await stop(srv);
+  await finish(srv, page, 'watch_attention.png');
 }
 
 async function main() {
   if (!BIN || !fs.existsSync(BIN)) fail('usage: node screenshots.mjs MIXTURE_BIN [IMG_DIR] [WORK_DIR]');
   fs.mkdirSync(IMG, {recursive: true});
   fs.mkdirSync(WORK, {recursive: true});
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-shots-chromium-'));
-  browser = await puppeteer.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: ['--headless=new', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking',
-      '--disable-component-update', '--disable-sync', `--user-data-dir=${userDataDir}`],
-  });
+  await launchBrowser('mixture-shots-chromium-');
   await recordFcEasy();
   await recordWithComm();
   await roundOver();
   await watchAttention();
 }
 
-let code = 0;
-try {
-  await main();
-} catch (e) {
-  code = 1;
-  console.log(`FAIL ${e.message}`);
-} finally {
-  if (browser) await browser.close().catch(() => {});
-}
-process.exit(code);
+await runMain(main, {stacks: false});

@@ -23,29 +23,20 @@
 //
 // Prints one line per check; exits non-zero at the first failure. The server is stopped on
 // every exit path.
-import {spawn, execFile} from 'node:child_process';
-import http from 'node:http';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import {fileURLToPath} from 'node:url';
-import puppeteer from 'puppeteer-core';
+import {
+  ASSETS, check, fail, installCleanup, launchBrowser, ok, openTab, removeOnExit, runMain, runOk, saveScreenshot,
+  setBin, sleep, spawnServer, stopServer,
+} from './browser_util.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const ROOT = path.resolve(HERE, '..', '..');
 const BIN_ARG = process.argv[2] || process.env.MIXTURE_BIN;
-// The test runs a private copy of the binary: a rebuild of the checkout's binary meanwhile (another
-// build through the lock relinks it in place) must not pull it from under the test.
-let BIN = BIN_ARG;
-let binDir = null;
 const OUT = path.resolve(process.argv[3] || process.env.MIXTURE_UI_OUT || path.join(HERE, 'out_study'));
 const PROTOCOL = path.resolve(process.env.PROTOCOL || path.join(ROOT, 'configs', 'study_test.pbtxt'));
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ASSETS = process.env.MIXTURE_UI_ASSETS ? path.resolve(process.env.MIXTURE_UI_ASSETS) : '';
-const CHROME_FLAGS = [
-  '--headless=new', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-];
 const STUDY = path.join(OUT, 'study');
 const REPORT = path.join(OUT, 'report');
 const TAB_TIMEOUT_S = 8;            // kTabTimeoutSeconds of study/serve.h
@@ -53,13 +44,6 @@ const ACTION_KEYS = ['ArrowUp', 'ArrowRight', 'ArrowDown', 'ArrowLeft', 'Space',
 const ACTION_KEYS_ALT = ['KeyW', 'KeyD', 'KeyS', 'KeyA', 'Space', 'KeyX'];
 const TLX_NAMES = ['mental', 'physical', 'temporal', 'performance', 'effort', 'frustration'];
 
-class Failure extends Error {}
-function fail(msg) { throw new Failure(msg); }
-function ok(msg) { console.log(`ok   ${msg}`); }
-function check(cond, msg, detail) {
-  if (!cond) fail(`${msg}${detail !== undefined ? `: ${typeof detail === 'string' ? detail : JSON.stringify(detail)}` : ''}`);
-  ok(msg);
-}
 // JSON with object keys sorted (participant.json's objects come in alphabetical order).
 function canon(v) {
   if (Array.isArray(v)) return `[${v.map(canon).join(',')}]`;
@@ -67,124 +51,17 @@ function canon(v) {
   return JSON.stringify(v);
 }
 const same = (a, b) => canon(a) === canon(b);
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 const T0 = Date.now();
 const elapsed = () => `${((Date.now() - T0) / 1000).toFixed(1)} s`;
 
 // ------------------------------------------------------------------ processes
 
-const children = new Set();
-let browser = null;
-let userDataDir = null;
+installCleanup();
 
-function killAll(signal) {
-  for (const c of children) {
-    try { c.kill(signal); } catch (_) { /* gone */ }
-  }
-}
-process.on('exit', () => {
-  killAll('SIGKILL');
-  if (userDataDir) fs.rmSync(userDataDir, {recursive: true, force: true});
-  if (binDir) fs.rmSync(binDir, {recursive: true, force: true});
-});
-for (const sig of ['SIGINT', 'SIGTERM', 'SIGHUP']) {
-  process.on(sig, () => { console.log(`FAIL interrupted by ${sig}`); process.exit(2); });
-}
-
-function run(args, {timeoutMs = 120000} = {}) {
-  return new Promise((resolve) => {
-    execFile(BIN, args, {env: process.env, timeout: timeoutMs, maxBuffer: 256 << 20},
-      (err, stdout, stderr) => resolve({code: err ? (err.code ?? 1) : 0, err, stdout, stderr}));
-  });
-}
-
-async function runOk(args, what) {
-  const r = await run(args);
-  if (r.code !== 0) {
-    fail(`${what}: \`mixture ${args.join(' ')}\` exited ${r.code}: ${(r.stderr || r.stdout).trim().slice(0, 2000)}`);
-  }
-  return r.stdout;
-}
-
-// Starts `mixture study serve`; resolves {url, serverUrl, proc, logPath} once the URL is printed.
-function startServer() {
-  const full = ['study', 'serve', '--protocol', PROTOCOL, '--dir', STUDY, '--port', '0'];
-  const logPath = path.join(OUT, 'server.log');
-  const log = fs.createWriteStream(logPath);
-  log.write(`$ mixture ${full.join(' ')}\n`);
-  const proc = spawn(BIN, full, {env: process.env, stdio: ['ignore', 'pipe', 'pipe']});
-  children.add(proc);
-  proc.exited = new Promise((resolve) => proc.on('exit', (code, sig) => {
-    children.delete(proc);
-    log.write(`[exit code ${code} signal ${sig}]\n`);
-    resolve({code, sig});
-  }));
-  proc.stderr.on('data', (d) => log.write(d));
-  return new Promise((resolve, reject) => {
-    let buf = '';
-    let found = false;
-    const timer = setTimeout(() => {
-      if (!found) reject(new Failure(`mixture ${full.join(' ')} printed no http:// URL within 30 s (log ${logPath})`));
-    }, 30000);
-    proc.stdout.on('data', (d) => {
-      log.write(d);
-      if (found) return;
-      buf += d.toString();
-      const m = buf.match(/study: serving (http:\/\/[^\s'"]+)/);
-      if (!m) return;
-      found = true;
-      clearTimeout(timer);
-      let url = m[1];
-      if (!url.endsWith('/')) url += '/';
-      if (ASSETS) startAssetProxy(url).then((p) => resolve({url: p, serverUrl: url, proc, logPath}));
-      else resolve({url, serverUrl: url, proc, logPath});
-    });
-    proc.on('exit', (code) => {
-      if (!found) {
-        clearTimeout(timer);
-        reject(new Failure(`mixture ${full.join(' ')} exited ${code} before printing its URL (log ${logPath}): ` +
-          fs.readFileSync(logPath, 'utf8').slice(-1500)));
-      }
-    });
-  });
-}
-
-// MIXTURE_UI_ASSETS: pages from ASSETS (by last path segment; "/" -> study.html, another path
-// ending in "/" -> index.html), every path with /api/ forwarded to the server.
-function startAssetProxy(url) {
-  const target = new URL(url);
-  const types = {html: 'text/html; charset=utf-8', js: 'text/javascript; charset=utf-8', css: 'text/css; charset=utf-8'};
-  const server = http.createServer((req, res) => {
-    const p = req.url.split('?')[0];
-    if (req.method === 'GET' && !p.includes('/api/')) {
-      const last = p.slice(p.lastIndexOf('/') + 1);
-      const f = last || (p === '/' ? 'study.html' : 'index.html');
-      const file = path.join(ASSETS, path.basename(f));
-      if (!fs.existsSync(file)) { res.writeHead(404); res.end('{"error": "no such page"}'); return; }
-      res.writeHead(200, {'Content-Type': types[f.split('.').pop()] || 'application/octet-stream',
-        'Content-Security-Policy': "default-src 'self'; img-src 'self' data:; style-src 'self'"});
-      res.end(fs.readFileSync(file));
-      return;
-    }
-    const fwd = http.request({host: target.hostname, port: target.port, path: req.url, method: req.method,
-      headers: req.headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
-    fwd.on('error', (e) => { res.writeHead(502); res.end(JSON.stringify({error: `proxy: ${e.message}`})); });
-    req.pipe(fwd);
-  });
-  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => {
-    server.unref();
-    resolve(`http://127.0.0.1:${server.address().port}/`);
-  }));
-}
-
-async function stopServer(srv) {
-  if (srv.proc.exitCode !== null || srv.proc.signalCode !== null) return;
-  const wait = (ms) => Promise.race([srv.proc.exited, new Promise((r) => setTimeout(() => r(null), ms))]);
-  srv.proc.kill('SIGINT');
-  let r = await wait(10000);
-  if (r === null) { srv.proc.kill('SIGTERM'); r = await wait(5000); }
-  if (r === null) { srv.proc.kill('SIGKILL'); await srv.proc.exited; fail(`server ignored SIGINT and SIGTERM (log ${srv.logPath})`); }
-}
+// Starts `mixture study serve`; resolves {url, serverUrl, proc, logPath} once the URL is printed
+// (through the MIXTURE_UI_ASSETS proxy, "/" is study.html).
+const startServer = () => spawnServer(['study', 'serve', '--protocol', PROTOCOL, '--dir', STUDY, '--port', '0'],
+  path.join(OUT, 'server.log'), {rootPage: 'study.html'});
 
 // ------------------------------------------------------------------ HTTP from the test
 
@@ -231,23 +108,10 @@ async function expectError(what, method, p, body, want, id) {
 
 let shotCount = 0;
 async function shot(page, name) {
-  const p = path.join(OUT, `${String(++shotCount).padStart(2, '0')}_${name}.png`);
-  await page.screenshot({path: p, fullPage: true});
-  ok(`screenshot ${path.relative(process.cwd(), p)}`);
+  await saveScreenshot(page, path.join(OUT, `${String(++shotCount).padStart(2, '0')}_${name}.png`), {fullPage: true});
 }
 
-async function openPage(url) {
-  const page = await browser.newPage();
-  await page.setViewport({width: 1280, height: 1000});
-  page.pageErrors = [];
-  page.on('pageerror', (e) => page.pageErrors.push(String(e)));
-  page.on('console', (m) => {
-    if (m.type() === 'error' && !/^Failed to load resource/.test(m.text())) page.pageErrors.push(`console: ${m.text()}`);
-  });
-  const resp = await page.goto(url, {waitUntil: 'load'});
-  if (!resp || resp.status() !== 200) fail(`GET ${url} answered ${resp && resp.status()}`);
-  return page;
-}
+const openPage = (url) => openTab(url, {width: 1280, height: 1000});
 
 function noPageErrors(page, who) {
   if (page.pageErrors.length) fail(`${who}: page errors: ${page.pageErrors.join(' | ')}`);
@@ -929,10 +793,12 @@ async function checkReport(people) {
 async function main() {
   if (!BIN_ARG) fail('usage: node study_test.mjs MIXTURE_BIN [OUT_DIR] (or env MIXTURE_BIN)');
   if (!fs.existsSync(BIN_ARG)) fail(`no mixture binary at ${BIN_ARG}`);
-  binDir = fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-study-bin-'));
-  BIN = path.join(binDir, 'mixture');
-  fs.copyFileSync(BIN_ARG, BIN);
-  fs.chmodSync(BIN, 0o755);
+  // The test runs a private copy of the binary: a rebuild of the checkout's binary meanwhile
+  // (another build through the lock relinks it in place) must not pull it from under the test.
+  const bin = path.join(removeOnExit(fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-study-bin-'))), 'mixture');
+  fs.copyFileSync(BIN_ARG, bin);
+  fs.chmodSync(bin, 0o755);
+  setBin(bin);
   ok(`testing a copy of ${BIN_ARG}`);
   fs.mkdirSync(OUT, {recursive: true});
   for (const f of fs.readdirSync(OUT)) if (f.endsWith('.png')) fs.rmSync(path.join(OUT, f));
@@ -954,12 +820,7 @@ async function main() {
     ok('the binary serves the pages of ui/assets (study.html, study.js, style.css)');
   }
 
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-study-chromium-'));
-  browser = await puppeteer.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: [...CHROME_FLAGS, `--user-data-dir=${userDataDir}`],
-  });
+  const browser = await launchBrowser('mixture-study-chromium-');
   ok(`browser ${await browser.version()}`);
 
   const people = [
@@ -986,24 +847,4 @@ async function main() {
   console.log(`PASS all study page checks in ${elapsed()}`);
 }
 
-let exitCode = 0;
-try {
-  await main();
-} catch (e) {
-  exitCode = 1;
-  console.log(`FAIL ${e instanceof Failure ? e.message : (e && e.stack) || e}`);
-  if (browser) {
-    try {
-      const pages = await browser.pages();
-      const p = pages[pages.length - 1];
-      if (p && p.url().startsWith('http')) {
-        await p.screenshot({path: path.join(OUT, 'failure.png'), fullPage: true});
-        console.log(`     screenshot of the failing page: ${path.join(OUT, 'failure.png')}`);
-      }
-    } catch (_) { /* best effort */ }
-  }
-} finally {
-  killAll('SIGKILL');
-  if (browser) await browser.close().catch(() => {});
-}
-process.exit(exitCode);
+await runMain(main, {failureShot: path.join(OUT, 'failure.png'), fullPage: true});

@@ -22,24 +22,18 @@
 //
 // Prints one line per check; exits non-zero at the first failure. Servers started here are
 // stopped on every exit path.
-import {spawn, execFile} from 'node:child_process';
-import http from 'node:http';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
 import {fileURLToPath} from 'node:url';
-import puppeteer from 'puppeteer-core';
+import {
+  ASSETS, check, exportJson, fail, hasExited, installCleanup, launchBrowser, ok, openTab, pageState, runMain, runOk,
+  saveScreenshot, setBin, signalServer, sleep, spawnServer, view, waitForState, waitForView,
+} from './browser_util.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const BIN = process.argv[2] || process.env.MIXTURE_BIN;
 const OUT = path.resolve(process.argv[3] || process.env.MIXTURE_UI_OUT || path.join(HERE, '..', '..', 'build', 'ui_browser_out', 'watch'));
 const SCENARIOS = (process.env.SCENARIOS || 'a,b,c').split(',').map((s) => s.trim());
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const ASSETS = process.env.MIXTURE_UI_ASSETS ? path.resolve(process.env.MIXTURE_UI_ASSETS) : '';
-const CHROME_FLAGS = [
-  '--headless=new', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-];
 // The page's class colours (ui/assets/app.js CLASS_STYLE): the canvas pixel inside each drawn
 // robot must be its class's colour.
 const CLASS_RGB = {
@@ -52,137 +46,18 @@ const MOVES = [[0, -1], [1, 0], [0, 1], [-1, 0]];
 // The page's speed slider positions (ui/assets/app.js SPEEDS).
 const SPEEDS = [0.1, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 50];
 
-class Failure extends Error {}
-function fail(msg) { throw new Failure(msg); }
-function ok(msg) { console.log(`ok   ${msg}`); }
-function check(cond, msg, detail) {
-  if (!cond) fail(`${msg}${detail !== undefined ? `: ${typeof detail === 'string' ? detail : JSON.stringify(detail)}` : ''}`);
-  ok(msg);
-}
-const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+installCleanup();
+setBin(BIN);
 
 // ------------------------------------------------------------------ processes
 
-const children = new Set();
-let browser = null;
-let userDataDir = null;
-
-function killAll(signal) {
-  for (const c of children) {
-    try { c.kill(signal); } catch (_) { /* gone */ }
-  }
-}
-process.on('exit', () => {
-  killAll('SIGKILL');
-  if (userDataDir) fs.rmSync(userDataDir, {recursive: true, force: true});
-});
-for (const sig of ['SIGINT', 'SIGTERM', 'SIGHUP']) {
-  process.on(sig, () => { console.log(`FAIL interrupted by ${sig}`); process.exit(2); });
-}
-
-function run(args, {timeoutMs = 120000} = {}) {
-  return new Promise((resolve) => {
-    const child = execFile(BIN, args, {env: process.env, timeout: timeoutMs, maxBuffer: 512 << 20},
-      (err, stdout, stderr) => {
-        children.delete(child);
-        resolve({code: err ? (err.code ?? 1) : 0, err, stdout, stderr});
-      });
-    children.add(child);
-  });
-}
-
-async function runOk(args, what) {
-  const r = await run(args);
-  if (r.code !== 0) {
-    fail(`${what}: \`mixture ${args.join(' ')}\` exited ${r.code}: ${(r.stderr || r.stdout).trim().slice(0, 2000)}`);
-  }
-  return r.stdout;
-}
-
-async function exportJson(file, obs) {
-  const out = await runOk(['demos', 'export', file, ...(obs ? ['--obs'] : [])], `export ${path.basename(file)}`);
-  try {
-    return JSON.parse(out);
-  } catch (e) {
-    fail(`demos export ${file} did not print JSON (${e.message}): ${out.slice(0, 300)}`);
-  }
-  return null;
-}
-
-// Starts `mixture watch <args> --port 0`; resolves {url, proc, logPath} once the URL is printed.
-function startServer(args, logName) {
-  const full = ['watch', ...args, '--port', '0'];
-  const logPath = path.join(OUT, `${logName}.log`);
-  const log = fs.createWriteStream(logPath);
-  log.write(`$ mixture ${full.join(' ')}\n`);
-  const proc = spawn(BIN, full, {env: process.env, stdio: ['ignore', 'pipe', 'pipe']});
-  children.add(proc);
-  proc.exited = new Promise((resolve) => proc.on('exit', (code, sig) => {
-    children.delete(proc);
-    log.write(`[exit code ${code} signal ${sig}]\n`);
-    resolve({code, sig});
-  }));
-  proc.stderr.on('data', (d) => log.write(d));
-  return new Promise((resolve, reject) => {
-    let buf = '';
-    let found = false;
-    const timer = setTimeout(() => {
-      if (!found) reject(new Failure(`mixture ${full.join(' ')} printed no URL within 30 s (log ${logPath})`));
-    }, 30000);
-    proc.stdout.on('data', (d) => {
-      log.write(d);
-      if (found) return;
-      buf += d.toString();
-      const m = buf.match(/watch: serving (http:\/\/[^\s'"]+)/);
-      if (!m) return;
-      found = true;
-      clearTimeout(timer);
-      let url = m[1];
-      if (!url.endsWith('/')) url += '/';
-      const done = (u) => resolve({url: u, serverUrl: url, proc, logPath});
-      if (ASSETS) startAssetProxy(url).then(done); else done(url);
-    });
-    proc.on('exit', (code) => {
-      if (!found) {
-        clearTimeout(timer);
-        reject(new Failure(`mixture ${full.join(' ')} exited ${code} before printing its URL (log ${logPath}): ` +
-          fs.readFileSync(logPath, 'utf8').slice(-1500)));
-      }
-    });
-  });
-}
-
-// MIXTURE_UI_ASSETS: a proxy serving the page from ASSETS and /api/ from the server at `url`.
-function startAssetProxy(url) {
-  const target = new URL(url);
-  const types = {html: 'text/html; charset=utf-8', js: 'text/javascript; charset=utf-8', css: 'text/css; charset=utf-8'};
-  const server = http.createServer((req, res) => {
-    const p = req.url.split('?')[0];
-    if (req.method === 'GET' && !p.startsWith('/api/')) {
-      const f = p === '/' ? 'index.html' : p.slice(1);
-      const file = path.join(ASSETS, path.basename(f));
-      if (!fs.existsSync(file)) { res.writeHead(404); res.end('{"error": "no such page"}'); return; }
-      res.writeHead(200, {'Content-Type': types[f.split('.').pop()] || 'application/octet-stream'});
-      res.end(fs.readFileSync(file));
-      return;
-    }
-    const fwd = http.request({host: target.hostname, port: target.port, path: req.url, method: req.method,
-      headers: req.headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
-    fwd.on('error', (e) => { res.writeHead(502); res.end(JSON.stringify({error: `proxy: ${e.message}`})); });
-    req.pipe(fwd);
-  });
-  return new Promise((resolve) => server.listen(0, '127.0.0.1', () => {
-    server.unref();
-    resolve(`http://127.0.0.1:${server.address().port}/`);
-  }));
-}
+// Starts `mixture watch <args> --port 0`; resolves {url, serverUrl, proc, logPath} once the URL is printed.
+const startServer = (args, logName) => spawnServer(['watch', ...args, '--port', '0'], path.join(OUT, `${logName}.log`));
 
 // Ctrl-C: the server must stop cleanly (exit 0) within 10 s.
 async function stopServer(srv, what) {
-  if (srv.proc.exitCode !== null || srv.proc.signalCode !== null) fail(`${what}: the server had already exited`);
-  const wait = (ms) => Promise.race([srv.proc.exited, new Promise((r) => setTimeout(() => r(null), ms))]);
-  srv.proc.kill('SIGINT');
-  let r = await wait(10000);
+  if (hasExited(srv)) fail(`${what}: the server had already exited`);
+  const r = await signalServer(srv, 'SIGINT', 10000);
   if (r === null) { srv.proc.kill('SIGKILL'); await srv.proc.exited; fail(`${what}: server ignored SIGINT (log ${srv.logPath})`); }
   check(r.code === 0, `${what}: server stops on SIGINT with exit 0`, r);
 }
@@ -190,17 +65,8 @@ async function stopServer(srv, what) {
 // ------------------------------------------------------------------ page helpers
 
 async function openPage(url) {
-  const page = await browser.newPage();
-  await page.setViewport({width: 1000, height: 700});
-  page.pageErrors = [];
-  page.on('pageerror', (e) => page.pageErrors.push(String(e)));
-  page.on('console', (m) => {
-    if (m.type() === 'error' && !/^Failed to load resource/.test(m.text())) page.pageErrors.push(`console: ${m.text()}`);
-  });
-  const resp = await page.goto(url, {waitUntil: 'load'});
-  if (!resp || resp.status() !== 200) fail(`GET / answered ${resp && resp.status()}`);
-  await page.waitForFunction(() => window.mixtureView && window.mixtureView.state, {timeout: 10000})
-    .catch(() => fail('the page never got a state from GET /api/state'));
+  const page = await openTab(url, {width: 1000, height: 700});
+  await waitForView(page);
   return page;
 }
 
@@ -208,28 +74,15 @@ function noPageErrors(page, what) {
   check(page.pageErrors.length === 0, `${what}: no script errors on the page`, page.pageErrors.join(' | '));
 }
 
-const view = (page) => page.evaluate(() => window.mixtureView);
-const pageState = (page) => page.evaluate(() => window.mixtureView.state);
 const text = (page, sel) => page.$eval(sel, (el) => el.textContent);
 
-async function waitState(page, fn, arg, what, timeout = 15000) {
-  try {
-    await page.waitForFunction(`(${fn})(window.mixtureView && window.mixtureView.state, ${JSON.stringify(arg)})`,
-      {polling: 10, timeout});
-  } catch (e) {
-    const s = await pageState(page).catch(() => null);
-    const short = s && {status: s.status, episode: s.episode, step: s.step, version: s.version, playing: s.playing,
-      speed: s.speed, error: s.error};
-    const err = await text(page, '#error').catch(() => '');
-    fail(`timed out waiting for ${what}; page state ${JSON.stringify(short)}; #error "${err}"`);
-  }
-  return pageState(page);
-}
+const waitState = (page, fn, arg, what, timeout = 15000) => waitForState(page, fn, arg, what, {timeout, polling: 10,
+  summary: (s) => ({status: s.status, episode: s.episode, step: s.step, version: s.version, playing: s.playing,
+    speed: s.speed, error: s.error})});
 
 async function shot(page, name) {
   const p = path.join(OUT, `${name}.png`);
-  await page.screenshot({path: p});
-  ok(`screenshot ${p}`);
+  await saveScreenshot(page, p, {shown: p});
 }
 
 // Clicks a button of the page (it must be enabled).
@@ -399,7 +252,7 @@ async function scenarioDemos(tag, preset, {steps, stepEpisodes}) {
   fs.mkdirSync(dir, {recursive: true});
   const demo = path.join(dir, 'h.demo');
   await runOk(['demos', 'generate', '--env', preset, '--steps', String(steps), '--seed', '3', '--out', demo], 'demos generate');
-  const d = await exportJson(demo, true);
+  const d = await exportJson(demo, ['--obs']);
   const eps = d.episodes || [];
   check(eps.length >= stepEpisodes + 1 && eps.every((e) => Array.isArray(e.obs) && e.obs.length === e.length),
     `[${tag}] demos export --obs: ${eps.length} episodes, an obs row per step`, eps.map((e) => [e.length, e.obs && e.obs.length]));
@@ -675,12 +528,7 @@ async function main() {
   if (!fs.existsSync(BIN)) fail(`no mixture binary at ${BIN}`);
   fs.mkdirSync(OUT, {recursive: true});
   const t0 = Date.now();
-  userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'mixture-ui-chromium-'));
-  browser = await puppeteer.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: [...CHROME_FLAGS, `--user-data-dir=${userDataDir}`],
-  });
+  const browser = await launchBrowser('mixture-ui-chromium-');
   ok(`browser ${await browser.version()}`);
   if (ASSETS) ok(`the page comes from ${ASSETS} (MIXTURE_UI_ASSETS), the API from the server`);
   if (SCENARIOS.includes('a')) await scenarioDemos('a', 'fc_easy', {steps: 200, stepEpisodes: 3});
@@ -689,24 +537,4 @@ async function main() {
   console.log(`PASS all watch page checks (${((Date.now() - t0) / 1000).toFixed(1)} s)`);
 }
 
-let exitCode = 0;
-try {
-  await main();
-} catch (e) {
-  exitCode = 1;
-  console.log(`FAIL ${e instanceof Failure ? e.message : (e && e.stack) || e}`);
-  if (browser) {
-    try {
-      const pages = await browser.pages();
-      const p = pages[pages.length - 1];
-      if (p && p.url().startsWith('http')) {
-        await p.screenshot({path: path.join(OUT, 'failure.png')});
-        console.log(`     screenshot of the failing page: ${path.join(OUT, 'failure.png')}`);
-      }
-    } catch (_) { /* best effort */ }
-  }
-} finally {
-  killAll('SIGKILL');
-  if (browser) await browser.close().catch(() => {});
-}
-process.exit(exitCode);
+await runMain(main, {failureShot: path.join(OUT, 'failure.png')});
