@@ -296,29 +296,18 @@ nlohmann::json RecordSession::RoundsJson() const {
 
 nlohmann::json RecordSession::State() {
   std::lock_guard<std::mutex> lock(mu_);
-  nlohmann::json s = {{"mode", "record"},
-                      {"version", version_},
-                      {"preset", spec_.preset},
-                      {"domain", DomainName(spec_.domain)},
-                      {"map_size", spec_.map_size},
-                      {"vision", spec_.vision},
-                      {"max_steps", spec_.max_steps},
-                      {"with_comm", o_.with_comm},
-                      {"comm_size", envs::kCommSize},
-                      {"comm_symbols", CommSymbols()},
-                      {"tick_seconds", o_.tick_seconds},
-                      {"reveal", o_.reveal},
-                      {"status", PhaseName(static_cast<int>(phase_))},
-                      {"round", round_ - first_round_},
-                      {"rounds_total", o_.episodes},
-                      {"file_rounds", static_cast<int64_t>(episodes_.size())},
-                      {"step", env_->t()},
-                      {"robots", RobotsJson(*env_, actions_.data(),
-                                            o_.with_comm ? messages_.data() : nullptr,
-                                            o_.with_comm ? last_messages_.data() : nullptr)},
-                      {"actions", ActionNames(spec_)},
-                      {"rounds", RoundsJson()},
-                      {"write_error", write_status_.ok() ? "" : write_status_.message()}};
+  nlohmann::json s = PageStateHeader("record", version_, spec_, o_.with_comm);
+  s.update({{"tick_seconds", o_.tick_seconds},
+            {"reveal", o_.reveal},
+            {"status", PhaseName(static_cast<int>(phase_))},
+            {"round", round_ - first_round_},
+            {"rounds_total", o_.episodes},
+            {"file_rounds", static_cast<int64_t>(episodes_.size())},
+            {"step", env_->t()},
+            {"robots", RobotsJson(*env_, actions_.data(), o_.with_comm ? messages_.data() : nullptr,
+                                  o_.with_comm ? last_messages_.data() : nullptr)},
+            {"rounds", RoundsJson()},
+            {"write_error", write_status_.ok() ? "" : write_status_.message()}});
   s.update(view_.Json(*env_, o_.reveal));
   const nlohmann::json rounds = s["rounds"];
   s["last_round"] = rounds.empty() ? nlohmann::json(nullptr) : rounds.back();

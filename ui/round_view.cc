@@ -80,6 +80,21 @@ nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const in
   return robots;
 }
 
+nlohmann::json PageStateHeader(const char* mode, int64_t version, const envs::EnvSpec& spec,
+                               bool with_comm) {
+  return {{"mode", mode},
+          {"version", version},
+          {"preset", spec.preset},
+          {"domain", DomainName(spec.domain)},
+          {"map_size", spec.map_size},
+          {"vision", spec.vision},
+          {"max_steps", spec.max_steps},
+          {"with_comm", with_comm},
+          {"comm_size", envs::kCommSize},
+          {"comm_symbols", CommSymbols()},
+          {"actions", ActionNames(spec)}};
+}
+
 nlohmann::json RoundRowJson(int64_t round, bool won, int steps, int score, int max_steps) {
   return {{"round", round}, {"won", won}, {"steps", steps}, {"score", score},
           {"steps_to_win", won ? steps : max_steps}};

@@ -61,6 +61,11 @@ nlohmann::json CommSymbols();
 nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const int32_t* messages,
                           const int32_t* last_messages);
 
+// The fields every page state starts with: mode, version, the env (preset, domain, map, vision,
+// cap), the comm settings and the action names.
+nlohmann::json PageStateHeader(const char* mode, int64_t version, const envs::EnvSpec& spec,
+                               bool with_comm);
+
 // One row of the page's "rounds" table.
 nlohmann::json RoundRowJson(int64_t round, bool won, int steps, int score, int max_steps);
 

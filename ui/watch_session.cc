@@ -489,25 +489,15 @@ nlohmann::json WatchSession::WatchJson() const {
 
 nlohmann::json WatchSession::State() {
   std::lock_guard<std::mutex> lock(mu_);
-  nlohmann::json s = {{"mode", "watch"},
-                      {"version", version_},
-                      {"preset", spec_.preset},
-                      {"domain", DomainName(spec_.domain)},
-                      {"map_size", spec_.map_size},
-                      {"vision", spec_.vision},
-                      {"max_steps", spec_.max_steps},
-                      {"with_comm", source_->with_comm()},
-                      {"comm_size", envs::kCommSize},
-                      {"comm_symbols", CommSymbols()},
-                      {"tick_seconds", Interval()},
-                      {"reveal", true},
-                      {"status", finished_ ? "finished" : "playing"},
-                      {"round", episode_},
-                      {"rounds_total", source_->episodes()},
-                      {"step", env_->t()},
-                      {"robots", RobotsJson()},
-                      {"actions", ActionNames(spec_)},
-                      {"rounds", EpisodesJson()}};
+  nlohmann::json s = PageStateHeader("watch", version_, spec_, source_->with_comm());
+  s.update({{"tick_seconds", Interval()},
+            {"reveal", true},
+            {"status", finished_ ? "finished" : "playing"},
+            {"round", episode_},
+            {"rounds_total", source_->episodes()},
+            {"step", env_->t()},
+            {"robots", RobotsJson()},
+            {"rounds", EpisodesJson()}});
   s.update(view_.Json(*env_, /*reveal=*/true));
   s["last_round"] = results_.empty() ? nlohmann::json(nullptr) : s["rounds"].back();
   s.update(WatchJson());
