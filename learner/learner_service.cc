@@ -79,12 +79,15 @@ class Service {
 };
 
 Status Service::Setup() {
+  if (o_.resume && !std::filesystem::is_directory(o_.dir)) {
+    return NotFoundError(o_.dir + ": no such run directory");
+  }
   RETURN_IF_ERROR(MakeDirs(o_.dir));
   proto::CheckpointManifest manifest;
   if (o_.resume) {
     RecoverDirectory(o_.dir + "/state");
     RETURN_IF_ERROR(LoadTextProto(o_.dir + "/state/manifest.pbtxt", &manifest));
-    ASSIGN_OR_RETURN(c_, ResolveTrainerConfig(manifest.config(), "", ""));
+    ASSIGN_OR_RETURN(c_, CheckpointTrainerConfig(manifest.config(), o_.dir + "/state/manifest.pbtxt"));
   } else {
     c_ = o_.config;
     if (std::filesystem::exists(o_.dir + "/state")) {
@@ -129,16 +132,7 @@ Status Service::Setup() {
     wall_before_ = manifest.wall_seconds();
     LOG_INFO("learner: resumed at iteration {} (policy version {})", learner_->iteration(),
              learner_->version());
-    if (auto csv = ReadFile(o_.dir + "/metrics.csv"); csv.ok()) {  // rows up to the checkpoint
-      std::istringstream in(*csv);
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= learner_->iteration()) {
-          csv_rows_.push_back(line);
-        }
-      }
-    }
+    ASSIGN_OR_RETURN(csv_rows_, MetricsCsvRowsUpTo(o_.dir + "/metrics.csv", learner_->iteration()));
   }
   const FlatWeights w = learner_->PolicyWeights();
   shape_ = dds::MakeChunkShape(*spec_, c_.model.comm_size, c_.model.hidden, w.layout_hash);

@@ -42,17 +42,14 @@ int32_t Draw(const torch::Tensor& logits, Rng& rng) {
 StatusOr<PolicyCheckpoint> LoadPolicyCheckpoint(const std::string& dir) {
   proto::CheckpointManifest manifest;
   RETURN_IF_ERROR(LoadTextProto(dir + "/manifest.pbtxt", &manifest));
-  auto config = ResolveTrainerConfig(manifest.config(), "", "");
-  if (!config.ok()) {
-    return Status(config.status().code(),
-                  dir + "/manifest.pbtxt: " + config.status().message());
-  }
+  ASSIGN_OR_RETURN(const TrainerConfig config,
+                   CheckpointTrainerConfig(manifest.config(), dir + "/manifest.pbtxt"));
   PolicyCheckpoint c;
-  ASSIGN_OR_RETURN(c.spec, envs::MakeEnvSpec(config->preset));
+  ASSIGN_OR_RETURN(c.spec, envs::MakeEnvSpec(config.preset));
   ASSIGN_OR_RETURN(c.weights, ReadWeightsFile(dir + "/weights.bin"));
-  c.preset = config->preset;
-  c.method = MethodName(config->method);
-  c.model = config->model;
+  c.preset = config.preset;
+  c.method = MethodName(config.method);
+  c.model = config.model;
   c.iteration = manifest.iteration();
   return c;
 }

@@ -1,5 +1,6 @@
 #include "learner/trainer.h"
 
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -92,12 +93,16 @@ class Run {
 };
 
 Status Run::Setup() {
+  if (options_.resume && !std::filesystem::is_directory(dir_)) {
+    return NotFoundError(dir_ + ": no such run directory");
+  }
   RETURN_IF_ERROR(MakeDirs(dir_));
   if (options_.resume) {
     RecoverDirectory(dir_ + "/state");
     proto::CheckpointManifest manifest;
     RETURN_IF_ERROR(LoadTextProto(dir_ + "/state/manifest.pbtxt", &manifest));
-    ASSIGN_OR_RETURN(config_, ResolveTrainerConfig(manifest.config(), "", ""));
+    ASSIGN_OR_RETURN(config_,
+                     CheckpointTrainerConfig(manifest.config(), dir_ + "/state/manifest.pbtxt"));
   } else {
     config_ = options_.config;
     if (std::filesystem::exists(dir_ + "/state")) {
@@ -142,17 +147,7 @@ Status Run::Restore() {
     RETURN_IF_ERROR(worker_->SetWeights(learner_->PolicyWeights(), learner_->version()));
   }
   // Keep the metrics rows up to the checkpoint.
-  auto csv = ReadFile(dir_ + "/metrics.csv");
-  if (csv.ok()) {
-    std::istringstream in(*csv);
-    std::string line;
-    std::getline(in, line);  // header
-    while (std::getline(in, line)) {
-      if (!line.empty() && std::stoll(line.substr(0, line.find(','))) <= m.iteration()) {
-        csv_rows_.push_back(line);
-      }
-    }
-  }
+  ASSIGN_OR_RETURN(csv_rows_, MetricsCsvRowsUpTo(dir_ + "/metrics.csv", m.iteration()));
   LOG_INFO("resumed {} at iteration {} (policy version {})", dir_, m.iteration(), learner_->version());
   return Status::Ok();
 }
@@ -307,6 +302,27 @@ StatusOr<TrainSummary> Run::Go() {
 }  // namespace
 
 const char* MetricsCsvHeader() { return kCsvHeader; }
+
+StatusOr<std::vector<std::string>> MetricsCsvRowsUpTo(const std::string& path, int64_t iteration) {
+  std::vector<std::string> rows;
+  if (!std::filesystem::exists(path)) return rows;
+  ASSIGN_OR_RETURN(std::string csv, ReadFile(path));
+  std::istringstream in(csv);
+  std::string line;
+  std::getline(in, line);  // header
+  for (int number = 2; std::getline(in, line); ++number) {
+    if (line.empty()) continue;
+    const std::string first = line.substr(0, line.find(','));
+    int64_t row_iteration = 0;
+    const auto [end, ec] = std::from_chars(first.data(), first.data() + first.size(), row_iteration);
+    if (ec != std::errc() || end != first.data() + first.size()) {
+      return DataLossError(path + ":" + std::to_string(number) + ": iteration '" + first +
+                           "' is not a number");
+    }
+    if (row_iteration <= iteration) rows.push_back(line);
+  }
+  return rows;
+}
 
 std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,
                           const IterationMetrics& m, bool eval, double score, double win) {

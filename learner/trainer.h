@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "common/status.h"
 #include "envs/env_spec.h"
@@ -51,6 +52,10 @@ struct IterationMetrics;
 const char* MetricsCsvHeader();
 std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,
                           const IterationMetrics& m, bool eval, double score, double win);
+// The rows of an existing metrics.csv up to `iteration` (for --resume; none when the file is
+// missing). A row whose first column is not an iteration number is an error naming the file and
+// line, not a silent loss.
+StatusOr<std::vector<std::string>> MetricsCsvRowsUpTo(const std::string& path, int64_t iteration);
 
 // Whether the config's method trains on demonstrations.
 bool NeedsDemos(const TrainerConfig& config);

@@ -139,6 +139,14 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
   return ValidateModelConfig(c.model);
 }
 
+StatusOr<TrainerConfig> CheckpointTrainerConfig(const proto::TrainConfig& recorded,
+                                                const std::string& manifest_path) {
+  auto config = ResolveTrainerConfig(recorded, "", "");
+  Status st = config.ok() ? ValidateTrainerConfig(*config) : config.status();
+  if (!st.ok()) return Status(st.code(), manifest_path + ": config: " + st.message());
+  return config;
+}
+
 StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
                                              const std::string& preset_flag,
                                              const std::string& method_flag) {

@@ -90,6 +90,10 @@ Status ValidateTrainerConfig(const TrainerConfig& config);
 // file sets applied on top. `preset` / `method` non-empty override the file's.
 StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& file,
                                              const std::string& preset, const std::string& method);
+// The config recorded in a checkpoint manifest (`manifest_path` names it in errors), resolved and
+// validated: a manifest is outside input like any config file.
+StatusOr<TrainerConfig> CheckpointTrainerConfig(const proto::TrainConfig& recorded,
+                                                const std::string& manifest_path);
 // Every field of `config` (a complete record for manifests).
 void ToProto(const TrainerConfig& config, proto::TrainConfig* out);
 

@@ -1,5 +1,6 @@
 #include "learner/weights_file.h"
 
+#include <cmath>
 #include <cstring>
 
 #include "common/file_util.h"
@@ -32,7 +33,8 @@ StatusOr<FlatWeights> ReadWeightsFile(const std::string& path) {
   uint64_t count = 0;
   std::memcpy(&w.layout_hash, data.data() + 8, 8);
   std::memcpy(&count, data.data() + 16, 8);
-  if (data.size() != 28 + count * sizeof(float)) {
+  // Compare the count with the bytes there are before multiplying: a huge count must not wrap.
+  if (count > (data.size() - 28) / sizeof(float) || data.size() != 28 + count * sizeof(float)) {
     return DataLossError(path + ": truncated: " + std::to_string(data.size()) + " bytes for " +
                          std::to_string(count) + " weights");
   }
@@ -41,6 +43,12 @@ StatusOr<FlatWeights> ReadWeightsFile(const std::string& path) {
   if (Crc32(data.data(), data.size() - 4) != crc) return DataLossError(path + ": CRC mismatch");
   w.values.resize(count);
   std::memcpy(w.values.data(), data.data() + 24, count * sizeof(float));
+  for (size_t k = 0; k < w.values.size(); ++k) {
+    if (!std::isfinite(w.values[k])) {
+      return DataLossError(path + ": weight " + std::to_string(k) + " is not finite (" +
+                           std::to_string(w.values[k]) + ")");
+    }
+  }
   return w;
 }
 

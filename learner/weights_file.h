@@ -1,6 +1,7 @@
 // Policy weight files: magic "MXWGHT01", fixed64 layout hash, fixed64 count, count float32
 // values, fixed32 CRC-32 of everything before it. Written atomically; reading checks the
-// magic, size and CRC and names the file in every error.
+// magic, the size (before allocating), the CRC and that every value is finite, and names the
+// file in every error.
 #pragma once
 
 #include <string>

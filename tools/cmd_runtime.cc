@@ -205,12 +205,15 @@ Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags
   dds::InstallStopSignals();
   const std::string dir = options.out_dir;
   learner::TrainerConfig config;
+  if (options.resume && !std::filesystem::is_directory(dir)) {
+    return NotFoundError(dir + ": no such run directory");
+  }
   RETURN_IF_ERROR(MakeDirs(dir + "/logs"));
   if (options.resume) {
     RecoverDirectory(dir + "/state");
     proto::CheckpointManifest m;
     RETURN_IF_ERROR(LoadTextProto(dir + "/state/manifest.pbtxt", &m));
-    ASSIGN_OR_RETURN(config, learner::ResolveTrainerConfig(m.config(), "", ""));
+    ASSIGN_OR_RETURN(config, learner::CheckpointTrainerConfig(m.config(), dir + "/state/manifest.pbtxt"));
   } else {
     config = options.config;
     if (std::filesystem::exists(dir + "/state")) {

@@ -81,7 +81,8 @@ Status RunEval(const EvalFlags& f) {
   learner::SetComputeThreads(1);
   proto::CheckpointManifest manifest;
   RETURN_IF_ERROR(LoadTextProto(f.checkpoint + "/manifest.pbtxt", &manifest));
-  ASSIGN_OR_RETURN(auto config, learner::ResolveTrainerConfig(manifest.config(), "", ""));
+  ASSIGN_OR_RETURN(auto config, learner::CheckpointTrainerConfig(manifest.config(),
+                                                                 f.checkpoint + "/manifest.pbtxt"));
   ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(config.preset));
   ASSIGN_OR_RETURN(auto weights, learner::ReadWeightsFile(f.checkpoint + "/weights.bin"));
   if (f.episodes <= 0 || f.repeats <= 0) return InvalidArgumentError("--episodes and --repeats must be > 0");

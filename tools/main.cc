@@ -33,6 +33,17 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
+    // A word that is no subcommand is left over (CLI11 would report "A subcommand is required").
+    if (app.get_subcommands().empty() && !app.remaining().empty()) {
+      std::string names;
+      auto named = [](CLI::App* a) { return !a->get_name().empty(); };
+      for (const CLI::App* sub : app.get_subcommands(named)) {
+        names += (names.empty() ? "" : ", ") + sub->get_name();
+      }
+      std::fprintf(stderr, "mixture: unknown subcommand '%s' (subcommands: %s; see --help)\n",
+                   app.remaining().front().c_str(), names.c_str());
+      return 2;
+    }
     std::fprintf(stderr, "mixture: %s (see --help)\n", e.what());
     return 2;
   }

@@ -1,12 +1,17 @@
 // Transport-agnostic trainer pieces: segmenting (§13.2 golden), the rollout worker's chunks,
 // the BC schedule, weight files, learner checkpoints and the Q5 / Q6 config fields.
+#include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <limits>
 #include <numeric>
 #include <set>
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include "common/file_util.h"
 #include "config.pb.h"
 #include "envs/demo_gen.h"
 #include "envs/demo_io.h"
@@ -14,6 +19,7 @@
 #include "learner/bc_sampler.h"
 #include "learner/learner.h"
 #include "learner/rollout_worker.h"
+#include "learner/trainer.h"
 #include "learner/trainer_config.h"
 #include "learner/trajectory.h"
 #include "learner/weights_file.h"
@@ -115,6 +121,59 @@ TEST(WeightsFile, RoundTripsBitExactlyAndRejectsCorruption) {
   auto cut = ReadWeightsFile(dir + "/w.bin");
   EXPECT_FALSE(cut.ok());
   EXPECT_NE(cut.status().message().find("w.bin"), std::string::npos);
+}
+
+// A count so large that 28 + 4 * count wraps to the file's size, with a valid CRC: refused, not
+// a std::length_error abort. Non-finite weights are refused too, naming the file.
+TEST(WeightsFile, RejectsAnOverflowingCountAndNonFiniteValues) {
+  const std::string dir = TempDir("weights_bad");
+  FlatWeights w;
+  w.layout_hash = 7;
+  w.values = {1.0f, 2.0f, 3.0f, 4.0f};
+  ASSERT_TRUE(WriteWeightsFile(dir + "/w.bin", w).ok());
+  std::string data;
+  {
+    std::ifstream in(dir + "/w.bin", std::ios::binary);
+    data.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  ASSERT_EQ(data.size(), 44u);
+  const uint64_t count = 4 + (uint64_t{1} << 62);  // 4 * count wraps to 16
+  std::memcpy(data.data() + 16, &count, 8);
+  const uint32_t crc = Crc32(data.data(), data.size() - 4);
+  std::memcpy(data.data() + data.size() - 4, &crc, 4);
+  ASSERT_TRUE(WriteFileAtomically(dir + "/huge.bin", data).ok());
+  auto huge = ReadWeightsFile(dir + "/huge.bin");
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.status().message().find("huge.bin"), std::string::npos);
+
+  for (float bad : {std::nanf(""), std::numeric_limits<float>::infinity()}) {
+    w.values[2] = bad;
+    ASSERT_TRUE(WriteWeightsFile(dir + "/nan.bin", w).ok());
+    auto r = ReadWeightsFile(dir + "/nan.bin");
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.status().message().find("nan.bin"), std::string::npos) << r.status().message();
+    EXPECT_NE(r.status().message().find("weight 2"), std::string::npos) << r.status().message();
+  }
+}
+
+// --resume keeps metrics.csv's rows up to the checkpoint; a malformed row is an error naming the
+// file and line (std::stoll used to abort the process).
+TEST(MetricsCsv, RowsUpToAnIterationAndMalformedRowsNamed) {
+  const std::string dir = TempDir("metrics");
+  const std::string path = dir + "/metrics.csv";
+  auto none = MetricsCsvRowsUpTo(dir + "/missing.csv", 5);
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(none->empty());
+  std::ofstream(path) << "iteration,env_steps\n0,10\n1,20\n2,30\n";
+  auto rows = MetricsCsvRowsUpTo(path, 1);
+  ASSERT_TRUE(rows.ok()) << rows.status().ToString();
+  EXPECT_EQ(*rows, (std::vector<std::string>{"0,10", "1,20"}));
+  for (const char* bad : {"x1,20", ",20", "1.5,20", "99999999999999999999999,1"}) {
+    std::ofstream(path) << "iteration,env_steps\n0,10\n" << bad << "\n";
+    auto r = MetricsCsvRowsUpTo(path, 1);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_NE(r.status().message().find(path + ":3:"), std::string::npos) << r.status().message();
+  }
 }
 
 TEST(Learner, CheckpointRestoresTheExactTrainingState) {

@@ -3,7 +3,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -44,6 +46,37 @@ int Lines(const std::string& s) {
   int lines = 0;
   for (char c : s) lines += c == '\n';
   return lines;
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+void Spit(const std::string& path, const std::string& data) {
+  std::ofstream(path, std::ios::binary | std::ios::trunc) << data;
+}
+
+// The standard CRC-32 (zlib's), to forge weight files whose checksum is valid.
+uint32_t Crc32(const std::string& data) {
+  uint32_t crc = 0xffffffffu;
+  for (unsigned char c : data) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+
+// Expects a non-zero exit and one "mixture: " line on stderr that contains every `needle`.
+void ExpectOneLineError(const std::string& args, const std::vector<std::string>& needles) {
+  Result r = RunCli(args);
+  EXPECT_NE(r.code, 0) << args;
+  EXPECT_GT(r.code, 0) << args << " (killed by a signal): " << r.err;
+  EXPECT_EQ(Lines(r.err), 1) << args << ": " << r.err;
+  EXPECT_EQ(r.err.rfind("mixture: ", 0), 0u) << args << ": " << r.err;
+  for (const std::string& n : needles) {
+    EXPECT_NE(r.err.find(n), std::string::npos) << n << " in " << r.err;
+  }
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
@@ -193,6 +226,96 @@ TEST(Cli, TrainThenEvalTheBestCheckpoint) {
   EXPECT_NE(RunCli("train --preset pp_easy --method frobnicate --out " + dir + "/m --quiet")
                 .err.find("frobnicate"),
             std::string::npos);
+  std::filesystem::remove_all(dir);
+}
+
+
+TEST(Cli, AnUnknownSubcommandIsNamedWithTheList) {
+  Result r = RunCli("frobnicate");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("unknown subcommand 'frobnicate'"), std::string::npos) << r.err;
+  for (const char* sub : {"envs", "demos", "train", "eval", "learner", "watch", "study"}) {
+    EXPECT_NE(r.err.find(sub), std::string::npos) << sub << " in " << r.err;
+  }
+  EXPECT_NE(RunCli("--log-level warn frobnicate").err.find("unknown subcommand 'frobnicate'"),
+            std::string::npos);
+}
+
+TEST(Cli, ResumeRefusesAMissingRunDirectory) {
+  const std::string missing = TempDir() + "/no_such_run";
+  std::filesystem::remove_all(missing);
+  for (const std::string& args :
+       {"train --resume " + missing + " --inprocess --quiet",
+        "train --resume " + missing + " --quiet", "learner --run-id r1 --dir " + missing + " --resume"}) {
+    ExpectOneLineError(args, {missing + ": no such run directory"});
+    EXPECT_FALSE(std::filesystem::exists(missing)) << args;
+  }
+}
+
+// Damaged files in a finished run: each refused with one line naming the file (and the line or
+// field), never an abort.
+TEST(Cli, ResumeAndEvalRefuseDamagedRunFiles) {
+  const std::string dir = TempDir() + "/damaged";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir + "/small.pbtxt")
+      << "rollout_steps: 256\neval_episodes: 10\nfinal_repeats: 2\ndemo_steps: 300\n";
+  const std::string run = dir + "/run";
+  Result t = RunCli("train --preset pp_easy --method nc_ma_gail --iterations 2 --inprocess " +
+                    ("--config " + dir + "/small.pbtxt --out " + run + " --quiet"));
+  ASSERT_EQ(t.code, 0) << t.err;
+  const std::string original = dir + "/original";
+  std::filesystem::copy(run, original, std::filesystem::copy_options::recursive);
+  auto restore = [&] {
+    std::filesystem::remove_all(run);
+    std::filesystem::copy(original, run, std::filesystem::copy_options::recursive);
+  };
+
+  // metrics.csv: a row whose iteration is not a number.
+  const std::string csv = Slurp(run + "/metrics.csv");
+  Spit(run + "/metrics.csv", csv + "garbage,1,2\n");
+  ExpectOneLineError("train --resume " + run + " --inprocess --quiet",
+                     {run + "/metrics.csv:" + std::to_string(Lines(csv) + 1) + ":", "garbage"});
+  restore();
+
+  // A manifest whose config does not validate: eval, and resume.
+  for (const char* sub : {"best", "state"}) {
+    std::string manifest = Slurp(run + "/" + sub + "/manifest.pbtxt");
+    const size_t at = manifest.find("hidden: ");
+    ASSERT_NE(at, std::string::npos) << manifest;
+    manifest.replace(at, manifest.find('\n', at) - at, "hidden: 0");
+    Spit(run + "/" + sub + "/manifest.pbtxt", manifest);
+  }
+  ExpectOneLineError("eval --checkpoint " + run + "/best --episodes 2 --repeats 1",
+                     {run + "/best/manifest.pbtxt", "hidden"});
+  ExpectOneLineError("train --resume " + run + " --inprocess --quiet",
+                     {run + "/state/manifest.pbtxt", "hidden"});
+  restore();
+
+  // Weights: a NaN with a valid CRC; a count that overflows the size check (CRC valid).
+  std::string w = Slurp(run + "/best/weights.bin");
+  ASSERT_GT(w.size(), 32u);
+  auto forge = [&](std::string data) {
+    data.resize(data.size() - 4);
+    const uint32_t crc = Crc32(data);
+    data.append(reinterpret_cast<const char*>(&crc), 4);
+    Spit(run + "/best/weights.bin", data);
+  };
+  std::string nan = w;
+  const uint32_t nan_bits = 0x7fc00000u;
+  std::memcpy(nan.data() + 24, &nan_bits, 4);
+  forge(nan);
+  ExpectOneLineError("eval --checkpoint " + run + "/best --episodes 2 --repeats 1",
+                     {run + "/best/weights.bin", "not finite"});
+  std::string huge = w;
+  uint64_t count = 0;
+  std::memcpy(&count, huge.data() + 16, 8);
+  count += uint64_t{1} << 62;  // 4 * count wraps to the same byte size
+  std::memcpy(huge.data() + 16, &count, 8);
+  forge(huge);
+  ExpectOneLineError("eval --checkpoint " + run + "/best --episodes 2 --repeats 1",
+                     {run + "/best/weights.bin"});
   std::filesystem::remove_all(dir);
 }
 
