@@ -30,6 +30,18 @@ std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
   return *spec;
 }
 
+// Options for a fresh output file `name` (removed first).
+RecordOptions Fresh(std::shared_ptr<const envs::EnvSpec> spec, const std::string& name,
+                    int episodes = 0, uint64_t seed = 0) {
+  RecordOptions o;
+  o.spec = std::move(spec);
+  o.out = TempPath(name);
+  std::filesystem::remove(o.out);
+  o.episodes = episodes;
+  o.seed = seed;
+  return o;
+}
+
 std::unique_ptr<RecordSession> MakeSession(RecordOptions o) {
   auto s = RecordSession::Create(std::move(o));
   EXPECT_TRUE(s.ok()) << s.status().message();
@@ -59,12 +71,7 @@ TEST_P(RecordHeuristic, RoundsPlayedWithTheExpertsActionsEqualItsEpisodes) {
   auto expert = envs::GenerateDemos(spec, 60, seed);
   ASSERT_TRUE(expert.ok());
   const int rounds = std::min<int>(4, static_cast<int>(expert->size()));
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath(GetParam() + ".demo");
-  std::filesystem::remove(o.out);
-  o.episodes = rounds;
-  o.seed = seed;
+  RecordOptions o = Fresh(spec, GetParam() + ".demo", rounds, seed);
   auto s = MakeSession(o);
   const int n = spec->num_agents();
   for (int k = 0; k < rounds; ++k) {
@@ -96,12 +103,7 @@ TEST(RecordSession, BadRequestsAreRefusedAndChangeNothing) {
   auto spec = Spec("fc_easy");
   auto expert = envs::GenerateDemos(spec, 1, 3);
   ASSERT_TRUE(expert.ok());
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath("bad.demo");
-  std::filesystem::remove(o.out);
-  o.episodes = 2;
-  o.seed = 3;
+  RecordOptions o = Fresh(spec, "bad.demo", 2, 3);
   auto s = MakeSession(o);
   EXPECT_EQ(Act(*s, 0, 0).status, 409);  // before start
   EXPECT_EQ(s->Post("next", nlohmann::json::object()).status, 409);
@@ -132,10 +134,7 @@ TEST(RecordSession, BadRequestsAreRefusedAndChangeNothing) {
 
 TEST(RecordSession, WithCommStoresTheChosenMessages) {
   auto spec = Spec("pp_easy");
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath("comm.demo");
-  std::filesystem::remove(o.out);
+  RecordOptions o = Fresh(spec, "comm.demo");
   o.with_comm = true;
   o.episodes = 1;
   auto s = MakeSession(o);
@@ -163,10 +162,7 @@ TEST(RecordSession, WithCommStoresTheChosenMessages) {
 
 TEST(RecordSession, TickModeAdvancesWithoutInput) {
   auto spec = Spec("sfc_easy");
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath("tick.demo");
-  std::filesystem::remove(o.out);
+  RecordOptions o = Fresh(spec, "tick.demo");
   o.tick_seconds = 0.05;
   o.episodes = 1;
   auto s = MakeSession(o);
@@ -194,12 +190,7 @@ TEST(RecordSession, AppendsToItsFileAndRefusesAnotherOne) {
   auto spec = Spec("pp_easy");
   auto expert = envs::GenerateDemos(spec, 40, 11);
   ASSERT_TRUE(expert.ok());
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath("append.demo");
-  std::filesystem::remove(o.out);
-  o.episodes = 1;
-  o.seed = 11;
+  RecordOptions o = Fresh(spec, "append.demo", 1, 11);
   {
     auto s = MakeSession(o);
     PlayRound(*s, (*expert)[0], spec->num_agents());
@@ -240,10 +231,7 @@ TEST(RecordSession, AppendsToItsFileAndRefusesAnotherOne) {
 
 TEST(RecordSession, FiresStayHiddenUntilARobotSeesThem) {
   auto spec = Spec("fc_medium");
-  RecordOptions o;
-  o.spec = spec;
-  o.out = TempPath("hidden.demo");
-  std::filesystem::remove(o.out);
+  RecordOptions o = Fresh(spec, "hidden.demo");
   auto s = MakeSession(o);
   const nlohmann::json state = s->State();
   std::set<std::pair<int, int>> seen;
