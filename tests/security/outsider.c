@@ -15,7 +15,8 @@
 //
 // Output: one line per topic ("read mixture_X: N samples, M writers matched" /
 // "write mixture_X: matched N readers, ...") and a last line
-// "outsider: summary read=N matched=M refused_readers=R refused_writers=W"; exit 0, or 3 with
+// "outsider: summary read=N matched=M refused_topics=T refused_readers=R refused_writers=W"
+// (a refused topic gets neither reader nor writer); exit 0, or 3 with
 // --expect-isolated when it read a sample or a writer matched, 1 on an error.
 #include <dds/dds.h>
 #include <limits.h>
@@ -90,19 +91,20 @@ struct Options {
   const char* security;        // a deploy/secure-run.sh fragment, or NULL
   const char* write;           // comma-separated: PolicyWeights,Control,Trajectory
   double seconds, match_seconds, hold_seconds;
-  int domain;
+  int domain, expect_readers;
   int read, expect_isolated;
 };
 
 static void Usage(FILE* out) {
   fprintf(out,
-          "usage: outsider [--run-id ID] [--listen PARTITION] [--seconds S] [--match-seconds S]\n"
+          "usage: outsider [--run-id ID] [--listen PARTITION] [--seconds S] [--match-seconds S] [--readers N]\n"
           "                [--hold-seconds S] [--write LIST] [--no-read] [--domain D]\n"
           "                [--security FILE.xml] [--expect-isolated]\n"
           "  --run-id ID         publish into partition mixture.ID (without it: read only)\n"
           "  --listen P          partition of the readers (default mixture.*: every run)\n"
           "  --seconds S         how long to read (default 5)\n"
-          "  --match-seconds S   how long the writers wait for a reader (default 5)\n"
+          "  --match-seconds S   how long each writer waits for --readers readers (default 5)\n"
+          "  --readers N         readers a writer waits for before it writes (default 1)\n"
           "  --hold-seconds S    how long the writers stay after writing (default 3; the\n"
           "                      latched topics reach late readers while they live)\n"
           "  --write LIST        which of PolicyWeights,Control,Trajectory to publish (default all)\n"
@@ -121,7 +123,7 @@ static int ParseDouble(const char* s, double* v) {
 
 static int TakesValue(const char* a) {
   static const char* const kValued[] = {"--run-id", "--listen", "--security", "--write", "--seconds",
-                                        "--match-seconds", "--hold-seconds", "--domain"};
+                                        "--match-seconds", "--hold-seconds", "--domain", "--readers"};
   for (size_t i = 0; i < sizeof(kValued) / sizeof(kValued[0]); ++i) {
     if (!strcmp(a, kValued[i])) return 1;
   }
@@ -130,7 +132,7 @@ static int TakesValue(const char* a) {
 
 // 0: parsed, 1: --help, -1: bad arguments (one line was printed).
 static int ParseArgs(int argc, char** argv, struct Options* o) {
-  *o = (struct Options){NULL, "mixture.*", NULL, "PolicyWeights,Control,Trajectory", 5, 5, 3, -1, 1, 0};
+  *o = (struct Options){NULL, "mixture.*", NULL, "PolicyWeights,Control,Trajectory", 5, 5, 3, -1, 1, 1, 0};
   for (int i = 1; i < argc; ++i) {
     const char* a = argv[i];
     if (!strcmp(a, "-h") || !strcmp(a, "--help")) return 1;
@@ -149,8 +151,10 @@ static int ParseArgs(int argc, char** argv, struct Options* o) {
     else if (!strcmp(a, "--hold-seconds")) ok = ParseDouble(v, &o->hold_seconds);
     else {
       char* e = NULL;
-      o->domain = (int)strtol(v, &e, 10);
-      ok = e != v && *e == '\0' && o->domain >= 0;
+      const long n = strtol(v, &e, 10);
+      ok = e != v && *e == '\0' && n >= 0 && n <= 10000;
+      if (!strcmp(a, "--domain")) o->domain = (int)n;
+      else o->expect_readers = (int)n;
     }
     if (!ok) { fprintf(stderr, "outsider: %s '%s' is not a valid value (see --help)\n", a, v); return -1; }
   }
@@ -256,11 +260,12 @@ static int Wanted(const struct Options* o, const char* name) {
   return p && (p == o->write || p[-1] == ',') && (p[n] == '\0' || p[n] == ',');
 }
 
-static int WaitMatched(dds_entity_t w, double seconds) {
+// Waits until the writer matched `readers` readers or `seconds` passed; the number matched.
+static int WaitMatched(dds_entity_t w, int readers, double seconds) {
   dds_publication_matched_status_t m = {0};
   const double end = Now() + seconds;
   do {
-    if (dds_get_publication_matched_status(w, &m) == 0 && m.current_count > 0) break;
+    if (dds_get_publication_matched_status(w, &m) == 0 && (int)m.current_count >= readers) break;
     dds_sleepfor(DDS_MSECS(50));
   } while (Now() < end);
   return (int)m.current_count;
@@ -291,7 +296,7 @@ static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_e
   }
   for (int i = 0; i < 3; ++i) {
     if (writers[i] < 0) continue;
-    const int matched = WaitMatched(writers[i], o->match_seconds);
+    const int matched = WaitMatched(writers[i], o->expect_readers, o->match_seconds);
     *matched_total += matched;
     dds_return_t rc = 0;
     char what[160];
@@ -346,11 +351,15 @@ int main(int argc, char** argv) {
   }
   printf("outsider: joined the domain (identity: %s)\n", o.security ? o.security : "none, unauthenticated");
   dds_entity_t topics[kNumTopics];
+  int refused_topics = 0;
   for (int t = 0; t < kNumTopics; ++t) {
     dds_qos_t* q = TopicQos((enum TopicKind)t);
     topics[t] = dds_create_topic(pp, Descriptor((enum TopicKind)t), kNames[t], q, NULL);
     dds_delete_qos(q);
-    if (topics[t] < 0) printf("topic %s: refused (%s)\n", kNames[t], dds_strretcode(topics[t]));
+    if (topics[t] < 0) {
+      printf("topic %s: refused (%s)\n", kNames[t], dds_strretcode(topics[t]));
+      refused_topics++;
+    }
   }
   struct Seen seen;
   memset(&seen, 0, sizeof(seen));
@@ -359,8 +368,8 @@ int main(int argc, char** argv) {
   if (o.run_id) WriteForgeries(pp, &o, topics, &seen, &matched, &refused_writers);
   long long read = 0;
   for (int t = 0; t < kNumTopics; ++t) read += seen.samples[t];
-  printf("outsider: summary read=%lld matched=%d refused_readers=%d refused_writers=%d\n", read, matched,
-         seen.refused, refused_writers);
+  printf("outsider: summary read=%lld matched=%d refused_topics=%d refused_readers=%d refused_writers=%d\n",
+         read, matched, refused_topics, seen.refused, refused_writers);
   dds_delete(pp);
   return o.expect_isolated && (read > 0 || matched > 0) ? 3 : 0;
 }

@@ -1,0 +1,218 @@
+#!/usr/bin/env bash
+# DDS Security of a run, end to end on loopback (docs/security.md, issue 15 §1):
+#   tests/security/secure_run_test.sh MIXTURE_BIN OUT
+#  1. deploy/secure-run.sh makes the run's CA, identities, governance and permissions (and
+#     refuses to overwrite them without --force); key files are 0600, documents verify.
+#  2. Without security the threat is real: an unauthenticated outsider (tests/security/outsider.c,
+#     built here with idlc + gcc) reads a plain replay's samples from partition mixture.*, its
+#     writers match, and its forged Control STOP stops that replay.
+#  3. A secured run, every role started by hand with its own identity
+#     (CYCLONEDDS_URI=deploy/cyclonedds.xml,OUT/certs/<role>.xml): replay, learner, eval, 2 actors.
+#     While it trains: the unauthenticated outsider reads 0 samples and none of its writers
+#     match; an outsider with a valid identity whose permissions only allow reading Metrics
+#     (observer) reads Metrics, but every other topic and every writer is refused; an outsider
+#     with another CA's orchestrator identity matches nothing. The run's metrics (mixture top
+#     with the observer identity) show no forged version adopted and the run goes on. The
+#     orchestrator identity then stops it with Control STOP; every role exits 0, and the final
+#     protocol on OUT/run/best (mixture eval) gives a finite steps-to-win.
+#  4. `mixture train` under security with one shared identity (role "all": its children inherit
+#     one CYCLONEDDS_URI) finishes with summary.json and a finite steps-to-win, while an
+#     unauthenticated outsider gets nothing.
+# Every wait is bounded; every child is stopped on exit. Exit 0 when every check passed.
+# SECURE_TEST_ITERATIONS (default 6) sets the iterations of both runs.
+set -euo pipefail
+
+[ $# -eq 2 ] || { echo "usage: $0 MIXTURE_BIN OUT" >&2; exit 2; }
+BIN="$(cd "$(dirname "$1")" && pwd)/$(basename "$1")"
+OUT="$2"
+[ -x "$BIN" ] || { echo "secure_run_test: $1 is not an executable" >&2; exit 2; }
+SRC="$(cd "$(dirname "$0")/../.." && pwd)"
+ITER="${SECURE_TEST_ITERATIONS:-6}"
+mkdir -p "$OUT"
+OUT="$(cd "$OUT" && pwd)"
+BASE="file://$SRC/deploy/cyclonedds.xml"
+export CYCLONEDDS_URI="$BASE"
+RID="sec-$$"
+# A domain of its own, so that no other run on this host (domain 0) is seen or disturbed.
+DOMAIN="${SECURE_TEST_DOMAIN:-$((100 + $$ % 100))}"
+
+pids=()
+cleanup() {
+  local p
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  sleep 1
+  for p in "${pids[@]}"; do kill -KILL "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+failures=0
+pass() { echo "PASS: $*"; }
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+check() {  # description, command...
+  local what="$1"; shift
+  if "$@"; then pass "$what"; else fail "$what"; fi
+}
+field() { sed -n "s/.*outsider: summary.* $2=\([0-9]*\).*/\1/p" "$1" | tail -1; }
+wait_for() {  # seconds, command...: polls every 0.5 s
+  local deadline=$((SECONDS + $1)); shift
+  until "$@"; do
+    [ "$SECONDS" -lt "$deadline" ] || return 1
+    sleep 0.5
+  done
+}
+alive() { kill -0 "$1" 2>/dev/null; }
+gone() { ! kill -0 "$1" 2>/dev/null; }
+role_uri() { echo "$BASE,file://$1/$2.xml"; }
+
+# ---- 0. the outsider, from the run's IDL ----
+mkdir -p "$OUT/idl"
+idlc -x final -o "$OUT/idl" "$SRC/idl/mixture.idl"
+gcc -O1 -Wall -Wextra -I"$OUT/idl" "$SRC/tests/security/outsider.c" "$OUT/idl/mixture.c" -lddsc \
+  -o "$OUT/outsider"
+OUTSIDER="$OUT/outsider"
+
+# ---- 1. certificates ----
+CERTS="$OUT/certs"
+rm -rf "$CERTS" "$OUT/rogue" "$OUT/certs-all"
+"$SRC/deploy/secure-run.sh" "$CERTS" --run-id "$RID" --domain "$DOMAIN"
+check "secure-run refuses an existing DIR without --force" \
+  bash -c "! '$SRC/deploy/secure-run.sh' '$CERTS' --run-id '$RID' --domain '$DOMAIN' 2>'$OUT/refuse.txt'"
+check "  ... with one line naming the DIR" grep -q "already holds security material" "$OUT/refuse.txt"
+keys_ok=1
+for r in ca learner actor replay eval orchestrator observer; do
+  [ "$(stat -c %a "$CERTS/$r.key")" = 600 ] || keys_ok=0
+  [ -f "$CERTS/$r.pem" ] || keys_ok=0
+done
+check "every key file is mode 0600" [ "$keys_ok" = 1 ]
+docs_ok=1
+for d in governance permissions-learner permissions-actor permissions-replay permissions-eval \
+         permissions-orchestrator permissions-observer; do
+  openssl smime -verify -text -in "$CERTS/$d.p7s" -CAfile "$CERTS/ca.pem" >/dev/null 2>&1 || docs_ok=0
+done
+check "governance and permissions verify against the CA" [ "$docs_ok" = 1 ]
+"$SRC/deploy/secure-run.sh" "$OUT/rogue" --run-id "$RID" --domain "$DOMAIN" --roles "orchestrator learner" >/dev/null
+
+# ---- 2. without security: the outsider reads and stops a plain replay ----
+PLAIN="$OUT/plain"
+rm -rf "$PLAIN"
+"$BIN" train --prepare --out "$PLAIN" --preset pp_easy --method mixture --iterations "$ITER" \
+  --run-id "plain-$RID" --quiet >/dev/null
+"$BIN" replay --run-id "plain-$RID" --domain "$DOMAIN" --config "$PLAIN/config.pbtxt" --demos "$PLAIN/demos.demo" \
+  >"$PLAIN/replay.log" 2>&1 &
+plain_replay=$!
+pids+=("$plain_replay")
+wait_for 60 grep -q "expert table holds" "$PLAIN/replay.log" || true
+timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "plain-$RID" --seconds 3 --match-seconds 5 --hold-seconds 2 \
+  >"$OUT/outsider-plain.txt" 2>&1 || true
+cat "$OUT/outsider-plain.txt"
+check "no security: the outsider reads the replay's samples" [ "$(field "$OUT/outsider-plain.txt" read)" -gt 0 ]
+check "no security: the outsider's writers match the replay's readers" [ "$(field "$OUT/outsider-plain.txt" matched)" -gt 0 ]
+check "no security: the outsider's Control STOP stops the replay" wait_for 15 gone "$plain_replay"
+
+# ---- 3. a secured run, every role with its own identity ----
+RUN="$OUT/run"
+rm -rf "$RUN"
+"$BIN" train --prepare --out "$RUN" --preset pp_easy --method mixture --iterations "$ITER" \
+  --run-id "$RID" --quiet >/dev/null
+mkdir -p "$RUN/logs"
+declare -A role_pid
+start_role() {  # identity, log name, mixture args...
+  local id="$1" name="$2"; shift 2
+  CYCLONEDDS_URI="$(role_uri "$CERTS" "$id")" "$BIN" "$@" --run-id "$RID" --domain "$DOMAIN" >"$RUN/logs/$name.log" 2>&1 &
+  role_pid[$name]=$!
+  pids+=("$!")
+}
+t_start=$SECONDS
+start_role replay replay replay --config "$RUN/config.pbtxt" --demos "$RUN/demos.demo"
+start_role learner learner learner --dir "$RUN"
+start_role eval eval eval --dir "$RUN"
+start_role actor actor-0 actor --config "$RUN/config.pbtxt" --id 0 --envs 8
+start_role actor actor-1 actor --config "$RUN/config.pbtxt" --id 1 --envs 8
+check "secured run: actor 0 gets the learner's weights" \
+  wait_for 120 grep -q "first weights" "$RUN/logs/actor-0.log"
+
+# (c) the unauthenticated outsider, while the run trains
+timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "$RID" --seconds 5 --match-seconds 4 --hold-seconds 2 --expect-isolated \
+  >"$OUT/outsider-none.txt" 2>&1 && rc=0 || rc=$?
+cat "$OUT/outsider-none.txt"
+check "secured run: the unauthenticated outsider reads 0 samples and matches no reader (exit $rc)" [ "$rc" = 0 ]
+# a valid identity whose permissions only allow reading Metrics
+timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "$RID" --listen "mixture.$RID" --seconds 3 --match-seconds 2 \
+  --hold-seconds 0 --security "$CERTS/observer.xml" >"$OUT/outsider-observer.txt" 2>&1 || true
+cat "$OUT/outsider-observer.txt"
+check "observer identity: reads the run's Metrics" grep -Eq "read mixture_Metrics: [1-9][0-9]* samples" "$OUT/outsider-observer.txt"
+check "observer identity: the 6 other topics are refused (no reader, no writer)" \
+  [ "$(field "$OUT/outsider-observer.txt" refused_topics)" = 6 ]
+check "observer identity: none of its writers matched" [ "$(field "$OUT/outsider-observer.txt" matched)" = 0 ]
+# another CA's orchestrator identity: valid documents, wrong trust anchor
+timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "$RID" --listen "mixture.$RID" --seconds 3 --match-seconds 4 \
+  --hold-seconds 0 --write Control --security "$OUT/rogue/orchestrator.xml" >"$OUT/outsider-rogue.txt" 2>&1 || true
+grep -v "handshake reply failed\|not allowed" "$OUT/outsider-rogue.txt" || true
+echo "  (Cyclone logged $(grep -c "handshake reply failed" "$OUT/outsider-rogue.txt" || true) refused handshakes, e.g.:"
+echo "   $(grep -m 1 "handshake reply failed" "$OUT/outsider-rogue.txt" | cut -c 1-200 || true))"
+check "another CA's orchestrator identity: reads nothing" [ "$(field "$OUT/outsider-rogue.txt" read)" = 0 ]
+check "another CA's orchestrator identity: its STOP matches no reader" [ "$(field "$OUT/outsider-rogue.txt" matched)" = 0 ]
+# the run's own metrics: nothing forged adopted, every role alive
+CYCLONEDDS_URI="$(role_uri "$CERTS" observer)" timeout 30 "$BIN" top --run-id "$RID" --domain "$DOMAIN" --once --json --wait 3 \
+  >"$OUT/top.json" 2>"$OUT/top.err" || true
+echo "top: $(head -c 600 "$OUT/top.json")"
+check "mixture top (observer identity) sees the run's processes" grep -q '"learner/0"' "$OUT/top.json"
+check "no process reports the forged version 1000000000000000" \
+  bash -c "! grep -q '1e+15\|1000000000000000' '$OUT/top.json' '$RUN'/logs/*.log"
+check "the replay never heard of the forged actor 4242" bash -c "! grep -q 4242 '$RUN/logs/replay.log'"
+all_alive=1
+for name in "${!role_pid[@]}"; do alive "${role_pid[$name]}" || { all_alive=0; echo "  $name exited early"; }; done
+check "the forged STOPs stopped no role" [ "$all_alive" = 1 ]
+
+# the run finishes: learner done, the last version evaluated
+last_eval_is_final() { [ -f "$RUN/evals.csv" ] && awk -F, -v n="$ITER" 'NR > 1 && $2 == n { f = 1 } END { exit !f }' "$RUN/evals.csv"; }
+check "secured run: the learner finishes $ITER iterations" wait_for 600 grep -q "done at iteration $ITER" "$RUN/logs/learner.log"
+check "secured run: eval evaluates the final version" wait_for 300 last_eval_is_final
+t_trained=$((SECONDS - t_start))
+timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "$RID" --no-read --write Control --readers 5 --match-seconds 20 --hold-seconds 3 \
+  --security "$CERTS/orchestrator.xml" >"$OUT/orchestrator-stop.txt" 2>&1 || true
+cat "$OUT/orchestrator-stop.txt"
+check "orchestrator identity: its Control STOP matches the 5 roles' readers" \
+  grep -q "write mixture_Control: matched 5 readers" "$OUT/orchestrator-stop.txt"
+all_gone() { local n; for n in "${!role_pid[@]}"; do alive "${role_pid[$n]}" && return 1; done; return 0; }
+check "every role stops on the orchestrator's STOP" wait_for 60 all_gone
+codes_ok=1
+for name in "${!role_pid[@]}"; do
+  if alive "${role_pid[$name]}"; then codes_ok=0; continue; fi
+  wait "${role_pid[$name]}" && code=0 || code=$?
+  [ "$code" = 0 ] || { codes_ok=0; echo "  $name exited with $code: $(tail -n 1 "$RUN/logs/$name.log")"; }
+done
+check "every role exits 0" [ "$codes_ok" = 1 ]
+"$BIN" eval --checkpoint "$RUN/best" --json --repeats 3 >"$RUN/final_eval.json" 2>"$RUN/final_eval.err" || true
+echo "final protocol (3 x 100 episodes): $(cat "$RUN/final_eval.json")"
+finite() { grep -Eq "\"$2\": [0-9]+(\.[0-9]+)?[,}]" "$1"; }
+check "secured run: the final protocol gives a finite steps-to-win" finite "$RUN/final_eval.json" steps_to_win_mean
+echo "secured run (hand-launched roles): $t_trained s from the start to the final evaluation"
+
+# ---- 4. mixture train under security, one shared identity ----
+"$SRC/deploy/secure-run.sh" "$OUT/certs-all" --run-id "train-$RID" --domain "$DOMAIN" --roles all >/dev/null
+TRAIN="$OUT/train"
+rm -rf "$TRAIN"
+printf 'final_repeats: 3\n' >"$OUT/train.pbtxt"
+t0=$SECONDS
+CYCLONEDDS_URI="$(role_uri "$OUT/certs-all" all)" timeout 900 "$BIN" train --preset pp_easy --method mixture \
+  --iterations "$ITER" --config "$OUT/train.pbtxt" --actors 2 --out "$TRAIN" --run-id "train-$RID" --domain "$DOMAIN" --quiet \
+  >"$OUT/train.txt" 2>&1 &
+train_pid=$!
+pids+=("$train_pid")
+wait_for 120 bash -c "grep -qs 'first weights' '$TRAIN/logs/actor-0.log'" || true
+timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "train-$RID" --seconds 4 --match-seconds 3 --hold-seconds 1 --expect-isolated \
+  >"$OUT/outsider-train.txt" 2>&1 && rc=0 || rc=$?
+cat "$OUT/outsider-train.txt"
+check "train under security: the unauthenticated outsider gets nothing (exit $rc)" [ "$rc" = 0 ]
+wait "$train_pid" && rc=0 || rc=$?
+echo "train: $(tail -n 2 "$OUT/train.txt")"
+check "train under security exits 0 (exit $rc)" [ "$rc" = 0 ]
+check "train under security writes summary.json with a finite steps-to-win" \
+  finite "$TRAIN/summary.json" steps_to_win_mean
+echo "train under security: $((SECONDS - t0)) s"
+
+echo "secure_run_test: $failures failure(s); outputs in $OUT"
+[ "$failures" = 0 ]
