@@ -4,8 +4,9 @@
 #  1. deploy/secure-run.sh makes the run's CA, identities, governance and permissions (and
 #     refuses to overwrite them without --force); key files are 0600, documents verify.
 #  2. Without security the threat is real: an unauthenticated outsider (tests/security/outsider.c,
-#     built here with idlc + gcc) reads a plain replay's samples from partition mixture.*, its
-#     writers match, and its forged Control STOP stops that replay.
+#     built here with idlc + gcc) reads a plain run's samples (the weights among them) from
+#     partition mixture.*, its forged all-zero weights (layout copied) are evaluated by the
+#     run's eval, and its forged Control STOP stops every role.
 #  3. A secured run, every role started by hand with its own identity
 #     (CYCLONEDDS_URI=deploy/cyclonedds.xml,OUT/certs/<role>.xml): replay, learner, eval, 2 actors.
 #     While it trains: the unauthenticated outsider reads 0 samples and none of its writers
@@ -94,22 +95,39 @@ done
 check "governance and permissions verify against the CA" [ "$docs_ok" = 1 ]
 "$SRC/deploy/secure-run.sh" "$OUT/rogue" --run-id "$RID" --domain "$DOMAIN" --roles "orchestrator learner" >/dev/null
 
-# ---- 2. without security: the outsider reads and stops a plain replay ----
+# ---- 2. without security: the outsider reads a plain run, forges its weights and stops it ----
 PLAIN="$OUT/plain"
 rm -rf "$PLAIN"
-"$BIN" train --prepare --out "$PLAIN" --preset pp_easy --method mixture --iterations "$ITER" \
+"$BIN" train --prepare --out "$PLAIN" --preset pp_easy --method mixture --iterations 1000 \
   --run-id "plain-$RID" --quiet >/dev/null
-"$BIN" replay --run-id "plain-$RID" --domain "$DOMAIN" --config "$PLAIN/config.pbtxt" --demos "$PLAIN/demos.demo" \
-  >"$PLAIN/replay.log" 2>&1 &
-plain_replay=$!
-pids+=("$plain_replay")
-wait_for 60 grep -q "expert table holds" "$PLAIN/replay.log" || true
-timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "plain-$RID" --seconds 3 --match-seconds 5 --hold-seconds 2 \
-  >"$OUT/outsider-plain.txt" 2>&1 || true
+mkdir -p "$PLAIN/logs"
+declare -A plain_pid
+start_plain() {  # name, mixture args...
+  local name="$1"; shift
+  "$BIN" "$@" --run-id "plain-$RID" --domain "$DOMAIN" >"$PLAIN/logs/$name.log" 2>&1 &
+  plain_pid[$name]=$!
+  pids+=("$!")
+}
+start_plain replay replay --config "$PLAIN/config.pbtxt" --demos "$PLAIN/demos.demo"
+start_plain learner learner --dir "$PLAIN"
+start_plain eval eval --dir "$PLAIN"
+start_plain actor-0 actor --config "$PLAIN/config.pbtxt" --id 0 --envs 8
+wait_for 120 grep -q "first weights" "$PLAIN/logs/actor-0.log" || true
+timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "plain-$RID" --seconds 3 --match-seconds 5 --hold-seconds 3 \
+  --write PolicyWeights,Trajectory >"$OUT/outsider-plain.txt" 2>&1 || true
 cat "$OUT/outsider-plain.txt"
-check "no security: the outsider reads the replay's samples" [ "$(field "$OUT/outsider-plain.txt" read)" -gt 0 ]
-check "no security: the outsider's writers match the replay's readers" [ "$(field "$OUT/outsider-plain.txt" matched)" -gt 0 ]
-check "no security: the outsider's Control STOP stops the replay" wait_for 15 gone "$plain_replay"
+check "no security: the outsider reads the run's samples" [ "$(field "$OUT/outsider-plain.txt" read)" -gt 0 ]
+check "no security: ... the policy itself among them" grep -Eq "read mixture_PolicyWeights: [1-9]" "$OUT/outsider-plain.txt"
+check "no security: the outsider's writers match the run's readers" [ "$(field "$OUT/outsider-plain.txt" matched)" -gt 0 ]
+check "no security: eval evaluates the forged all-zero weights" \
+  wait_for 20 grep -q "eval: version 1000000000000000" "$PLAIN/logs/eval.log"
+echo "  (plain run's best/ now holds policy $(sed -n 's/^policy_version: //p' "$PLAIN/best/manifest.pbtxt" 2>/dev/null)" \
+     "$(grep -c '^1000000000000000,' "$PLAIN/evals.csv" 2>/dev/null) forged evaluation(s) in evals.csv)"
+timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "plain-$RID" --no-read --write Control --readers 4 \
+  --match-seconds 10 --hold-seconds 2 >"$OUT/outsider-plain-stop.txt" 2>&1 || true
+cat "$OUT/outsider-plain-stop.txt"
+plain_gone() { local n; for n in "${!plain_pid[@]}"; do alive "${plain_pid[$n]}" && return 1; done; return 0; }
+check "no security: the outsider's Control STOP stops every role" wait_for 30 plain_gone
 
 # ---- 3. a secured run, every role with its own identity ----
 RUN="$OUT/run"
