@@ -1,4 +1,6 @@
-# Actor and eval roles: RolloutWorker / Evaluator driven over DDS.
-add_library(mixture_actor STATIC actor.cc eval_service.cc)
+# The actor side: rollouts (RolloutWorker), the sampler (inference), evaluation, the actor and
+# eval roles over DDS, and the step-by-step policy probe of `mixture watch`.
+file(GLOB MIXTURE_ACTOR_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+add_library(mixture_actor STATIC ${MIXTURE_ACTOR_SRCS})
 mixture_target_defaults(mixture_actor)
-target_link_libraries(mixture_actor PUBLIC mixture_learner mixture_dds)
+target_link_libraries(mixture_actor PUBLIC mixture_model mixture_envs mixture_dds)

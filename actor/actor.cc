@@ -5,136 +5,197 @@
 #include <vector>
 
 #include "common/logging.h"
-#include "common/messages.h"
+#include "common/dds/messages.h"
 #include "common/rng.h"
-#include "learner/policy_layout.h"
-#include "learner/rollout_worker.h"
-#include "learner/threads.h"
+#include "core/policy_layout.h"
+#include "actor/rollout_worker.h"
+#include "model/compute_threads.h"
 
 namespace mixture::actor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double Since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+// One actor process: its DDS endpoints, the rollout worker and the counters its Metrics report.
+// Not thread-safe (the role's one thread).
+class Actor {
+ public:
+  explicit Actor(const ActorOptions& o) : o_(o), c_(o.config) {}
+  // Creates the env spec, the DDS endpoints and the worker.
+  Status Setup();
+  bool Stopped() { return control_->Stopped(); }
+  // Installs the newest valid weights among those waiting; a new version starts a new share.
+  Status TakeWeights();
+  bool HasWeights() const { return version_ >= 0; }
+  bool SharePublished() const { return HasWeights() && steps_this_version_ >= budget_; }
+  // This version's share is published: waits (up to 100 ms) for the learner's next weights.
+  Status WaitForNextVersion();
+  // Waits (up to 200 ms) for the first weights, saying so every 5 s.
+  Status WaitForFirstWeights();
+  // Collects collect_steps team steps and publishes one chunk per env (retrying while the
+  // replay's reader is full, unless stopped).
+  Status CollectAndPublish();
+  bool ReachedMaxChunks() const { return o_.max_chunks > 0 && chunks_ >= o_.max_chunks; }
+  void PublishMetrics();
+  void LogStop() const;
+
+ private:
+  const ActorOptions& o_;
+  const core::TrainerConfig& c_;
+  core::PolicyLayoutInfo layout_;
+  dds::ChunkShape shape_;
+  std::unique_ptr<dds::Participant> participant_;
+  dds::Reader<mixture_msg_PolicyWeights> weights_reader_;
+  dds::Writer<mixture_msg_Trajectory> traj_writer_;
+  dds::Writer<mixture_msg_Metrics> metrics_writer_;
+  std::unique_ptr<dds::ControlWatcher> control_;
+  std::unique_ptr<RolloutWorker> worker_;
+  dds::DropCounter bad_weights_{"PolicyWeights"};
+  dds::MetricsMessage metrics_{"actor", std::to_string(o_.actor_id)};
+  int64_t version_ = -1;
+  Clock::time_point start_;
+  int64_t budget_ = 0;  // team steps per policy version
+  int64_t seq_ = 0, steps_ = 0, chunks_ = 0, steps_this_version_ = 0, paced_version_ = -1;
+  double paced_ = 0;
+  double blocked_ = 0;
+  Clock::time_point wait_log_;
+  dds::Every metrics_due_{o_.metrics_period};
+};
+
+Status Actor::Setup() {
+  ASSIGN_OR_RETURN(std::shared_ptr<const core::EnvSpec> spec, core::MakeEnvSpec(c_.preset));
+  layout_ = core::PolicyLayout(*spec, c_.model);
+  shape_ = dds::MakeChunkShape(*spec, c_.model.comm_size, c_.model.hidden, layout_.layout_hash);
+
+  ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
+  ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));
+  ASSIGN_OR_RETURN(traj_writer_, dds::Writer<mixture_msg_Trajectory>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
+
+  worker_ = std::make_unique<RolloutWorker>(spec, c_.model, o_.num_envs, c_.segment_length,
+                                            Rng::DeriveSeed(c_.seed, 1000 + o_.actor_id));
+  start_ = Clock::now();
+  budget_ = o_.steps_per_version > 0 ? o_.steps_per_version : c_.rollout_steps;
+  wait_log_ = Clock::now();
+  return Status::Ok();
+}
+
+Status Actor::TakeWeights() {
+  core::FlatWeights w;
+  int64_t newest = version_;
+  bool fresh = false;
+  RETURN_IF_ERROR(weights_reader_
+                      .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
+                        if (!info.valid_data) return;
+                        Status st = dds::ValidateWeights(m, layout_.layout_hash, layout_.num_values);
+                        if (!st.ok()) return bad_weights_.Drop("learner", st);
+                        // The newest sample wins; a lower version than ours means the
+                        // learner was restarted from its checkpoint: follow it.
+                        newest = m.version;
+                        fresh = true;
+                        w.layout_hash = m.layout_hash;
+                        w.values = dds::CopyOut<float>(m.values);
+                      })
+                      .status());
+  if (fresh && newest != version_) {
+    RETURN_IF_ERROR(worker_->SetWeights(w, newest));
+    if (version_ < 0) {
+      LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o_.actor_id, newest, Since(start_));
+    }
+    version_ = newest;
+  }
+  if (version_ != paced_version_) {
+    paced_version_ = version_;
+    steps_this_version_ = 0;
+  }
+  return Status::Ok();
+}
+
+Status Actor::WaitForNextVersion() {
+  const auto t0 = Clock::now();
+  bool ready = false;
+  RETURN_IF_ERROR(weights_reader_.Wait(DDS_MSECS(100), &ready));
+  paced_ += Since(t0);
+  if (metrics_due_.Due()) PublishMetrics();
+  return Status::Ok();
+}
+
+Status Actor::WaitForFirstWeights() {
+  bool ready = false;
+  RETURN_IF_ERROR(weights_reader_.Wait(DDS_MSECS(200), &ready));
+  if (Since(wait_log_) > 5) {
+    LOG_INFO("actor {}: waiting for the learner's weights on run {}", o_.actor_id, o_.run.run_id);
+    wait_log_ = Clock::now();
+  }
+  if (metrics_due_.Due()) PublishMetrics();
+  return Status::Ok();
+}
+
+Status Actor::CollectAndPublish() {
+  std::vector<core::TrajectoryChunk> batch = worker_->Collect(o_.collect_steps);
+  for (const auto& chunk : batch) {
+    mixture_msg_Trajectory msg;
+    dds::ToMessage(chunk, o_.actor_id, seq_++, shape_, &msg);
+    const auto t0 = Clock::now();
+    // The replay's reader may be full (backpressure): keep trying unless stopped.
+    const Status st = traj_writer_.WriteRetrying(msg, [&] { return control_->Stopped(); });
+    if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
+    blocked_ += Since(t0);
+    steps_ += chunk.length;
+    steps_this_version_ += chunk.length;
+    ++chunks_;
+    if (metrics_due_.Due()) PublishMetrics();
+  }
+  return Status::Ok();
+}
+
+void Actor::PublishMetrics() {
+  const double wall = Since(start_);
+  metrics_.Set("policy_version", static_cast<double>(version_))
+      .Set("env_steps", static_cast<double>(steps_))
+      .Set("chunks", static_cast<double>(chunks_))
+      .Set("steps_per_second", wall > 0 ? steps_ / wall : 0)
+      .Set("blocked_seconds", blocked_)
+      .Set("paced_seconds", paced_)
+      .Set("dropped_weights", static_cast<double>(bad_weights_.total()))
+      .Set("envs", o_.num_envs);
+  (void)metrics_writer_.Write(metrics_.Build(chunks_));
+}
+
+void Actor::LogStop() const {
+  LOG_INFO("actor {}: stopping after {} chunks, {} team steps", o_.actor_id, chunks_, steps_);
+}
 
 }  // namespace
 
+// Steps: (1) take the newest weights, (2) wait while this version's share is published or
+// before the first weights, (3) collect and publish one chunk per env, (4) after STOP or
+// max_chunks, publish the last metrics.
 Status RunActor(const ActorOptions& o) {
   dds::InstallStopSignals();
-  learner::SetComputeThreads(1, 1);
-  const learner::TrainerConfig& c = o.config;
-  ASSIGN_OR_RETURN(std::shared_ptr<const envs::EnvSpec> spec, envs::MakeEnvSpec(c.preset));
-  const learner::PolicyLayoutInfo layout = learner::PolicyLayout(*spec, c.model);
-  const dds::ChunkShape shape =
-      dds::MakeChunkShape(*spec, c.model.comm_size, c.model.hidden, layout.layout_hash);
-
-  ASSIGN_OR_RETURN(auto participant, dds::Participant::Create(o.run.domain, dds::RunPartition(o.run.run_id)));
-  ASSIGN_OR_RETURN(auto weights_reader, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant));
-  ASSIGN_OR_RETURN(auto traj_writer, dds::Writer<mixture_msg_Trajectory>::Create(*participant));
-  ASSIGN_OR_RETURN(auto metrics_writer, dds::Writer<mixture_msg_Metrics>::Create(*participant));
-  ASSIGN_OR_RETURN(auto control, dds::ControlWatcher::Create(*participant));
-
-  learner::RolloutWorker worker(spec, c.model, o.num_envs, c.segment_length,
-                                Rng::DeriveSeed(c.seed, 1000 + o.actor_id));
-  dds::DropCounter bad_weights("PolicyWeights");
-  dds::MetricsMessage metrics("actor", std::to_string(o.actor_id));
-  int64_t version = -1;
-  const auto start = Clock::now();
-
-  // Installs the newest valid weights among those waiting; true when the version changed.
-  auto take_weights = [&]() -> StatusOr<bool> {
-    bool changed = false;
-    learner::FlatWeights w;
-    int64_t newest = version;
-    bool fresh = false;
-    RETURN_IF_ERROR(weights_reader
-                        .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
-                          if (!info.valid_data) return;
-                          Status st = dds::ValidateWeights(m, layout.layout_hash, layout.num_values);
-                          if (!st.ok()) return bad_weights.Drop("learner", st);
-                          // The newest sample wins; a lower version than ours means the
-                          // learner was restarted from its checkpoint: follow it.
-                          newest = m.version;
-                          fresh = true;
-                          w.layout_hash = m.layout_hash;
-                          w.values = dds::CopyOut<float>(m.values);
-                        })
-                        .status());
-    if (fresh && newest != version) {
-      RETURN_IF_ERROR(worker.SetWeights(w, newest));
-      if (version < 0) {
-        LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o.actor_id, newest, Since(start));
-      }
-      version = newest;
-      changed = true;
-    }
-    return changed;
-  };
-
-  const int64_t budget = o.steps_per_version > 0 ? o.steps_per_version : c.rollout_steps;
-  int64_t seq = 0, steps = 0, chunks = 0, steps_this_version = 0, paced_version = -1;
-  double paced = 0;
-  double blocked = 0;
-  Clock::time_point wait_log = Clock::now();
-  dds::Every metrics_due(o.metrics_period);
-  auto publish_metrics = [&]() {
-    const double wall = Since(start);
-    metrics.Set("policy_version", static_cast<double>(version))
-        .Set("env_steps", static_cast<double>(steps))
-        .Set("chunks", static_cast<double>(chunks))
-        .Set("steps_per_second", wall > 0 ? steps / wall : 0)
-        .Set("blocked_seconds", blocked)
-        .Set("paced_seconds", paced)
-        .Set("dropped_weights", static_cast<double>(bad_weights.total()))
-        .Set("envs", o.num_envs);
-    (void)metrics_writer.Write(metrics.Build(chunks));
-  };
-
-  while (!control->Stopped()) {
-    ASSIGN_OR_RETURN(bool changed, take_weights());
-    (void)changed;
-    if (version != paced_version) {
-      paced_version = version;
-      steps_this_version = 0;
-    }
-    if (version >= 0 && steps_this_version >= budget) {
-      // This version's share is published: wait for the learner's next weights.
-      const auto t0 = Clock::now();
-      bool ready = false;
-      RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(100), &ready));
-      paced += Since(t0);
-      if (metrics_due.Due()) publish_metrics();
+  model::SetComputeThreads(1, 1);
+  Actor actor(o);
+  RETURN_IF_ERROR(actor.Setup());
+  while (!actor.Stopped()) {
+    RETURN_IF_ERROR(actor.TakeWeights());
+    if (actor.SharePublished()) {
+      RETURN_IF_ERROR(actor.WaitForNextVersion());
       continue;
     }
-    if (version < 0) {
-      bool ready = false;
-      RETURN_IF_ERROR(weights_reader.Wait(DDS_MSECS(200), &ready));
-      if (Since(wait_log) > 5) {
-        LOG_INFO("actor {}: waiting for the learner's weights on run {}", o.actor_id, o.run.run_id);
-        wait_log = Clock::now();
-      }
-      if (metrics_due.Due()) publish_metrics();
+    if (!actor.HasWeights()) {
+      RETURN_IF_ERROR(actor.WaitForFirstWeights());
       continue;
     }
-    std::vector<learner::TrajectoryChunk> batch = worker.Collect(o.collect_steps);
-    for (const auto& chunk : batch) {
-      mixture_msg_Trajectory msg;
-      dds::ToMessage(chunk, o.actor_id, seq++, shape, &msg);
-      const auto t0 = Clock::now();
-      // The replay's reader may be full (backpressure): keep trying unless stopped.
-      const Status st = traj_writer.WriteRetrying(msg, [&] { return control->Stopped(); });
-      if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
-      blocked += Since(t0);
-      steps += chunk.length;
-      steps_this_version += chunk.length;
-      ++chunks;
-      if (metrics_due.Due()) publish_metrics();
-    }
-    if (o.max_chunks > 0 && chunks >= o.max_chunks) break;
+    RETURN_IF_ERROR(actor.CollectAndPublish());
+    if (actor.ReachedMaxChunks()) break;
   }
-  publish_metrics();
-  LOG_INFO("actor {}: stopping after {} chunks, {} team steps", o.actor_id, chunks, steps);
+  actor.PublishMetrics();
+  actor.LogStop();
   return Status::Ok();
 }
 

@@ -1,4 +1,4 @@
-// The actor role: E env copies stepped with the newest policy (learner::RolloutWorker), each
+// The actor role: E env copies stepped with the newest policy (actor::RolloutWorker), each
 // env's whole episodes published as one Trajectory chunk tagged with the policy version. It
 // starts once the first PolicyWeights arrive (transient-local: a late joiner gets the latest
 // at once), picks up newer weights between collections, publishes at most steps_per_version
@@ -8,15 +8,15 @@
 #include <cstdint>
 #include <string>
 
-#include "common/runtime.h"
+#include "common/dds/runtime.h"
 #include "common/status.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 
 namespace mixture::actor {
 
 struct ActorOptions {
   dds::RunAddress run;
-  learner::TrainerConfig config;
+  core::TrainerConfig config;
   int actor_id = 0;
   int num_envs = 8;
   int64_t collect_steps = 512;   // team steps per collection (over all envs)
@@ -34,7 +34,7 @@ Status RunActor(const ActorOptions& options);
 // `dir/best/` (strictly better evaluations, written atomically) and `dir/evals.csv`.
 struct EvalServiceOptions {
   dds::RunAddress run;
-  learner::TrainerConfig config;
+  core::TrainerConfig config;
   std::string dir;
   int eval_id = 0;
   // 1: one evaluation of eval_episodes (the §8.2 checkpoint selection, as in process);

@@ -34,6 +34,18 @@ class Rng {
     return static_cast<uint32_t>(((NextU64() >> 32) * static_cast<uint64_t>(n)) >> 32);
   }
 
+  // Fisher-Yates shuffle of first[0, count): for i = count-1 down to 1, swap first[i] with
+  // first[UniformInt(i + 1)].
+  template <typename T>
+  void Shuffle(T* first, int64_t count) {
+    for (int64_t i = count - 1; i > 0; --i) {
+      const int64_t j = UniformInt(static_cast<uint32_t>(i + 1));
+      const T tmp = first[i];
+      first[i] = first[j];
+      first[j] = tmp;
+    }
+  }
+
   // Uniform double in [0, 1).
   double Uniform() { return static_cast<double>(NextU64() >> 11) * 0x1.0p-53; }
   double Uniform(double lo, double hi) { return lo + (hi - lo) * Uniform(); }

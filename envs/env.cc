@@ -10,7 +10,7 @@
 
 namespace mixture::envs {
 
-Env::Env(std::shared_ptr<const EnvSpec> spec)
+Env::Env(std::shared_ptr<const core::EnvSpec> spec)
     : spec_(std::move(spec)),
       m_(spec_->map_size),
       v_(spec_->vision),
@@ -93,15 +93,15 @@ void Env::Observe(float* out) const {
   }
 }
 
-std::unique_ptr<Env> MakeEnv(std::shared_ptr<const EnvSpec> spec) {
+std::unique_ptr<Env> MakeEnv(std::shared_ptr<const core::EnvSpec> spec) {
   switch (spec->domain) {
-    case Domain::kPredatorPrey:
+    case core::Domain::kPredatorPrey:
       return std::make_unique<PredatorPrey>(std::move(spec));
-    case Domain::kPredatorCapture:
+    case core::Domain::kPredatorCapture:
       return std::make_unique<PredatorCapture>(std::move(spec));
-    case Domain::kFireCommander:
+    case core::Domain::kFireCommander:
       return std::make_unique<FireCommander>(std::move(spec));
-    case Domain::kSimpleFireCommander:
+    case core::Domain::kSimpleFireCommander:
       return std::make_unique<SimpleFireCommander>(std::move(spec));
   }
   return nullptr;

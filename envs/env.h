@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "common/rng.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 
 namespace mixture::envs {
 
@@ -31,12 +31,12 @@ inline constexpr int kDy[5] = {-1, 0, 1, 0, 0};
 
 class Env {
  public:
-  explicit Env(std::shared_ptr<const EnvSpec> spec);
+  explicit Env(std::shared_ptr<const core::EnvSpec> spec);
   virtual ~Env() = default;
   Env(const Env&) = delete;
   Env& operator=(const Env&) = delete;
 
-  const EnvSpec& spec() const { return *spec_; }
+  const core::EnvSpec& spec() const { return *spec_; }
   int t() const { return t_; }
   const std::vector<Cell>& agent_pos() const { return pos_; }
 
@@ -64,7 +64,7 @@ class Env {
   // Draws `count` distinct uniform cells.
   void DrawDistinctCells(int count, Cell* out);
 
-  std::shared_ptr<const EnvSpec> spec_;
+  std::shared_ptr<const core::EnvSpec> spec_;
   int m_;
   int v_;
   int t_ = 0;
@@ -83,7 +83,7 @@ class Env {
 };
 
 // Creates the env of the spec's domain.
-std::unique_ptr<Env> MakeEnv(std::shared_ptr<const EnvSpec> spec);
+std::unique_ptr<Env> MakeEnv(std::shared_ptr<const core::EnvSpec> spec);
 
 // Fire spread factor C/R of the simplified FARSITE model for wind speed U (§2.5.1).
 double FireSpreadFactor(double wind_speed);

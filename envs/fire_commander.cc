@@ -12,7 +12,7 @@ constexpr float kSourceBonus = 10.0f;
 constexpr double kTwoPi = 6.283185307179586;
 }  // namespace
 
-FireEnvBase::FireEnvBase(std::shared_ptr<const EnvSpec> spec)
+FireEnvBase::FireEnvBase(std::shared_ptr<const core::EnvSpec> spec)
     : Env(std::move(spec)),
       n_perception_(spec_->classes[0].count),
       n_action_(spec_->num_classes() > 1 ? spec_->classes[1].count : 0),
@@ -76,7 +76,7 @@ StepResult FireEnvBase::Finish() const {
   return r;
 }
 
-FireCommander::FireCommander(std::shared_ptr<const EnvSpec> spec)
+FireCommander::FireCommander(std::shared_ptr<const core::EnvSpec> spec)
     : FireEnvBase(std::move(spec)),
       spread_rate_(static_cast<size_t>(m_) * m_),
       wind_speed_(m_),
@@ -142,7 +142,7 @@ StepResult FireCommander::Step(const int32_t* actions, float* rewards) {
   return Finish();
 }
 
-SimpleFireCommander::SimpleFireCommander(std::shared_ptr<const EnvSpec> spec)
+SimpleFireCommander::SimpleFireCommander(std::shared_ptr<const core::EnvSpec> spec)
     : FireEnvBase(std::move(spec)) {
   fronts_.reserve(spec_->n_fires);
 }

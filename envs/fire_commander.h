@@ -10,7 +10,7 @@ namespace mixture::envs {
 // Burning cells as a layer of the observation grid plus a count.
 class FireEnvBase : public Env {
  public:
-  explicit FireEnvBase(std::shared_ptr<const EnvSpec> spec);
+  explicit FireEnvBase(std::shared_ptr<const core::EnvSpec> spec);
   int num_burning() const { return num_burning_; }
   bool burning(int x, int y) const { return Layer(kFireChannel, x, y) != 0; }
   // Test hooks.
@@ -41,7 +41,7 @@ class FireCommander : public FireEnvBase {
     double y;
   };
 
-  explicit FireCommander(std::shared_ptr<const EnvSpec> spec);
+  explicit FireCommander(std::shared_ptr<const core::EnvSpec> spec);
   void Reset(uint64_t seed) override;
   StepResult Step(const int32_t* actions, float* rewards) override;
 
@@ -61,7 +61,7 @@ class FireCommander : public FireEnvBase {
 
 class SimpleFireCommander : public FireEnvBase {
  public:
-  explicit SimpleFireCommander(std::shared_ptr<const EnvSpec> spec);
+  explicit SimpleFireCommander(std::shared_ptr<const core::EnvSpec> spec);
   void Reset(uint64_t seed) override;
   StepResult Step(const int32_t* actions, float* rewards) override;
   const std::vector<Cell>& fronts() const { return fronts_; }

@@ -7,7 +7,7 @@ namespace {
 constexpr float kTimeReward = -0.05f;
 }  // namespace
 
-PredatorPrey::PredatorPrey(std::shared_ptr<const EnvSpec> spec)
+PredatorPrey::PredatorPrey(std::shared_ptr<const core::EnvSpec> spec)
     : Env(std::move(spec)), prey_channel_(1), starts_(spec_->num_agents() + 1) {}
 
 void PredatorPrey::SetPrey(Cell prey) {
@@ -47,7 +47,7 @@ StepResult PredatorPrey::Step(const int32_t* actions, float* rewards) {
   return r;
 }
 
-PredatorCapture::PredatorCapture(std::shared_ptr<const EnvSpec> spec)
+PredatorCapture::PredatorCapture(std::shared_ptr<const core::EnvSpec> spec)
     : Env(std::move(spec)),
       n_predators_(spec_->classes[0].count),
       n_capture_(spec_->classes[1].count),

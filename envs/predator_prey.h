@@ -8,7 +8,7 @@ namespace mixture::envs {
 
 class PredatorPrey : public Env {
  public:
-  explicit PredatorPrey(std::shared_ptr<const EnvSpec> spec);
+  explicit PredatorPrey(std::shared_ptr<const core::EnvSpec> spec);
   void Reset(uint64_t seed) override;
   StepResult Step(const int32_t* actions, float* rewards) override;
 
@@ -24,7 +24,7 @@ class PredatorPrey : public Env {
 
 class PredatorCapture : public Env {
  public:
-  explicit PredatorCapture(std::shared_ptr<const EnvSpec> spec);
+  explicit PredatorCapture(std::shared_ptr<const core::EnvSpec> spec);
   void Reset(uint64_t seed) override;
   StepResult Step(const int32_t* actions, float* rewards) override;
 

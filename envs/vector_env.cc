@@ -7,7 +7,7 @@
 
 namespace mixture::envs {
 
-VectorEnv::VectorEnv(std::shared_ptr<const EnvSpec> spec, int num_envs, uint64_t base_seed,
+VectorEnv::VectorEnv(std::shared_ptr<const core::EnvSpec> spec, int num_envs, uint64_t base_seed,
                      int comm_size)
     : spec_(std::move(spec)), base_seed_(base_seed), comm_size_(comm_size) {
   MIXTURE_CHECK(num_envs > 0 && comm_size >= 0);
@@ -19,7 +19,7 @@ VectorEnv::VectorEnv(std::shared_ptr<const EnvSpec> spec, int num_envs, uint64_t
     agent_size_.push_back(spec_->comm_obs_size(i, comm_size_));
     offset += agent_size_.back();
   }
-  slot_senders_ = CommSlotSenders(*spec_);
+  slot_senders_ = core::CommSlotSenders(*spec_);
   for (int e = 0; e < num_envs; ++e) envs_.push_back(MakeEnv(spec_));
   episode_index_.assign(num_envs, 0);
   obs_.assign(static_cast<size_t>(num_envs) * team_obs_size_, 0.0f);

@@ -18,10 +18,10 @@ namespace mixture::envs {
 class VectorEnv {
  public:
   // `comm_size` 0 = no communication wrapper, else K symbols (kCommSize in all experiments).
-  VectorEnv(std::shared_ptr<const EnvSpec> spec, int num_envs, uint64_t base_seed,
+  VectorEnv(std::shared_ptr<const core::EnvSpec> spec, int num_envs, uint64_t base_seed,
             int comm_size = 0);
 
-  const EnvSpec& spec() const { return *spec_; }
+  const core::EnvSpec& spec() const { return *spec_; }
   int num_envs() const { return static_cast<int>(envs_.size()); }
   int num_agents() const { return spec_->num_agents(); }
   int comm_size() const { return comm_size_; }
@@ -57,7 +57,7 @@ class VectorEnv {
   void ResetEnv(int e);
   void WriteObservation(int e);
 
-  std::shared_ptr<const EnvSpec> spec_;
+  std::shared_ptr<const core::EnvSpec> spec_;
   uint64_t base_seed_;
   int comm_size_;
   int team_obs_size_;

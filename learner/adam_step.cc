@@ -12,7 +12,7 @@
 #include <string>
 
 #include "common/logging.h"
-#include "learner/cpu_clones.h"
+#include "kernels/cpu_clones.h"
 
 namespace mixture::learner {
 namespace {

@@ -9,12 +9,12 @@
 #include <vector>
 
 #include "common/logging.h"
-#include "learner/fused_kernels.h"
-#include "learner/critic.h"
-#include "learner/discriminator.h"
+#include "model/fused_layers.h"
+#include "model/critic.h"
+#include "model/discriminator.h"
 
 namespace mixture::learner {
-using namespace fused_kernels;  // NOLINT(build/namespaces)
+using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 namespace {
 constexpr int kMaxThreads = 64;  // the most update_threads allows
 }  // namespace
@@ -23,7 +23,7 @@ namespace {
 // The critic's values of team steps r0 .. r0 + R (R <= the chunk size of the buffers):
 // per class, inputs [o_j, onehot_j of the others in `others` order; o_i], the 3-layer MLP.
 struct CriticChunk {
-  const TeamLayout& layout;
+  const core::TeamLayout& layout;
   const std::vector<std::vector<Dense>>& nets;
   const std::vector<std::vector<int>>& others;
   const float* obs;
@@ -40,7 +40,7 @@ struct CriticChunk {
 
   void ClassValues(int c, int64_t r0, int R, float* values) {
     const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     const std::vector<Dense>& mlp = nets[c];
     const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in, H = mlp[0].out;
     in.resize(static_cast<size_t>(n_rows) * in_c);
@@ -66,15 +66,15 @@ struct CriticChunk {
 };
 }  // namespace
 
-void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
+void FusedCriticValues(model::Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
                        const int64_t* messages, float* values, const RunOnThreadsFn* threads) {
   torch::NoGradGuard no_grad;
-  const TeamLayout& layout = critic.layout();
+  const core::TeamLayout& layout = critic.layout();
   // One permutation per target agent for the whole call, as Critic::Forward draws them.
   std::vector<std::vector<int>> others(layout.num_agents());
   std::vector<std::vector<Dense>> nets;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     for (int i = cl.first_agent; i < cl.first_agent + cl.count; ++i) others[i] = critic.permuter().DrawOthers(i);
     nets.push_back(DenseLayers(critic.mlp(c)));
     MIXTURE_CHECK(nets.back().size() == 3 && nets.back().back().out == 1);
@@ -95,8 +95,8 @@ void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int
 }
 
 struct FusedDiscriminator::State {
-  Discriminator& d;
-  const TeamLayout& layout;
+  model::Discriminator& d;
+  const core::TeamLayout& layout;
   bool mixed = false;
   std::vector<std::vector<Dense>> nets;  // per class, 3 layers
   std::vector<Param> params;
@@ -112,7 +112,7 @@ struct FusedDiscriminator::State {
   Pass policy_pass, expert_pass;
   std::vector<Pass> reward_passes;  // one per thread of a split Rewards
 
-  explicit State(Discriminator& disc) : d(disc), layout(disc.layout()) {}
+  explicit State(model::Discriminator& disc) : d(disc), layout(disc.layout()) {}
 
   // Logits [count, N] of `steps` into pass.logits, activations kept in `pass`.
   // `order`: the mixed discriminator's permutation of the agents (empty for local ones).
@@ -129,10 +129,10 @@ struct FusedDiscriminator::State {
   void LossGrad(const Pass& pass, bool expert, std::vector<float>* d, Stats* st) const;
 };
 
-FusedDiscriminator::FusedDiscriminator(Discriminator& discriminator)
+FusedDiscriminator::FusedDiscriminator(model::Discriminator& discriminator)
     : s_(std::make_unique<State>(discriminator)) {
   State& s = *s_;
-  s.mixed = discriminator.kind() == DiscriminatorKind::kMixed;
+  s.mixed = discriminator.kind() == core::DiscriminatorKind::kMixed;
   int64_t covered = 0;
   for (int c = 0; c < s.layout.num_classes(); ++c) {
     std::vector<Dense> layers;
@@ -181,7 +181,7 @@ void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>&
 
 void FusedDiscriminator::State::ClassLogits(int c, const Steps& st, const std::vector<int>& order, Pass& pass) {
   const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   const std::vector<Dense>& mlp = nets[c];
   const int nc = cl.count, in_c = mlp[0].in, W = mlp[0].out;
   const int64_t count = st.count, rows = count * nc;
@@ -226,7 +226,7 @@ void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::v
   pass.d2.resize(C);
   pass.d1.resize(C);
   for (int c = 0; c < C; ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     const std::vector<Dense>& mlp = layers[c];
     const int nc = cl.count, W = mlp[0].out;
     const int rows = static_cast<int>(count * nc);

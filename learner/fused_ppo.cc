@@ -10,16 +10,16 @@
 #include <vector>
 
 #include "common/logging.h"
-#include "learner/fused_kernels.h"
+#include "model/fused_layers.h"
 #include "learner/fused_ppo_state.h"
-#include "learner/gru_gates.h"
-#include "learner/critic.h"
-#include "learner/reverse_models.h"
-#include "learner/team_policy.h"
-#include "learner/trainer_config.h"
+#include "kernels/gru_gates.h"
+#include "model/critic.h"
+#include "model/reverse_models.h"
+#include "model/team_policy.h"
+#include "core/trainer_config.h"
 
 namespace mixture::learner {
-using namespace fused_kernels;  // NOLINT(build/namespaces)
+using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 using fused_ppo_detail::ClassBuffers;
 
 FusedLosses FusedPpo::State::Run(const FusedBatch& b) {
@@ -113,20 +113,20 @@ void FusedPpo::State::Draw(Shared* sh) {
   sh->mim.assign(C, {});
   sh->critic.assign(C, {});
   for (int c = 0; c < C; ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     sh->head[c].assign(cl.count, {});
     if (!fully_connected) continue;
     for (int a = 0; a < cl.count; ++a) sh->head[c][a] = policy.head_permuter().DrawOthers(cl.first_agent + a);
   }
   if (bc_mode) return;
   for (int c = 0; c < C && mim; ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     for (int a = 0; a < cl.count; ++a) {
       sh->mim[c].push_back(policy.mlp_reverse_model()->permuter().DrawOthers(cl.first_agent + a));
     }
   }
   for (int c = 0; c < C; ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     for (int a = 0; a < cl.count; ++a) sh->critic[c].push_back(critic.permuter().DrawOthers(cl.first_agent + a));
   }
 }
@@ -173,7 +173,7 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
   z.assign(static_cast<size_t>(V) * N * H, 0.0f);
   // Encoder + GRU per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     const ClassNets& net = nets[c];
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, O = cl.obs_size, rows = V * nc;
@@ -197,7 +197,7 @@ void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
 
 void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
   const int L = static_cast<int>(b.L), N = n, H = h;
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   const ClassNets& net = nets[c];
   ClassBuffers& cb = buf[c];
   const int nc = cl.count;
@@ -210,7 +210,7 @@ void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
   cb.y.resize(cb.hprev.size());
   // The recurrent weight transposed once: every step's product then reads it in place.
   cb.w_hh_t.resize(static_cast<size_t>(3) * H * H);
-  Transpose(3 * H, H, net.w_hh.w(), H, cb.w_hh_t.data(), 3 * H);
+  kernels::Transpose(3 * H, H, net.w_hh.w(), H, cb.w_hh_t.data(), 3 * H);
   for (int t = 0; t < L && nt[t] > 0; ++t) {
     const int q0 = off[t] * nc, cnt = nt[t] * nc;
     float* hp = &cb.hprev[static_cast<size_t>(q0) * H];
@@ -232,7 +232,7 @@ void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
 void FusedPpo::State::GruGatesForward(ClassBuffers& cb, const ClassNets& net, int q0, int cnt) {
   const int H = h;
   const size_t e0 = static_cast<size_t>(q0) * H, g0 = e0 * 3;
-  learner::GruGatesForward(cnt, H, &cb.gi[g0], &cb.gh[g0], net.b_ih.w(), net.b_hh.w(), &cb.hprev[e0], &cb.r[e0],
+  kernels::GruGatesForward(cnt, H, &cb.gi[g0], &cb.gh[g0], net.b_ih.w(), net.b_hh.w(), &cb.hprev[e0], &cb.r[e0],
                            &cb.z[e0], &cb.n[e0], &cb.y[e0]);
 }
 
@@ -243,7 +243,7 @@ void FusedPpo::State::HeadsForward(int V, const Shared& sh) {
   // attention output y_i.
   const std::vector<float>& head_src = attention_comm ? comm.y : z;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, A = cl.num_logits, rows = V * nc;
     const int hin = nets[c].head.in;
@@ -322,7 +322,7 @@ void FusedPpo::State::LogProbs(const FusedBatch& b, int V) {
   for (int v = 0; v < V; ++v) {
     const int64_t row = src[v];
     for (int i = 0; i < N; ++i) {
-      const ClassLayout& cl = layout.cls(layout.agent_class(i));
+      const core::ClassLayout& cl = layout.cls(layout.agent_class(i));
       const int o = layout.logit_offset(i);
       const float* l = &lg[static_cast<size_t>(v) * TL + o];
       float* p = &prob[static_cast<size_t>(v) * TL + o];
@@ -339,7 +339,7 @@ void FusedPpo::State::MlpMimForward(int V, const Shared& sh, double inv_v, Fused
   const int in_m = TL + (N - 1) * H;
   const float g_scale = static_cast<float>(lambda_mim * 2.0 * inv_v / H);
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].mim;
     const int nc = cl.count, rows = V * nc;
@@ -380,7 +380,7 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
   for (int v = 0; v < V; ++v) OneHotRow(layout, b.actions, b.messages, src[v], &onehot[static_cast<size_t>(v) * TL]);
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].critic;
     const int nc = cl.count, rows = V * nc;
@@ -408,7 +408,7 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
 
 void FusedPpo::State::CriticInputs(const FusedBatch& b, int V, const Shared& sh, int c) {
   const int F = f, TL = team_logits;
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const int nc = cl.count, in_c = nets[c].critic[0].in;
   cb.ci.resize(static_cast<size_t>(V) * nc * in_c);
@@ -437,7 +437,7 @@ void FusedPpo::State::LogProbGrad(const FusedBatch& b, int v, int i, int64_t row
 }
 
 double FusedPpo::State::MimError(int c, int V, float g_scale) {
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const int N = n, H = h, nc = cl.count;
   cb.dzh.resize(cb.zh.size());

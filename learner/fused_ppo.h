@@ -5,7 +5,6 @@
 //                       TeamPolicy::MimLoss, for every model (comm none / fully connected /
 //                       attention with LayerNorm; MIM none / MLP / attention), plus the
 //                       combined trainer's BC term (RunBc);
-//   FusedSampler        TeamPolicy::Sample (rollouts, evaluation);
 //   FusedDiscriminator  GAIL rewards and the discriminator's minibatch gradients;
 //   FusedCriticValues   the critic values GAE needs.
 // Each computes what the LibTorch path computes, with the same permutation draws from the same
@@ -26,13 +25,16 @@
 #include <functional>
 #include <memory>
 
-namespace mixture::learner {
-
+namespace mixture::model {
 class TeamPolicy;
 class Critic;
 class Discriminator;
+}  // namespace mixture::model
+namespace mixture::core {
 struct TrainerConfig;
-struct ModelConfig;
+}  // namespace mixture::core
+
+namespace mixture::learner {
 
 // One minibatch, time-major [L, B, ...] row-major buffers as PpoUpdate gathers them. The mask
 // must be a prefix per segment (1 for its first steps, then 0).
@@ -68,11 +70,11 @@ class FusedPpo {
  public:
   // Whether `config` uses the fused pass: config.fused_update set, not BC+DC (no PPO), and not
   // quirk Q3 with BC in the step (it needs the PPO forward's final hidden state).
-  static bool Supports(const TrainerConfig& config);
+  static bool Supports(const core::TrainerConfig& config);
 
   // With config.update_threads > 1, each minibatch's segments are split over that many threads
   // (the caller and helpers owned by this object) and their gradients summed.
-  FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config);
+  FusedPpo(model::TeamPolicy& policy, model::Critic& critic, const core::TrainerConfig& config);
   ~FusedPpo();
   FusedPpo(const FusedPpo&) = delete;
   FusedPpo& operator=(const FusedPpo&) = delete;
@@ -122,7 +124,7 @@ class FusedPpo {
 // batch, then expert batch). Works for both kinds (mixed, local).
 class FusedDiscriminator {
  public:
-  explicit FusedDiscriminator(Discriminator& discriminator);
+  explicit FusedDiscriminator(model::Discriminator& discriminator);
   ~FusedDiscriminator();
   FusedDiscriminator(const FusedDiscriminator&) = delete;
   FusedDiscriminator& operator=(const FusedDiscriminator&) = delete;
@@ -153,36 +155,11 @@ class FusedDiscriminator {
   std::unique_ptr<State> s_;
 };
 
-// TeamPolicy::Sample without LibTorch operators: one step of encoder, GRU, communication
-// (fully connected or attention) and heads for B team observations, then one categorical draw
-// per agent (and per message) by inverse CDF from 64-bit draws of the policy's generator. Head
-// permutations are drawn from the policy's permuter exactly as its Forward does. Used by
-// TeamPolicy::Sample when ModelConfig::fused_sampling is set.
-class FusedSampler {
- public:
-  static bool Supports(const ModelConfig& model);
-  explicit FusedSampler(TeamPolicy& policy);
-  ~FusedSampler();
-  FusedSampler(const FusedSampler&) = delete;
-  FusedSampler& operator=(const FusedSampler&) = delete;
-
-  // obs [B, F], hidden [B, N, H] -> actions / messages [B, N] int64 (messages only with
-  // comm, else not written), log_probs [B, N] (message + action), next hidden [B, N, H], all
-  // buffers owned by the caller. `draw(draw_state)` returns 64 random bits.
-  void Sample(int64_t batch, const float* obs, const float* hidden, uint64_t (*draw)(void*),
-              void* draw_state, int64_t* actions, int64_t* messages, float* log_probs,
-              float* next_hidden);
-
- private:
-  struct State;
-  std::unique_ptr<State> s_;
-};
-
 // Critic::Forward without gradient over `rows` team steps, for any critic (every model's critic
 // is an MLP): obs [rows, F], actions / messages [rows, N] (messages nullptr without comm) ->
 // values [rows, N]. Draws the same permutations as Critic::Forward. With `threads`, blocks of
 // rows are spread over them (the same values: every row is computed alone).
-void FusedCriticValues(Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
+void FusedCriticValues(model::Critic& critic, int64_t rows, const float* obs, const int64_t* actions,
                        const int64_t* messages, float* values, const RunOnThreadsFn* threads = nullptr);
 
 }  // namespace mixture::learner

@@ -9,12 +9,12 @@
 #include <vector>
 
 #include "common/logging.h"
-#include "learner/fused_kernels.h"
+#include "model/fused_layers.h"
 #include "learner/fused_ppo_state.h"
-#include "learner/vector_ops.h"
+#include "kernels/vector_ops.h"
 
 namespace mixture::learner {
-using namespace fused_kernels;  // NOLINT(build/namespaces)
+using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 using fused_ppo_detail::ClassBuffers;
 
 void FusedPpo::State::CommForward(int V) {
@@ -81,7 +81,7 @@ void FusedPpo::State::CommAttentionBackward(int V) {
         for (int j = 0; j < N; ++j) {
           const float* vv = base + j * 3 * H + 2 * H + hd * d;
           float* dvv = dbase + j * 3 * H + 2 * H + hd * d;
-          const float dot = DotAxpy(d, dm, vv, row[j], dvv);
+          const float dot = kernels::DotAxpy(d, dm, vv, row[j], dvv);
           da[j] = dot;
           weighted += row[j] * dot;
         }
@@ -91,7 +91,7 @@ void FusedPpo::State::CommAttentionBackward(int V) {
           const float ds = row[j] * (da[j] - weighted) * scale;
           const float* kk = base + j * 3 * H + H + hd * d;
           float* dk = dbase + j * 3 * H + H + hd * d;
-          Axpy2(d, ds, kk, q, dq, dk);
+          kernels::Axpy2(d, ds, kk, q, dq, dk);
         }
       }
     }
@@ -123,7 +123,7 @@ void FusedPpo::State::MimTokensForward(int V) {
   const int N = n, H = h, TL = team_logits;
   tokens.resize(static_cast<size_t>(V) * N * H);
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, A = cl.num_logits, rows = V * nc;
     cb.tin.resize(static_cast<size_t>(rows) * (A + H));
@@ -171,7 +171,7 @@ void FusedPpo::State::MimProjectionsForward(int c, int V) {
 void FusedPpo::State::MimAttendForward(int c, int V) {
   const int N = n, H = h, heads = 2, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const int nc = cl.count, rows = V * nc;
   cb.w.resize(static_cast<size_t>(rows) * heads * (N + 1));
@@ -190,7 +190,7 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
             continue;
           }
           const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-          wts[j] = Dot(d, qv, kk) * scale;
+          wts[j] = kernels::Dot(d, qv, kk) * scale;
           mx = std::max(mx, wts[j]);
         }
         float sum = 0.0f;
@@ -199,7 +199,7 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
         for (int j = 0; j <= N; ++j) {
           wts[j] /= sum;
           const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-          Axpy(d, wts[j], vv, out);
+          kernels::Axpy(d, wts[j], vv, out);
         }
       }
     }
@@ -242,7 +242,7 @@ void FusedPpo::State::MimAttendBackward(int c, int V) {
         for (int j = 0; j <= N; ++j) {
           const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
           float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
-          const float dot = DotAxpy(d, dm, vv, wts[j], dvv);
+          const float dot = kernels::DotAxpy(d, dm, vv, wts[j], dvv);
           dw[j] = dot;
           weighted += wts[j] * dot;
         }
@@ -253,7 +253,7 @@ void FusedPpo::State::MimAttendBackward(int c, int V) {
           const float ds = wts[j] * (dw[j] - weighted) * scale;
           const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
           float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
-          Axpy2(d, ds, kk, qv, dqv, dk);
+          kernels::Axpy2(d, ds, kk, qv, dqv, dk);
         }
       }
     }
@@ -262,7 +262,7 @@ void FusedPpo::State::MimAttendBackward(int c, int V) {
 
 void FusedPpo::State::MimProjectionsBackward(int c, int V) {
   const int N = n, H = h, TL = team_logits;
-  const ClassLayout& cl = layout.cls(c);
+  const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const ClassNets& net = nets[c];
   const int nc = cl.count, rows = V * nc, A = cl.num_logits;
@@ -293,7 +293,7 @@ void FusedPpo::State::MimProjectionsBackward(int c, int V) {
 void FusedPpo::State::MimTokensBackward(int V) {
   const int N = n, H = h, TL = team_logits;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, rows = V * nc, A = cl.num_logits;
     cb.dtok.resize(static_cast<size_t>(rows) * H);

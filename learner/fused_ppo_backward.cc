@@ -8,12 +8,12 @@
 #include <vector>
 
 #include "common/logging.h"
-#include "learner/fused_kernels.h"
+#include "model/fused_layers.h"
 #include "learner/fused_ppo_state.h"
-#include "learner/gru_gates.h"
+#include "kernels/gru_gates.h"
 
 namespace mixture::learner {
-using namespace fused_kernels;  // NOLINT(build/namespaces)
+using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 using fused_ppo_detail::ClassBuffers;
 
 void FusedPpo::State::Backward(int V) {
@@ -49,7 +49,7 @@ void FusedPpo::State::MlpMimBackward(int V) {
   // MIM reverse model -> logits and embeddings.
   const int in_m = TL + (N - 1) * H;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const std::vector<Dense>& mlp = nets[c].mim;
     const int nc = cl.count, rows = V * nc;
@@ -86,7 +86,7 @@ void FusedPpo::State::HeadsBackward(int V) {
   if (attention_comm) dyc.assign(static_cast<size_t>(V) * N * H, 0.0f);
   std::vector<float>& head_grad = attention_comm ? dyc : dz;
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, A = cl.num_logits, rows = V * nc, hin = nets[c].head.in;
     cb.dlg.resize(static_cast<size_t>(rows) * A);
@@ -115,7 +115,7 @@ void FusedPpo::State::EncoderGruBackward(int V) {
   const int L = static_cast<int>(nt.size());
   // GRU (back through time over the running segments) and encoder, per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
-    const ClassLayout& cl = layout.cls(c);
+    const core::ClassLayout& cl = layout.cls(c);
     const ClassNets& net = nets[c];
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, rows = V * nc;
@@ -164,7 +164,7 @@ void FusedPpo::State::GruGatesBackward(ClassBuffers& cb, int q0, int cnt, int ca
   dh = Eigen::Map<const RowArray>(&cb.dy[e0], cnt, H);
   if (carried > 0) dh.topRows(carried) += Eigen::Map<const RowArray>(cb.carry.data(), carried, H);
   const size_t g0 = e0 * 3;
-  learner::GruGatesBackward(cnt, H, cb.dh.data(), &cb.r[e0], &cb.z[e0], &cb.n[e0], &cb.hprev[e0], &cb.gh[g0],
+  kernels::GruGatesBackward(cnt, H, cb.dh.data(), &cb.r[e0], &cb.z[e0], &cb.n[e0], &cb.hprev[e0], &cb.gh[g0],
                             &cb.dgi[g0], &cb.dgh[g0], cb.next.data());
 }
 

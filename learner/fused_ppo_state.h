@@ -7,11 +7,11 @@
 #include <cstdint>
 #include <vector>
 
-#include "learner/critic.h"
-#include "learner/fused_kernels.h"
+#include "model/critic.h"
+#include "model/fused_layers.h"
 #include "learner/fused_ppo.h"
-#include "learner/layers.h"
-#include "learner/team_policy.h"
+#include "model/layers.h"
+#include "model/team_policy.h"
 
 namespace mixture::learner {
 
@@ -34,9 +34,9 @@ struct ClassBuffers {
 }  // namespace fused_ppo_detail
 
 struct FusedPpo::State {
-  TeamPolicy& policy;
-  Critic& critic;
-  const TeamLayout& layout;
+  model::TeamPolicy& policy;
+  model::Critic& critic;
+  const core::TeamLayout& layout;
   bool fully_connected = false;
   bool attention_comm = false;
   bool mim = false;            // MLP reverse model
@@ -47,22 +47,22 @@ struct FusedPpo::State {
   int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
 
   struct ClassNets {
-    fused_kernels::Dense encoder, head;
-    fused_kernels::Param w_ih, w_hh, b_ih, b_hh;
-    std::vector<fused_kernels::Dense> critic, mim;
-    fused_kernels::Dense embed, decode;     // attention reverse model: E_c, D_c
-    fused_kernels::Param ra_in_w, ra_in_b;  // RA_c in_proj [3H, H], [3H]
-    fused_kernels::Dense ra_out;            // RA_c out_proj
+    model::fused_kernels::Dense encoder, head;
+    model::fused_kernels::Param w_ih, w_hh, b_ih, b_hh;
+    std::vector<model::fused_kernels::Dense> critic, mim;
+    model::fused_kernels::Dense embed, decode;     // attention reverse model: E_c, D_c
+    model::fused_kernels::Param ra_in_w, ra_in_b;  // RA_c in_proj [3H, H], [3H]
+    model::fused_kernels::Dense ra_out;            // RA_c out_proj
   };
   // Attention communication (§5.5): MHA in_proj / out_proj, LayerNorm.
-  fused_kernels::Param comm_in_w, comm_in_b, ln_w, ln_b;
-  fused_kernels::Dense comm_out, projection;  // projection: the reverse model's shared P
+  model::fused_kernels::Param comm_in_w, comm_in_b, ln_w, ln_b;
+  model::fused_kernels::Dense comm_out, projection;  // projection: the reverse model's shared P
   double ln_eps = 1e-5;
-  fused_kernels::CommBuffers comm;  // forward of the attention comm
+  model::fused_kernels::CommBuffers comm;  // forward of the attention comm
   std::vector<float> dyc, dxr, dco, dmix, dqkv;  // and its backward
   std::vector<float> tokens, dtokens;  // attention reverse model: all tokens [V, N, H]
   std::vector<ClassNets> nets;
-  std::vector<fused_kernels::Param> params;
+  std::vector<model::fused_kernels::Param> params;
   std::vector<fused_ppo_detail::ClassBuffers> buf;
 
   // Minibatch-wide buffers: segment order, rows, team-wide embeddings / logits.
@@ -70,24 +70,24 @@ struct FusedPpo::State {
   std::vector<int64_t> src;  // row in the batch arrays of each computed step
   std::vector<float> z, dz, lg, dlg, lp, onehot;
 
-  State(TeamPolicy& p, Critic& c) : policy(p), critic(c), layout(p.layout()) {}
+  State(model::TeamPolicy& p, model::Critic& c) : policy(p), critic(c), layout(p.layout()) {}
 
-  fused_kernels::Param Track(const torch::Tensor& t) {
+  model::fused_kernels::Param Track(const torch::Tensor& t) {
     MIXTURE_CHECK(t.scalar_type() == torch::kFloat && t.is_contiguous() && t.device().is_cpu());
-    fused_kernels::Param p{t, torch::zeros_like(t)};
+    model::fused_kernels::Param p{t, torch::zeros_like(t)};
     params.push_back(p);
     return p;
   }
-  fused_kernels::Dense TrackLinear(torch::nn::Linear& l) {
-    fused_kernels::Dense d;
+  model::fused_kernels::Dense TrackLinear(torch::nn::Linear& l) {
+    model::fused_kernels::Dense d;
     d.weight = Track(l->weight);
     d.bias = Track(l->bias);
     d.out = static_cast<int>(l->weight.size(0));
     d.in = static_cast<int>(l->weight.size(1));
     return d;
   }
-  std::vector<fused_kernels::Dense> TrackMlp(Mlp& mlp) {
-    std::vector<fused_kernels::Dense> out;
+  std::vector<model::fused_kernels::Dense> TrackMlp(model::Mlp& mlp) {
+    std::vector<model::fused_kernels::Dense> out;
     for (torch::nn::Linear l : mlp->layers()) out.push_back(TrackLinear(l));
     return out;
   }

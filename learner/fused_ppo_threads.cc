@@ -10,22 +10,22 @@
 
 #include "common/logging.h"
 #include "learner/adam_step.h"
-#include "learner/critic.h"
+#include "model/critic.h"
 #include "learner/fused_ppo_state.h"
-#include "learner/helper_thread.h"
-#include "learner/reverse_models.h"
-#include "learner/team_policy.h"
-#include "learner/trainer_config.h"
+#include "kernels/helper_thread.h"
+#include "model/reverse_models.h"
+#include "model/team_policy.h"
+#include "core/trainer_config.h"
 
 namespace mixture::learner {
-using fused_kernels::Dense;
-using fused_kernels::Param;
+using model::fused_kernels::Dense;
+using model::fused_kernels::Param;
 
-bool FusedPpo::Supports(const TrainerConfig& config) {
+bool FusedPpo::Supports(const core::TrainerConfig& config) {
   // Every model and the combined trainer's BC term (RunBc); left out are BC+DC (no PPO) and
   // quirk Q3 (its BC segments start from the PPO forward's final hidden state).
   const bool bc_in_step = config.combined && config.bc_weight > 0;
-  return config.fused_update && config.method != Method::kBcDc &&
+  return config.fused_update && config.method != core::Method::kBcDc &&
          !(bc_in_step && config.q3_bc_hidden_from_ppo);
 }
 
@@ -33,7 +33,7 @@ namespace {
 // Class c's modules: encoder, GRU, head, critic MLP and the reverse model's per-class parts.
 FusedPpo::State::ClassNets TrackClass(FusedPpo::State& s, int c) {
   FusedPpo::State::ClassNets net;
-  TeamPolicy& policy = s.policy;
+  model::TeamPolicy& policy = s.policy;
   net.encoder = s.TrackLinear(policy.encoder(c));
   auto gru = policy.gru(c)->named_parameters();
   net.w_ih = s.Track(gru["weight_ih_l0"]);
@@ -48,7 +48,7 @@ FusedPpo::State::ClassNets TrackClass(FusedPpo::State& s, int c) {
     MIXTURE_CHECK(net.mim.size() == 3 && net.mim.back().out == s.h);
   }
   if (s.attention_mim) {
-    AttentionReverseModel& rm = *policy.attention_reverse_model();
+    model::AttentionReverseModel& rm = *policy.attention_reverse_model();
     net.embed = s.TrackLinear(rm.embed(c));
     net.decode = s.TrackLinear(rm.decode(c));
     net.ra_in_w = s.Track(rm.attention(c)->in_proj_weight);
@@ -59,13 +59,13 @@ FusedPpo::State::ClassNets TrackClass(FusedPpo::State& s, int c) {
 }
 
 // Tracks every parameter of the policy and the critic in `s` (with its own gradient buffers).
-void InitState(FusedPpo::State& s, const TrainerConfig& config) {
-  TeamPolicy& policy = s.policy;
-  const TeamLayout& layout = s.layout;
-  s.fully_connected = config.model.comm == CommKind::kFullyConnected;
-  s.attention_comm = config.model.comm == CommKind::kAttention;
-  s.mim = config.model.mim == MimKind::kMlp;
-  s.attention_mim = config.model.mim == MimKind::kAttention;
+void InitState(FusedPpo::State& s, const core::TrainerConfig& config) {
+  model::TeamPolicy& policy = s.policy;
+  const core::TeamLayout& layout = s.layout;
+  s.fully_connected = config.model.comm == core::CommKind::kFullyConnected;
+  s.attention_comm = config.model.comm == core::CommKind::kAttention;
+  s.mim = config.model.mim == core::MimKind::kMlp;
+  s.attention_mim = config.model.mim == core::MimKind::kAttention;
   s.include_self = config.model.mim_include_self;
   s.detach_target = config.model.mim_detach_target;
   s.lambda_mim = config.model.lambda_mim;
@@ -79,7 +79,7 @@ void InitState(FusedPpo::State& s, const TrainerConfig& config) {
   MIXTURE_CHECK(!s.mim || policy.mlp_reverse_model() != nullptr);
   MIXTURE_CHECK(!s.attention_mim || policy.attention_reverse_model() != nullptr);
   if (s.attention_comm) {
-    MultiHeadAttention& mha = policy.comm_attention();
+    model::MultiHeadAttention& mha = policy.comm_attention();
     s.comm_in_w = s.Track(mha->in_proj_weight);
     s.comm_in_b = s.Track(mha->in_proj_bias);
     s.comm_out = s.TrackLinear(mha->out_proj);
@@ -105,7 +105,7 @@ void InitState(FusedPpo::State& s, const TrainerConfig& config) {
 struct FusedPpo::Workers {
   std::vector<State*> states;               // [0] = FusedPpo::s_
   std::vector<std::unique_ptr<State>> owned;  // the others
-  std::vector<std::unique_ptr<HelperThread>> helpers;
+  std::vector<std::unique_ptr<kernels::HelperThread>> helpers;
   struct Part {
     std::vector<int> segments;  // of the whole minibatch, longest first
     std::vector<int64_t> rows, lengths, h0_rows;
@@ -124,7 +124,7 @@ struct FusedPpo::Workers {
   void Split(const FusedBatch& b, bool bc);
 };
 
-FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& config)
+FusedPpo::FusedPpo(model::TeamPolicy& policy, model::Critic& critic, const core::TrainerConfig& config)
     : s_(std::make_unique<State>(policy, critic)) {
   MIXTURE_CHECK(Supports(config));
   InitState(*s_, config);
@@ -135,7 +135,7 @@ FusedPpo::FusedPpo(TeamPolicy& policy, Critic& critic, const TrainerConfig& conf
       w_->owned.push_back(std::make_unique<State>(policy, critic));
       InitState(*w_->owned.back(), config);
       w_->states.push_back(w_->owned.back().get());
-      w_->helpers.push_back(std::make_unique<HelperThread>());
+      w_->helpers.push_back(std::make_unique<kernels::HelperThread>());
     }
     w_->parts.resize(config.update_threads);
   }

@@ -13,11 +13,11 @@
 #include <vector>
 
 #include "common/status.h"
-#include "envs/demo_io.h"
-#include "envs/env_spec.h"
-#include "learner/flat_weights.h"
-#include "learner/trainer_config.h"
-#include "learner/trajectory.h"
+#include "envs/demos/demo_io.h"
+#include "core/env_spec.h"
+#include "core/flat_weights.h"
+#include "core/trainer_config.h"
+#include "core/trajectory.h"
 
 namespace mixture::learner {
 
@@ -42,13 +42,13 @@ class Learner {
  public:
   // `demos` must match the spec (checked by the caller with ReadDemoFile(..., spec)); it may be
   // null only for methods that use no demonstrations (MARL at easy).
-  static StatusOr<std::unique_ptr<Learner>> Create(const TrainerConfig& config,
-                                                   std::shared_ptr<const envs::EnvSpec> spec,
+  static StatusOr<std::unique_ptr<Learner>> Create(const core::TrainerConfig& config,
+                                                   std::shared_ptr<const core::EnvSpec> spec,
                                                    const envs::Demonstrations* demos);
   ~Learner();
 
   // One online iteration on `chunks` (whole episodes, any policy versions).
-  IterationMetrics RunIteration(const std::vector<TrajectoryChunk>& chunks);
+  IterationMetrics RunIteration(const std::vector<core::TrajectoryChunk>& chunks);
   // One offline BC epoch (BC+DC).
   IterationMetrics RunBcEpoch();
 
@@ -62,7 +62,7 @@ class Learner {
   int64_t demo_episodes() const;
   int64_t demo_steps() const;
 
-  FlatWeights PolicyWeights() const;
+  core::FlatWeights PolicyWeights() const;
   // Every trainable tensor's current values, flattened, named "policy.<name>", "critic.<name>"
   // and "discriminator.<name>" (LibTorch parameter names, registration order). For tests and
   // diagnostics (which modules an update moved).

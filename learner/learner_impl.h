@@ -1,4 +1,5 @@
-// Private to learner.cc and learner_state.cc: the Learner's state. Includes torch.
+// Private to the learner's .cc files: the training state behind Learner, the packed rollout,
+// and the minibatch rows both update backends read. Includes torch.
 #pragma once
 
 #include <memory>
@@ -8,12 +9,12 @@
 
 #include "common/rng.h"
 #include "learner/bc_sampler.h"
-#include "learner/critic.h"
-#include "learner/discriminator.h"
-#include "learner/fused_ppo.h"
 #include "learner/learner.h"
 #include "learner/returns.h"
-#include "learner/team_policy.h"
+#include "learner/update_backend.h"
+#include "model/critic.h"
+#include "model/discriminator.h"
+#include "model/team_policy.h"
 
 namespace mixture::learner {
 
@@ -26,6 +27,9 @@ struct DemoTensors {
   int64_t steps() const { return obs.defined() ? obs.size(0) : 0; }
 };
 
+DemoTensors MakeDemoTensors(const core::EnvSpec& spec, const std::vector<proto::DemoEpisode>& episodes,
+                            int comm_size);
+
 // A rollout packed time-major: [T, E, ...], T = the longest chunk; steps past a chunk's end
 // are invalid (mask 0, terminal 1).
 struct PackedRollout {
@@ -35,25 +39,31 @@ struct PackedRollout {
   std::vector<int64_t> seg_env, seg_start, seg_length;
 };
 
-// A minibatch of segments: rows into the flattened [T * E] rollout, time-major [L, B].
-struct SegmentBatch {
+// A minibatch of B sequences read in place through rows, time-major [L, B]: step (t, b) is
+// rows[t * B + b]; a sequence shorter than L repeats its last row (lengths[b] real steps).
+struct SegmentRows {
   int64_t L = 0, B = 0;
-  torch::Tensor rows;      // [L * B] int64
-  torch::Tensor mask;      // [L, B], 1 = real step
-  torch::Tensor segments;  // [B] int64 segment ids (for the stored hidden states)
+  std::vector<int64_t> rows, lengths;
+  const int64_t* segments = nullptr;  // PPO: the segment ids (their stored hidden states)
 };
 
-SegmentBatch GatherSegments(const PackedRollout& r, const int64_t* segments, int64_t batch);
+// PPO minibatch `segments` [batch] of the rollout (rows of its flattened [T * E] steps).
+void BuildSegmentRows(const PackedRollout& r, const int64_t* segments, int64_t batch, SegmentRows* out);
+// BC segments (rows of the demonstrations).
+void BuildBcRows(const std::vector<BcSegment>& segs, SegmentRows* out);
 
-struct Learner::Impl {
-  Impl(const TrainerConfig& config, std::shared_ptr<const envs::EnvSpec> spec);
+torch::Tensor LongTensor(const std::vector<int64_t>& v);
 
-  TrainerConfig config;
-  std::shared_ptr<const envs::EnvSpec> spec;
+// Everything a Learner trains and the backends update.
+struct TrainingState {
+  TrainingState(const core::TrainerConfig& config, std::shared_ptr<const core::EnvSpec> spec);
+
+  core::TrainerConfig config;
+  std::shared_ptr<const core::EnvSpec> spec;
   int n = 0, f = 0, h = 0, k = 0;  // agents, team obs floats, hidden, comm size
-  TeamPolicy policy;
-  Critic critic;
-  std::shared_ptr<Discriminator> discriminator;
+  model::TeamPolicy policy;
+  model::Critic critic;
+  std::shared_ptr<model::Discriminator> discriminator;
   std::unique_ptr<torch::optim::Adam> policy_opt;  // PPO/BC trainer: policy; combined: everything
   std::unique_ptr<torch::optim::Adam> critic_opt;  // PPO trainer only
   std::unique_ptr<torch::optim::Adam> discriminator_opt;
@@ -61,11 +71,7 @@ struct Learner::Impl {
   // Whether every optimiser has the state of each parameter it steps (AdamEnsureState ran
   // after the first gradients; cleared when a checkpoint replaces the states).
   bool adam_states_ready = false;
-  std::unique_ptr<FusedPpo> fused;                 // set when FusedPpo::Supports(config)
-  std::vector<int64_t> fused_rows, fused_lengths;  // FusedUpdate's minibatch, reused
-  std::vector<int64_t> fused_bc_rows, fused_bc_lengths;  // and its BC batch
-  std::vector<float> fused_bc_h0, fused_bc_final;
-  std::unique_ptr<FusedDiscriminator> fused_discriminator;  // discriminator && fused_update
+  std::unique_ptr<UpdateBackend> backend;          // fused or autograd, chosen at creation
   RewardNormalizer normalizer;
   DemoTensors demos;
   std::vector<int64_t> demo_order;  // discriminator's expert sampling order
@@ -75,27 +81,25 @@ struct Learner::Impl {
   int64_t iteration = 0;
   int64_t version = 0;
 
+  bool bc_in_ppo() const { return config.combined && config.bc_weight > 0 && bc != nullptr; }
   void ReseedForIteration();
   // After `demos` grew from `old_steps` steps (and trajectories appended to its lengths): the
   // new steps join demo_order's unconsumed part, and BC gets a sampler over every trajectory
   // that continues `old_bc` (the state of the sampler over the old trajectories).
   Status GrowDemoSamplers(int64_t old_steps, const BcSampler::State* old_bc);
-  PackedRollout Pack(const std::vector<TrajectoryChunk>& chunks) const;
+  PackedRollout Pack(const std::vector<core::TrajectoryChunk>& chunks) const;
   torch::Tensor TrainingRewards(const PackedRollout& r);
   void UpdateDiscriminator(const PackedRollout& r, IterationMetrics* m);
   void PpoEpochs(const PackedRollout& r, const torch::Tensor& rewards, IterationMetrics* m);
-  void PpoUpdate(const PackedRollout& r, const SegmentBatch& mb, const torch::Tensor& advantages,
-                 const torch::Tensor& targets, IterationMetrics* m);
-  // PpoUpdate through the fused pass, for minibatch `segments` [batch] of `r`.
-  void FusedUpdate(const PackedRollout& r, const int64_t* segments, int64_t batch,
-                   const torch::Tensor& advantages, const torch::Tensor& targets,
-                   IterationMetrics* m);
-  // One BC minibatch loss (its hidden-state carry is applied after the step by the caller via
-  // the returned closure data); `ppo_hidden` is used only for quirk Q3.
+  // One BC minibatch loss through LibTorch; `final_hidden` gets each segment's last GRU state
+  // (CarryBcHidden hands it to the next segment after the step).
   torch::Tensor BcLoss(int batch, std::vector<BcSegment>* segs, torch::Tensor* final_hidden);
   void CarryBcHidden(const std::vector<BcSegment>& segs, const torch::Tensor& final_hidden);
   void ZeroGrad();
-  void Step();
+};
+
+struct Learner::Impl : TrainingState {
+  using TrainingState::TrainingState;
 };
 
 }  // namespace mixture::learner

@@ -1,4 +1,7 @@
+#include "learner/metrics_csv.h"
 #include "learner/learner_service.h"
+
+#include "learner/run_start.h"
 
 #include <chrono>
 #include <filesystem>
@@ -12,18 +15,19 @@
 #include "checkpoint.pb.h"
 #include "common/file_util.h"
 #include "common/logging.h"
-#include "common/messages.h"
+#include "common/dds/messages.h"
 #include "common/text_proto.h"
 #include "learner/learner.h"
 #include "learner/threads.h"
-#include "learner/trainer.h"
 
 namespace mixture::learner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double Since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 class Service {
  public:
@@ -31,7 +35,19 @@ class Service {
   Status Go();
 
  private:
+  // What one iteration did: ran, got an empty batch (ask again), or saw STOP while waiting.
+  enum class Outcome { kRan, kNoData, kStopped };
+
   Status Setup();
+  // One iteration from t0 (live demonstrations first): *m (its seconds included) and *lag, the
+  // largest policy lag of its chunks, when it ran.
+  StatusOr<Outcome> Iterate(IterationMetrics* m, double* lag);
+  // The replay's next rollout_steps online team steps; invalid chunks are dropped and counted.
+  Status RequestChunks(std::vector<core::TrajectoryChunk>* chunks);
+  // After an iteration: a checkpoint when due, metrics.csv, the new weights and Metrics.
+  Status Publish(const IterationMetrics& m, double lag, int64_t* since_checkpoint);
+  // The final checkpoint and Metrics, then Metrics every 200 ms until STOP.
+  Status Finish();
   Status Checkpoint();
   Status PublishWeights();
   // Sends a request and waits for its batch (repeating the request every request_timeout).
@@ -50,8 +66,8 @@ class Service {
   void PublishMetrics(const IterationMetrics& m, double lag);
 
   LearnerServiceOptions o_;
-  TrainerConfig c_;
-  std::shared_ptr<const envs::EnvSpec> spec_;
+  core::TrainerConfig c_;
+  std::shared_ptr<const core::EnvSpec> spec_;
   envs::Demonstrations demos_;
   std::unique_ptr<Learner> learner_;
   std::unique_ptr<dds::Participant> participant_;
@@ -79,25 +95,11 @@ class Service {
 };
 
 Status Service::Setup() {
-  if (o_.resume && !std::filesystem::is_directory(o_.dir)) {
-    return NotFoundError(o_.dir + ": no such run directory");
-  }
-  RETURN_IF_ERROR(MakeDirs(o_.dir));
-  proto::CheckpointManifest manifest;
-  if (o_.resume) {
-    RecoverDirectory(o_.dir + "/state");
-    RETURN_IF_ERROR(LoadTextProto(o_.dir + "/state/manifest.pbtxt", &manifest));
-    ASSIGN_OR_RETURN(c_, CheckpointTrainerConfig(manifest.config(), o_.dir + "/state/manifest.pbtxt"));
-  } else {
-    c_ = o_.config;
-    if (std::filesystem::exists(o_.dir + "/state")) {
-      return FailedPreconditionError(o_.dir + " already holds a learner state (use --resume)");
-    }
-  }
-  if (o_.update_threads > 0) c_.update_threads = o_.update_threads;
-  RETURN_IF_ERROR(ValidateTrainerConfig(c_));
-  SetComputeThreads(o_.threads, o_.blas_threads > 0 ? o_.blas_threads : DefaultBlasThreads(c_));
-  ASSIGN_OR_RETURN(spec_, envs::MakeEnvSpec(c_.preset));
+  ASSIGN_OR_RETURN(RunStart start, OpenRunDirectory(o_.dir, o_.resume, o_.config, o_.update_threads));
+  c_ = start.config;
+  const proto::CheckpointManifest& manifest = start.manifest;
+  model::SetComputeThreads(o_.threads, o_.blas_threads > 0 ? o_.blas_threads : DefaultBlasThreads(c_));
+  ASSIGN_OR_RETURN(spec_, core::MakeEnvSpec(c_.preset));
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(request_writer_, dds::Writer<mixture_msg_SampleRequest>::Create(*participant_));
@@ -107,7 +109,7 @@ Status Service::Setup() {
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
   metrics_ = std::make_unique<dds::MetricsMessage>("learner", std::to_string(o_.learner_id));
 
-  if (NeedsDemos(c_)) {
+  if (core::NeedsDemos(c_)) {
     demos_.header = envs::MakeDemoHeader(*spec_, proto::DEMO_SOURCE_UNKNOWN, "replay", c_.seed,
                                          c_.model.comm_size);
     std::vector<proto::DemoEpisode> fetched;
@@ -124,17 +126,17 @@ Status Service::Setup() {
     LOG_INFO("learner: {} demonstration episodes ({} steps) from the replay",
              demos_.episodes.size(), demos_.header.num_steps());
   }
-  ASSIGN_OR_RETURN(learner_, Learner::Create(c_, spec_, NeedsDemos(c_) ? &demos_ : nullptr));
-  if (NeedsDemos(c_)) RETURN_IF_ERROR(PersistDemos());
+  ASSIGN_OR_RETURN(learner_, Learner::Create(c_, spec_, core::NeedsDemos(c_) ? &demos_ : nullptr));
+  if (core::NeedsDemos(c_)) RETURN_IF_ERROR(PersistDemos());
   if (o_.resume) {
     RETURN_IF_ERROR(learner_->Load(o_.dir + "/state"));
     env_steps_ = manifest.env_steps();
     wall_before_ = manifest.wall_seconds();
     LOG_INFO("learner: resumed at iteration {} (policy version {})", learner_->iteration(),
              learner_->version());
-    ASSIGN_OR_RETURN(csv_rows_, MetricsCsvRowsUpTo(o_.dir + "/metrics.csv", learner_->iteration()));
+    ASSIGN_OR_RETURN(csv_rows_, learner::MetricsCsvRowsUpTo(o_.dir + "/metrics.csv", learner_->iteration()));
   }
-  const FlatWeights w = learner_->PolicyWeights();
+  const core::FlatWeights w = learner_->PolicyWeights();
   shape_ = dds::MakeChunkShape(*spec_, c_.model.comm_size, c_.model.hidden, w.layout_hash);
   return Status::Ok();
 }
@@ -235,7 +237,7 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
 }
 
 Status Service::PublishWeights() {
-  const FlatWeights w = learner_->PolicyWeights();
+  const core::FlatWeights w = learner_->PolicyWeights();
   mixture_msg_PolicyWeights msg;
   dds::ToMessage(w, learner_->version(), learner_->iteration(), env_steps_, c_.preset, &msg);
   return weights_writer_.Write(msg);
@@ -284,59 +286,60 @@ void Service::PublishMetrics(const IterationMetrics& m, double lag) {
   (void)metrics_writer_.Write(metrics_->Build(learner_->iteration()));
 }
 
-Status Service::Go() {
-  RETURN_IF_ERROR(Setup());
-  RETURN_IF_ERROR(PublishWeights());
-  PublishMetrics(IterationMetrics{}, 0);
-  int64_t since_checkpoint = 0;
-  while (learner_->iteration() < c_.iterations) {
-    if (control_->Stopped()) break;
-    const auto t0 = Clock::now();
-    IterationMetrics m;
-    double lag = 0;
-    if (NeedsDemos(c_)) {  // live demonstrations, from this iteration on
-      Status st = AddLiveDemos();
-      if (st.code() == StatusCode::kUnavailable) break;  // stop requested while waiting
-      RETURN_IF_ERROR(st);
-    }
-    if (c_.method == Method::kBcDc) {
-      m = learner_->RunBcEpoch();
-    } else {
-      std::vector<TrajectoryChunk> chunks;
-      Status st = Request(mixture_msg_TABLE_ONLINE, c_.rollout_steps, [&](const mixture_msg_SampleBatch& b) {
-        for (uint32_t i = 0; i < b.chunks._length; ++i) {
-          Status v = dds::ValidateTrajectory(b.chunks._buffer[i], shape_);
-          if (!v.ok()) { bad_chunks_.Drop("replay", v); continue; }
-          chunks.push_back(dds::FromMessage(b.chunks._buffer[i]));
-        }
-      });
-      if (st.code() == StatusCode::kUnavailable) break;  // stop requested while waiting
-      RETURN_IF_ERROR(st);
-      if (chunks.empty()) continue;
-      const double wait = Since(t0);
-      for (const auto& ch : chunks) lag = std::max(lag, static_cast<double>(learner_->version() - ch.policy_version));
-      m = learner_->RunIteration(chunks);
-      m.rollout_seconds = wait;
-    }
-    m.seconds = Since(t0);
-    env_steps_ += m.env_steps;
-    // Checkpoint before publishing: no version is ever seen outside that a restarted learner
-    // (checkpoint_every = 1) would not continue from.
-    if (++since_checkpoint >= o_.checkpoint_every || control_->checkpoint_requested()) {
-      RETURN_IF_ERROR(Checkpoint());
-      since_checkpoint = 0;
-    }
-    csv_rows_.push_back(MetricsCsvRow(learner_->iteration(), env_steps_, wall_before_ + Since(start_),
-                                      m, false, 0, 0));
-    std::string csv = std::string(MetricsCsvHeader()) + "\n";
-    for (const auto& row : csv_rows_) csv += row + "\n";
-    RETURN_IF_ERROR(WriteFileAtomically(o_.dir + "/metrics.csv", csv));
-    RETURN_IF_ERROR(PublishWeights());
-    PublishMetrics(m, lag);
-    LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",
-             learner_->iteration(), c_.iterations, env_steps_, m.seconds, m.rollout_seconds, lag,
-             m.policy_loss, m.bc_loss);
+StatusOr<Service::Outcome> Service::Iterate(IterationMetrics* m, double* lag) {
+  const auto t0 = Clock::now();
+  if (core::NeedsDemos(c_)) {  // live demonstrations, from this iteration on
+    Status st = AddLiveDemos();
+    if (st.code() == StatusCode::kUnavailable) return Outcome::kStopped;  // stop requested while waiting
+    RETURN_IF_ERROR(st);
   }
+  if (c_.method == core::Method::kBcDc) {
+    *m = learner_->RunBcEpoch();
+  } else {
+    std::vector<core::TrajectoryChunk> chunks;
+    Status st = RequestChunks(&chunks);
+    if (st.code() == StatusCode::kUnavailable) return Outcome::kStopped;  // stop requested while waiting
+    RETURN_IF_ERROR(st);
+    if (chunks.empty()) return Outcome::kNoData;
+    const double wait = Since(t0);
+    for (const auto& ch : chunks) *lag = std::max(*lag, static_cast<double>(learner_->version() - ch.policy_version));
+    *m = learner_->RunIteration(chunks);
+    m->rollout_seconds = wait;
+  }
+  m->seconds = Since(t0);
+  env_steps_ += m->env_steps;
+  return Outcome::kRan;
+}
+
+Status Service::RequestChunks(std::vector<core::TrajectoryChunk>* chunks) {
+  return Request(mixture_msg_TABLE_ONLINE, c_.rollout_steps, [&](const mixture_msg_SampleBatch& b) {
+    for (uint32_t i = 0; i < b.chunks._length; ++i) {
+      Status v = dds::ValidateTrajectory(b.chunks._buffer[i], shape_);
+      if (!v.ok()) { bad_chunks_.Drop("replay", v); continue; }
+      chunks->push_back(dds::FromMessage(b.chunks._buffer[i]));
+    }
+  });
+}
+
+Status Service::Publish(const IterationMetrics& m, double lag, int64_t* since_checkpoint) {
+  // Checkpoint before publishing: no version is ever seen outside that a restarted learner
+  // (checkpoint_every = 1) would not continue from.
+  if (++*since_checkpoint >= o_.checkpoint_every || control_->checkpoint_requested()) {
+    RETURN_IF_ERROR(Checkpoint());
+    *since_checkpoint = 0;
+  }
+  csv_rows_.push_back(learner::MetricsCsvRow(learner_->iteration(), env_steps_, wall_before_ + Since(start_),
+                                    m, false, 0, 0));
+  RETURN_IF_ERROR(WriteFileAtomically(o_.dir + "/metrics.csv", MetricsCsvText(csv_rows_)));
+  RETURN_IF_ERROR(PublishWeights());
+  PublishMetrics(m, lag);
+  LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",
+           learner_->iteration(), c_.iterations, env_steps_, m.seconds, m.rollout_seconds, lag,
+           m.policy_loss, m.bc_loss);
+  return Status::Ok();
+}
+
+Status Service::Finish() {
   RETURN_IF_ERROR(Checkpoint());
   PublishMetrics(IterationMetrics{}, 0);
   LOG_INFO("learner: {} at iteration {} (checkpoint written)",
@@ -348,6 +351,27 @@ Status Service::Go() {
     dds_sleepfor(DDS_MSECS(200));
   }
   return Status::Ok();
+}
+
+// Steps: (1) set up and publish the first weights, (2) per iteration: the live demonstrations,
+// then a batch from the replay (or a BC epoch) through the learner, (3) a checkpoint when due,
+// metrics.csv, the new weights and Metrics, (4) after the last iteration or STOP: the final
+// checkpoint, then Metrics until STOP.
+Status Service::Go() {
+  RETURN_IF_ERROR(Setup());
+  RETURN_IF_ERROR(PublishWeights());
+  PublishMetrics(IterationMetrics{}, 0);
+  int64_t since_checkpoint = 0;
+  while (learner_->iteration() < c_.iterations) {
+    if (control_->Stopped()) break;
+    IterationMetrics m;
+    double lag = 0;
+    ASSIGN_OR_RETURN(const Outcome outcome, Iterate(&m, &lag));
+    if (outcome == Outcome::kStopped) break;
+    if (outcome == Outcome::kNoData) continue;
+    RETURN_IF_ERROR(Publish(m, lag, &since_checkpoint));
+  }
+  return Finish();
 }
 
 }  // namespace

@@ -11,15 +11,15 @@
 #include <cstdint>
 #include <string>
 
-#include "common/runtime.h"
+#include "common/dds/runtime.h"
 #include "common/status.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 
 namespace mixture::learner {
 
 struct LearnerServiceOptions {
   dds::RunAddress run;
-  TrainerConfig config;          // ignored with resume (read from dir/state)
+  core::TrainerConfig config;          // ignored with resume (read from dir/state)
   std::string dir;               // run directory (state/ lives here)
   bool resume = false;
   int checkpoint_every = 1;       // iterations between checkpoints (written before publishing)

@@ -1,15 +1,15 @@
 #include "learner/losses.h"
 
 #include "common/logging.h"
-#include "learner/layers.h"
+#include "model/layers.h"
 #include "learner/returns.h"
 
 namespace mixture::learner {
 
 torch::Tensor NormalizeAdvantages(const torch::Tensor& advantages, const torch::Tensor& mask) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor mean = MaskedMean(advantages, mask);
-  const torch::Tensor var = MaskedMean((advantages - mean).pow(2), mask);
+  const torch::Tensor mean = model::MaskedMean(advantages, mask);
+  const torch::Tensor var = model::MaskedMean((advantages - mean).pow(2), mask);
   return (advantages - mean) / (var.sqrt() + 1e-8);
 }
 
@@ -20,16 +20,16 @@ torch::Tensor PpoPolicyLoss(const torch::Tensor& log_probs, const torch::Tensor&
   const torch::Tensor ratio = torch::exp(log_probs - old_log_probs.detach());
   const torch::Tensor surrogate =
       torch::min(ratio * a, torch::clamp(ratio, 1.0 - clip, 1.0 + clip) * a);
-  return -MaskedMean(surrogate, mask).sum();
+  return -model::MaskedMean(surrogate, mask).sum();
 }
 
 torch::Tensor ValueLoss(const torch::Tensor& values, const torch::Tensor& targets,
                         const torch::Tensor& mask) {
-  return MaskedMean((values - targets.detach()).pow(2), mask).sum();
+  return model::MaskedMean((values - targets.detach()).pow(2), mask).sum();
 }
 
 torch::Tensor BcLoss(const torch::Tensor& log_probs, const torch::Tensor& mask) {
-  return -MaskedMean(log_probs, mask).sum();
+  return -model::MaskedMean(log_probs, mask).sum();
 }
 
 torch::Tensor DiscriminatorLoss(const torch::Tensor& policy_logits,

@@ -8,15 +8,15 @@
 #include <cstdint>
 #include <string>
 
-#include "common/runtime.h"
+#include "common/dds/runtime.h"
 #include "common/status.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 
 namespace mixture::replay {
 
 struct ReplayOptions {
   dds::RunAddress run;
-  learner::TrainerConfig config;
+  core::TrainerConfig config;
   std::string demo_file;              // expert table at start ("" = none)
   int64_t capacity_steps = 0;         // 0 = 4 x rollout_steps
   int64_t max_policy_lag = 1;

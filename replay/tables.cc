@@ -7,7 +7,7 @@ namespace mixture::replay {
 OnlineTable::OnlineTable(int64_t capacity_steps, int64_t max_policy_lag)
     : capacity_(capacity_steps), max_lag_(max_policy_lag) {}
 
-void OnlineTable::Insert(learner::TrajectoryChunk chunk) {
+void OnlineTable::Insert(core::TrajectoryChunk chunk) {
   ++stats_.inserted_chunks;
   stats_.inserted_steps += chunk.length;
   steps_ += chunk.length;
@@ -34,16 +34,16 @@ void OnlineTable::DropStale(int64_t current_version) {
   }
 }
 
-std::vector<learner::TrajectoryChunk> OnlineTable::Sample(int64_t team_steps, int64_t min_version) {
+std::vector<core::TrajectoryChunk> OnlineTable::Sample(int64_t team_steps, int64_t min_version) {
   int64_t have = 0;
   size_t n = 0;
   for (; n < chunks_.size() && have < team_steps; ++n) {
     if (chunks_[n].policy_version >= min_version) have += chunks_[n].length;
   }
-  std::vector<learner::TrajectoryChunk> out;
+  std::vector<core::TrajectoryChunk> out;
   if (have < team_steps) return out;
   // Take the eligible chunks among the first n; older-version ones stay for DropStale.
-  std::deque<learner::TrajectoryChunk> rest;
+  std::deque<core::TrajectoryChunk> rest;
   for (size_t i = 0; i < chunks_.size(); ++i) {
     if (i < n && chunks_[i].policy_version >= min_version) {
       steps_ -= chunks_[i].length;

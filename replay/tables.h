@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "demo.pb.h"
-#include "learner/trajectory.h"
+#include "core/trajectory.h"
 
 namespace mixture::replay {
 
@@ -27,12 +27,12 @@ class OnlineTable {
  public:
   OnlineTable(int64_t capacity_steps, int64_t max_policy_lag);
 
-  void Insert(learner::TrajectoryChunk chunk);
+  void Insert(core::TrajectoryChunk chunk);
   // Drops chunks older than current_version - max_policy_lag.
   void DropStale(int64_t current_version);
   // Removes the oldest chunks, each of version >= min_version, until they hold at least
   // `team_steps` steps; empty (nothing removed) when the table holds fewer.
-  std::vector<learner::TrajectoryChunk> Sample(int64_t team_steps, int64_t min_version);
+  std::vector<core::TrajectoryChunk> Sample(int64_t team_steps, int64_t min_version);
 
   int64_t size_steps() const { return steps_; }
   int64_t size_chunks() const { return static_cast<int64_t>(chunks_.size()); }
@@ -42,7 +42,7 @@ class OnlineTable {
 
  private:
   int64_t capacity_, max_lag_;
-  std::deque<learner::TrajectoryChunk> chunks_;
+  std::deque<core::TrajectoryChunk> chunks_;
   int64_t steps_ = 0;
   OnlineStats stats_;
 };

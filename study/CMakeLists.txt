@@ -4,5 +4,5 @@ find_package(nlohmann_json REQUIRED)
 add_library(mixture_study STATIC stats.cc report.cc participant.cc plot.cc
             protocol.cc serve.cc serve_flow.cc compare.cc training_sets.cc)
 mixture_target_defaults(mixture_study)
-target_link_libraries(mixture_study PUBLIC mixture_ui mixture_envs mixture_common mixture_proto
+target_link_libraries(mixture_study PUBLIC mixture_ui mixture_demos mixture_common mixture_proto
                       nlohmann_json::nlohmann_json Boost::headers)

@@ -7,7 +7,7 @@
 #include "common/file_util.h"
 #include "common/rng.h"
 #include "common/text_proto.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 
 namespace mixture::study {
 namespace {
@@ -29,7 +29,7 @@ Status CheckLevels(const proto::StudyProtocol& p, const std::string& file) {
     const std::string f = Indexed("levels", i);
     if (!IsValidName(l.name())) return FieldError(file, f + ".name", "1-32 of [A-Za-z0-9_-]");
     if (!names.insert(l.name()).second) return FieldError(file, f + ".name", "repeats '" + l.name() + "'");
-    auto spec = envs::MakeEnvSpec(l.preset(), {l.n_fires(), l.max_steps()});
+    auto spec = core::MakeEnvSpec(l.preset(), {l.n_fires(), l.max_steps()});
     if (!spec.ok()) return FieldError(file, f + ".preset", spec.status().message());
   }
   if (!p.practice_level().empty() && !names.count(p.practice_level())) {

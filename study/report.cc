@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/file_util.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_io.h"
 #include "study/participant.h"
 #include "study/plot.h"
 #include "study/stats.h"
@@ -223,92 +223,12 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
 
 // ---- Tests ----------------------------------------------------------------------------------
 
-struct TestRow {
-  std::string measure, level, test, statistic_name, effect_name, note;
-  int n = 0;
-  double statistic = kNaN, df1 = kNaN, df2 = kNaN, p = kNaN, effect = kNaN;
-  double nocomm_mean = kNaN, withcomm_mean = kNaN, change_percent = kNaN;
-};
-
-// Values of the ids present in both conditions, in id order.
-struct Pairs {
-  std::vector<double> nocomm, withcomm;
-};
-
-TestRow Comparison(const std::string& measure, const std::string& level, const Pairs& pairs) {
-  TestRow row;
-  row.measure = measure;
-  row.level = level;
-  row.n = static_cast<int>(pairs.nocomm.size());
-  row.nocomm_mean = Mean(pairs.nocomm);
-  row.withcomm_mean = Mean(pairs.withcomm);
-  row.change_percent = row.withcomm_mean != 0
-                           ? 100 * (row.nocomm_mean - row.withcomm_mean) / row.withcomm_mean
-                           : kNaN;
-  return row;
-}
-
-// H1 for one questionnaire score: normality of the differences, equal variances, paired t.
-void QuestionnaireTests(const std::string& measure, const Pairs& pairs,
-                        std::vector<TestRow>* rows) {
-  const TestRow base = Comparison(measure, "all", pairs);
-  std::vector<double> diff;
-  for (size_t i = 0; i < pairs.nocomm.size(); ++i) {
-    diff.push_back(pairs.nocomm[i] - pairs.withcomm[i]);
-  }
-  TestRow sw = base;
-  sw.test = "shapiro_wilk_differences";
-  sw.statistic_name = "W";
-  if (auto r = ShapiroWilk(diff); r.ok()) {
-    sw.statistic = r->w, sw.p = r->p;
-  } else {
-    sw.note = r.status().message();
-  }
-  rows->push_back(sw);
-  for (auto center : {LeveneCenter::kMean, LeveneCenter::kMedian}) {
-    TestRow lv = base;
-    lv.test = center == LeveneCenter::kMean ? "levene_mean" : "levene_median";
-    lv.statistic_name = "F";
-    if (auto r = Levene({pairs.nocomm, pairs.withcomm}, center); r.ok()) {
-      lv.statistic = r->f, lv.df1 = r->df1, lv.df2 = r->df2, lv.p = r->p;
-    } else {
-      lv.note = r.status().message();
-    }
-    rows->push_back(lv);
-  }
-  TestRow t = base;
-  t.test = "paired_t";
-  t.statistic_name = "t";
-  t.effect_name = "cohen_dz";
-  if (auto r = PairedTTest(pairs.nocomm, pairs.withcomm); r.ok()) {
-    t.statistic = r->t, t.df1 = r->df, t.p = r->p, t.effect = r->cohen_dz;
-  } else {
-    t.note = r.status().message();
-  }
-  rows->push_back(t);
-}
-
-TestRow WilcoxonRow(const std::string& measure, const std::string& level, const Pairs& pairs) {
-  TestRow w = Comparison(measure, level, pairs);
-  w.test = "wilcoxon_signed_rank";
-  w.statistic_name = "V";
-  w.effect_name = "r";
-  if (auto r = WilcoxonSignedRank(pairs.nocomm, pairs.withcomm); r.ok()) {
-    w.statistic = r->v, w.p = r->p, w.effect = r->r;
-    w.note = std::string(r->exact ? "exact" : "normal approximation") +
-             (r->zeros ? ", " + std::to_string(r->zeros) + " zero differences dropped" : "");
-  } else {
-    w.note = r.status().message();
-  }
-  return w;
-}
-
 std::vector<TestRow> RunTests(const StudyData& d) {
   std::vector<TestRow> rows;
   const auto& qn = Find(d.questionnaires, kNoComm);
   const auto& qw = Find(d.questionnaires, kWithComm);
   for (const char* measure : {"tlx", "sus"}) {
-    Pairs pairs;
+    PairedValues pairs;
     for (const auto& [id, q] : qn) {
       auto other = qw.find(id);
       if (other == qw.end()) continue;
@@ -320,9 +240,9 @@ std::vector<TestRow> RunTests(const StudyData& d) {
     QuestionnaireTests(measure, pairs, &rows);
   }
   for (const Measure& m : kMeasures) {
-    Pairs all;
+    PairedValues all;
     for (const std::string& level : d.levels) {
-      Pairs pairs;
+      PairedValues pairs;
       const auto& cn = Find(Find(d.cells, kNoComm), level);
       const auto& cw = Find(Find(d.cells, kWithComm), level);
       for (const auto& [id, c] : cn) {

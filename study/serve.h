@@ -67,7 +67,12 @@ class StudySite : public ui::HttpApp {
 
   const proto::StudyProtocol protocol_;
   const std::string dir_;
-  mutable std::mutex mu_;  // guards participants_ (and every Live in it)
+  // Guards participants_ (the map and every field of every Live in it, the session and
+  // finished pointers included) and graveyard_. Not protocol_ or dir_ (const), nor the
+  // RecordSessions themselves (each has its own lock). Lock order: mu_, then a session's lock;
+  // a session calls on_episode (RoundFinished, which takes mu_) with its own lock released, and
+  // Play releases mu_ before it hands a request to a session.
+  mutable std::mutex mu_;
   std::map<std::string, std::unique_ptr<Live>> participants_;
   // Sessions of left rounds, destroyed outside mu_ (their tick threads may be waiting for it).
   std::vector<std::shared_ptr<ui::RecordSession>> graveyard_;

@@ -3,7 +3,7 @@
 #include <filesystem>
 
 #include "common/file_util.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "study/protocol.h"
 #include "study/serve.h"
 #include "study/serve_live.h"
@@ -141,7 +141,7 @@ mixture::Status StudySite::EnsureSession(Live& live) {
   const StudyCell cell = CurrentCell(protocol_, live);
   const bool practice = live.stage == "practice";
   const proto::StudyLevel& level = LevelNamed(protocol_, practice ? PracticeLevel(protocol_) : cell.level);
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(level.preset(), {level.n_fires(), level.max_steps()}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(level.preset(), {level.n_fires(), level.max_steps()}));
   ui::RecordOptions o;
   o.spec = spec;
   o.out = dir_ + "/participants/" + live.p.id + "/" + key + ".demo";

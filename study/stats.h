@@ -8,6 +8,8 @@
 #pragma once
 
 #include <array>
+#include <limits>
+#include <string>
 #include <vector>
 
 #include "common/status.h"
@@ -86,5 +88,30 @@ StatusOr<double> RawTlx(const std::array<double, kTlxSubscales>& subscales);
 // 2.5 x (sum over odd items of (x - 1) + sum over even items of (5 - x)), in [0, 100].
 inline constexpr int kSusItems = 10;
 StatusOr<double> SusScore(const std::array<int, kSusItems>& answers);
+
+// ---- The report's rows of these tests (`study report`, study/report.h) ----------------------
+
+// One test of one measure at one level (or "all"): NaN where a number does not apply; a test
+// that cannot run keeps NaN and names its reason in `note`.
+struct TestRow {
+  static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  std::string measure, level, test, statistic_name, effect_name, note;
+  int n = 0;
+  double statistic = kNaN, df1 = kNaN, df2 = kNaN, p = kNaN, effect = kNaN;
+  double nocomm_mean = kNaN, withcomm_mean = kNaN, change_percent = kNaN;
+};
+
+// Values of the ids present in both conditions, in id order.
+struct PairedValues {
+  std::vector<double> nocomm, withcomm;
+};
+
+// H1 for one questionnaire score (level "all"): Shapiro-Wilk of the differences, Levene
+// (mean- and median-centred) between conditions and the paired t-test, appended to *rows.
+void QuestionnaireTests(const std::string& measure, const PairedValues& pairs,
+                        std::vector<TestRow>* rows);
+// H2 for one performance measure at one level: the paired Wilcoxon signed-rank test.
+TestRow WilcoxonRow(const std::string& measure, const std::string& level,
+                    const PairedValues& pairs);
 
 }  // namespace mixture::study

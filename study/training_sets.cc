@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "common/file_util.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_io.h"
 
 namespace mixture::study {
 namespace {

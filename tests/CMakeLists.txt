@@ -17,21 +17,25 @@ function(mixture_add_folder_tests folder)
 endfunction()
 
 mixture_add_folder_tests(common mixture_common mixture_proto)
+mixture_add_folder_tests(core mixture_core)
 mixture_add_folder_tests(envs mixture_envs)
-if(TARGET mixture_learner)
-  mixture_add_folder_tests(learner mixture_learner)
-  # The fused passes' gradients once more with every product in the BLAS (the path CPUs
-  # without AVX2 + FMA take; MIXTURE_SMALL_GEMM=0).
-  add_test(NAME FusedPpoBlasPath.LossesAndGradientsMatchAutograd
-           COMMAND fused_ppo_test --gtest_filter=*LossesAndGradientsMatchAutograd*:*Discriminator*)
-  set_tests_properties(FusedPpoBlasPath.LossesAndGradientsMatchAutograd PROPERTIES
-                       ENVIRONMENT MIXTURE_SMALL_GEMM=0 TIMEOUT 300)
-endif()
+mixture_add_folder_tests(envs/heuristics mixture_heuristics)
+mixture_add_folder_tests(envs/demos mixture_demos)
+mixture_add_folder_tests(kernels mixture_kernels)
+mixture_add_folder_tests(model mixture_model)
+mixture_add_folder_tests(actor mixture_actor)
+mixture_add_folder_tests(learner mixture_learner mixture_run)
+# The fused passes' gradients once more with every product in the BLAS (the path CPUs
+# without AVX2 + FMA take; MIXTURE_SMALL_GEMM=0).
+add_test(NAME FusedPpoBlasPath.LossesAndGradientsMatchAutograd
+         COMMAND fused_ppo_test --gtest_filter=*LossesAndGradientsMatchAutograd*:*Discriminator*)
+set_tests_properties(FusedPpoBlasPath.LossesAndGradientsMatchAutograd PROPERTIES
+                     ENVIRONMENT MIXTURE_SMALL_GEMM=0 TIMEOUT 300)
 
 # The human side (ui/): sessions and server without a browser, then the real page in headless
 # Chromium (tests/ui/*.mjs, puppeteer-core installed by deploy/setup.sh). Screenshots and the
 # recorded files are kept under build/ui_browser_out.
-mixture_add_folder_tests(ui mixture_ui)
+mixture_add_folder_tests(ui mixture_ui mixture_run)
 add_test(NAME ui_browser_record
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/record_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/record)
@@ -70,15 +74,21 @@ target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"
 add_dependencies(cli_test mixture)
 target_compile_definitions(common_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-# Distributed runtime: real DDS on loopback, child processes of `mixture` and dds_echo.
-add_executable(dds_echo runtime/dds_echo.cc)
+# The DDS layer and the distributed run: real DDS on loopback, child processes of `mixture` and
+# dds_echo (a minimal participant built from the IDL).
+add_executable(dds_echo common/dds/dds_echo.cc)
 mixture_target_defaults(dds_echo)
 target_link_libraries(dds_echo PRIVATE mixture_dds)
-mixture_add_folder_tests(runtime mixture_replay mixture_actor)
-foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test)
+mixture_add_folder_tests(common/dds mixture_replay mixture_dds)
+mixture_add_folder_tests(run mixture_run mixture_replay)
+foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test training_test)
   if(TARGET ${t})
     target_compile_definitions(${t} PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"
       DDS_ECHO_BIN="$<TARGET_FILE:dds_echo>" MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     add_dependencies(${t} mixture dds_echo)
   endif()
 endforeach()
+
+# The rules of the tree: includes between rooms, file and function lengths.
+mixture_add_test(architecture_test SOURCES architecture/architecture_test.cc LIBS)
+target_compile_definitions(architecture_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -8,7 +8,7 @@
 #include "common/json.h"
 #include "common/rng.h"
 #include "envs/env.h"
-#include "envs/heuristic.h"
+#include "envs/heuristics/heuristic.h"
 #include "envs/vector_env.h"
 #include "tools/commands.h"
 
@@ -29,7 +29,7 @@ double Elapsed(Clock::time_point start) {
 }
 
 // Random actions through a VectorEnv: returns team steps per second.
-double RandomRate(std::shared_ptr<const envs::EnvSpec> spec, int num_envs, double seconds) {
+double RandomRate(std::shared_ptr<const core::EnvSpec> spec, int num_envs, double seconds) {
   envs::VectorEnv venv(spec, num_envs, 1);
   const int n = spec->num_agents();
   std::vector<int32_t> actions(static_cast<size_t>(num_envs) * n);
@@ -55,7 +55,7 @@ double RandomRate(std::shared_ptr<const envs::EnvSpec> spec, int num_envs, doubl
 }
 
 // The heuristic acting in one env (observation, heuristic, step).
-double HeuristicRate(std::shared_ptr<const envs::EnvSpec> spec, double seconds) {
+double HeuristicRate(std::shared_ptr<const core::EnvSpec> spec, double seconds) {
   auto env = envs::MakeEnv(spec);
   auto heuristic = envs::MakeHeuristic(spec);
   const int n = spec->num_agents();
@@ -79,7 +79,7 @@ double HeuristicRate(std::shared_ptr<const envs::EnvSpec> spec, double seconds) 
 }
 
 Status RunBench(const BenchFlags& f) {
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
   if (f.seconds <= 0) return InvalidArgumentError("--seconds must be > 0");
   if (f.num_envs <= 0) return InvalidArgumentError("--num-envs must be > 0");
   const double random_rate = RandomRate(spec, f.num_envs, f.seconds);

@@ -16,15 +16,15 @@
 #include <string>
 #include <vector>
 
-#include "common/dds.h"
+#include "common/dds/dds.h"
 #include "config.pb.h"
 #include "common/logging.h"
-#include "common/messages.h"
-#include "common/runtime.h"
-#include "learner/policy_layout.h"
-#include "learner/rollout_worker.h"
-#include "learner/trainer.h"
-#include "learner/trainer_config.h"
+#include "common/dds/messages.h"
+#include "common/dds/runtime.h"
+#include "core/policy_layout.h"
+#include "actor/rollout_worker.h"
+#include "run/trainer.h"
+#include "core/trainer_config.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -59,13 +59,52 @@ void Reap(pid_t pid) {
   waitpid(pid, &st, 0);
 }
 
+// Bytes of a chunk's arrays on the wire (4-byte values, 1-byte terminals).
+double ChunkBytes(const mixture_msg_Trajectory& msg) {
+  return 4.0 * (msg.obs._length + msg.log_probs._length + msg.env_rewards._length +
+                msg.segment_hidden._length + msg.actions._length + msg.messages._length) +
+         msg.terminals._length;
+}
+
+// Writes `msg` again and again (a new seq each time) until `seconds` after `t0`; returns how
+// many were sent.
+StatusOr<int64_t> SendUntil(Clock::time_point t0, double seconds,
+                            const dds::Writer<mixture_msg_Trajectory>& writer,
+                            mixture_msg_Trajectory* msg) {
+  int64_t sent = 0;
+  while (std::chrono::duration<double>(Clock::now() - t0).count() < seconds) {
+    msg->seq = sent++;
+    Status st = writer.Write(*msg);
+    if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
+  }
+  return sent;
+}
+
+// The replay's inserted_steps metric, polled until it reaches `expect` or 10 s have passed.
+double WaitForInserted(const dds::Reader<mixture_msg_Metrics>& metrics, double expect) {
+  double inserted = 0;
+  auto poll = [&] {
+    (void)metrics.Take(64, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
+      if (!info.valid_data || std::string(m.role) != "replay") return;
+      auto v = dds::MetricValues(m);
+      inserted = std::max(inserted, v["inserted_steps"]);
+    });
+  };
+  const auto wait0 = Clock::now();
+  while (inserted < expect && std::chrono::duration<double>(Clock::now() - wait0).count() < 10) {
+    poll();
+    usleep(100000);
+  }
+  return inserted;
+}
+
 Status RunIngest(const IngestFlags& f) {
   proto::TrainConfig file;
-  ASSIGN_OR_RETURN(auto c, learner::ResolveTrainerConfig(file, f.preset, f.method));
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(c.preset));
+  ASSIGN_OR_RETURN(auto c, core::ResolveTrainerConfig(file, f.preset, f.method));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(c.preset));
   const std::string dir = "/tmp/mixture_bench_ingest_" + std::to_string(getpid());
   std::filesystem::create_directories(dir);
-  RETURN_IF_ERROR(learner::WriteRunConfig(c, dir));
+  RETURN_IF_ERROR(run::WriteRunConfig(c, dir));
   const std::string run = "ingest-" + std::to_string(getpid());
   const pid_t replay = SpawnSelf({"replay", "--run-id", run, "--config", dir + "/config.pbtxt",
                                   "--max-inserts-per-sample", "1000000000000"},
@@ -75,39 +114,19 @@ Status RunIngest(const IngestFlags& f) {
   ASSIGN_OR_RETURN(auto metrics, dds::Reader<mixture_msg_Metrics>::Create(*p));
   RETURN_IF_ERROR(writer.WaitForReaders(1, DDS_SECS(60)));
   // Real chunks from the untrained policy, cut to whole episodes of about chunk_steps.
-  learner::RolloutWorker worker(spec, c.model, 1, c.segment_length, 1);
-  const learner::PolicyLayoutInfo layout = learner::PolicyLayout(*spec, c.model);
+  actor::RolloutWorker worker(spec, c.model, 1, c.segment_length, 1);
+  const core::PolicyLayoutInfo layout = core::PolicyLayout(*spec, c.model);
   const dds::ChunkShape shape = dds::MakeChunkShape(*spec, c.model.comm_size, c.model.hidden, layout.layout_hash);
-  std::vector<learner::TrajectoryChunk> chunks = worker.Collect(f.chunk_steps);
-  const learner::TrajectoryChunk& chunk = chunks[0];
+  std::vector<core::TrajectoryChunk> chunks = worker.Collect(f.chunk_steps);
+  const core::TrajectoryChunk& chunk = chunks[0];
   mixture_msg_Trajectory msg;
   dds::ToMessage(chunk, 0, 0, shape, &msg);
-  const double bytes = 4.0 * (msg.obs._length + msg.log_probs._length + msg.env_rewards._length +
-                              msg.segment_hidden._length + msg.actions._length + msg.messages._length) +
-                       msg.terminals._length;
-  double inserted = 0;
-  auto poll = [&] {
-    (void)metrics.Take(64, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
-      if (!info.valid_data || std::string(m.role) != "replay") return;
-      auto v = dds::MetricValues(m);
-      inserted = std::max(inserted, v["inserted_steps"]);
-    });
-  };
+  const double bytes = ChunkBytes(msg);
   const auto t0 = Clock::now();
-  int64_t sent = 0;
-  while (std::chrono::duration<double>(Clock::now() - t0).count() < f.seconds) {
-    msg.seq = sent++;
-    Status st = writer.Write(msg);
-    if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
-  }
+  ASSIGN_OR_RETURN(const int64_t sent, SendUntil(t0, f.seconds, writer, &msg));
   const double send_secs = std::chrono::duration<double>(Clock::now() - t0).count();
   // Wait for the replay to report everything it received.
-  const double expect = static_cast<double>(sent) * chunk.length;
-  const auto wait0 = Clock::now();
-  while (inserted < expect && std::chrono::duration<double>(Clock::now() - wait0).count() < 10) {
-    poll();
-    usleep(100000);
-  }
+  const double inserted = WaitForInserted(metrics, static_cast<double>(sent) * chunk.length);
   const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
   Reap(replay);
   const double rate = inserted / std::max(send_secs, secs - 1.0);  // metrics arrive once a second
@@ -150,9 +169,9 @@ Status RunWeightsReceiver(const WeightsFlags& f) {
 Status RunWeightsBench(const WeightsFlags& f) {
   if (f.receivers < 1 || f.repeats < 1) return InvalidArgumentError("--receivers and --repeats must be >= 1");
   proto::TrainConfig file;
-  ASSIGN_OR_RETURN(auto c, learner::ResolveTrainerConfig(file, f.preset, f.method));
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(c.preset));
-  const learner::PolicyLayoutInfo layout = learner::PolicyLayout(*spec, c.model);
+  ASSIGN_OR_RETURN(auto c, core::ResolveTrainerConfig(file, f.preset, f.method));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(c.preset));
+  const core::PolicyLayoutInfo layout = core::PolicyLayout(*spec, c.model);
   const std::string run = "weights-" + std::to_string(getpid());
   std::vector<pid_t> pids;
   for (int i = 0; i < f.receivers; ++i) {
@@ -164,7 +183,7 @@ Status RunWeightsBench(const WeightsFlags& f) {
   ASSIGN_OR_RETURN(auto metrics, dds::Reader<mixture_msg_Metrics>::Create(*p));
   RETURN_IF_ERROR(writer.WaitForReaders(f.receivers, DDS_SECS(60)));
   dds_sleepfor(DDS_MSECS(500));
-  learner::FlatWeights w;
+  core::FlatWeights w;
   w.layout_hash = layout.layout_hash;
   w.values.assign(layout.num_values, 0.5f);
   std::vector<double> worst;  // per broadcast: the slowest receiver

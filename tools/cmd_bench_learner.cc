@@ -10,16 +10,16 @@
 #include <torch/torch.h>
 
 #include "common/json.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/kmeans.h"
-#include "learner/fused_kernels.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "envs/heuristics/kmeans.h"
+#include <cblas.h>
 #include "learner/fused_ppo.h"
 #include "learner/learner.h"
-#include "learner/rollout_worker.h"
-#include "learner/small_gemm.h"
+#include "actor/rollout_worker.h"
+#include "kernels/small_gemm.h"
 #include "learner/threads.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -48,97 +48,128 @@ double MatmulGflops(int64_t m, int64_t k, int64_t n) {
   return 2.0 * m * k * n * reps / Since(t) / 1e9;
 }
 
-Status RunLearnerBench(const LearnerBenchFlags& f) {
+// The reference config of --preset and --method with the flags' overrides, checked.
+StatusOr<core::TrainerConfig> BenchConfig(const LearnerBenchFlags& f) {
   if (f.iterations < 2) return InvalidArgumentError("--iterations must be >= 2 (the first is warm-up)");
   if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
   if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
-  ASSIGN_OR_RETURN(auto method, learner::ParseMethod(f.method));
-  if (method == learner::Method::kBcDc) return InvalidArgumentError("bench learner: bc_dc has no online iteration");
-  ASSIGN_OR_RETURN(auto config, learner::ReferenceTrainerConfig(f.preset, method));
+  ASSIGN_OR_RETURN(auto method, core::ParseMethod(f.method));
+  if (method == core::Method::kBcDc) return InvalidArgumentError("bench learner: bc_dc has no online iteration");
+  ASSIGN_OR_RETURN(auto config, core::ReferenceTrainerConfig(f.preset, method));
   if (f.envs > 0) config.num_envs = f.envs;
   if (f.autograd) config.fused_update = config.model.fused_sampling = false;
   if (f.update_threads > 0) config.update_threads = f.update_threads;
-  RETURN_IF_ERROR(learner::ValidateTrainerConfig(config));
-  const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config);
-  learner::SetComputeThreads(f.threads, blas);
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.preset));
+  RETURN_IF_ERROR(core::ValidateTrainerConfig(config));
+  return config;
+}
+
+// config.demo_steps heuristic demonstration steps (with their messages when the model
+// communicates).
+StatusOr<envs::Demonstrations> BenchDemos(const std::shared_ptr<const core::EnvSpec>& spec,
+                                          const core::TrainerConfig& config) {
   ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, config.demo_steps, 1));
   envs::Demonstrations demos;
   demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1,
                                       config.model.comm_size);
   if (config.model.comm_size > 0) RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, 1));
   demos.episodes = std::move(episodes);
-  ASSIGN_OR_RETURN(auto learner, learner::Learner::Create(config, spec, &demos));
-  learner::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 1);
-  // Parameters an agent of each class uses per step: its class's modules (names carry the
-  // class name) plus the shared ones (communication, the reverse model's projection); for the
-  // BC term only the policy's, without the reverse model.
+  return demos;
+}
+
+// Parameter uses per team step, for the FLOP estimate.
+struct ParameterUses {
   int64_t params = 0;
-  std::vector<double> uses(spec->classes.size(), 0.0), policy_uses(spec->classes.size(), 0.0);
-  for (const auto& [name, values] : learner->NamedParameterValues()) {
+  double per_team_step = 0, policy_per_team_step = 0;
+};
+
+// Parameters an agent of each class uses per step: its class's modules (names carry the
+// class name) plus the shared ones (communication, the reverse model's projection); for the
+// BC term only the policy's, without the reverse model.
+ParameterUses CountParameterUses(const learner::Learner& learner, const core::EnvSpec& spec) {
+  ParameterUses u;
+  std::vector<double> uses(spec.classes.size(), 0.0), policy_uses(spec.classes.size(), 0.0);
+  for (const auto& [name, values] : learner.NamedParameterValues()) {
     if (name.rfind("discriminator.", 0) == 0) continue;
     const double size = static_cast<double>(values.size());
-    params += static_cast<int64_t>(values.size());
+    u.params += static_cast<int64_t>(values.size());
     const bool policy = name.rfind("policy.", 0) == 0 && name.find(".mim.") == std::string::npos;
     int owner = -1;
-    for (size_t c = 0; c < spec->classes.size(); ++c) {
-      if (name.find("." + spec->classes[c].name + "_") != std::string::npos) owner = static_cast<int>(c);
+    for (size_t c = 0; c < spec.classes.size(); ++c) {
+      if (name.find("." + spec.classes[c].name + "_") != std::string::npos) owner = static_cast<int>(c);
     }
-    for (size_t c = 0; c < spec->classes.size(); ++c) {
+    for (size_t c = 0; c < spec.classes.size(); ++c) {
       if (owner >= 0 && owner != static_cast<int>(c)) continue;
       uses[c] += size;
       if (policy) policy_uses[c] += size;
     }
   }
-  double per_team_step = 0, policy_per_team_step = 0;  // parameter uses per team step
-  for (size_t c = 0; c < spec->classes.size(); ++c) {
-    per_team_step += uses[c] * spec->classes[c].count;
-    policy_per_team_step += policy_uses[c] * spec->classes[c].count;
+  for (size_t c = 0; c < spec.classes.size(); ++c) {
+    u.per_team_step += uses[c] * spec.classes[c].count;
+    u.policy_per_team_step += policy_uses[c] * spec.classes[c].count;
   }
+  return u;
+}
+
+// Seconds and counts summed over the timed iterations (the first is warm-up).
+struct BenchTotals {
   double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0, fwd = 0, bwd = 0, opt = 0;
   int64_t steps = 0, updates = 0;
-  for (int it = 0; it < f.iterations; ++it) {
+};
+
+StatusOr<BenchTotals> TimeIterations(int iterations, const core::TrainerConfig& config,
+                                     learner::Learner* learner, actor::RolloutWorker* worker) {
+  BenchTotals b;
+  for (int it = 0; it < iterations; ++it) {
     const auto t = Clock::now();
-    const auto chunks = worker.Collect(config.rollout_steps);
+    const auto chunks = worker->Collect(config.rollout_steps);
     const double r = Since(t);
     const learner::IterationMetrics m = learner->RunIteration(chunks);
-    RETURN_IF_ERROR(worker.SetWeights(learner->PolicyWeights(), learner->version()));
+    RETURN_IF_ERROR(worker->SetWeights(learner->PolicyWeights(), learner->version()));
     if (it == 0) continue;  // warm-up
-    total += Since(t);
-    rollout += r;
-    ppo += m.ppo_seconds;
-    fwd += m.ppo_forward_seconds;
-    bwd += m.ppo_backward_seconds;
-    opt += m.ppo_step_seconds;
-    disc += m.discriminator_seconds;
-    rewards += m.reward_seconds;
-    steps += m.env_steps;
-    updates += m.updates;
+    b.total += Since(t);
+    b.rollout += r;
+    b.ppo += m.ppo_seconds;
+    b.fwd += m.ppo_forward_seconds;
+    b.bwd += m.ppo_backward_seconds;
+    b.opt += m.ppo_step_seconds;
+    b.disc += m.discriminator_seconds;
+    b.rewards += m.reward_seconds;
+    b.steps += m.env_steps;
+    b.updates += m.updates;
   }
+  return b;
+}
+
+// The result as one JSON object (--json) or one line.
+void PrintLearnerBench(const LearnerBenchFlags& f, const core::TrainerConfig& config,
+                       const core::EnvSpec& spec, int blas, const ParameterUses& uses,
+                       const BenchTotals& b) {
   const int n = f.iterations - 1;
+  const double total = b.total, rollout = b.rollout, ppo = b.ppo;
+  const int64_t steps = b.steps, updates = b.updates;
   // Forward + backward ~ 6 FLOPs per parameter use; every team step is seen once per epoch;
   // the BC term (medium / hard) adds bc_minibatch segments of segment_length steps per update
   // (an upper bound: short segments are padded).
-  const double ppo_flops = 6.0 * per_team_step * static_cast<double>(steps) * config.epochs;
+  const double ppo_flops = 6.0 * uses.per_team_step * static_cast<double>(steps) * config.epochs;
   const bool bc_in_step = config.combined && config.bc_weight > 0;
-  const double bc_flops = bc_in_step ? 6.0 * policy_per_team_step * static_cast<double>(updates) *
+  const double bc_flops = bc_in_step ? 6.0 * uses.policy_per_team_step * static_cast<double>(updates) *
                                            config.bc_minibatch * config.segment_length
                                      : 0.0;
   const double ppo_gflops = (ppo_flops + bc_flops) / ppo / 1e9;
   const int h = config.model.hidden;
-  const double mm_layer = MatmulGflops(config.minibatch_segments * spec->num_agents(), h, 3 * h);
+  const double mm_layer = MatmulGflops(config.minibatch_segments * spec.num_agents(), h, 3 * h);
   const double mm_big = MatmulGflops(1024, 1024, 1024);
   JsonObject o;
   o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
   o.Add("fused_update", learner::FusedPpo::Supports(config));
   o.Add("threads", f.threads).Add("blas_threads", blas).Add("update_threads", config.update_threads).Add("seconds_per_iteration", total / n);
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
-  o.Add("reward_seconds", rewards / n).Add("discriminator_seconds", disc / n);
+  o.Add("reward_seconds", b.rewards / n).Add("discriminator_seconds", b.disc / n);
   o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
   const double per_update = 1e3 / std::max<int64_t>(1, updates);
-  o.Add("ms_per_update", ppo * per_update).Add("forward_ms_per_update", fwd * per_update);
-  o.Add("backward_ms_per_update", bwd * per_update).Add("optimizer_ms_per_update", opt * per_update);
-  o.Add("parameters", static_cast<long long>(params));
+  o.Add("ms_per_update", ppo * per_update).Add("forward_ms_per_update", b.fwd * per_update);
+  o.Add("backward_ms_per_update", b.bwd * per_update).Add("optimizer_ms_per_update", b.opt * per_update);
+  o.Add("parameters", static_cast<long long>(uses.params));
   o.Add("gflop_per_update", (ppo_flops + bc_flops) / std::max<int64_t>(1, updates) / 1e9);
   o.Add("ppo_gflops_estimate", ppo_gflops).Add("matmul_gflops_layer_shape", mm_layer);
   o.Add("matmul_gflops_1024", mm_big);
@@ -151,6 +182,19 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
                 rollout / n, ppo / n, static_cast<double>(updates) / n,
                 1e3 * ppo / std::max<int64_t>(1, updates), ppo_gflops, mm_layer, mm_big);
   }
+}
+
+Status RunLearnerBench(const LearnerBenchFlags& f) {
+  ASSIGN_OR_RETURN(core::TrainerConfig config, BenchConfig(f));
+  const int blas = f.blas_threads > 0 ? f.blas_threads : learner::DefaultBlasThreads(config);
+  model::SetComputeThreads(f.threads, blas);
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.preset));
+  ASSIGN_OR_RETURN(envs::Demonstrations demos, BenchDemos(spec, config));
+  ASSIGN_OR_RETURN(auto learner, learner::Learner::Create(config, spec, &demos));
+  actor::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 1);
+  const ParameterUses uses = CountParameterUses(*learner, *spec);
+  ASSIGN_OR_RETURN(const BenchTotals totals, TimeIterations(f.iterations, config, learner.get(), &worker));
+  PrintLearnerBench(f, config, *spec, blas, uses, totals);
   return Status::Ok();
 }
 
@@ -176,15 +220,13 @@ double NanosPerCall(double seconds, Fn&& fn) {
   return best;
 }
 
-// The fused passes' product shapes at hidden size h and `rows` rows: the BLAS LibTorch loads
+// The fused passes' product shapes at hidden size h and `rows` rows: OpenBLAS's cblas_sgemm
 // against SmallGemm, one thread each.
 Status RunGemmBench(const GemmBenchFlags& f) {
   if (f.hidden <= 0 || f.rows <= 0) return InvalidArgumentError("--hidden and --rows must be > 0");
   if (f.seconds <= 0) return InvalidArgumentError("--seconds must be > 0");
-  const learner::fused_kernels::SgemmFn sgemm = learner::fused_kernels::FindSgemm();
-  if (sgemm == nullptr) return FailedPreconditionError("bench gemm: no sgemm_ in the loaded BLAS");
-  if (!learner::SmallGemmEnabled()) return FailedPreconditionError("bench gemm: SmallGemm is off (no AVX2 + FMA, or MIXTURE_SMALL_GEMM=0)");
-  learner::SetComputeThreads(1, 1);  // both single-threaded, as in the update threads
+  if (!kernels::SmallGemmEnabled()) return FailedPreconditionError("bench gemm: SmallGemm is off (no AVX2 + FMA, or MIXTURE_SMALL_GEMM=0)");
+  model::SetComputeThreads(1, 1);  // both single-threaded, as in the update threads
   const int h = f.hidden, r = f.rows;
   struct Shape {
     const char* name;
@@ -205,19 +247,18 @@ Status RunGemmBench(const GemmBenchFlags& f) {
     b.assign(static_cast<size_t>(s.n) * s.k, 0.25f);
     c.assign(static_cast<size_t>(s.m) * s.n, 0.0f);
     const int lda = s.ta ? s.m : s.k, ldb = s.tb ? s.k : s.n, ldc = s.n;
-    const char ca = s.ta ? 'T' : 'N', cb = s.tb ? 'T' : 'N';
-    const float one = 1.0f, beta = 1.0f;
     const double blas = NanosPerCall(f.seconds, [&] {
-      sgemm(&cb, &ca, &s.n, &s.m, &s.k, &one, b.data(), &ldb, a.data(), &lda, &beta, c.data(), &ldc);
+      cblas_sgemm(CblasRowMajor, s.ta ? CblasTrans : CblasNoTrans, s.tb ? CblasTrans : CblasNoTrans,
+                  s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
     });
     const double small = NanosPerCall(f.seconds, [&] {
-      learner::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+      kernels::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
     });
     const double flops = 2.0 * s.m * s.n * s.k;
     JsonObject row;
     row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small);
     row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
-    const bool used = learner::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
+    const bool used = kernels::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
     row.Add("fused_passes_use", used ? "small" : "blas");
     out.Add(std::string(s.name) + " m" + std::to_string(s.m), row);
     if (!f.json) {

@@ -10,11 +10,11 @@
 #include "common/logging.h"
 #include "common/text_proto.h"
 #include "config.pb.h"
-#include "envs/demo_augment.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/kmeans.h"
-#include "envs/policy_stats.h"
+#include "envs/demos/demo_augment.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "envs/heuristics/kmeans.h"
+#include "envs/heuristics/policy_stats.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -48,7 +48,7 @@ Status ApplyConfig(const CLI::App& cmd, GenerateFlags* f) {
 }
 
 Status RunGenerate(const GenerateFlags& f) {
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
   if (f.steps <= 0) return InvalidArgumentError("--steps must be > 0");
   auto progress = [](int64_t steps, int64_t episodes) {
     std::fprintf(stderr, "\r%lld steps, %lld episodes", static_cast<long long>(steps),
@@ -57,9 +57,9 @@ Status RunGenerate(const GenerateFlags& f) {
   ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, f.steps, f.seed, progress));
   std::fprintf(stderr, "\n");
   auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", f.seed,
-                                     f.with_comm ? envs::kCommSize : 0);
+                                     f.with_comm ? core::kCommSize : 0);
   if (f.with_comm) {
-    LOG_INFO("clustering heuristic messages (K = {})", envs::kCommSize);
+    LOG_INFO("clustering heuristic messages (K = {})", core::kCommSize);
     RETURN_IF_ERROR(envs::AddHeuristicComm(*spec, &episodes, f.seed));
     header.set_generator("heuristic+kmeans");
   }
@@ -71,65 +71,89 @@ Status RunGenerate(const GenerateFlags& f) {
   return Status::Ok();
 }
 
-Status RunInspect(const std::string& path, bool json) {
-  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path));
-  const auto& h = demos.header;
+// What `demos inspect` reports of a file's episodes.
+struct DemoSummary {
+  envs::LengthStats lengths;  // episode lengths
+  double won = 0;             // fraction of won episodes
+  std::vector<double> seconds;  // human files: the demonstrator's time per step
+  envs::LengthStats step_seconds;
+};
+
+DemoSummary SummarizeDemos(const envs::Demonstrations& demos) {
+  DemoSummary d;
   std::vector<double> lengths;
   int wins = 0;
   for (const auto& e : demos.episodes) {
     lengths.push_back(e.length());
     wins += e.won();
   }
-  const envs::LengthStats s = envs::Summarize(lengths);
-  const double won = lengths.empty() ? 0.0 : static_cast<double>(wins) / lengths.size();
-  std::vector<double> seconds;  // human files: the demonstrator's time per step
+  d.lengths = envs::Summarize(lengths);
+  d.won = lengths.empty() ? 0.0 : static_cast<double>(wins) / lengths.size();
   for (const auto& e : demos.episodes) {
-    for (float v : e.step_seconds()) seconds.push_back(v);
+    for (float v : e.step_seconds()) d.seconds.push_back(v);
   }
-  const envs::LengthStats t = envs::Summarize(seconds);
-  if (json) {
-    JsonObject classes;
-    for (const auto& c : h.classes()) {
-      classes.Add(c.name(), JsonObject()
-                                .Add("count", c.count())
-                                .Add("obs_size", c.obs_size())
-                                .Add("num_actions", c.num_actions()));
-    }
-    JsonObject out;
-    out.Add("file", path).Add("preset", h.preset()).Add("source",
-        proto::DemoSource_Name(h.source())).Add("with_comm", h.with_comm());
-    out.Add("episodes", static_cast<long long>(h.num_episodes()))
-        .Add("steps", static_cast<long long>(h.num_steps()));
-    out.Add("mean", s.mean).Add("std", s.std).Add("median", s.median).Add("max", s.max);
-    out.Add("won_fraction", won).Add("max_steps", h.max_steps()).Add("classes", classes);
-    if (!seconds.empty()) {
-      out.Add("step_seconds_mean", t.mean).Add("step_seconds_median", t.median)
-          .Add("step_seconds_max", t.max);
-    }
-    if (!h.participant().empty()) {
-      out.Add("participant", h.participant()).Add("condition", h.condition())
-          .Add("level", h.level());
-    }
-    std::printf("%s\n", out.ToString().c_str());
-    return Status::Ok();
+  d.step_seconds = envs::Summarize(d.seconds);
+  return d;
+}
+
+void PrintInspectJson(const std::string& path, const proto::DemoHeader& h, const DemoSummary& d) {
+  const envs::LengthStats& s = d.lengths;
+  const envs::LengthStats& t = d.step_seconds;
+  JsonObject classes;
+  for (const auto& c : h.classes()) {
+    classes.Add(c.name(), JsonObject()
+                              .Add("count", c.count())
+                              .Add("obs_size", c.obs_size())
+                              .Add("num_actions", c.num_actions()));
   }
+  JsonObject out;
+  out.Add("file", path).Add("preset", h.preset()).Add("source",
+      proto::DemoSource_Name(h.source())).Add("with_comm", h.with_comm());
+  out.Add("episodes", static_cast<long long>(h.num_episodes()))
+      .Add("steps", static_cast<long long>(h.num_steps()));
+  out.Add("mean", s.mean).Add("std", s.std).Add("median", s.median).Add("max", s.max);
+  out.Add("won_fraction", d.won).Add("max_steps", h.max_steps()).Add("classes", classes);
+  if (!d.seconds.empty()) {
+    out.Add("step_seconds_mean", t.mean).Add("step_seconds_median", t.median)
+        .Add("step_seconds_max", t.max);
+  }
+  if (!h.participant().empty()) {
+    out.Add("participant", h.participant()).Add("condition", h.condition())
+        .Add("level", h.level());
+  }
+  std::printf("%s\n", out.ToString().c_str());
+}
+
+void PrintInspectText(const std::string& path, const proto::DemoHeader& h, const DemoSummary& d) {
+  const envs::LengthStats& s = d.lengths;
+  const envs::LengthStats& t = d.step_seconds;
   std::printf("%s: preset %s, source %s, %s, cap %d\n", path.c_str(), h.preset().c_str(),
               proto::DemoSource_Name(h.source()).c_str(),
               h.with_comm() ? "with comm (K = 26)" : "no comm", h.max_steps());
   std::printf("  %lld episodes, %lld steps; episode length mean %.3f std %.3f median %.1f "
               "max %.0f; won %.3f\n", static_cast<long long>(h.num_episodes()),
-              static_cast<long long>(h.num_steps()), s.mean, s.std, s.median, s.max, won);
+              static_cast<long long>(h.num_steps()), s.mean, s.std, s.median, s.max, d.won);
   for (const auto& c : h.classes()) {
     std::printf("  class %s x %d: obs %d, actions %d\n", c.name().c_str(), c.count(),
                 c.obs_size(), c.num_actions());
   }
-  if (!seconds.empty()) {
+  if (!d.seconds.empty()) {
     std::printf("  demonstration time per step: mean %.2f s, median %.2f s, max %.2f s "
-                "(%zu timed steps)\n", t.mean, t.median, t.max, seconds.size());
+                "(%zu timed steps)\n", t.mean, t.median, t.max, d.seconds.size());
   }
   if (!h.participant().empty()) {
     std::printf("  participant %s, condition %s, level %s\n", h.participant().c_str(),
                 h.condition().c_str(), h.level().c_str());
+  }
+}
+
+Status RunInspect(const std::string& path, bool json) {
+  ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path));
+  const DemoSummary summary = SummarizeDemos(demos);
+  if (json) {
+    PrintInspectJson(path, demos.header, summary);
+  } else {
+    PrintInspectText(path, demos.header, summary);
   }
   return Status::Ok();
 }
@@ -138,7 +162,7 @@ Status RunInspect(const std::string& path, bool json) {
 Status RunAugment(const std::string& in, const std::string& out) {
   ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(in));
   const auto& h = demos.header;
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(h.preset(), {h.n_fires(), h.max_steps()}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(h.preset(), {h.n_fires(), h.max_steps()}));
   RETURN_IF_ERROR(envs::CheckDemoHeaderMatchesSpec(h, *spec));
   ASSIGN_OR_RETURN(auto episodes, envs::AugmentWithSymmetries(*spec, demos.episodes));
   proto::DemoHeader header = h;
@@ -189,9 +213,9 @@ Status RunExport(const std::string& path, bool with_obs) {
 }
 
 Status RunValidate(const std::string& path, const std::string& preset) {
-  std::shared_ptr<const envs::EnvSpec> spec;
+  std::shared_ptr<const core::EnvSpec> spec;
   if (!preset.empty()) {
-    ASSIGN_OR_RETURN(spec, envs::MakeEnvSpec(preset));
+    ASSIGN_OR_RETURN(spec, core::MakeEnvSpec(preset));
   }
   ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(path, spec.get()));
   std::printf("%s: OK (%lld episodes, %lld steps)\n", path.c_str(),

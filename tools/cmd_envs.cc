@@ -4,8 +4,8 @@
 #include <string>
 
 #include "common/json.h"
-#include "envs/env_spec.h"
-#include "envs/policy_stats.h"
+#include "core/env_spec.h"
+#include "envs/heuristics/policy_stats.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -22,11 +22,11 @@ struct StatsFlags {
 void Progress(int done, int total) { std::fprintf(stderr, "\r%d/%d episodes", done, total); }
 
 Status RunStats(const StatsFlags& f) {
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
   ASSIGN_OR_RETURN(auto policy, envs::ParseReferencePolicy(f.policy));
   if (f.episodes <= 0) return InvalidArgumentError("--episodes must be > 0");
-  const bool fire = spec->domain == envs::Domain::kFireCommander ||
-                    spec->domain == envs::Domain::kSimpleFireCommander;
+  const bool fire = spec->domain == core::Domain::kFireCommander ||
+                    spec->domain == core::Domain::kSimpleFireCommander;
   auto stats = envs::RunReferencePolicy(spec, policy, f.episodes, f.seed,
                                         f.json ? nullptr : Progress);
   if (!f.json) std::fprintf(stderr, "\n");
@@ -60,8 +60,8 @@ Status RunStats(const StatsFlags& f) {
 Status RunList() {
   std::printf("%-11s %4s %6s %4s  classes (name x count: obs, actions)\n", "preset", "map",
               "vision", "cap");
-  for (const auto& name : envs::PresetNames()) {
-    auto spec = *envs::MakeEnvSpec(name);
+  for (const auto& name : core::PresetNames()) {
+    auto spec = *core::MakeEnvSpec(name);
     std::printf("%-11s %4d %6d %4d ", name.c_str(), spec->map_size, spec->vision,
                 spec->max_steps);
     for (const auto& c : spec->classes) {

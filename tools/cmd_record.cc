@@ -5,12 +5,12 @@
 #include <memory>
 #include <string>
 
-#include "common/dds.h"
+#include "common/dds/dds.h"
 #include "common/file_util.h"
 #include "common/logging.h"
-#include "common/messages.h"
-#include "common/runtime.h"
-#include "envs/demo_io.h"
+#include "common/dds/messages.h"
+#include "common/dds/runtime.h"
+#include "envs/demos/demo_io.h"
 #include "tools/commands.h"
 #include "ui/http_server.h"
 #include "ui/record_session.h"
@@ -73,7 +73,7 @@ Status RunRecord(const RecordFlags& f) {
   ui::InstallTerminationHandlers();
   if (f.out.empty()) return InvalidArgumentError("--out is required");
   if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
   ui::RecordOptions o;
   o.spec = spec;
   o.out = f.out;
@@ -86,7 +86,7 @@ Status RunRecord(const RecordFlags& f) {
   auto published = std::make_shared<int64_t>(0);
   if (!f.run_id.empty()) {
     const proto::DemoHeader header = envs::MakeDemoHeader(
-        *spec, proto::DEMO_SOURCE_HUMAN, "record", f.seed, f.with_comm ? envs::kCommSize : 0);
+        *spec, proto::DEMO_SOURCE_HUMAN, "record", f.seed, f.with_comm ? core::kCommSize : 0);
     ASSIGN_OR_RETURN(live, LivePublisher::Create(f, header));
   }
   ui::RecordSession* session_ptr = nullptr;

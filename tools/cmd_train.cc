@@ -8,11 +8,12 @@
 #include "common/json.h"
 #include "common/text_proto.h"
 #include "config.pb.h"
-#include "envs/env_spec.h"
-#include "learner/evaluator.h"
+#include "core/env_spec.h"
+#include "actor/evaluator.h"
 #include "learner/threads.h"
-#include "learner/trainer.h"
-#include "learner/weights_file.h"
+#include "run/orchestrator.h"
+#include "run/trainer.h"
+#include "model/weights_file.h"
 #include "tools/commands.h"
 
 namespace mixture::tools {
@@ -24,14 +25,18 @@ struct TrainFlags {
   uint64_t seed = 0;
   int64_t stop_after = 0;
   bool quiet = false, inprocess = false;
-  DistributedFlags dist;
+  run::DistributedOptions dist;
 };
 
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
   if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
   if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
-  learner::TrainOptions options;
+  if (f.inprocess && !f.dist.secure_dir.empty()) {
+    return InvalidArgumentError("--secure is for distributed runs (without --inprocess)");
+  }
+  if (!f.inprocess) RETURN_IF_ERROR(run::CheckDistributedOptions(f.dist));
+  run::TrainOptions options;
   options.progress = !f.quiet;
   options.stop_after = f.stop_after;
   if (!f.resume.empty()) {
@@ -45,7 +50,7 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
     if (cmd.get_option("--iterations")->count()) file.set_iterations(f.iterations);
     if (cmd.get_option("--envs")->count()) file.set_num_envs(f.envs);
     if (cmd.get_option("--seed")->count()) file.set_seed(f.seed);
-    auto config = learner::ResolveTrainerConfig(file, f.preset, f.method);
+    auto config = core::ResolveTrainerConfig(file, f.preset, f.method);
     if (!config.ok()) {
       return Status(config.status().code(),
                     (f.config.empty() ? "" : f.config + ": ") + config.status().message());
@@ -57,15 +62,15 @@ Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
   options.update_threads = f.update_threads;
   if (!f.inprocess) {
     if (f.stop_after > 0) return InvalidArgumentError("--stop-after needs --inprocess");
-    return RunDistributedTrain(options, f.dist);
+    return run::RunDistributed(options, f.dist);
   }
-  ASSIGN_OR_RETURN(learner::TrainSummary s, learner::Train(options));
+  ASSIGN_OR_RETURN(run::TrainSummary s, run::Train(options));
   if (s.preset.empty()) {
     std::printf("stopped after iteration %lld; continue with --resume %s\n",
                 static_cast<long long>(s.iterations), options.out_dir.c_str());
     return Status::Ok();
   }
-  std::printf("%s\n%s\n", learner::SummaryJson(s).c_str(), learner::SummaryLine(s).c_str());
+  std::printf("%s\n%s\n", run::SummaryJson(s).c_str(), run::SummaryLine(s).c_str());
   return Status::Ok();
 }
 
@@ -78,20 +83,20 @@ struct EvalFlags {
 
 Status RunEval(const EvalFlags& f) {
   if (f.checkpoint.empty()) return InvalidArgumentError("give --checkpoint DIR (or --run-id ID --dir DIR for the eval role)");
-  learner::SetComputeThreads(1);
+  model::SetComputeThreads(1);
   proto::CheckpointManifest manifest;
   RETURN_IF_ERROR(LoadTextProto(f.checkpoint + "/manifest.pbtxt", &manifest));
-  ASSIGN_OR_RETURN(auto config, learner::CheckpointTrainerConfig(manifest.config(),
+  ASSIGN_OR_RETURN(auto config, core::CheckpointTrainerConfig(manifest.config(),
                                                                  f.checkpoint + "/manifest.pbtxt"));
-  ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(config.preset));
-  ASSIGN_OR_RETURN(auto weights, learner::ReadWeightsFile(f.checkpoint + "/weights.bin"));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(config.preset));
+  ASSIGN_OR_RETURN(auto weights, model::ReadWeightsFile(f.checkpoint + "/weights.bin"));
   if (f.episodes <= 0 || f.repeats <= 0) return InvalidArgumentError("--episodes and --repeats must be > 0");
-  learner::Evaluator evaluator(spec, config.model);
+  actor::Evaluator evaluator(spec, config.model);
   Status st = evaluator.SetWeights(weights);
   if (!st.ok()) return Status(st.code(), f.checkpoint + ": " + st.message());
-  const learner::ProtocolResult p = evaluator.RunProtocol(f.episodes, f.repeats, f.seed);
+  const actor::ProtocolResult p = evaluator.RunProtocol(f.episodes, f.repeats, f.seed);
   JsonObject o;
-  o.Add("preset", config.preset).Add("method", learner::MethodName(config.method));
+  o.Add("preset", config.preset).Add("method", core::MethodName(config.method));
   o.Add("seed", static_cast<long long>(config.seed));
   o.Add("iterations", static_cast<long long>(manifest.iteration()));
   o.Add("env_steps", static_cast<long long>(manifest.env_steps()));
@@ -102,7 +107,7 @@ Status RunEval(const EvalFlags& f) {
     std::printf("%s\n", o.ToString().c_str());
   } else {
     std::printf("%s %s: steps-to-win %.3f +- %.3f over %d x %d episodes, win rate %.3f\n",
-                config.preset.c_str(), learner::MethodName(config.method), p.steps_to_win_mean,
+                config.preset.c_str(), core::MethodName(config.method), p.steps_to_win_mean,
                 p.steps_to_win_std, f.repeats, f.episodes, p.win_rate);
   }
   return Status::Ok();
@@ -116,7 +121,7 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
       "train", "train a team policy: replay, learner, actors and eval as child processes over DDS "
                "(--inprocess: everything in this process)");
   std::string presets;
-  for (const auto& n : envs::PresetNames()) presets += (presets.empty() ? "" : " ") + n;
+  for (const auto& n : core::PresetNames()) presets += (presets.empty() ? "" : " ") + n;
   train->add_option("--preset", f->preset, "environment preset: " + presets);
   train->add_option("--method", f->method, "mixture|ma_gail|nc_ma_gail|bc_dc|marl");
   train->add_option("--config", f->config, "TrainConfig text proto (flags override it)");
@@ -149,6 +154,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
                     "distributed: repeats of eval_episodes per periodic evaluation (10 = the §8.4 "
                     "protocol at every evaluation)")->capture_default_str();
   train->add_option("--domain", f->dist.domain, "DDS domain id (-1 = configured default)")->capture_default_str();
+  train->add_option("--secure", f->dist.secure_dir,
+                    "DDS Security: every process joins with its role's identity from this "
+                    "directory (made by deploy/secure-run.sh; docs/security.md)");
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 
   auto e = std::make_shared<EvalFlags>();

@@ -6,13 +6,13 @@
 #include <memory>
 #include <string>
 
-#include "common/dds.h"
+#include "common/dds/dds.h"
 #include "common/logging.h"
-#include "common/messages.h"
-#include "common/runtime.h"
-#include "learner/policy_layout.h"
+#include "common/dds/messages.h"
+#include "common/dds/runtime.h"
+#include "core/policy_layout.h"
 #include "learner/threads.h"
-#include "learner/trainer.h"
+#include "run/trainer.h"
 #include "tools/commands.h"
 #include "ui/http_server.h"
 #include "ui/watch_session.h"
@@ -71,10 +71,10 @@ Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
 class WeightsFollower {
  public:
   static StatusOr<std::unique_ptr<WeightsFollower>> Create(const WatchFlags& f,
-                                                           const learner::TrainerConfig& config) {
-    ASSIGN_OR_RETURN(auto spec, envs::MakeEnvSpec(config.preset));
+                                                           const core::TrainerConfig& config) {
+    ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(config.preset));
     auto w = std::make_unique<WeightsFollower>();
-    w->layout_ = learner::PolicyLayout(*spec, config.model);
+    w->layout_ = core::PolicyLayout(*spec, config.model);
     ASSIGN_OR_RETURN(w->participant_, dds::Participant::Create(f.domain, dds::RunPartition(f.run_id)));
     ASSIGN_OR_RETURN(w->reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*w->participant_));
     return w;
@@ -111,7 +111,7 @@ class WeightsFollower {
   }
 
  private:
-  learner::PolicyLayoutInfo layout_;
+  core::PolicyLayoutInfo layout_;
   std::unique_ptr<dds::Participant> participant_;
   dds::Reader<mixture_msg_PolicyWeights> reader_;
 };
@@ -120,7 +120,7 @@ StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const
                                                       ui::WatchOptions o,
                                                       std::shared_ptr<WeightsFollower>* follower) {
   const std::string path = f.config.empty() ? f.dir + "/config.pbtxt" : f.config;
-  auto config = learner::LoadRunConfig(path);
+  auto config = run::LoadRunConfig(path);
   if (!config.ok()) return Status(config.status().code(), path + ": " + config.status().message());
   ASSIGN_OR_RETURN(auto created, WeightsFollower::Create(f, *config));
   *follower = std::move(created);
@@ -137,7 +137,7 @@ StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const
 Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   RETURN_IF_ERROR(ValidateWatchFlags(cmd, f));
   ui::InstallTerminationHandlers();
-  learner::SetComputeThreads(1);
+  model::SetComputeThreads(1);
   ui::WatchOptions o;
   o.playing = !f.paused;
   o.speed = f.speed;

@@ -8,7 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "common/status.h"
-#include "learner/trainer.h"
+#include "run/trainer.h"
 
 namespace mixture::tools {
 
@@ -23,21 +23,15 @@ void RegisterStudyCommands(CLI::App& app, Status* result);
 void RegisterStudyReportCommand(CLI::App* study, Status* result);
 // watch (the page in viewing mode).
 void RegisterWatchCommand(CLI::App& app, Status* result);
-// actor, replay, learner, top, plot.
+// actor, replay, learner, top, plot, publish-demos.
 void RegisterRuntimeCommands(CLI::App& app, Status* result);
+void RegisterRoleCommands(CLI::App& app, Status* result);
+void RegisterTopCommand(CLI::App& app, Status* result);
+void RegisterPlotCommand(CLI::App& app, Status* result);
+void RegisterPublishDemosCommand(CLI::App& app, Status* result);
 // Adds the role-mode flags (--run-id, --dir, ...) to `eval`; the returned function runs the
 // eval role and returns true when --run-id was given.
 std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval);
-
-// `train` without --inprocess: replay, learner, K actors and eval as child processes.
-struct DistributedFlags {
-  int actors = 2, envs_per_actor = 0, domain = -1;
-  int64_t max_policy_lag = 1;
-  int eval_repeats = 1;       // the eval role's repeats per evaluation
-  bool prepare_only = false;  // write config.pbtxt, demos and run_id, start nothing
-  std::string run_id;
-};
-Status RunDistributedTrain(learner::TrainOptions options, const DistributedFlags& flags);
 
 // `bench learner` and `bench gemm`, added under the `bench` subcommand.
 void RegisterLearnerBench(CLI::App* bench, Status* result);

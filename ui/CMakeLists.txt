@@ -17,6 +17,6 @@ add_custom_command(
 file(GLOB MIXTURE_UI_SRCS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 add_library(mixture_ui STATIC ${MIXTURE_UI_SRCS} ${MIXTURE_UI_ASSETS_CC})
 mixture_target_defaults(mixture_ui)
-# The watch session plays policies (the model, today in mixture_learner) and follows runs (DDS).
-target_link_libraries(mixture_ui PUBLIC mixture_envs mixture_learner mixture_dds
+# The watch session plays policies (actor: the policy probe) and follows runs (DDS).
+target_link_libraries(mixture_ui PUBLIC mixture_actor mixture_demos mixture_dds
                       PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)

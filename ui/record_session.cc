@@ -5,7 +5,7 @@
 #include <filesystem>
 
 #include "common/rng.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_io.h"
 #include "envs/predator_prey.h"
 
 namespace mixture::ui {
@@ -90,7 +90,7 @@ StatusOr<std::unique_ptr<RecordSession>> RecordSession::Create(RecordOptions o) 
 RecordSession::RecordSession(RecordOptions options)
     : o_(std::move(options)), spec_(*o_.spec), env_(envs::MakeEnv(o_.spec)), view_(spec_) {
   header_ = envs::MakeDemoHeader(spec_, proto::DEMO_SOURCE_HUMAN, "record", o_.seed,
-                                 o_.with_comm ? envs::kCommSize : 0);
+                                 o_.with_comm ? core::kCommSize : 0);
   header_.set_participant(o_.participant);
   header_.set_condition(o_.condition);
   header_.set_level(o_.level);
@@ -229,7 +229,7 @@ Reply RecordSession::Choose(const nlohmann::json& body, bool message) {
   const char* field = message ? "message" : "action";
   auto value = IntField(body, field);
   if (!value.ok()) return Reply::Error(400, value.status().message());
-  const int limit = message ? envs::kCommSize : spec_.num_actions(*robot);
+  const int limit = message ? core::kCommSize : spec_.num_actions(*robot);
   if (*value < 0 || *value >= limit) {
     return Reply::Error(400, std::string(field) + " " + std::to_string(*value) + " outside [0, " +
                                  std::to_string(limit) + ") for " + spec_.agent_ids[*robot]);

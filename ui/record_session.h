@@ -20,14 +20,14 @@
 #include "common/status.h"
 #include "demo.pb.h"
 #include "envs/env.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "ui/page_session.h"
 #include "ui/round_view.h"
 
 namespace mixture::ui {
 
 struct RecordOptions {
-  std::shared_ptr<const envs::EnvSpec> spec;
+  std::shared_ptr<const core::EnvSpec> spec;
   std::string out;           // demo file; appended to when it exists (same preset and settings)
   bool with_comm = false;    // the demonstrator also picks each robot's message
   bool reveal = false;       // show every prey / fire, not only what the robots have seen
@@ -79,12 +79,20 @@ class RecordSession : public PageSession {
   nlohmann::json RoundsJson() const;
 
   RecordOptions o_;
-  const envs::EnvSpec& spec_;
+  const core::EnvSpec& spec_;
   std::unique_ptr<envs::Env> env_;
   RoundView view_;
   proto::DemoHeader header_;
 
-  mutable std::mutex mu_;  // guards everything below (and env_, view_)
+  // Guards *env_ and view_ (their state) and episodes_, first_round_, phase_, round_,
+  // version_, current_, actions_, messages_, last_messages_, step_started_, next_tick_,
+  // write_status_, results_, unpublished_ and stopping_. Not o_, spec_ or header_ (set before
+  // the ticker starts, then only read) or ticker_ (started by Create, joined by the destructor).
+  // on_episode is called with it released.
+  mutable std::mutex mu_;
+  // TickLoop waits on it (with mu_) until stopping_, or phase_ == kPlaying && now >=
+  // next_tick_: Start and the destructor notify it; it also wakes every 100 ms while not
+  // playing and at next_tick_ (so a RestartStepClock that moves next_tick_ is seen then).
   std::condition_variable tick_cv_;
   std::vector<proto::DemoEpisode> episodes_;  // the file's episodes
   int64_t first_round_ = 0;                   // rounds in the file when the session started

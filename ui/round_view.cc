@@ -29,21 +29,21 @@ nlohmann::json CellJson(int x, int y) { return nlohmann::json{{"x", x}, {"y", y}
 
 }  // namespace
 
-const char* DomainName(envs::Domain domain) {
+const char* DomainName(core::Domain domain) {
   switch (domain) {
-    case envs::Domain::kPredatorPrey: return "pp";
-    case envs::Domain::kPredatorCapture: return "pcp";
-    case envs::Domain::kFireCommander: return "fc";
-    case envs::Domain::kSimpleFireCommander: return "sfc";
+    case core::Domain::kPredatorPrey: return "pp";
+    case core::Domain::kPredatorCapture: return "pcp";
+    case core::Domain::kFireCommander: return "fc";
+    case core::Domain::kSimpleFireCommander: return "sfc";
   }
   return "?";
 }
 
-nlohmann::json ActionNames(const envs::EnvSpec& spec) {
+nlohmann::json ActionNames(const core::EnvSpec& spec) {
   nlohmann::json names = {"up", "right", "down", "left", "stay"};
-  if (spec.domain == envs::Domain::kPredatorCapture) names.push_back("capture");
-  if (spec.domain == envs::Domain::kFireCommander ||
-      spec.domain == envs::Domain::kSimpleFireCommander) {
+  if (spec.domain == core::Domain::kPredatorCapture) names.push_back("capture");
+  if (spec.domain == core::Domain::kFireCommander ||
+      spec.domain == core::Domain::kSimpleFireCommander) {
     names.push_back("extinguish");
   }
   return names;
@@ -51,18 +51,18 @@ nlohmann::json ActionNames(const envs::EnvSpec& spec) {
 
 nlohmann::json CommSymbols() {
   nlohmann::json symbols = nlohmann::json::array();
-  for (int k = 0; k < envs::kCommSize; ++k) symbols.push_back(std::string(1, char('A' + k)));
+  for (int k = 0; k < core::kCommSize; ++k) symbols.push_back(std::string(1, char('A' + k)));
   return symbols;
 }
 
 nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const int32_t* messages,
                           const int32_t* last_messages) {
-  const envs::EnvSpec& spec = env.spec();
+  const core::EnvSpec& spec = env.spec();
   nlohmann::json robots = nlohmann::json::array();
   const auto* capture = dynamic_cast<const envs::PredatorCapture*>(&env);
   int capture_index = 0;
   for (int i = 0; i < spec.num_agents(); ++i) {
-    const envs::AgentClass& c = spec.class_of(i);
+    const core::AgentClass& c = spec.class_of(i);
     nlohmann::json r = {{"index", i},
                         {"id", spec.agent_ids[i]},
                         {"class", c.name},
@@ -80,7 +80,7 @@ nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const in
   return robots;
 }
 
-nlohmann::json PageStateHeader(const char* mode, int64_t version, const envs::EnvSpec& spec,
+nlohmann::json PageStateHeader(const char* mode, int64_t version, const core::EnvSpec& spec,
                                bool with_comm) {
   return {{"mode", mode},
           {"version", version},
@@ -90,7 +90,7 @@ nlohmann::json PageStateHeader(const char* mode, int64_t version, const envs::En
           {"vision", spec.vision},
           {"max_steps", spec.max_steps},
           {"with_comm", with_comm},
-          {"comm_size", envs::kCommSize},
+          {"comm_size", core::kCommSize},
           {"comm_symbols", CommSymbols()},
           {"actions", ActionNames(spec)}};
 }

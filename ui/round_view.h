@@ -16,7 +16,7 @@ namespace mixture::ui {
 
 class RoundView {
  public:
-  explicit RoundView(const envs::EnvSpec& spec) : spec_(spec) {}
+  explicit RoundView(const core::EnvSpec& spec) : spec_(spec) {}
 
   // At the start of an episode (after env.Reset).
   void Reset(const envs::Env& env);
@@ -40,7 +40,7 @@ class RoundView {
   void Look(const envs::Env& env);
   bool Seen(int x, int y) const { return seen_.count({x, y}) > 0; }
 
-  const envs::EnvSpec& spec_;
+  const core::EnvSpec& spec_;
   std::set<CellKey> seen_;          // covered by a seeing robot's vision this step
   std::set<CellKey> found_fires_;   // every burning cell a seeing robot has covered
   std::set<CellKey> known_burning_; // found and not put out since
@@ -49,10 +49,10 @@ class RoundView {
 };
 
 // Domain short name: "pp", "pcp", "fc" or "sfc".
-const char* DomainName(envs::Domain domain);
+const char* DomainName(core::Domain domain);
 
 // The page's names of the env actions by index ("up" ... "stay", then "capture" / "extinguish").
-nlohmann::json ActionNames(const envs::EnvSpec& spec);
+nlohmann::json ActionNames(const core::EnvSpec& spec);
 // The comm wrapper's 26 symbols as the page labels them, "A" to "Z".
 nlohmann::json CommSymbols();
 
@@ -63,7 +63,7 @@ nlohmann::json RobotsJson(const envs::Env& env, const int32_t* actions, const in
 
 // The fields every page state starts with: mode, version, the env (preset, domain, map, vision,
 // cap), the comm settings and the action names.
-nlohmann::json PageStateHeader(const char* mode, int64_t version, const envs::EnvSpec& spec,
+nlohmann::json PageStateHeader(const char* mode, int64_t version, const core::EnvSpec& spec,
                                bool with_comm);
 
 // One row of the page's "rounds" table.

@@ -1,14 +1,13 @@
 #include "ui/watch_session.h"
 
-#include <cctype>
 #include <cmath>
 
 #include "common/logging.h"
 #include "common/rng.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_io.h"
 #include "envs/predator_prey.h"
-#include "envs/vector_env.h"
-#include "learner/policy_probe.h"
+#include "actor/policy_probe.h"
+#include "ui/watch_source.h"
 
 namespace mixture::ui {
 namespace {
@@ -23,195 +22,12 @@ nlohmann::json Matrix(const std::vector<std::vector<float>>& rows) {
   return m;
 }
 
-// "heuristic", "human" or "unknown".
-std::string SourceName(proto::DemoSource source) {
-  std::string name = proto::DemoSource_Name(source);
-  name = name.substr(name.rfind('_') + 1);
-  for (char& ch : name) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-  return name;
-}
-
 Status CheckOptions(const WatchOptions& o) {
   if (!(o.speed >= kMinWatchSpeed && o.speed <= kMaxWatchSpeed)) {
     return InvalidArgumentError("speed " + std::to_string(o.speed) + " outside [0.1, 50]");
   }
   return Status::Ok();
 }
-
-}  // namespace
-
-// Where the episodes come from: it chooses each team step of episode `episode` in `env` (the
-// env the page shows) and keeps its own state in step with it. Mismatches are one-line
-// strings (empty = none). Called with the session's lock held.
-class WatchSession::Source {
- public:
-  virtual ~Source() = default;
-  virtual std::shared_ptr<const envs::EnvSpec> spec() const = 0;
-  virtual nlohmann::json Info() const = 0;  // "source" and what names it
-  virtual int episodes() const = 0;
-  virtual bool with_comm() const = 0;
-  virtual uint64_t EpisodeSeed(int episode) const = 0;
-  virtual void BeginEpisode(const envs::Env& env, int episode, std::string* mismatch) = 0;
-  // False when the source has no step left at env.t() (a demo episode's recorded end).
-  virtual bool HasStep(int /*episode*/, int /*t*/) const { return true; }
-  virtual learner::ProbeStep Decide(const envs::Env& env, int episode, std::string* mismatch) = 0;
-  virtual void Stepped(const envs::Env& env, int episode, const learner::ProbeStep& step,
-                       const envs::StepResult& result, std::string* mismatch) = 0;
-};
-
-namespace {
-
-// A checkpoint's (or a run's) policy in a one-env VectorEnv (which builds the comm
-// observations); the page's env plays the same seeds and actions alongside and must stay in
-// step with it. With a feed, the newest weights are taken at every episode start.
-class PolicySource : public WatchSession::Source {
- public:
-  PolicySource(nlohmann::json info, learner::PolicyCheckpoint c,
-               std::unique_ptr<learner::PolicyProbe> probe, int episodes, uint64_t seed)
-      : info_(std::move(info)),
-        checkpoint_(std::move(c)),
-        probe_(std::move(probe)),
-        episodes_(episodes),
-        seed_(seed),
-        venv_(checkpoint_.spec, 1, seed, checkpoint_.model.comm_size) {}
-  void Follow(PolicyFeed feed, int64_t version) {
-    feed_ = std::move(feed);
-    info_["policy_version"] = version;
-  }
-
-  std::shared_ptr<const envs::EnvSpec> spec() const override { return checkpoint_.spec; }
-  nlohmann::json Info() const override { return info_; }
-  int episodes() const override { return episodes_; }
-  bool with_comm() const override { return checkpoint_.model.comm_size > 0; }
-  uint64_t EpisodeSeed(int episode) const override {
-    return Rng::DeriveSeed(Rng::DeriveSeed(seed_, 0), episode);
-  }
-  void BeginEpisode(const envs::Env& env, int episode, std::string* mismatch) override {
-    PolicyUpdate update;
-    if (feed_ && feed_(&update)) Refresh(update, mismatch);
-    probe_->Reset();
-    InStep(env, episode, mismatch);
-  }
-  learner::ProbeStep Decide(const envs::Env&, int, std::string*) override {
-    return probe_->Step(venv_.observations());
-  }
-  void Stepped(const envs::Env& env, int episode, const learner::ProbeStep& step,
-               const envs::StepResult& result, std::string* mismatch) override {
-    venv_.Step(step.actions.data(), with_comm() ? step.messages.data() : nullptr);
-    if ((venv_.dones()[0] != 0) != result.done) {
-      *mismatch = "episode " + std::to_string(episode) + " step " + std::to_string(env.t()) +
-                  ": the policy's env and the shown env disagree on the episode's end";
-    } else if (!result.done) {
-      InStep(env, episode, mismatch);
-    }
-  }
-
- private:
-  void Refresh(const PolicyUpdate& update, std::string* mismatch) {
-    const Status st = probe_->SetWeights(update.weights);
-    if (!st.ok()) {
-      *mismatch = "policy version " + std::to_string(update.version) + ": " + st.message();
-      return;
-    }
-    info_["policy_version"] = update.version;
-    info_["iteration"] = update.iteration;
-  }
-  void InStep(const envs::Env& env, int episode, std::string* mismatch) const {
-    if (venv_.env(0).agent_pos() == env.agent_pos()) return;
-    *mismatch = "episode " + std::to_string(episode) + " step " + std::to_string(env.t()) +
-                ": the policy's env and the shown env disagree on the robots' cells";
-  }
-
-  nlohmann::json info_;
-  learner::PolicyCheckpoint checkpoint_;
-  std::unique_ptr<learner::PolicyProbe> probe_;
-  int episodes_;
-  uint64_t seed_;
-  envs::VectorEnv venv_;
-  PolicyFeed feed_;
-};
-
-// A demo file's episodes, replayed by their actions from the seeds they were recorded with.
-class DemoSource : public WatchSession::Source {
- public:
-  DemoSource(std::string file, std::shared_ptr<const envs::EnvSpec> spec, envs::Demonstrations d,
-             int episodes)
-      : file_(std::move(file)),
-        spec_(std::move(spec)),
-        demos_(std::move(d)),
-        episodes_(episodes),
-        obs_(spec_->total_obs_size) {}
-
-  std::shared_ptr<const envs::EnvSpec> spec() const override { return spec_; }
-  nlohmann::json Info() const override {
-    const proto::DemoHeader& h = demos_.header;
-    return {{"source", "demos"},
-            {"demos", file_},
-            {"generator", h.generator()},
-            {"demo_source", SourceName(h.source())}};
-  }
-  int episodes() const override { return episodes_; }
-  bool with_comm() const override { return demos_.header.with_comm(); }
-  uint64_t EpisodeSeed(int episode) const override {
-    return Rng::DeriveSeed(demos_.header.seed(), episode);
-  }
-  void BeginEpisode(const envs::Env&, int, std::string*) override {}
-  bool HasStep(int episode, int t) const override {
-    return t < demos_.episodes[episode].length();
-  }
-  learner::ProbeStep Decide(const envs::Env& env, int episode, std::string* mismatch) override {
-    const proto::DemoEpisode& e = demos_.episodes[episode];
-    const int t = env.t(), n = spec_->num_agents();
-    CheckObservation(env, episode, mismatch);
-    learner::ProbeStep step;
-    step.actions.assign(e.actions().begin() + t * n, e.actions().begin() + (t + 1) * n);
-    if (with_comm()) {
-      step.messages.assign(e.messages().begin() + t * n, e.messages().begin() + (t + 1) * n);
-    }
-    return step;
-  }
-  void Stepped(const envs::Env& env, int episode, const learner::ProbeStep&,
-               const envs::StepResult& result, std::string* mismatch) override {
-    const proto::DemoEpisode& e = demos_.episodes[episode];
-    const std::string at = file_ + ": episode " + std::to_string(episode) + ": ";
-    if (result.done && env.t() < e.length()) {
-      *mismatch = at + "the env ended after " + std::to_string(env.t()) + " steps, the recording after " +
-                  std::to_string(e.length());
-    } else if (result.done && result.won != e.won()) {
-      *mismatch = at + (result.won ? "the env says won, the recording lost"
-                                   : "the env says lost, the recording won");
-    } else if (!result.done && env.t() == e.length()) {
-      *mismatch = at + "the recording ended after " + std::to_string(e.length()) +
-                  " steps, the env goes on";
-    }
-  }
-
- private:
-  // The env's observation at step t against the recorded one: the first differing agent.
-  void CheckObservation(const envs::Env& env, int episode, std::string* mismatch) {
-    const proto::DemoEpisode& e = demos_.episodes[episode];
-    const int t = env.t(), f = spec_->total_obs_size;
-    env.Observe(obs_.data());
-    const float* recorded = e.obs().data() + static_cast<size_t>(t) * f;
-    for (int i = 0; i < spec_->num_agents(); ++i) {
-      const int at = spec_->obs_offset[i];
-      for (int k = 0; k < spec_->obs_size(i); ++k) {
-        if (obs_[at + k] == recorded[at + k]) continue;
-        *mismatch = file_ + ": episode " + std::to_string(episode) + " step " + std::to_string(t) +
-                    ": " + spec_->agent_ids[i] +
-                    "'s recorded observation differs from the env's (not replayable from seed " +
-                    std::to_string(demos_.header.seed()) + ")";
-        return;
-      }
-    }
-  }
-
-  std::string file_;
-  std::shared_ptr<const envs::EnvSpec> spec_;
-  envs::Demonstrations demos_;
-  int episodes_;
-  std::vector<float> obs_;
-};
 
 }  // namespace
 
@@ -223,20 +39,19 @@ StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromCheckpoint(const std::
                                 "], got " + std::to_string(episodes));
   }
   RETURN_IF_ERROR(CheckOptions(options));
-  ASSIGN_OR_RETURN(learner::PolicyCheckpoint c, learner::LoadPolicyCheckpoint(dir));
-  auto probe = learner::PolicyProbe::Create(c.spec, c.model, c.weights, Rng::DeriveSeed(seed, 1));
+  ASSIGN_OR_RETURN(actor::PolicyCheckpoint c, actor::LoadPolicyCheckpoint(dir));
+  auto probe = actor::PolicyProbe::Create(c.spec, c.model, c.weights, Rng::DeriveSeed(seed, 1));
   if (!probe.ok()) return Status(probe.status().code(), dir + ": " + probe.status().message());
   nlohmann::json info = {{"source", "checkpoint"},
                          {"checkpoint", dir},
                          {"method", c.method},
                          {"iteration", c.iteration},
-                         {"comm", learner::CommKindName(c.model.comm)}};
-  auto source = std::make_unique<PolicySource>(std::move(info), std::move(c), std::move(*probe),
-                                               episodes, seed);
+                         {"comm", core::CommKindName(c.model.comm)}};
+  auto source = MakePolicySource(std::move(info), std::move(c), std::move(*probe), episodes, seed);
   return std::unique_ptr<WatchSession>(new WatchSession(std::move(source), options));
 }
 
-StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromRun(const learner::TrainerConfig& config,
+StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromRun(const core::TrainerConfig& config,
                                                                const std::string& run_id,
                                                                const PolicyUpdate& first,
                                                                PolicyFeed feed, int episodes,
@@ -246,13 +61,13 @@ StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromRun(const learner::Tra
                                 "] (0 = unlimited), got " + std::to_string(episodes));
   }
   RETURN_IF_ERROR(CheckOptions(options));
-  learner::PolicyCheckpoint c;
-  ASSIGN_OR_RETURN(c.spec, envs::MakeEnvSpec(config.preset));
+  actor::PolicyCheckpoint c;
+  ASSIGN_OR_RETURN(c.spec, core::MakeEnvSpec(config.preset));
   c.preset = config.preset;
-  c.method = learner::MethodName(config.method);
+  c.method = core::MethodName(config.method);
   c.model = config.model;
   c.iteration = first.iteration;
-  auto probe = learner::PolicyProbe::Create(c.spec, c.model, first.weights, Rng::DeriveSeed(seed, 1));
+  auto probe = actor::PolicyProbe::Create(c.spec, c.model, first.weights, Rng::DeriveSeed(seed, 1));
   if (!probe.ok()) {
     return Status(probe.status().code(), "run " + run_id + ": policy version " +
                                              std::to_string(first.version) + ": " +
@@ -262,10 +77,9 @@ StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromRun(const learner::Tra
                          {"run_id", run_id},
                          {"method", c.method},
                          {"iteration", c.iteration},
-                         {"comm", learner::CommKindName(c.model.comm)}};
-  auto source = std::make_unique<PolicySource>(std::move(info), std::move(c), std::move(*probe),
-                                               episodes, seed);
-  source->Follow(std::move(feed), first.version);
+                         {"comm", core::CommKindName(c.model.comm)}};
+  auto source = MakeRunSource(std::move(info), std::move(c), std::move(*probe), episodes, seed,
+                              std::move(feed), first.version);
   return std::unique_ptr<WatchSession>(new WatchSession(std::move(source), options));
 }
 
@@ -276,17 +90,17 @@ StatusOr<std::unique_ptr<WatchSession>> WatchSession::FromDemos(const std::strin
   RETURN_IF_ERROR(CheckOptions(options));
   ASSIGN_OR_RETURN(envs::Demonstrations d, envs::ReadDemoFile(file));
   const proto::DemoHeader& h = d.header;
-  envs::EnvOptions env_options;
+  core::EnvOptions env_options;
   env_options.n_fires = h.n_fires();
   env_options.max_steps = h.max_steps();
-  auto spec = envs::MakeEnvSpec(h.preset(), env_options);
+  auto spec = core::MakeEnvSpec(h.preset(), env_options);
   if (!spec.ok()) return Status(spec.status().code(), file + ": " + spec.status().message());
   const Status fits = envs::CheckDemoHeaderMatchesSpec(h, **spec);
   if (!fits.ok()) return Status(fits.code(), file + ": " + fits.message());
   if (d.episodes.empty()) return InvalidArgumentError(file + ": holds no episodes");
   int episodes = static_cast<int>(std::min<size_t>(d.episodes.size(), kMaxWatchEpisodes));
   if (max_episodes > 0) episodes = std::min(episodes, max_episodes);
-  auto source = std::make_unique<DemoSource>(file, *spec, std::move(d), episodes);
+  auto source = MakeDemoSource(file, *spec, std::move(d), episodes);
   return std::unique_ptr<WatchSession>(new WatchSession(std::move(source), options));
 }
 
@@ -373,7 +187,7 @@ void WatchSession::Advance() {
 
 void WatchSession::TakeStep() {
   std::string mismatch;
-  learner::ProbeStep step = source_->Decide(*env_, episode_, &mismatch);
+  actor::ProbeStep step = source_->Decide(*env_, episode_, &mismatch);
   Report(mismatch);
   view_.BeforeStep(*env_, step.actions.data());
   const envs::StepResult result = env_->Step(step.actions.data(), rewards_.data());

@@ -31,9 +31,9 @@
 
 #include "common/status.h"
 #include "envs/env.h"
-#include "envs/env_spec.h"
-#include "learner/flat_weights.h"
-#include "learner/trainer_config.h"
+#include "core/env_spec.h"
+#include "core/flat_weights.h"
+#include "core/trainer_config.h"
 #include "ui/page_session.h"
 #include "ui/round_view.h"
 
@@ -53,7 +53,7 @@ struct WatchOptions {
 
 // One PolicyWeights sample of a run.
 struct PolicyUpdate {
-  learner::FlatWeights weights;
+  core::FlatWeights weights;
   int64_t version = -1;
   int64_t iteration = 0;
 };
@@ -73,7 +73,7 @@ class WatchSession : public PageSession {
                                                            WatchOptions options = {});
   // Follows run `run_id` (trained with `config`): starts from `first`, then takes the feed's
   // newest weights at every episode start. `episodes` 0 = until the server stops.
-  static StatusOr<std::unique_ptr<WatchSession>> FromRun(const learner::TrainerConfig& config,
+  static StatusOr<std::unique_ptr<WatchSession>> FromRun(const core::TrainerConfig& config,
                                                          const std::string& run_id,
                                                          const PolicyUpdate& first, PolicyFeed feed,
                                                          int episodes, uint64_t seed,
@@ -84,7 +84,7 @@ class WatchSession : public PageSession {
   Reply Post(const std::string& verb, const nlohmann::json& body) override;
   std::string Mode() const override { return "watch"; }
 
-  // Where episodes come from (internal; defined in watch_session.cc).
+  // Where episodes come from (internal; defined in ui/watch_source.h).
   class Source;
 
   // For tests and the CLI: the env being shown (call with no concurrent playback, i.e. paused),
@@ -110,11 +110,18 @@ class WatchSession : public PageSession {
   nlohmann::json WatchJson() const;
 
   std::unique_ptr<Source> source_;
-  const envs::EnvSpec& spec_;
+  const core::EnvSpec& spec_;
   std::unique_ptr<envs::Env> env_;
   RoundView view_;
 
-  mutable std::mutex mu_;  // guards everything below (and source_, env_, view_)
+  // Guards the state of *source_, *env_ (env() reads it unlocked, while paused) and view_, and
+  // playing_, speed_, version_, episode_, episode_over_, finished_, next_step_, actions_,
+  // messages_, rewards_, attention_, message_vectors_, results_, steps_to_win_sum_,
+  // episodes_done_, error_ and stopping_. Not spec_, the pointers source_ and env_ (set by the
+  // constructor) or player_ (started by the constructor, joined by the destructor).
+  mutable std::mutex mu_;
+  // PlayLoop waits on it (with mu_) until stopping_, or playing_ && now >= next_step_ (a timed
+  // wait for next_step_); Post (after play, pause, step or speed) and the destructor notify it.
   std::condition_variable cv_;
   bool playing_;
   double speed_;

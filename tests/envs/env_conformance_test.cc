@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "common/rng.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "envs/vector_env.h"
 
 namespace mixture::envs {
@@ -46,19 +46,19 @@ const std::map<std::string, int>& ExpectedCaps() {
   return caps;
 }
 
-std::shared_ptr<const EnvSpec> Spec(const std::string& preset) {
-  auto spec = MakeEnvSpec(preset);
+std::shared_ptr<const core::EnvSpec> Spec(const std::string& preset) {
+  auto spec = core::MakeEnvSpec(preset);
   EXPECT_TRUE(spec.ok()) << spec.status().ToString();
   return *spec;
 }
 
-void RandomActions(const EnvSpec& spec, int num_envs, Rng& rng, std::vector<int32_t>* actions,
+void RandomActions(const core::EnvSpec& spec, int num_envs, Rng& rng, std::vector<int32_t>* actions,
                    std::vector<int32_t>* messages) {
   const int n = spec.num_agents();
   for (int e = 0; e < num_envs; ++e) {
     for (int i = 0; i < n; ++i) {
       (*actions)[e * n + i] = static_cast<int32_t>(rng.UniformInt(spec.num_actions(i)));
-      if (messages) (*messages)[e * n + i] = static_cast<int32_t>(rng.UniformInt(kCommSize));
+      if (messages) (*messages)[e * n + i] = static_cast<int32_t>(rng.UniformInt(core::kCommSize));
     }
   }
 }
@@ -76,7 +76,7 @@ TEST_P(Conformance, SizesMatchTheSpecTable) {
     EXPECT_EQ(spec->classes[c].obs_size, expected[c].obs);
     EXPECT_EQ(spec->classes[c].num_actions, expected[c].act);
     for (int k = 0; k < expected[c].count; ++k, ++agent) {
-      EXPECT_EQ(spec->comm_obs_size(agent, kCommSize), expected[c].obs_comm);
+      EXPECT_EQ(spec->comm_obs_size(agent, core::kCommSize), expected[c].obs_comm);
       EXPECT_EQ(spec->agent_ids[agent], expected[c].name + std::to_string(k));
     }
   }
@@ -160,7 +160,7 @@ TEST_P(Conformance, EnvCopiesGetDistinctSeeds) {
 
 TEST_P(Conformance, OutOfRangeActionsAreRejected) {
   auto spec = Spec(GetParam());
-  VectorEnv venv(spec, 1, 0, kCommSize);
+  VectorEnv venv(spec, 1, 0, core::kCommSize);
   std::vector<int32_t> actions(spec->num_agents(), 0);
   std::vector<int32_t> messages(spec->num_agents(), 0);
   EXPECT_TRUE(venv.ValidateActions(actions.data(), messages.data()).ok());
@@ -169,7 +169,7 @@ TEST_P(Conformance, OutOfRangeActionsAreRejected) {
   EXPECT_FALSE(st.ok());
   EXPECT_NE(st.message().find(spec->agent_ids.back()), std::string::npos);
   actions.back() = 0;
-  messages[0] = kCommSize;
+  messages[0] = core::kCommSize;
   EXPECT_FALSE(venv.ValidateActions(actions.data(), messages.data()).ok());
   EXPECT_FALSE(venv.ValidateActions(actions.data(), nullptr).ok());
 }
@@ -178,13 +178,13 @@ TEST_P(Conformance, CommWrapperSlotsCarryLastStepsMessages) {
   auto spec = Spec(GetParam());
   const int n = spec->num_agents();
   VectorEnv plain(spec, 1, 11);
-  VectorEnv comm(spec, 1, 11, kCommSize);
-  ASSERT_EQ(comm.team_obs_size(), plain.team_obs_size() + kCommSize * n * (n - 1));
-  auto senders = CommSlotSenders(*spec);
+  VectorEnv comm(spec, 1, 11, core::kCommSize);
+  ASSERT_EQ(comm.team_obs_size(), plain.team_obs_size() + core::kCommSize * n * (n - 1));
+  auto senders = core::CommSlotSenders(*spec);
   // At reset every slot holds message 0.
   for (int i = 0; i < n; ++i) {
     const float* o = comm.observations() + comm.agent_obs_offset(i);
-    for (int s = 0; s < n - 1; ++s) EXPECT_EQ(o[s * kCommSize], 1.0f);
+    for (int s = 0; s < n - 1; ++s) EXPECT_EQ(o[s * core::kCommSize], 1.0f);
   }
   Rng rng(4);
   std::vector<int32_t> actions(n), messages(n);
@@ -198,11 +198,11 @@ TEST_P(Conformance, CommWrapperSlotsCarryLastStepsMessages) {
       const float* p = plain.observations() + spec->obs_offset[i];
       for (int s = 0; s < n - 1; ++s) {
         const int expected = comm.dones()[0] ? 0 : messages[senders[i][s]];
-        for (int k = 0; k < kCommSize; ++k) {
-          ASSERT_EQ(o[s * kCommSize + k], k == expected ? 1.0f : 0.0f);
+        for (int k = 0; k < core::kCommSize; ++k) {
+          ASSERT_EQ(o[s * core::kCommSize + k], k == expected ? 1.0f : 0.0f);
         }
       }
-      for (int k = 0; k < spec->obs_size(i); ++k) ASSERT_EQ(o[(n - 1) * kCommSize + k], p[k]);
+      for (int k = 0; k < spec->obs_size(i); ++k) ASSERT_EQ(o[(n - 1) * core::kCommSize + k], p[k]);
     }
   }
 }
@@ -228,17 +228,17 @@ TEST_P(Conformance, InactiveEnvsAreNotSteppedAndRestartReplaysEpisodes) {
                                replay.observations() + 2 * venv.team_obs_size()), before);
 }
 
-INSTANTIATE_TEST_SUITE_P(AllPresets, Conformance, testing::ValuesIn(PresetNames()),
+INSTANTIATE_TEST_SUITE_P(AllPresets, Conformance, testing::ValuesIn(core::PresetNames()),
                          [](const testing::TestParamInfo<std::string>& info) {
                            return info.param;
                          });
 
 TEST(EnvSpec, UnknownPresetAndBadOverridesAreRejected) {
-  EXPECT_FALSE(MakeEnvSpec("pp_impossible").ok());
-  EXPECT_NE(MakeEnvSpec("nope").status().message().find("pp_easy"), std::string::npos);
-  EXPECT_FALSE(MakeEnvSpec("pp_easy", {.n_fires = 2}).ok());
-  EXPECT_FALSE(MakeEnvSpec("fc_easy", {.n_fires = 100}).ok());
-  auto fc = MakeEnvSpec("fc_medium", {.n_fires = 3});
+  EXPECT_FALSE(core::MakeEnvSpec("pp_impossible").ok());
+  EXPECT_NE(core::MakeEnvSpec("nope").status().message().find("pp_easy"), std::string::npos);
+  EXPECT_FALSE(core::MakeEnvSpec("pp_easy", {.n_fires = 2}).ok());
+  EXPECT_FALSE(core::MakeEnvSpec("fc_easy", {.n_fires = 100}).ok());
+  auto fc = core::MakeEnvSpec("fc_medium", {.n_fires = 3});
   ASSERT_TRUE(fc.ok());
   EXPECT_EQ((*fc)->n_fires, 3);
 }
@@ -253,7 +253,7 @@ TEST(EnvSpec, SortedOrderIsLexicographic) {
 
 TEST(EnvSpec, CommSlotsFollowSortedSlotNames) {
   auto spec = Spec("pcp_medium");  // predator0..2, capture0..2
-  auto senders = CommSlotSenders(*spec);
+  auto senders = core::CommSlotSenders(*spec);
   // Receiver predator0: other_capture_0..2 (agents 3,4,5) then other_predator_0..1 (1,2).
   EXPECT_EQ(senders[0], (std::vector<int>{3, 4, 5, 1, 2}));
   // Receiver capture1 (agent 4): other_capture_0, _1 = agents 3, 5; predators 0, 1, 2.

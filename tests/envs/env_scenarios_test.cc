@@ -5,14 +5,14 @@
 
 #include <gtest/gtest.h>
 
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "envs/fire_commander.h"
 #include "envs/predator_prey.h"
 
 namespace mixture::envs {
 namespace {
 
-std::shared_ptr<const EnvSpec> Spec(const std::string& preset) { return *MakeEnvSpec(preset); }
+std::shared_ptr<const core::EnvSpec> Spec(const std::string& preset) { return *core::MakeEnvSpec(preset); }
 
 template <typename E>
 std::unique_ptr<E> Make(const std::string& preset, uint64_t seed = 0) {

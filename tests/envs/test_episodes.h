@@ -9,12 +9,12 @@
 #include "common/rng.h"
 #include "demo.pb.h"
 #include "envs/env.h"
-#include "envs/heuristic.h"
+#include "envs/heuristics/heuristic.h"
 
 namespace mixture::envs::testing_util {
 
 // Episodes of uniformly random actions (optionally random messages) recorded from one env.
-inline std::vector<proto::DemoEpisode> RandomEpisodes(std::shared_ptr<const EnvSpec> spec,
+inline std::vector<proto::DemoEpisode> RandomEpisodes(std::shared_ptr<const core::EnvSpec> spec,
                                                       int count, uint64_t seed,
                                                       bool with_messages = false) {
   std::unique_ptr<Env> env = MakeEnv(spec);
@@ -33,7 +33,7 @@ inline std::vector<proto::DemoEpisode> RandomEpisodes(std::shared_ptr<const EnvS
       for (int i = 0; i < n; ++i) {
         actions[i] = static_cast<int32_t>(rng.UniformInt(spec->num_actions(i)));
         e.add_actions(actions[i]);
-        if (with_messages) e.add_messages(static_cast<int32_t>(rng.UniformInt(kCommSize)));
+        if (with_messages) e.add_messages(static_cast<int32_t>(rng.UniformInt(core::kCommSize)));
       }
       r = env->Step(actions.data(), rewards.data());
       e.set_length(e.length() + 1);
@@ -45,7 +45,7 @@ inline std::vector<proto::DemoEpisode> RandomEpisodes(std::shared_ptr<const EnvS
 }
 
 // Every team action `expert` takes in one episode of `spec` seeded with env_seed.
-inline std::vector<int32_t> HeuristicActions(std::shared_ptr<const EnvSpec> spec,
+inline std::vector<int32_t> HeuristicActions(std::shared_ptr<const core::EnvSpec> spec,
                                              Heuristic& expert, uint64_t env_seed,
                                              uint64_t heuristic_seed) {
   auto env = MakeEnv(spec);

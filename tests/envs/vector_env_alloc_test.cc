@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "common/rng.h"
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "envs/vector_env.h"
 
 // The replacement operator new below pairs malloc with free on purpose.
@@ -32,8 +32,8 @@ namespace {
 class NoAllocation : public testing::TestWithParam<std::string> {};
 
 TEST_P(NoAllocation, StepAndAutoResetAllocateNothing) {
-  auto spec = *MakeEnvSpec(GetParam());
-  for (int comm : {0, kCommSize}) {
+  auto spec = *core::MakeEnvSpec(GetParam());
+  for (int comm : {0, core::kCommSize}) {
     VectorEnv venv(spec, 8, 3, comm);
     const int n = spec->num_agents();
     std::vector<int32_t> actions(8 * n), messages(8 * n);
@@ -43,7 +43,7 @@ TEST_P(NoAllocation, StepAndAutoResetAllocateNothing) {
     for (int step = 0; step < 2000; ++step) {
       for (int k = 0; k < 8 * n; ++k) {
         actions[k] = static_cast<int32_t>(rng.UniformInt(spec->num_actions(k % n)));
-        messages[k] = static_cast<int32_t>(rng.UniformInt(kCommSize));
+        messages[k] = static_cast<int32_t>(rng.UniformInt(core::kCommSize));
       }
       venv.Step(actions.data(), comm ? messages.data() : nullptr);
       for (int e = 0; e < 8; ++e) resets += venv.dones()[e];
@@ -53,7 +53,7 @@ TEST_P(NoAllocation, StepAndAutoResetAllocateNothing) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(AllPresets, NoAllocation, testing::ValuesIn(PresetNames()),
+INSTANTIATE_TEST_SUITE_P(AllPresets, NoAllocation, testing::ValuesIn(core::PresetNames()),
                          [](const testing::TestParamInfo<std::string>& info) {
                            return info.param;
                          });

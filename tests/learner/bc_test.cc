@@ -6,23 +6,23 @@
 
 #include <gtest/gtest.h>
 
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/env_spec.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "core/env_spec.h"
 #include "learner/learner.h"
 #include "learner/threads.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 
 namespace mixture::learner {
 namespace {
 
 TEST(BehaviouralCloning, HeuristicDemosReachClearlyHigherAccuracyThanChance) {
-  SetComputeThreads(1);
+  model::SetComputeThreads(1);
   const auto start = std::chrono::steady_clock::now();
-  auto spec = *envs::MakeEnvSpec("pp_easy");
+  auto spec = *core::MakeEnvSpec("pp_easy");
   for (int i = 0; i < spec->num_agents(); ++i) ASSERT_EQ(spec->num_actions(i), 5);
   const double chance = 1.0 / 5;
-  auto config = *ReferenceTrainerConfig("pp_easy", Method::kBcDc);
+  auto config = *core::ReferenceTrainerConfig("pp_easy", core::Method::kBcDc);
   envs::Demonstrations demos;
   demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 2);
   demos.episodes = *envs::GenerateDemos(spec, 3000, 2);

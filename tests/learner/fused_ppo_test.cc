@@ -6,22 +6,18 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
-#include <chrono>
-#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include "learner/adam_step.h"
-#include "learner/critic.h"
-#include "learner/discriminator.h"
+#include "model/critic.h"
+#include "model/discriminator.h"
 #include "learner/fused_ppo.h"
-#include "learner/helper_thread.h"
 #include "learner/losses.h"
-#include "learner/team_policy.h"
+#include "model/team_policy.h"
 #include "learner/threads.h"
-#include "learner/trainer_config.h"
-#include "learner_test_util.h"
+#include "core/trainer_config.h"
+#include "tests/model/model_test_util.h"
 
 namespace mixture::learner {
 namespace {
@@ -32,7 +28,7 @@ using test_util::Spec;
 
 struct Case {
   std::string preset;
-  Method method;
+  core::Method method;
   bool detach_target = false;
   bool permute = true;
   bool attention = false;      // attention communication and reverse model at width 64
@@ -41,7 +37,7 @@ struct Case {
 };
 
 std::string Name(const testing::TestParamInfo<Case>& info) {
-  return info.param.preset + "_" + MethodName(info.param.method) +
+  return info.param.preset + "_" + core::MethodName(info.param.method) +
          (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted") +
          (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself") +
          (info.param.threads == 2 ? "" : "_t" + std::to_string(info.param.threads));
@@ -70,24 +66,24 @@ FusedBatch Steps(int64_t L, int64_t B, const torch::Tensor& obs, const torch::Te
 }
 
 TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
-  SetComputeThreads(1);
+  model::SetComputeThreads(1);
   const Case& tc = GetParam();
   auto spec = Spec(tc.preset);
-  TrainerConfig config = *ReferenceTrainerConfig(tc.preset, tc.method);
+  core::TrainerConfig config = *core::ReferenceTrainerConfig(tc.preset, tc.method);
   config.model.mim_detach_target = tc.detach_target;
   config.model.permute_within_classes = tc.permute;
   config.model.mim_include_self = tc.include_self;
   config.update_threads = tc.threads;
   if (tc.attention) {
-    config.model.comm = CommKind::kAttention;
-    config.model.mim = MimKind::kAttention;
+    config.model.comm = core::CommKind::kAttention;
+    config.model.mim = core::MimKind::kAttention;
   }
   ASSERT_TRUE(FusedPpo::Supports(config));
   torch::manual_seed(3);
-  TeamPolicy policy(*spec, config.model, 5);
-  Critic critic(*spec, config.model, 6);
+  model::TeamPolicy policy(*spec, config.model, 5);
+  model::Critic critic(*spec, config.model, 6);
   FusedPpo fused(policy, critic, config);
-  const TeamLayout& layout = policy.layout();
+  const core::TeamLayout& layout = policy.layout();
   const int64_t L = 8, B = 8, N = layout.num_agents(), H = config.model.hidden;
 
   // Segment lengths 8, 1, 5, 8, 3, 7, 2, 6: every step count, longest not first.
@@ -102,7 +98,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   {
     torch::NoGradGuard no_grad;
     policy.Seed(11);
-    const PolicyOutput out = policy.Forward(obs, h0);
+    const model::PolicyOutput out = policy.Forward(obs, h0);
     // Ratios exp(N(0, 0.3)): a good share falls outside [0.8, 1.2].
     old_lp = policy.LogProb(out.logits, team.actions, team.messages) + 0.3 * torch::randn({L, B, N});
   }
@@ -112,7 +108,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   critic.Seed(22);
   policy.zero_grad();
   critic.zero_grad();
-  const PolicyOutput out = policy.Forward(obs, h0);
+  const model::PolicyOutput out = policy.Forward(obs, h0);
   const torch::Tensor pl = PpoPolicyLoss(policy.LogProb(out.logits, team.actions, team.messages),
                                          old_lp, adv, mask, config.clip);
   const torch::Tensor vl = ValueLoss(critic.Forward(obs, team.actions, team.messages), tgt, mask);
@@ -126,7 +122,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   const torch::Tensor bc_h0 = torch::randn({B, N, H}) * 0.5;
   torch::Tensor total = pl + config.value_coef * vl + mim, bl, bc_hidden;
   if (with_bc) {
-    const PolicyOutput bc_out = policy.Forward(bc_obs, bc_h0);
+    const model::PolicyOutput bc_out = policy.Forward(bc_obs, bc_h0);
     bl = BcLoss(policy.LogProb(bc_out.logits, bc_team.actions, bc_team.messages), bc_mask);
     total = total + config.bc_weight * bl;
     bc_hidden = bc_out.hidden.detach();
@@ -175,7 +171,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   EXPECT_NEAR(losses.policy, pl.item<double>(), 1e-5 * (1 + std::abs(pl.item<double>())));
   EXPECT_NEAR(losses.value, vl.item<double>(), 1e-5 * (1 + std::abs(vl.item<double>())));
   EXPECT_NEAR(losses.mim, mim.item<double>(), 1e-5 * (1 + std::abs(mim.item<double>())));
-  if (config.model.mim == MimKind::kMlp) {
+  if (config.model.mim == core::MimKind::kMlp) {
     EXPECT_GT(mim.item<double>(), 0.0);
   }
 
@@ -218,140 +214,36 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
 
 INSTANTIATE_TEST_SUITE_P(
     Models, FusedPpoTest,
-    testing::Values(Case{"pp_easy", Method::kMixture}, Case{"pcp_easy", Method::kMixture},
-                    Case{"fc_easy", Method::kMixture}, Case{"pp_easy", Method::kMixture, true},
-                    Case{"pcp_easy", Method::kMixture, false, false},
-                    Case{"pp_easy", Method::kMaGail}, Case{"fc_easy", Method::kMarl},
-                    Case{"pcp_easy", Method::kNcMaGail},
-                    Case{"pcp_easy", Method::kMixture, false, true, true},
-                    Case{"fc_easy", Method::kMixture, true, true, true, false},
-                    Case{"pp_medium", Method::kMixture}, Case{"fc_medium", Method::kMixture},
+    testing::Values(Case{"pp_easy", core::Method::kMixture}, Case{"pcp_easy", core::Method::kMixture},
+                    Case{"fc_easy", core::Method::kMixture}, Case{"pp_easy", core::Method::kMixture, true},
+                    Case{"pcp_easy", core::Method::kMixture, false, false},
+                    Case{"pp_easy", core::Method::kMaGail}, Case{"fc_easy", core::Method::kMarl},
+                    Case{"pcp_easy", core::Method::kNcMaGail},
+                    Case{"pcp_easy", core::Method::kMixture, false, true, true},
+                    Case{"fc_easy", core::Method::kMixture, true, true, true, false},
+                    Case{"pp_medium", core::Method::kMixture}, Case{"fc_medium", core::Method::kMixture},
                     // One thread (the whole minibatch on the caller), an uneven split, and
                     // more threads than segments (idle workers).
-                    Case{"pp_easy", Method::kMixture, false, true, false, true, 1},
-                    Case{"fc_easy", Method::kMixture, false, true, true, true, 1},
-                    Case{"fc_easy", Method::kMixture, false, true, true, true, 3},
-                    Case{"pp_easy", Method::kMaGail, false, true, false, true, 9},
-                    Case{"pp_medium", Method::kMixture, false, true, false, true, 1},
-                    Case{"fc_medium", Method::kMixture, false, true, false, true, 3}),
+                    Case{"pp_easy", core::Method::kMixture, false, true, false, true, 1},
+                    Case{"fc_easy", core::Method::kMixture, false, true, true, true, 1},
+                    Case{"fc_easy", core::Method::kMixture, false, true, true, true, 3},
+                    Case{"pp_easy", core::Method::kMaGail, false, true, false, true, 9},
+                    Case{"pp_medium", core::Method::kMixture, false, true, false, true, 1},
+                    Case{"fc_medium", core::Method::kMixture, false, true, false, true, 3}),
     Name);
-
-// Two equal sets of random parameters of the given shapes (requiring gradients).
-void TwinParameters(const std::vector<std::vector<int64_t>>& shapes, std::vector<torch::Tensor>* a,
-                    std::vector<torch::Tensor>* b) {
-  for (const auto& s : shapes) {
-    const torch::Tensor init = torch::randn(s);
-    a->push_back(init.clone().set_requires_grad(true));
-    b->push_back(init.clone().set_requires_grad(true));
-  }
-}
-
-// ClipGradNorm + AdamStep against clip_grad_norm_ + torch::optim::Adam::step on the same
-// parameters and gradients, over steps with and without an active clip, and the state they
-// leave in the optimiser (what a checkpoint saves).
-TEST(FusedAdam, MatchesLibTorchClipAndAdam) {
-  torch::manual_seed(4);
-  const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}};
-  std::vector<torch::Tensor> mine, theirs;
-  TwinParameters(shapes, &mine, &theirs);
-  torch::optim::Adam opt_mine(mine, torch::optim::AdamOptions(3e-3));
-  torch::optim::Adam opt_theirs(theirs, torch::optim::AdamOptions(3e-3));
-  for (int step = 0; step < 6; ++step) {
-    const double scale = step % 2 == 0 ? 0.01 : 10.0;  // odd steps clip, even ones do not
-    for (size_t j = 0; j < shapes.size(); ++j) {
-      const torch::Tensor g = torch::randn(shapes[j]) * scale;
-      mine[j].mutable_grad() = g.clone();
-      theirs[j].mutable_grad() = g.clone();
-    }
-    const double norm = ClipGradNorm(mine, 5.0);
-    const double expected_norm = torch::nn::utils::clip_grad_norm_(theirs, 5.0);
-    EXPECT_NEAR(norm, expected_norm, 1e-5 * expected_norm);
-    AdamStep(opt_mine);
-    opt_theirs.step();
-    for (size_t j = 0; j < shapes.size(); ++j) {
-      EXPECT_TRUE(torch::allclose(mine[j], theirs[j], 1e-5, 1e-6)) << "step " << step << " parameter " << j;
-    }
-  }
-  for (size_t j = 0; j < shapes.size(); ++j) {
-    const auto key = [](const torch::Tensor& t) { return c10::guts::to_string(t.unsafeGetTensorImpl()); };
-    const auto& a = static_cast<torch::optim::AdamParamState&>(*opt_mine.state().at(key(mine[j])));
-    const auto& b = static_cast<torch::optim::AdamParamState&>(*opt_theirs.state().at(key(theirs[j])));
-    EXPECT_EQ(a.step(), b.step());
-    EXPECT_TRUE(torch::allclose(a.exp_avg(), b.exp_avg(), 1e-5, 1e-7));
-    EXPECT_TRUE(torch::allclose(a.exp_avg_sq(), b.exp_avg_sq(), 1e-5, 1e-9));
-  }
-}
-
-// Back-to-back tasks (spinning helper) and tasks after it fell asleep all run, once each, and
-// an exception thrown on the helper comes back from Wait.
-TEST(HelperThreadTest, RunsEveryTaskAndRethrows) {
-  HelperThread helper;
-  int64_t sum = 0;
-  for (int i = 1; i <= 2000; ++i) {
-    helper.Post([&sum, i] { sum += i; });
-    helper.Wait();
-  }
-  EXPECT_EQ(sum, 2000 * 2001 / 2);
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  helper.Post([&sum] { sum = -1; });
-  helper.Wait();
-  EXPECT_EQ(sum, -1);
-  helper.Post([] { throw std::runtime_error("boom"); });
-  EXPECT_THROW(helper.Wait(), std::runtime_error);
-  helper.Post([&sum] { sum = 7; });
-  helper.Wait();
-  EXPECT_EQ(sum, 7);
-}
-
-// The step split by parameters over threads (parts 0 .. 2, each on its own thread), with the
-// clip coefficient applied as the gradients are read, is bit-identical to clip + the whole
-// step on one thread, and every parameter is updated exactly once; the partial norms add up.
-TEST(FusedAdam, SplitStepIsBitIdentical) {
-  torch::manual_seed(5);
-  const std::vector<std::vector<int64_t>> shapes = {{64, 5}, {64}, {192, 64}, {1}, {7, 3}, {300}};
-  std::vector<torch::Tensor> whole, split;
-  TwinParameters(shapes, &whole, &split);
-  torch::optim::Adam opt_whole(whole, torch::optim::AdamOptions(3e-3));
-  torch::optim::Adam opt_split(split, torch::optim::AdamOptions(3e-3));
-  for (int step = 0; step < 4; ++step) {
-    for (size_t j = 0; j < shapes.size(); ++j) {
-      const torch::Tensor g = torch::randn(shapes[j]);
-      whole[j].mutable_grad() = g.clone();
-      split[j].mutable_grad() = g.clone();
-    }
-    // Odd steps clip: scaling the gradients first, or as the split step reads them.
-    const double max_norm = step % 2 == 1 ? 1.0 : 1e9;
-    const double norm = ClipGradNorm(whole, max_norm);
-    AdamStep(opt_whole);
-    double sum = 0.0;
-    for (int part = 0; part < 3; ++part) sum += GradNormSquared(split, part, 3);
-    EXPECT_NEAR(std::sqrt(sum), norm, 1e-6 * norm);
-    const double coef = max_norm / (norm + 1e-6);
-    const float scale = coef < 1.0 ? static_cast<float>(coef) : 1.0f;
-    AdamEnsureState(opt_split);
-    std::vector<std::thread> threads;
-    for (int part = 0; part < 3; ++part) {
-      threads.emplace_back([&opt_split, part, scale] { AdamStep(opt_split, part, 3, scale); });
-    }
-    for (auto& t : threads) t.join();
-    for (size_t j = 0; j < shapes.size(); ++j) {
-      EXPECT_TRUE(torch::equal(whole[j], split[j])) << "step " << step << " parameter " << j;
-    }
-  }
-}
 
 // The discriminator without autograd: rewards log D and the gradient of DiscriminatorLoss of
 // a policy and an expert batch, both kinds, with and without messages.
 TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
-  for (const auto& [preset, method] : std::vector<std::pair<std::string, Method>>{
-           {"fc_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"pp_medium", Method::kMixture}}) {
-    SCOPED_TRACE(preset + " " + MethodName(method));
+  for (const auto& [preset, method] : std::vector<std::pair<std::string, core::Method>>{
+           {"fc_easy", core::Method::kMixture}, {"pcp_easy", core::Method::kMaGail}, {"pp_medium", core::Method::kMixture}}) {
+    SCOPED_TRACE(preset + " " + core::MethodName(method));
     auto spec = Spec(preset);
-    const TrainerConfig config = *ReferenceTrainerConfig(preset, method);
+    const core::TrainerConfig config = *core::ReferenceTrainerConfig(preset, method);
     torch::manual_seed(8);
-    Discriminator disc(*spec, config.model, 9);
+    model::Discriminator disc(*spec, config.model, 9);
     FusedDiscriminator fused(disc);
-    const TeamLayout& layout = disc.layout();
+    const core::TeamLayout& layout = disc.layout();
     const torch::Tensor obs = RandomObs(layout, {40});
     const auto team = RandomActions(layout, {40});
     const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
@@ -439,10 +331,10 @@ TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
 TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
   for (const std::string preset : {"pp_medium", "fc_medium"}) {
     auto spec = Spec(preset);
-    const TrainerConfig config = *ReferenceTrainerConfig(preset, Method::kMixture);
+    const core::TrainerConfig config = *core::ReferenceTrainerConfig(preset, core::Method::kMixture);
     torch::manual_seed(12);
-    Critic critic(*spec, config.model, 13);
-    const TeamLayout& layout = critic.layout();
+    model::Critic critic(*spec, config.model, 13);
+    const core::TeamLayout& layout = critic.layout();
     const torch::Tensor obs = RandomObs(layout, {70, 3});
     const auto team = RandomActions(layout, {70, 3});
     const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
@@ -464,15 +356,15 @@ TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
 // log-probabilities are those of the LibTorch forward pass, and the draws follow its softmax (frequencies over 4000 copies of one
 // step, head weights scaled up so the distribution is far from uniform).
 TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
-  for (const auto& [preset, method] : std::vector<std::pair<std::string, Method>>{
-           {"pp_easy", Method::kMixture}, {"pcp_easy", Method::kMaGail}, {"fc_easy", Method::kMixture},
-           {"pp_medium", Method::kMixture}, {"pcp_easy", Method::kBcDc}}) {
-    SCOPED_TRACE(preset + " " + MethodName(method));
+  for (const auto& [preset, method] : std::vector<std::pair<std::string, core::Method>>{
+           {"pp_easy", core::Method::kMixture}, {"pcp_easy", core::Method::kMaGail}, {"fc_easy", core::Method::kMixture},
+           {"pp_medium", core::Method::kMixture}, {"pcp_easy", core::Method::kBcDc}}) {
+    SCOPED_TRACE(preset + " " + core::MethodName(method));
     auto spec = Spec(preset);
-    const ModelConfig model = ReferenceTrainerConfig(preset, method)->model;
+    const core::ModelConfig model = core::ReferenceTrainerConfig(preset, method)->model;
     torch::manual_seed(14);
-    TeamPolicy policy(*spec, model, 15);
-    const TeamLayout& layout = policy.layout();
+    model::TeamPolicy policy(*spec, model, 15);
+    const core::TeamLayout& layout = policy.layout();
     {
       torch::NoGradGuard no_grad;
       for (int c = 0; c < layout.num_classes(); ++c) policy.head(c)->weight.mul_(3000.0);
@@ -481,9 +373,9 @@ TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
     const torch::Tensor obs = RandomObs(layout, {1}).expand({B, layout.team_obs_size()}).contiguous();
     const torch::Tensor hidden = (torch::randn({1, N, model.hidden}) * 0.5).expand({B, N, model.hidden}).contiguous();
     policy.Seed(3);
-    const SampledActions s = policy.Sample(obs, hidden);
+    const model::SampledActions s = policy.Sample(obs, hidden);
     policy.Seed(3);
-    PolicyOutput out;
+    model::PolicyOutput out;
     {
       torch::NoGradGuard no_grad;
       out = policy.Forward(obs.unsqueeze(0), hidden);
@@ -494,7 +386,7 @@ TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
                                  .squeeze(0);
     EXPECT_TRUE(torch::allclose(s.log_probs, lp, 1e-4, 1e-5));
     // Agent 0's action frequencies against its softmax.
-    const ClassLayout& cl = layout.cls(0);
+    const core::ClassLayout& cl = layout.cls(0);
     const torch::Tensor probs =
         torch::softmax(out.logits[0][0][0][0].narrow(0, layout.comm_size(), cl.num_actions), 0);
     double max_prob = 0;
@@ -509,15 +401,15 @@ TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
 }
 
 TEST(FusedPpoSupport, BcDcQ3AndTheSwitchUseAutograd) {
-  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("fc_easy", Method::kMixture)));
-  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pcp_easy", Method::kMaGail)));
+  EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("fc_easy", core::Method::kMixture)));
+  EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pcp_easy", core::Method::kMaGail)));
   // Medium / hard MixTURE (attention, BC inside the step: the BC term stays with LibTorch).
-  EXPECT_TRUE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_medium", Method::kMixture)));
-  EXPECT_FALSE(FusedPpo::Supports(*ReferenceTrainerConfig("pp_easy", Method::kBcDc)));
-  TrainerConfig q3 = *ReferenceTrainerConfig("fc_medium", Method::kMixture);
+  EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pp_medium", core::Method::kMixture)));
+  EXPECT_FALSE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pp_easy", core::Method::kBcDc)));
+  core::TrainerConfig q3 = *core::ReferenceTrainerConfig("fc_medium", core::Method::kMixture);
   q3.q3_bc_hidden_from_ppo = true;  // needs the PPO forward's final hidden state
   EXPECT_FALSE(FusedPpo::Supports(q3));
-  TrainerConfig off = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
+  core::TrainerConfig off = *core::ReferenceTrainerConfig("pp_easy", core::Method::kMixture);
   off.fused_update = false;
   EXPECT_FALSE(FusedPpo::Supports(off));
 }

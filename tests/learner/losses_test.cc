@@ -5,10 +5,10 @@
 #include <cmath>
 #include <functional>
 
-#include "learner/critic.h"
-#include "learner/discriminator.h"
-#include "learner/team_policy.h"
-#include "learner_test_util.h"
+#include "model/critic.h"
+#include "model/discriminator.h"
+#include "model/team_policy.h"
+#include "tests/model/model_test_util.h"
 
 namespace mixture::learner {
 namespace {
@@ -72,7 +72,7 @@ struct Batch {
   torch::Tensor obs, actions, messages, mask;
 };
 
-Batch FixedBatch(const TeamLayout& layout, int64_t t, int64_t b) {
+Batch FixedBatch(const core::TeamLayout& layout, int64_t t, int64_t b) {
   const auto acts = RandomActions(layout, {t, b});
   Batch batch{RandomObs(layout, {t, b}), acts.actions, acts.messages, torch::ones({t, b})};
   batch.mask[t - 1][0] = 0;  // one padded step
@@ -82,14 +82,14 @@ Batch FixedBatch(const TeamLayout& layout, int64_t t, int64_t b) {
 TEST(LossesTest, PpoLossDecreases) {
   torch::manual_seed(1);
   const auto spec = Spec("fc_easy");
-  TeamPolicy policy(*spec, ReferenceModelConfig(Method::kMixture, true));
+  model::TeamPolicy policy(*spec, core::ReferenceModelConfig(core::Method::kMixture, true));
   const Batch batch = FixedBatch(policy.layout(), 8, 8);
   const torch::Tensor h0 = policy.InitialHidden(8);
   const torch::Tensor old_lp =
       policy.LogProb(policy.Forward(batch.obs, h0).logits, batch.actions, batch.messages).detach();
   const torch::Tensor adv = torch::randn(old_lp.sizes());
   const auto [first, last] = Optimise(policy.parameters(), [&] {
-    const PolicyOutput out = policy.Forward(batch.obs, h0);
+    const model::PolicyOutput out = policy.Forward(batch.obs, h0);
     const torch::Tensor lp = policy.LogProb(out.logits, batch.actions, batch.messages);
     return PpoPolicyLoss(lp, old_lp, adv, batch.mask);
   });
@@ -100,9 +100,9 @@ TEST(LossesTest, PpoLossDecreases) {
 TEST(LossesTest, ValueLossDecreases) {
   torch::manual_seed(2);
   const auto spec = Spec("pcp_medium");
-  ModelConfig config = ReferenceModelConfig(Method::kMixture, false);
+  core::ModelConfig config = core::ReferenceModelConfig(core::Method::kMixture, false);
   config.hidden = 64;
-  Critic critic(*spec, config);
+  model::Critic critic(*spec, config);
   const Batch batch = FixedBatch(critic.layout(), 8, 8);
   const torch::Tensor targets = torch::randn({8, 8, critic.layout().num_agents()});
   const auto [first, last] = Optimise(critic.parameters(), [&] {
@@ -115,13 +115,13 @@ TEST(LossesTest, ValueLossDecreases) {
 TEST(LossesTest, BcLossDecreases) {
   torch::manual_seed(3);
   const auto spec = Spec("pp_medium");
-  ModelConfig config = ReferenceModelConfig(Method::kMaGail, false);  // with the comm wrapper
+  core::ModelConfig config = core::ReferenceModelConfig(core::Method::kMaGail, false);  // with the comm wrapper
   config.hidden = 64;
-  TeamPolicy policy(*spec, config);
+  model::TeamPolicy policy(*spec, config);
   const Batch batch = FixedBatch(policy.layout(), 8, 8);
   const torch::Tensor h0 = policy.InitialHidden(8);
   const auto [first, last] = Optimise(policy.parameters(), [&] {
-    const PolicyOutput out = policy.Forward(batch.obs, h0);
+    const model::PolicyOutput out = policy.Forward(batch.obs, h0);
     return BcLoss(policy.LogProb(out.logits, batch.actions, batch.messages), batch.mask);
   });
   std::printf("BC loss %.5f -> %.5f\n", first, last);
@@ -132,10 +132,10 @@ TEST(LossesTest, MimLossDecreases) {
   for (bool easy : {true, false}) {
     torch::manual_seed(4);
     const auto spec = Spec(easy ? "fc_easy" : "fc_medium");
-    ModelConfig config = ReferenceModelConfig(Method::kMixture, easy);
+    core::ModelConfig config = core::ReferenceModelConfig(core::Method::kMixture, easy);
     config.hidden = 64;
     config.lambda_mim = 1.0;
-    TeamPolicy policy(*spec, config);
+    model::TeamPolicy policy(*spec, config);
     const Batch batch = FixedBatch(policy.layout(), 8, 8);
     const torch::Tensor h0 = policy.InitialHidden(8);
     const auto [first, last] = Optimise(policy.parameters(), [&] {
@@ -147,13 +147,13 @@ TEST(LossesTest, MimLossDecreases) {
 }
 
 TEST(LossesTest, DiscriminatorLossDecreases) {
-  for (DiscriminatorKind kind : {DiscriminatorKind::kMixed, DiscriminatorKind::kLocal}) {
+  for (core::DiscriminatorKind kind : {core::DiscriminatorKind::kMixed, core::DiscriminatorKind::kLocal}) {
     torch::manual_seed(5);
     const auto spec = Spec("fc_medium");
-    ModelConfig config = ReferenceModelConfig(Method::kMixture, false);
+    core::ModelConfig config = core::ReferenceModelConfig(core::Method::kMixture, false);
     config.discriminator = kind;
-    Discriminator disc(*spec, config);
-    const TeamLayout& layout = disc.layout();
+    model::Discriminator disc(*spec, config);
+    const core::TeamLayout& layout = disc.layout();
     const auto pol = RandomActions(layout, {128});
     const auto exp = RandomActions(layout, {128});
     const torch::Tensor pol_obs = RandomObs(layout, {128});

@@ -8,13 +8,13 @@
 
 #include <gtest/gtest.h>
 
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/env_spec.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "core/env_spec.h"
 #include "learner/learner.h"
-#include "learner/rollout_worker.h"
+#include "actor/rollout_worker.h"
 #include "learner/threads.h"
-#include "learner/trainer_config.h"
+#include "core/trainer_config.h"
 
 namespace mixture::learner {
 namespace {
@@ -28,9 +28,9 @@ struct Snapshots {
 
 // A small MixTURE learner for `preset` on heuristic demos; one RunIteration on a fresh rollout.
 Snapshots OneIteration(const std::string& preset, bool q2) {
-  SetComputeThreads(1);
-  auto spec = *envs::MakeEnvSpec(preset);
-  auto config = *ReferenceTrainerConfig(preset, Method::kMixture);
+  model::SetComputeThreads(1);
+  auto spec = *core::MakeEnvSpec(preset);
+  auto config = *core::ReferenceTrainerConfig(preset, core::Method::kMixture);
   config.rollout_steps = 256;
   config.num_envs = 4;
   config.model.hidden = 32;
@@ -40,7 +40,7 @@ Snapshots OneIteration(const std::string& preset, bool q2) {
   demos.episodes = *envs::GenerateDemos(spec, 1500, 1);
   auto learner = Learner::Create(config, spec, &demos);
   EXPECT_TRUE(learner.ok()) << learner.status().ToString();
-  RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 7);
+  actor::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 7);
   EXPECT_TRUE(worker.SetWeights((*learner)->PolicyWeights(), (*learner)->version()).ok());
   Snapshots s;
   s.before = (*learner)->NamedParameterValues();

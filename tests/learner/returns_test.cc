@@ -7,15 +7,15 @@
 #include <algorithm>
 #include <set>
 
-#include "envs/env_spec.h"
+#include "core/env_spec.h"
 #include "envs/vector_env.h"
-#include "learner/team_layout.h"
+#include "core/team_layout.h"
 
 namespace mixture::learner {
 namespace {
 
-std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
-  auto spec = envs::MakeEnvSpec(preset);
+std::shared_ptr<const core::EnvSpec> Spec(const std::string& preset) {
+  auto spec = core::MakeEnvSpec(preset);
   EXPECT_TRUE(spec.ok()) << spec.status().ToString();
   return *spec;
 }
@@ -106,11 +106,11 @@ TEST(GaeTest, TerminalCutsTheTraceAndEnvsAreIndependent) {
 }
 
 TEST(TeamLayoutTest, MatchesVectorEnvOffsets) {
-  for (const std::string& preset : envs::PresetNames()) {
-    for (int comm : {0, envs::kCommSize}) {
+  for (const std::string& preset : core::PresetNames()) {
+    for (int comm : {0, core::kCommSize}) {
       auto spec = Spec(preset);
       envs::VectorEnv env(spec, 1, 0, comm);
-      TeamLayout layout(*spec, comm);
+      core::TeamLayout layout(*spec, comm);
       ASSERT_EQ(layout.team_obs_size(), env.team_obs_size()) << preset;
       for (int i = 0; i < layout.num_agents(); ++i) {
         EXPECT_EQ(layout.obs_offset(i), env.agent_obs_offset(i)) << preset << " agent " << i;
@@ -123,8 +123,8 @@ TEST(TeamLayoutTest, MatchesVectorEnvOffsets) {
 
 TEST(WithinClassPermuterTest, PermutesOnlyInsideClassBlocks) {
   auto spec = Spec("fc_hard");
-  TeamLayout layout(*spec, 0);
-  WithinClassPermuter permuter(layout, /*enabled=*/true, 7);
+  core::TeamLayout layout(*spec, 0);
+  core::WithinClassPermuter permuter(layout, /*enabled=*/true, 7);
   std::set<std::vector<int>> seen;
   for (int draw = 0; draw < 50; ++draw) {
     const std::vector<int> order = permuter.Draw();
@@ -143,7 +143,7 @@ TEST(WithinClassPermuterTest, PermutesOnlyInsideClassBlocks) {
   EXPECT_GT(seen.size(), 40u);
   // Sorted order of FC: action agents (env 6..9) before perception agents (env 0..5).
   EXPECT_EQ(layout.agent_class(layout.sorted_agents()[0]), 1);
-  WithinClassPermuter off(layout, /*enabled=*/false, 7);
+  core::WithinClassPermuter off(layout, /*enabled=*/false, 7);
   EXPECT_EQ(off.Draw(), layout.sorted_agents());
 }
 

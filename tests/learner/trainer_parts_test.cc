@@ -11,18 +11,19 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include "learner/metrics_csv.h"
 #include "common/file_util.h"
 #include "config.pb.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/env_spec.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "core/env_spec.h"
 #include "learner/bc_sampler.h"
 #include "learner/learner.h"
-#include "learner/rollout_worker.h"
-#include "learner/trainer.h"
-#include "learner/trainer_config.h"
-#include "learner/trajectory.h"
-#include "learner/weights_file.h"
+#include "actor/rollout_worker.h"
+#include "run/trainer.h"
+#include "core/trainer_config.h"
+#include "core/trajectory.h"
+#include "model/weights_file.h"
 
 namespace mixture::learner {
 namespace {
@@ -38,17 +39,17 @@ std::string TempDir(const std::string& name) {
 TEST(Segments, TwentyStepEpisodeGivesEightEightFour) {
   std::vector<uint8_t> terminals(20, 0);
   terminals[19] = 1;
-  EXPECT_EQ(SegmentStarts(terminals, 8), (std::vector<int32_t>{0, 8, 16}));
+  EXPECT_EQ(core::SegmentStarts(terminals, 8), (std::vector<int32_t>{0, 8, 16}));
   // Two episodes (3 then 10 steps): segments never cross an episode start.
   std::vector<uint8_t> two(13, 0);
   two[2] = two[12] = 1;
-  EXPECT_EQ(SegmentStarts(two, 8), (std::vector<int32_t>{0, 3, 11}));
+  EXPECT_EQ(core::SegmentStarts(two, 8), (std::vector<int32_t>{0, 3, 11}));
 }
 
 TEST(RolloutWorker, ChunksHoldWholeEpisodesAndZeroHiddenAtEpisodeStarts) {
-  auto spec = *envs::MakeEnvSpec("pcp_easy");
-  ModelConfig model = ReferenceModelConfig(Method::kMixture, true);
-  RolloutWorker worker(spec, model, 4, 8, 3);
+  auto spec = *core::MakeEnvSpec("pcp_easy");
+  core::ModelConfig model = core::ReferenceModelConfig(core::Method::kMixture, true);
+  actor::RolloutWorker worker(spec, model, 4, 8, 3);
   const auto chunks = worker.Collect(400);
   ASSERT_EQ(chunks.size(), 4u);
   const int n = spec->num_agents(), h = model.hidden;
@@ -61,7 +62,7 @@ TEST(RolloutWorker, ChunksHoldWholeEpisodesAndZeroHiddenAtEpisodeStarts) {
     EXPECT_EQ(c.obs.size(), static_cast<size_t>(c.length) * spec->team_obs_size(0));
     EXPECT_EQ(c.log_probs.size(), static_cast<size_t>(c.length) * n);
     std::vector<uint8_t> terminals(c.terminals.begin(), c.terminals.end());
-    EXPECT_EQ(c.segment_starts, SegmentStarts(terminals, 8));
+    EXPECT_EQ(c.segment_starts, core::SegmentStarts(terminals, 8));
     ASSERT_EQ(c.segment_hidden.size(), c.segment_starts.size() * n * h);
     bool some_nonzero = false;
     for (size_t s = 0; s < c.segment_starts.size(); ++s) {
@@ -109,16 +110,16 @@ TEST(BcSampler, EpochVisitsSegmentsInOrderUntilBOrFewerRemain) {
 
 TEST(WeightsFile, RoundTripsBitExactlyAndRejectsCorruption) {
   const std::string dir = TempDir("weights");
-  FlatWeights w;
+  core::FlatWeights w;
   w.layout_hash = 0x1234567890abcdefull;
   w.values = {0.0f, -0.0f, 1.5f, 1e-40f, -3.25f};
-  ASSERT_TRUE(WriteWeightsFile(dir + "/w.bin", w).ok());
-  auto r = ReadWeightsFile(dir + "/w.bin");
+  ASSERT_TRUE(model::WriteWeightsFile(dir + "/w.bin", w).ok());
+  auto r = model::ReadWeightsFile(dir + "/w.bin");
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->layout_hash, w.layout_hash);
   EXPECT_EQ(0, std::memcmp(r->values.data(), w.values.data(), sizeof(float) * w.values.size()));
   std::filesystem::resize_file(dir + "/w.bin", 30);
-  auto cut = ReadWeightsFile(dir + "/w.bin");
+  auto cut = model::ReadWeightsFile(dir + "/w.bin");
   EXPECT_FALSE(cut.ok());
   EXPECT_NE(cut.status().message().find("w.bin"), std::string::npos);
 }
@@ -127,10 +128,10 @@ TEST(WeightsFile, RoundTripsBitExactlyAndRejectsCorruption) {
 // a std::length_error abort. Non-finite weights are refused too, naming the file.
 TEST(WeightsFile, RejectsAnOverflowingCountAndNonFiniteValues) {
   const std::string dir = TempDir("weights_bad");
-  FlatWeights w;
+  core::FlatWeights w;
   w.layout_hash = 7;
   w.values = {1.0f, 2.0f, 3.0f, 4.0f};
-  ASSERT_TRUE(WriteWeightsFile(dir + "/w.bin", w).ok());
+  ASSERT_TRUE(model::WriteWeightsFile(dir + "/w.bin", w).ok());
   std::string data;
   {
     std::ifstream in(dir + "/w.bin", std::ios::binary);
@@ -142,14 +143,14 @@ TEST(WeightsFile, RejectsAnOverflowingCountAndNonFiniteValues) {
   const uint32_t crc = Crc32(data.data(), data.size() - 4);
   std::memcpy(data.data() + data.size() - 4, &crc, 4);
   ASSERT_TRUE(WriteFileAtomically(dir + "/huge.bin", data).ok());
-  auto huge = ReadWeightsFile(dir + "/huge.bin");
+  auto huge = model::ReadWeightsFile(dir + "/huge.bin");
   ASSERT_FALSE(huge.ok());
   EXPECT_NE(huge.status().message().find("huge.bin"), std::string::npos);
 
   for (float bad : {std::nanf(""), std::numeric_limits<float>::infinity()}) {
     w.values[2] = bad;
-    ASSERT_TRUE(WriteWeightsFile(dir + "/nan.bin", w).ok());
-    auto r = ReadWeightsFile(dir + "/nan.bin");
+    ASSERT_TRUE(model::WriteWeightsFile(dir + "/nan.bin", w).ok());
+    auto r = model::ReadWeightsFile(dir + "/nan.bin");
     ASSERT_FALSE(r.ok());
     EXPECT_NE(r.status().message().find("nan.bin"), std::string::npos) << r.status().message();
     EXPECT_NE(r.status().message().find("weight 2"), std::string::npos) << r.status().message();
@@ -161,24 +162,24 @@ TEST(WeightsFile, RejectsAnOverflowingCountAndNonFiniteValues) {
 TEST(MetricsCsv, RowsUpToAnIterationAndMalformedRowsNamed) {
   const std::string dir = TempDir("metrics");
   const std::string path = dir + "/metrics.csv";
-  auto none = MetricsCsvRowsUpTo(dir + "/missing.csv", 5);
+  auto none = learner::MetricsCsvRowsUpTo(dir + "/missing.csv", 5);
   ASSERT_TRUE(none.ok());
   EXPECT_TRUE(none->empty());
   std::ofstream(path) << "iteration,env_steps\n0,10\n1,20\n2,30\n";
-  auto rows = MetricsCsvRowsUpTo(path, 1);
+  auto rows = learner::MetricsCsvRowsUpTo(path, 1);
   ASSERT_TRUE(rows.ok()) << rows.status().ToString();
   EXPECT_EQ(*rows, (std::vector<std::string>{"0,10", "1,20"}));
   for (const char* bad : {"x1,20", ",20", "1.5,20", "99999999999999999999999,1"}) {
     std::ofstream(path) << "iteration,env_steps\n0,10\n" << bad << "\n";
-    auto r = MetricsCsvRowsUpTo(path, 1);
+    auto r = learner::MetricsCsvRowsUpTo(path, 1);
     ASSERT_FALSE(r.ok()) << bad;
     EXPECT_NE(r.status().message().find(path + ":3:"), std::string::npos) << r.status().message();
   }
 }
 
 TEST(Learner, CheckpointRestoresTheExactTrainingState) {
-  auto spec = *envs::MakeEnvSpec("pp_easy");
-  auto config = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
+  auto spec = *core::MakeEnvSpec("pp_easy");
+  auto config = *core::ReferenceTrainerConfig("pp_easy", core::Method::kMixture);
   config.rollout_steps = 256;
   config.num_envs = 4;
   auto episodes = *envs::GenerateDemos(spec, 600, 1);
@@ -186,7 +187,7 @@ TEST(Learner, CheckpointRestoresTheExactTrainingState) {
   demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1);
   demos.episodes = episodes;
   auto a = Learner::Create(config, spec, &demos).value();
-  RolloutWorker worker(spec, config.model, config.num_envs, 8, 5);
+  actor::RolloutWorker worker(spec, config.model, config.num_envs, 8, 5);
   const auto first = worker.Collect(config.rollout_steps);
   a->RunIteration(first);
   const std::string dir = TempDir("ckpt");
@@ -204,20 +205,20 @@ TEST(Learner, CheckpointRestoresTheExactTrainingState) {
   EXPECT_EQ(ma.discriminator_loss, mb.discriminator_loss);
   EXPECT_EQ(a->PolicyWeights().values, b->PolicyWeights().values);
   // A checkpoint of another layout is refused.
-  auto other = *ReferenceTrainerConfig("pp_easy", Method::kNcMaGail);
+  auto other = *core::ReferenceTrainerConfig("pp_easy", core::Method::kNcMaGail);
   auto c = Learner::Create(other, spec, &demos).value();
   EXPECT_FALSE(c->Load(dir).ok());
 }
 
 TEST(TrainerConfig, Q5AndQ6FieldsResolveAndRoundTrip) {
   proto::TrainConfig file;
-  auto reference = ResolveTrainerConfig(file, "fc_medium", "mixture");
+  auto reference = core::ResolveTrainerConfig(file, "fc_medium", "mixture");
   ASSERT_TRUE(reference.ok()) << reference.status().ToString();
   EXPECT_FALSE(reference->model.mim_detach_target);  // reference behaviour
   EXPECT_TRUE(reference->q6_first_std_is_mean);
   file.set_mim_detach_target(true);
   file.set_q6_first_std_is_mean(false);
-  auto changed = ResolveTrainerConfig(file, "fc_medium", "mixture");
+  auto changed = core::ResolveTrainerConfig(file, "fc_medium", "mixture");
   ASSERT_TRUE(changed.ok()) << changed.status().ToString();
   EXPECT_TRUE(changed->model.mim_detach_target);
   EXPECT_FALSE(changed->q6_first_std_is_mean);
@@ -226,7 +227,7 @@ TEST(TrainerConfig, Q5AndQ6FieldsResolveAndRoundTrip) {
   ASSERT_TRUE(written.has_mim_detach_target() && written.has_q6_first_std_is_mean());
   EXPECT_TRUE(written.mim_detach_target());
   EXPECT_FALSE(written.q6_first_std_is_mean());
-  auto again = ResolveTrainerConfig(written, "", "");
+  auto again = core::ResolveTrainerConfig(written, "", "");
   ASSERT_TRUE(again.ok()) << again.status().ToString();
   EXPECT_TRUE(again->model.mim_detach_target);
   EXPECT_FALSE(again->q6_first_std_is_mean);
@@ -235,12 +236,12 @@ TEST(TrainerConfig, Q5AndQ6FieldsResolveAndRoundTrip) {
 // The learner's normaliser follows q6_first_std_is_mean: on the first rollout of a MARL run the
 // quirk turns each agent's first (negative) reward into +1, the fix keeps it; later steps agree.
 TEST(Learner, Q6ChangesOnlyTheFirstNormalisedRewards) {
-  auto spec = *envs::MakeEnvSpec("pp_easy");
-  auto config = *ReferenceTrainerConfig("pp_easy", Method::kMarl);
+  auto spec = *core::MakeEnvSpec("pp_easy");
+  auto config = *core::ReferenceTrainerConfig("pp_easy", core::Method::kMarl);
   config.rollout_steps = 128;
   config.num_envs = 2;
   config.epochs = 1;
-  RolloutWorker worker(spec, config.model, config.num_envs, 8, 2);
+  actor::RolloutWorker worker(spec, config.model, config.num_envs, 8, 2);
   const auto chunks = worker.Collect(config.rollout_steps);
   auto quirk = Learner::Create(config, spec, nullptr).value();
   config.q6_first_std_is_mean = false;

@@ -15,9 +15,9 @@
 #include <nlohmann/json.hpp>
 
 #include "common/file_util.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/kmeans.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "envs/heuristics/kmeans.h"
 #include "study/participant.h"
 #include "study/plot.h"
 
@@ -145,7 +145,7 @@ class StudyReportTest : public ::testing::Test {
     root_ = fs::path(::testing::TempDir()) / ("study_report_" + std::to_string(::getpid()));
     fs::remove_all(root_);
     study_ = (root_ / "study").string();
-    auto spec = envs::MakeEnvSpec("sfc_easy");
+    auto spec = core::MakeEnvSpec("sfc_easy");
     ASSERT_TRUE(spec.ok()) << spec.status().ToString();
     spec_ = *spec;
     uint64_t seed = 1;
@@ -164,7 +164,7 @@ class StudyReportTest : public ::testing::Test {
   // One heuristic episode written as participant `id`'s round `r` (with K-means messages in
   // the withComm condition, as a withComm recording carries messages).
   static void WriteRound(const std::string& path, const std::string& id, const FakeRound& r,
-                         uint64_t seed, const std::shared_ptr<const envs::EnvSpec>& spec) {
+                         uint64_t seed, const std::shared_ptr<const core::EnvSpec>& spec) {
     auto episodes = envs::GenerateDemos(spec, 1, seed);
     ASSERT_TRUE(episodes.ok()) << episodes.status().ToString();
     ASSERT_EQ(episodes->size(), 1u);
@@ -173,7 +173,7 @@ class StudyReportTest : public ::testing::Test {
       ASSERT_TRUE(envs::AddHeuristicComm(*spec, &*episodes, seed).ok());
     }
     auto header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HUMAN, "record", seed,
-                                       comm ? envs::kCommSize : 0);
+                                       comm ? core::kCommSize : 0);
     header.set_participant(id);
     header.set_condition(r.condition);
     header.set_level(r.level);
@@ -210,7 +210,7 @@ class StudyReportTest : public ::testing::Test {
 
   fs::path root_;
   std::string study_;
-  std::shared_ptr<const envs::EnvSpec> spec_;
+  std::shared_ptr<const core::EnvSpec> spec_;
 };
 
 TEST_F(StudyReportTest, TablesAndTestsMatchHandComputedValues) {
@@ -323,7 +323,7 @@ TEST_F(StudyReportTest, TrainingSetsMergeRoundsWithFilters) {
 
 TEST_F(StudyReportTest, TrainingSetOfAnotherPresetIsRefusedNamingTheFile) {
   const FakeRound& r = kParticipants[2].rounds[3];  // p03 withComm hard
-  auto pp = envs::MakeEnvSpec("pp_easy");
+  auto pp = core::MakeEnvSpec("pp_easy");
   ASSERT_TRUE(pp.ok());
   const std::string file = (fs::path(study_) / "participants" / "p03" / RoundFile(r)).string();
   WriteRound(file, "p03", r, 99, *pp);

@@ -8,7 +8,7 @@
 
 #include "common/file_util.h"
 #include "common/text_proto.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_io.h"
 #include "study/participant.h"
 #include "study/protocol.h"
 

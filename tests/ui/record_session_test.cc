@@ -10,9 +10,9 @@
 
 #include "common/file_util.h"
 #include "common/rng.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
-#include "envs/heuristic.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
+#include "envs/heuristics/heuristic.h"
 
 namespace mixture::ui {
 namespace {
@@ -24,14 +24,14 @@ std::string TempPath(const std::string& name) {
   return (dir / name).string();
 }
 
-std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
-  auto spec = envs::MakeEnvSpec(preset);
+std::shared_ptr<const core::EnvSpec> Spec(const std::string& preset) {
+  auto spec = core::MakeEnvSpec(preset);
   EXPECT_TRUE(spec.ok());
   return *spec;
 }
 
 // Options for a fresh output file `name` (removed first).
-RecordOptions Fresh(std::shared_ptr<const envs::EnvSpec> spec, const std::string& name,
+RecordOptions Fresh(std::shared_ptr<const core::EnvSpec> spec, const std::string& name,
                     int episodes = 0, uint64_t seed = 0) {
   RecordOptions o;
   o.spec = std::move(spec);
@@ -97,7 +97,7 @@ TEST_P(RecordHeuristic, RoundsPlayedWithTheExpertsActionsEqualItsEpisodes) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Presets, RecordHeuristic,
-                         ::testing::ValuesIn(envs::PresetNames()));  // every preset
+                         ::testing::ValuesIn(core::PresetNames()));  // every preset
 
 TEST(RecordSession, BadRequestsAreRefusedAndChangeNothing) {
   auto spec = Spec("fc_easy");

@@ -12,13 +12,13 @@
 #include <unistd.h>
 
 #include "common/rng.h"
-#include "envs/demo_gen.h"
-#include "envs/demo_io.h"
+#include "envs/demos/demo_gen.h"
+#include "envs/demos/demo_io.h"
 #include "envs/fire_commander.h"
 #include "envs/predator_prey.h"
-#include "learner/policy_probe.h"
+#include "actor/policy_probe.h"
 #include "learner/threads.h"
-#include "learner/trainer.h"
+#include "run/trainer.h"
 
 namespace mixture::ui {
 namespace {
@@ -43,8 +43,8 @@ class RemoveTempDir : public ::testing::Environment {
 ::testing::Environment* const kRemoveTempDir =
     ::testing::AddGlobalTestEnvironment(new RemoveTempDir);
 
-std::shared_ptr<const envs::EnvSpec> Spec(const std::string& preset) {
-  auto spec = envs::MakeEnvSpec(preset);
+std::shared_ptr<const core::EnvSpec> Spec(const std::string& preset) {
+  auto spec = core::MakeEnvSpec(preset);
   EXPECT_TRUE(spec.ok());
   return *spec;
 }
@@ -231,12 +231,12 @@ TEST(WatchSession, BadSourcesAreRefused) {
 }
 
 // A tiny run of `method` on pp_easy (2 iterations); returns its best/ checkpoint.
-std::string TrainTiny(learner::Method method, const std::string& name) {
-  learner::SetComputeThreads(1);
+std::string TrainTiny(core::Method method, const std::string& name) {
+  model::SetComputeThreads(1);
   const std::string dir = TempPath(name);
   std::filesystem::remove_all(dir);
-  learner::TrainOptions options;
-  options.config = *learner::ReferenceTrainerConfig("pp_easy", method);
+  run::TrainOptions options;
+  options.config = *core::ReferenceTrainerConfig("pp_easy", method);
   options.config.iterations = 2;
   options.config.rollout_steps = 256;
   options.config.num_envs = 4;
@@ -246,7 +246,7 @@ std::string TrainTiny(learner::Method method, const std::string& name) {
   options.config.demo_steps = 200;
   options.out_dir = dir;
   options.progress = false;
-  auto summary = learner::Train(options);
+  auto summary = run::Train(options);
   EXPECT_TRUE(summary.ok()) << summary.status().ToString();
   return dir + "/best";
 }
@@ -263,7 +263,7 @@ std::vector<nlohmann::json> PlayToTheEnd(WatchSession& s, int limit) {
 }
 
 TEST(WatchCheckpoint, FullyConnectedPolicyPlaysToTheEndWithMessageVectors) {
-  const std::string best = TrainTiny(learner::Method::kMixture, "mixture_run");  // FC comm at easy
+  const std::string best = TrainTiny(core::Method::kMixture, "mixture_run");  // FC comm at easy
   auto s = Paused(WatchSession::FromCheckpoint(best, 3, 5, {false, 1.0}));
   ASSERT_NE(s, nullptr);
   auto spec = Spec("pp_easy");
@@ -288,7 +288,7 @@ TEST(WatchCheckpoint, FullyConnectedPolicyPlaysToTheEndWithMessageVectors) {
 }
 
 TEST(WatchCheckpoint, AttentionPolicyRowsSumToOne) {
-  const std::string best = TrainTiny(learner::Method::kBcDc, "bc_dc_run");  // attention comm
+  const std::string best = TrainTiny(core::Method::kBcDc, "bc_dc_run");  // attention comm
   auto s = Paused(WatchSession::FromCheckpoint(best, 2, 1, {false, 1.0}));
   ASSERT_NE(s, nullptr);
   auto spec = Spec("pp_easy");
@@ -314,10 +314,10 @@ TEST(WatchCheckpoint, AttentionPolicyRowsSumToOne) {
 }
 
 TEST(WatchRun, TakesTheFeedsNewestWeightsAtEveryEpisodeStart) {
-  const std::string best = TrainTiny(learner::Method::kMixture, "followed_run");
-  auto checkpoint = learner::LoadPolicyCheckpoint(best);
+  const std::string best = TrainTiny(core::Method::kMixture, "followed_run");
+  auto checkpoint = actor::LoadPolicyCheckpoint(best);
   ASSERT_TRUE(checkpoint.ok()) << checkpoint.status().message();
-  auto config = learner::LoadRunConfig(best + "/../config.pbtxt");
+  auto config = run::LoadRunConfig(best + "/../config.pbtxt");
   ASSERT_TRUE(config.ok()) << config.status().message();
   PolicyUpdate first{checkpoint->weights, 1, 1};
   std::vector<PolicyUpdate> queue = {{checkpoint->weights, 7, 3}, {checkpoint->weights, 8, 4}};
@@ -350,7 +350,7 @@ TEST(WatchRun, TakesTheFeedsNewestWeightsAtEveryEpisodeStart) {
 }
 
 TEST(WatchCheckpoint, DiscreteCommPolicyShowsItsMessages) {
-  const std::string best = TrainTiny(learner::Method::kMarl, "marl_run");  // 26 symbols
+  const std::string best = TrainTiny(core::Method::kMarl, "marl_run");  // 26 symbols
   auto s = Paused(WatchSession::FromCheckpoint(best, 1, 2, {false, 1.0}));
   ASSERT_NE(s, nullptr);
   auto spec = Spec("pp_easy");
@@ -361,14 +361,14 @@ TEST(WatchCheckpoint, DiscreteCommPolicyShowsItsMessages) {
   EXPECT_TRUE(first["attention"].is_null());
   ASSERT_EQ(first["message_vectors"].size(), static_cast<size_t>(spec->num_agents()));
   for (const auto& row : first["message_vectors"]) {
-    ASSERT_EQ(row.size(), static_cast<size_t>(envs::kCommSize));
+    ASSERT_EQ(row.size(), static_cast<size_t>(core::kCommSize));
     double sum = 0;
     for (const auto& p : row) sum += p.get<double>();
     EXPECT_NEAR(sum, 1.0, 1e-5);
   }
   for (const auto& r : first["robots"]) {
     EXPECT_GE(r["message"].get<int>(), 0);
-    EXPECT_LT(r["message"].get<int>(), envs::kCommSize);
+    EXPECT_LT(r["message"].get<int>(), core::kCommSize);
   }
   EXPECT_TRUE(s->error().ok()) << s->error().message();
 }

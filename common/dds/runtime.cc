@@ -1,0 +1,55 @@
+#include "common/dds/runtime.h"
+
+#include <csignal>
+
+namespace mixture::dds {
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void OnStopSignal(int) { g_stop.store(true); }
+}  // namespace
+
+Status ValidateRunId(const std::string& id) {
+  if (id.empty() || id.size() > 48) return InvalidArgumentError("--run-id must have 1-48 characters");
+  for (char c : id) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')) {
+      return InvalidArgumentError("--run-id '" + id + "' may only hold letters, digits, '-', '_', '.'");
+    }
+  }
+  return Status::Ok();
+}
+
+void InstallStopSignals() {
+  struct sigaction sa {};
+  sa.sa_handler = OnStopSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+bool StopRequested() { return g_stop.load(); }
+void RequestStop() { g_stop.store(true); }
+
+StatusOr<std::unique_ptr<ControlWatcher>> ControlWatcher::Create(const Participant& p) {
+  std::unique_ptr<ControlWatcher> w(new ControlWatcher());
+  ASSIGN_OR_RETURN(w->reader_, Reader<mixture_msg_Control>::Create(p));
+  return w;
+}
+
+bool ControlWatcher::Stopped() {
+  auto taken = reader_.Take(16, [&](const mixture_msg_Control& c, const SampleInfo& info) {
+    if (!info.valid_data || c.generation <= generation_) return;
+    generation_ = c.generation;
+    if (c.command == mixture_msg_COMMAND_STOP) stop_ = true;
+    if (c.command == mixture_msg_COMMAND_CHECKPOINT) checkpoint_ = true;
+  });
+  (void)taken;
+  return stop_ || StopRequested();
+}
+
+bool ControlWatcher::checkpoint_requested() {
+  Stopped();
+  const bool c = checkpoint_;
+  checkpoint_ = false;
+  return c;
+}
+
+}  // namespace mixture::dds

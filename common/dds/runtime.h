@@ -1,0 +1,58 @@
+// What every distributed role shares: the run it belongs to (DDS domain + partition named
+// after the run id), a stop flag set by SIGINT/SIGTERM or a Control STOP sample, and a
+// periodic timer for metrics.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "common/dds/dds.h"
+#include "common/status.h"
+
+namespace mixture::dds {
+
+struct RunAddress {
+  std::string run_id;
+  int domain = -1;  // -1: the configured default domain
+};
+
+// Checks a run id (letters, digits, '-', '_', '.'; 1-48 characters).
+Status ValidateRunId(const std::string& run_id);
+
+// Installs SIGINT/SIGTERM handlers that set the process's stop flag (idempotent).
+void InstallStopSignals();
+bool StopRequested();
+void RequestStop();
+
+// Watches the Control topic: Stopped() once a STOP of this run arrived (or a signal).
+class ControlWatcher {
+ public:
+  static StatusOr<std::unique_ptr<ControlWatcher>> Create(const Participant& p);
+  bool Stopped();                  // polls the reader
+  bool checkpoint_requested();     // a CHECKPOINT since the last call
+
+ private:
+  Reader<mixture_msg_Control> reader_;
+  int64_t generation_ = -1;
+  bool stop_ = false, checkpoint_ = false;
+};
+
+class Every {
+ public:
+  explicit Every(double seconds) : period_(seconds) {}
+  bool Due() {
+    const auto now = std::chrono::steady_clock::now();
+    if (std::chrono::duration<double>(now - last_).count() < period_) return false;
+    last_ = now;
+    return true;
+  }
+
+ private:
+  double period_;
+  std::chrono::steady_clock::time_point last_{};
+};
+
+}  // namespace mixture::dds

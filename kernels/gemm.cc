@@ -1,0 +1,26 @@
+#include "kernels/gemm.h"
+
+#include <cblas.h>
+
+#include "kernels/small_gemm.h"
+
+namespace mixture::kernels {
+
+void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, int lda,
+          const float* b, int ldb, float beta, float* c, int ldc) {
+  if (m == 0 || n == 0) return;
+  if (k == 0) {  // C = beta * C; the BLAS would ask for leading dimensions of at least 1
+    for (int i = 0; i < m; ++i) {
+      for (int j = 0; j < n; ++j) c[i * ldc + j] = beta == 0.0f ? 0.0f : beta * c[i * ldc + j];
+    }
+    return;
+  }
+  if (SmallGemmPreferred(ta, tb, m, n, k)) {
+    SmallGemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
+    return;
+  }
+  cblas_sgemm(CblasRowMajor, ta ? CblasTrans : CblasNoTrans, tb ? CblasTrans : CblasNoTrans, m, n,
+              k, alpha, a, lda, b, ldb, beta, c, ldc);
+}
+
+}  // namespace mixture::kernels

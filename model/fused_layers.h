@@ -1,0 +1,184 @@
+// Layers over raw buffers shared by the fused passes (learner/fused_ppo.h) and the fused sampler
+// (actor/fused_sampler.h): a LibTorch parameter with its gradient buffer, dense layers, ReLU, the
+// attention communication's forward pass, one-hot and critic input rows. Private to the fused_*.cc
+// files; includes <torch/torch.h> and Eigen.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "model/layers.h"
+#include "kernels/gemm.h"
+#include "kernels/small_gemm.h"
+#include "core/team_layout.h"
+#include "kernels/vector_ops.h"
+
+namespace mixture::model::fused_kernels {
+
+using RowArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+using kernels::Gemm;
+
+// A parameter and the gradient buffer the fused pass owns for it.
+struct Param {
+  torch::Tensor value, grad;
+  const float* w() const { return value.data_ptr<float>(); }
+  float* g() const { return grad.data_ptr<float>(); }
+};
+
+// A Linear layer: weight [out, in], bias [out].
+struct Dense {
+  Param weight, bias;
+  int in = 0, out = 0;
+
+  // y[rows, out] = x[rows, in] W^T + b.
+  void Forward(int rows, const float* x, float* y) const {
+    Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 0.0f, y, out);
+    const float* b = bias.w();
+    for (int r = 0; r < rows; ++r) {
+      float* yr = y + static_cast<int64_t>(r) * out;
+      for (int j = 0; j < out; ++j) yr[j] += b[j];
+    }
+  }
+  // Accumulates dW += dy^T x, db += sum of dy rows; dx = dy W when dx is not null.
+  void Backward(int rows, const float* x, const float* dy, float* dx) const {
+    Gemm(true, false, out, in, rows, 1.0f, dy, out, x, in, 1.0f, weight.g(), in);
+    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(bias.g(), out) +=
+        Eigen::Map<const RowArray>(dy, rows, out).colwise().sum();
+    if (dx != nullptr) Gemm(false, false, rows, in, out, 1.0f, dy, out, weight.w(), in, 0.0f, dx, in);
+  }
+};
+
+// A Linear layer's weights without a gradient buffer (forward only).
+inline Dense DenseOf(const torch::nn::Linear& l) {
+  Dense d;
+  d.weight.value = l->weight;
+  d.bias.value = l->bias;
+  d.out = static_cast<int>(l->weight.size(0));
+  d.in = static_cast<int>(l->weight.size(1));
+  return d;
+}
+
+inline std::vector<Dense> DenseLayers(Mlp& mlp) {
+  std::vector<Dense> out;
+  for (const torch::nn::Linear& l : mlp->layers()) out.push_back(DenseOf(l));
+  return out;
+}
+
+inline void Relu(std::vector<float>& x) {
+  Eigen::Map<Eigen::ArrayXf> xs(x.data(), x.size());
+  xs = xs.max(0.0f);
+}
+
+// dx *= (x > 0), x the ReLU output.
+inline void ReluBackward(const std::vector<float>& x, std::vector<float>& dx) {
+  const size_t n = dx.size();
+  const Eigen::Map<const Eigen::ArrayXf> xs(x.data(), n);
+  Eigen::Map<Eigen::ArrayXf> ds(dx.data(), n);
+  ds = (xs > 0.0f).select(ds, 0.0f);
+}
+
+// Buffers of the attention communication's forward pass (what its backward needs).
+struct CommBuffers {
+  std::vector<float> qkv, att, mix, co, xhat, rstd, y;
+};
+
+// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each of V steps (§5.5): z and
+// y are [V, N, H]; the buffers keep what the backward pass needs.
+
+inline void CommForwardPass(int V, int N, int H, const float* z, const float* in_w, const float* in_b,
+                     const Dense& out_proj, const float* gamma, const float* beta, double eps,
+                     CommBuffers& cm) {
+  const int R = V * N, heads = 2, d = H / heads;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  std::vector<float>& qkv = cm.qkv;
+  std::vector<float>& att = cm.att;
+  std::vector<float>& mix = cm.mix;
+  qkv.resize(static_cast<size_t>(R) * 3 * H);
+  Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 0.0f, qkv.data(), 3 * H);
+  Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
+      Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(in_b, 3 * H);
+  att.resize(static_cast<size_t>(V) * heads * N * N);
+  mix.assign(static_cast<size_t>(R) * H, 0.0f);
+  for (int v = 0; v < V; ++v) {
+    const float* base = &qkv[static_cast<size_t>(v) * N * 3 * H];
+    for (int hd = 0; hd < heads; ++hd) {
+      float* a = &att[(static_cast<size_t>(v) * heads + hd) * N * N];
+      for (int i = 0; i < N; ++i) {
+        const float* q = base + i * 3 * H + hd * d;
+        float* row = a + i * N;
+        float mx = -std::numeric_limits<float>::infinity();
+        for (int j = 0; j < N; ++j) {
+          row[j] = kernels::Dot(d, q, base + j * 3 * H + H + hd * d) * scale;
+          mx = std::max(mx, row[j]);
+        }
+        float sum = 0.0f;
+        for (int j = 0; j < N; ++j) sum += (row[j] = std::exp(row[j] - mx));
+        float* out = &mix[(static_cast<size_t>(v) * N + i) * H + hd * d];
+        for (int j = 0; j < N; ++j) {
+          row[j] /= sum;
+          kernels::Axpy(d, row[j], base + j * 3 * H + 2 * H + hd * d, out);
+        }
+      }
+    }
+  }
+  cm.co.resize(static_cast<size_t>(R) * H);
+  out_proj.Forward(R, mix.data(), cm.co.data());
+  cm.xhat.resize(cm.co.size());
+  cm.rstd.resize(R);
+  cm.y.resize(cm.co.size());
+  for (int r = 0; r < R; ++r) {
+    const float* zr = z + static_cast<size_t>(r) * H;
+    const float* cr = &cm.co[static_cast<size_t>(r) * H];
+    float* xr = &cm.xhat[static_cast<size_t>(r) * H];
+    double mean = 0.0;
+    for (int x = 0; x < H; ++x) {
+      xr[x] = zr[x] + std::max(cr[x], 0.0f);
+      mean += xr[x];
+    }
+    mean /= H;
+    double var = 0.0;
+    for (int x = 0; x < H; ++x) var += (xr[x] - mean) * (xr[x] - mean);
+    const float rs = static_cast<float>(1.0 / std::sqrt(var / H + eps));
+    cm.rstd[r] = rs;
+    float* yr = &cm.y[static_cast<size_t>(r) * H];
+    for (int x = 0; x < H; ++x) {
+      xr[x] = static_cast<float>((xr[x] - mean) * rs);
+      yr[x] = xr[x] * gamma[x] + beta[x];
+    }
+  }
+}
+
+// Team step `row`'s one-hot actions (and messages, with comm) into oh [TL] (team logit
+// layout; oh must be zero): the critic's and the discriminator's action inputs.
+inline void OneHotRow(const core::TeamLayout& layout, const int64_t* actions, const int64_t* messages, int64_t row,
+                      float* oh) {
+  const int N = layout.num_agents(), k = layout.comm_size();
+  for (int i = 0; i < N; ++i) {
+    float* o = oh + layout.logit_offset(i);
+    o[k + actions[row * N + i]] = 1.0f;
+    if (k > 0) o[messages[row * N + i]] = 1.0f;
+  }
+}
+
+// Agent i's critic input [o_j, onehot_j of `others` in order; o_i] of one team step (obs
+// [F], onehot [TL]) into dst.
+inline void CriticInputRow(const core::TeamLayout& layout, const std::vector<int>& others, int i, const float* obs,
+                           const float* onehot, float* dst) {
+  for (int j : others) {
+    const int O = layout.obs_size(j), A = layout.num_logits(j);
+    std::memcpy(dst, obs + layout.obs_offset(j), sizeof(float) * O);
+    std::memcpy(dst + O, onehot + layout.logit_offset(j), sizeof(float) * A);
+    dst += O + A;
+  }
+  std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+}
+
+}  // namespace mixture::model::fused_kernels

@@ -1,0 +1,234 @@
+#include "run/orchestrator.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "common/dds/messages.h"
+#include "common/dds/runtime.h"
+#include "common/file_util.h"
+#include "common/security.h"
+#include "learner/run_start.h"
+#include "run/children.h"
+
+namespace mixture::run {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using Metrics = std::map<std::string, std::map<std::string, double>>;  // source -> values
+
+std::string MakeRunId(const std::string& dir) {
+  std::string base = std::filesystem::path(dir).filename().string();
+  if (base.empty()) base = "run";
+  std::string clean;
+  for (char c : base) {
+    clean += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '-';
+  }
+  char suffix[24];
+  std::snprintf(suffix, sizeof(suffix), "-%x%04x",
+                static_cast<unsigned>(dds::NowNs() / 1000000 & 0xffffff),
+                static_cast<unsigned>(getpid() & 0xffff));
+  return clean.substr(0, 32) + suffix;
+}
+
+std::vector<std::string> SecureRoles(int actors) {
+  std::vector<std::string> roles = {"orchestrator", "replay", "learner", "eval"};
+  if (actors > 0) roles.push_back("actor");
+  return roles;
+}
+
+// What the orchestrator decided before starting anything.
+struct Plan {
+  core::TrainerConfig config;
+  std::string dir, run_id, demos;
+  int actors = 0, envs = 0;
+};
+
+StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions& d) {
+  Plan p;
+  p.dir = options.out_dir;
+  ASSIGN_OR_RETURN(learner::RunStart start,
+                   learner::OpenRunDirectory(p.dir, options.resume, options.config));
+  p.config = start.config;
+  p.actors = p.config.method == core::Method::kBcDc ? 0 : d.actors;
+  if (p.actors == 0 && p.config.method != core::Method::kBcDc) {
+    return InvalidArgumentError("--actors must be >= 1 for online methods");
+  }
+  if (!d.secure_dir.empty()) RETURN_IF_ERROR(security::CheckSecureDir(d.secure_dir, SecureRoles(p.actors)));
+  p.envs = d.envs_per_actor > 0 ? d.envs_per_actor : std::max(1, p.config.num_envs / std::max(1, p.actors));
+  p.run_id = d.run_id.empty() ? MakeRunId(p.dir) : d.run_id;
+  RETURN_IF_ERROR(dds::ValidateRunId(p.run_id));
+  RETURN_IF_ERROR(MakeDirs(p.dir + "/logs"));
+  ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(p.config.preset));
+  RETURN_IF_ERROR(WriteRunConfig(p.config, p.dir));
+  if (core::NeedsDemos(p.config)) {
+    ASSIGN_OR_RETURN(p.demos, PrepareDemoFile(p.config, spec, p.dir));
+    // The learner's whole expert set, live demonstrations included: a resumed run starts its
+    // replay with it, so that every live episode is kept.
+    const std::string expert = p.dir + "/expert.demo";
+    if (options.resume && std::filesystem::exists(expert)) {
+      p.demos = expert;
+      if (options.progress) std::fprintf(stderr, "train: the replay starts with %s\n", expert.c_str());
+    }
+  }
+  RETURN_IF_ERROR(WriteFileAtomically(p.dir + "/run_id", p.run_id + "\n"));
+  return p;
+}
+
+// Replay, learner, actors, eval, each with the run's address and (secured) its identity.
+Status StartRoles(const TrainOptions& options, const DistributedOptions& d, const Plan& p,
+                  ChildProcesses* children) {
+  const char* base = std::getenv("CYCLONEDDS_URI");
+  auto env = [&](const std::string& role) {
+    std::map<std::string, std::string> e;
+    if (!d.secure_dir.empty()) e["CYCLONEDDS_URI"] = security::SecureRoleUri(base ? base : "", d.secure_dir, role);
+    return e;
+  };
+  const std::vector<std::string> address = {"--run-id", p.run_id, "--domain", std::to_string(d.domain)};
+  auto args = [&](std::vector<std::string> head, const std::vector<std::string>& tail) {
+    head.insert(head.end(), address.begin(), address.end());
+    head.insert(head.end(), tail.begin(), tail.end());
+    return head;
+  };
+  const std::string cfg = p.dir + "/config.pbtxt", lag = std::to_string(d.max_policy_lag);
+  std::vector<std::string> replay = {"--config", cfg, "--max-policy-lag", lag};
+  if (!p.demos.empty()) replay.insert(replay.end(), {"--demos", p.demos});
+  RETURN_IF_ERROR(children->Spawn("replay", args({"replay"}, replay), env("replay")));
+  std::vector<std::string> learner = {"--dir", p.dir, "--max-policy-lag", lag,
+                                      "--threads", std::to_string(options.threads),
+                                      "--blas-threads", std::to_string(options.blas_threads),
+                                      "--update-threads", std::to_string(options.update_threads)};
+  if (options.resume) learner.push_back("--resume");
+  RETURN_IF_ERROR(children->Spawn("learner", args({"learner"}, learner), env("learner")));
+  // Every actor may produce a whole iteration's data per version, so that any single survivor
+  // keeps the learner going when the others die; the surplus is used at lag 1 or throttled.
+  const std::string per_version = std::to_string(p.config.rollout_steps);
+  for (int i = 0; i < p.actors; ++i) {
+    RETURN_IF_ERROR(children->Spawn(
+        "actor-" + std::to_string(i),
+        args({"actor"}, {"--config", cfg, "--id", std::to_string(i), "--envs", std::to_string(p.envs),
+                         "--steps-per-version", per_version}),
+        env("actor")));
+  }
+  return children->Spawn("eval", args({"eval"}, {"--dir", p.dir, "--eval-repeats", std::to_string(d.eval_repeats)}),
+                         env("eval"));
+}
+
+std::string Score(const std::map<std::string, double>& v, const char* key) {
+  const auto it = v.find(key);
+  return it != v.end() && it->second >= 0 ? std::to_string(it->second).substr(0, 6) : "-";
+}
+
+void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wall) {
+  auto& lm = latest["learner/0"];
+  const auto& em = latest["eval/0"];
+  std::fprintf(stderr,
+               "it %4.0f/%d | steps %9.0f | %7.0f steps/s | %.2f s/it | lag %.0f | eval %s (best %s) | %.0f s\n",
+               lm["iteration"], config.iterations, lm["env_steps"], lm["steps_per_second"],
+               lm["iteration_seconds"], lm["policy_lag"], Score(em, "eval_steps_to_win").c_str(),
+               Score(em, "best_steps_to_win").c_str(), wall);
+}
+
+enum class Outcome { kFinished, kInterrupted, kChildExited };
+
+// Follows the run until the learner is done and eval has scored its last weights, a child
+// exits, or a stop signal arrives.
+StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig& config,
+                         dds::Reader<mixture_msg_Metrics>& reader, ChildProcesses* children,
+                         Metrics* latest) {
+  const auto start = Clock::now();
+  double last_iteration = -1;
+  while (true) {
+    children->Poll();
+    if (!children->FirstExit().empty()) return Outcome::kChildExited;
+    if (dds::StopRequested()) return Outcome::kInterrupted;
+    bool ready = false;
+    RETURN_IF_ERROR(reader.Wait(DDS_MSECS(200), &ready));
+    RETURN_IF_ERROR(reader.Take(64, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
+      if (info.valid_data) (*latest)[std::string(m.source, strnlen(m.source, sizeof(m.source)))] = dds::MetricValues(m);
+    }).status());
+    auto& lm = (*latest)["learner/0"];
+    auto& em = (*latest)["eval/0"];
+    if (!lm.empty() && lm["iteration"] != last_iteration) {
+      last_iteration = lm["iteration"];
+      if (options.progress) PrintProgress(config, *latest, std::chrono::duration<double>(Clock::now() - start).count());
+    }
+    if (!lm.empty() && lm["done"] == 1 && !em.empty() && em["evaluated_version"] >= lm["policy_version"]) {
+      return Outcome::kFinished;
+    }
+  }
+}
+
+}  // namespace
+
+Status CheckDistributedOptions(const DistributedOptions& d) {
+  if (d.actors < 0) return InvalidArgumentError("--actors must be >= 0");
+  if (d.envs_per_actor < 0) return InvalidArgumentError("--envs-per-actor must be >= 0");
+  if (d.domain < -1 || d.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  if (d.max_policy_lag < 0) return InvalidArgumentError("--max-policy-lag must be >= 0");
+  if (d.eval_repeats < 1) return InvalidArgumentError("--eval-repeats must be >= 1");
+  if (!d.run_id.empty()) RETURN_IF_ERROR(dds::ValidateRunId(d.run_id));
+  return Status::Ok();
+}
+
+// Steps: (1) check every option, (2) prepare the run directory (resume path, config, demos,
+// run id), (3) join the run and send RUN, (4) start the roles, (5) follow the metrics,
+// (6) Control STOP and stop / reap every child, (7) the final protocol and summary.json.
+Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) {
+  RETURN_IF_ERROR(CheckDistributedOptions(d));
+  dds::InstallStopSignals();
+  ASSIGN_OR_RETURN(const Plan plan, PrepareRun(options, d));
+  if (d.prepare_only) {
+    std::printf("%s\n", plan.run_id.c_str());
+    return Status::Ok();
+  }
+  if (!d.secure_dir.empty()) {  // before this process's first DDS entity
+    const char* base = std::getenv("CYCLONEDDS_URI");
+    setenv("CYCLONEDDS_URI", security::SecureRoleUri(base ? base : "", d.secure_dir, "orchestrator").c_str(), 1);
+  }
+  ASSIGN_OR_RETURN(auto participant, dds::Participant::Create(d.domain, dds::RunPartition(plan.run_id)));
+  ASSIGN_OR_RETURN(auto metrics_reader, dds::Reader<mixture_msg_Metrics>::Create(*participant));
+  ASSIGN_OR_RETURN(auto control_writer, dds::Writer<mixture_msg_Control>::Create(*participant));
+  auto send = [&](mixture_msg_Command command) {
+    mixture_msg_Control c{};
+    c.generation = dds::NowNs();
+    c.command = command;
+    return control_writer.Write(c);
+  };
+  RETURN_IF_ERROR(send(mixture_msg_COMMAND_RUN));
+  ChildProcesses children(plan.dir + "/logs");
+  RETURN_IF_ERROR(StartRoles(options, d, plan, &children));
+  if (options.progress) {
+    std::fprintf(stderr, "train: run %s: replay, learner, %d actor(s) x %d envs, eval%s; logs in %s/logs\n",
+                 plan.run_id.c_str(), plan.actors, plan.envs, d.secure_dir.empty() ? "" : " (DDS Security)",
+                 plan.dir.c_str());
+  }
+  Metrics latest;
+  const StatusOr<Outcome> outcome = Follow(options, plan.config, metrics_reader, &children, &latest);
+  const std::string first_exit = children.FirstExit();
+  (void)send(mixture_msg_COMMAND_STOP);
+  children.Stop(60, 10);
+  if (!outcome.ok()) return outcome.status();
+  if (*outcome == Outcome::kChildExited) return InternalError(first_exit);
+  if (const std::string failed = children.FirstFailure(); !failed.empty()) return InternalError(failed);
+  if (*outcome == Outcome::kInterrupted) {
+    return UnavailableError("interrupted; the learner saved its state: continue with --resume " + plan.dir);
+  }
+  TrainSummary s;
+  s.iterations = static_cast<int64_t>(latest["learner/0"]["iteration"]);
+  s.env_steps = static_cast<int64_t>(latest["learner/0"]["env_steps"]);
+  s.wall_seconds = latest["learner/0"]["wall_seconds"];
+  ASSIGN_OR_RETURN(s, FinishRun(plan.config, plan.dir, s));
+  std::printf("%s\n%s\n", SummaryJson(s).c_str(), SummaryLine(s).c_str());
+  return Status::Ok();
+}
+
+}  // namespace mixture::run

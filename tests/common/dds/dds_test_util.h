@@ -1,0 +1,137 @@
+// Shared by the runtime tests: the loopback Cyclone profile, unique run ids, child processes
+// of the `mixture` binary with logs, and a Metrics watcher.
+#pragma once
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "common/dds/dds.h"
+#include "common/dds/messages.h"
+
+namespace mixture::testing {
+
+// Every test process uses the project's loopback profile (never the first real interface).
+inline void UseLoopbackProfile() {
+  setenv("CYCLONEDDS_URI", "file://" MIXTURE_SOURCE_DIR "/deploy/cyclonedds.xml", 0);
+}
+
+inline std::string UniqueRunId(const std::string& name) {
+  return name + "-" + std::to_string(getpid()) + "-" +
+         std::to_string(std::chrono::steady_clock::now().time_since_epoch().count() % 100000);
+}
+
+inline std::string TempDir(const std::string& name) {
+  const std::string dir = "/tmp/mixture_test_" + name + "_" + std::to_string(getpid());
+  std::string cmd = "rm -rf " + dir + " && mkdir -p " + dir;
+  if (std::system(cmd.c_str()) != 0) return "";
+  return dir;
+}
+
+// A child process running `binary args...` with stdout+stderr into `log`.
+class Process {
+ public:
+  Process() = default;
+  Process(const std::string& binary, const std::vector<std::string>& args, const std::string& log) {
+    Start(binary, args, log);
+  }
+  ~Process() { Kill(SIGKILL); }
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+  Process(Process&& o) noexcept : pid_(o.pid_), log_(o.log_) { o.pid_ = -1; }
+
+  void Start(const std::string& binary, const std::vector<std::string>& args, const std::string& log) {
+    log_ = log;
+    pid_ = fork();
+    if (pid_ == 0) {
+      std::vector<char*> argv;
+      argv.push_back(const_cast<char*>(binary.c_str()));
+      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      FILE* f = std::fopen(log.c_str(), "a");
+      if (f) { dup2(fileno(f), 1); dup2(fileno(f), 2); }
+      execv(binary.c_str(), argv.data());
+      _exit(127);
+    }
+  }
+  void Kill(int sig) {
+    if (pid_ > 0) {
+      ::kill(pid_, sig);
+      int st;
+      waitpid(pid_, &st, 0);
+      pid_ = -1;
+    }
+  }
+  // Waits up to `seconds` for exit; returns the exit status, or -1 if still running.
+  int Wait(double seconds) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (pid_ > 0) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+      }
+      if (std::chrono::steady_clock::now() > deadline) return -1;
+      usleep(20000);
+    }
+    return -1;
+  }
+  bool running() const { return pid_ > 0; }
+  pid_t pid() const { return pid_; }
+  std::string log_text() const {
+    std::ifstream in(log_);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+
+ private:
+  pid_t pid_ = -1;
+  std::string log_;
+};
+
+// Latest metrics per source of one run.
+class MetricsWatch {
+ public:
+  explicit MetricsWatch(const dds::Participant& p)
+      : reader_(std::move(*dds::Reader<mixture_msg_Metrics>::Create(p))) {}
+  void Poll() {
+    (void)reader_.Take(256, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
+      if (!info.valid_data) return;
+      latest_[std::string(m.source, strnlen(m.source, sizeof(m.source)))] = dds::MetricValues(m);
+    });
+  }
+  double Get(const std::string& source, const std::string& name, double fallback = -1) {
+    auto s = latest_.find(source);
+    if (s == latest_.end()) return fallback;
+    auto v = s->second.find(name);
+    return v == s->second.end() ? fallback : v->second;
+  }
+  // Polls until pred() or the timeout; returns pred().
+  template <typename Pred>
+  bool WaitFor(double seconds, Pred pred) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < deadline) {
+      Poll();
+      if (pred()) return true;
+      usleep(50000);
+    }
+    Poll();
+    return pred();
+  }
+
+ private:
+  dds::Reader<mixture_msg_Metrics> reader_;
+  std::map<std::string, std::map<std::string, double>> latest_;
+};
+
+}  // namespace mixture::testing

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Two "hosts" on one machine: network namespaces A and B joined by a veth pair. Replay and
+# learner run in A, an actor in B (deploy/launch-actors.sh), both with the multi-host Cyclone
+# profile on the veth ends and unicast peers. Passes when the learner completes iterations on
+# the actor's trajectories. Needs root and iproute2; exits 77 when they are missing (skip).
+#   tests/run/netns_two_hosts.sh MIXTURE_BIN SOURCE_DIR WORK_DIR
+set -uo pipefail
+bin="$1" src="$2" work="$3"
+[ "$(id -u)" -eq 0 ] || { echo "netns: not root: skipped"; exit 77; }
+command -v ip >/dev/null || { echo "netns: no iproute2: skipped"; exit 77; }
+tag=$$
+a="mxa$tag" b="mxb$tag" va="mva$tag" vb="mvb$tag"
+ip netns add "$a" 2>/dev/null || { echo "netns: cannot create network namespaces: skipped"; exit 77; }
+cleanup() {
+  for p in $(ip netns pids "$a" 2>/dev/null) $(ip netns pids "$b" 2>/dev/null); do kill -9 "$p" 2>/dev/null; done
+  ip netns del "$a" 2>/dev/null; ip netns del "$b" 2>/dev/null
+}
+trap cleanup EXIT
+set -e
+ip netns add "$b"
+ip link add "$va" type veth peer name "$vb"
+ip link set "$va" netns "$a"
+ip link set "$vb" netns "$b"
+ip -n "$a" addr add 10.231.7.1/24 dev "$va"
+ip -n "$b" addr add 10.231.7.2/24 dev "$vb"
+for ns in "$a" "$b"; do ip -n "$ns" link set lo up; done
+ip -n "$a" link set "$va" up
+ip -n "$b" link set "$vb" up
+rm -rf "$work" && mkdir -p "$work/logs"
+run=$("$bin" train --prepare --preset pp_easy --method mixture --iterations 1000 --out "$work/run" --quiet --run-id "netns-$tag")
+cfg="$work/run/config.pbtxt"
+uri_a="file://$src/deploy/cyclonedds-multihost.xml,<Discovery><Peers><Peer address=\"10.231.7.1\"/><Peer address=\"10.231.7.2\"/></Peers></Discovery>"
+ip netns exec "$a" env CYCLONEDDS_URI="$uri_a" MIXTURE_DDS_INTERFACE="$va" \
+  "$bin" replay --run-id "$run" --config "$cfg" --demos "$work/run/demos.demo" > "$work/logs/replay.log" 2>&1 &
+ip netns exec "$a" env CYCLONEDDS_URI="$uri_a" MIXTURE_DDS_INTERFACE="$va" \
+  "$bin" learner --run-id "$run" --dir "$work/run" > "$work/logs/learner.log" 2>&1 &
+# The actor host: the launch script sets up the multi-host profile itself.
+ip netns exec "$b" env MIXTURE_BUILD="$(dirname "$(dirname "$bin")")" \
+  "$src/deploy/launch-actors.sh" --run-id "$run" --config "$cfg" --actors 1 --envs 8 \
+  --iface "$vb" --peers 10.231.7.1,10.231.7.2 --logs "$work/logs" > "$work/logs/launch-actors.log" 2>&1 &
+set +e
+for i in $(seq 1 120); do
+  if grep -q "iteration 3/" "$work/logs/learner.log" 2>/dev/null; then
+    grep -q "actor 0 joined" "$work/logs/replay.log" || { echo "netns: replay never saw the actor"; exit 1; }
+    echo "netns: the learner in $a trained 3 iterations on trajectories from the actor in $b"
+    exit 0
+  fi
+  sleep 1
+done
+echo "netns: no training progress in 120 s"
+for f in "$work"/logs/*.log; do echo "== $f"; tail -n 5 "$f"; done
+exit 1

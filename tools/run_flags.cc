@@ -1,0 +1,37 @@
+#include "tools/run_flags.h"
+
+#include "config.pb.h"
+#include "run/trainer.h"
+
+namespace mixture::tools {
+
+void AddRunFlags(CLI::App* cmd, RunFlags* f, bool required) {
+  auto* o = cmd->add_option("--run-id", f->run_id, "run id (the DDS partition of the run)");
+  if (required) o->required();
+  cmd->add_option("--domain", f->domain, "DDS domain id (-1 = the configured default)")
+      ->capture_default_str();
+}
+
+StatusOr<dds::RunAddress> Address(const RunFlags& f) {
+  RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
+  if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  return dds::RunAddress{f.run_id, f.domain};
+}
+
+StatusOr<core::TrainerConfig> RoleConfig(const std::string& config, const std::string& preset,
+                                            const std::string& method) {
+  if (!config.empty()) {
+    auto c = run::LoadRunConfig(config);
+    if (!c.ok()) return Status(c.status().code(), config + ": " + c.status().message());
+    return c;
+  }
+  if (preset.empty() || method.empty()) {
+    return InvalidArgumentError("give --config FILE (a run's config.pbtxt) or --preset and --method");
+  }
+  proto::TrainConfig file;
+  ASSIGN_OR_RETURN(auto c, core::ResolveTrainerConfig(file, preset, method));
+  RETURN_IF_ERROR(core::ValidateTrainerConfig(c));
+  return c;
+}
+
+}  // namespace mixture::tools

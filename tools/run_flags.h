@@ -1,0 +1,27 @@
+// Flags shared by the commands that join a run over DDS (the roles, top, publish-demos).
+#pragma once
+
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "common/dds/runtime.h"
+#include "common/status.h"
+#include "core/trainer_config.h"
+
+namespace mixture::tools {
+
+struct RunFlags {
+  std::string run_id;
+  int domain = -1;
+};
+
+// --run-id (required unless `required` is false) and --domain.
+void AddRunFlags(CLI::App* cmd, RunFlags* f, bool required = true);
+// The run's address; errors name the flag.
+StatusOr<dds::RunAddress> Address(const RunFlags& f);
+// --config FILE (a run's config.pbtxt), or --preset/--method with the reference defaults.
+StatusOr<core::TrainerConfig> RoleConfig(const std::string& config, const std::string& preset,
+                                         const std::string& method);
+
+}  // namespace mixture::tools
