@@ -3,7 +3,8 @@
 add_library(mixture_common STATIC status.cc logging.cc file_util.cc text_proto.cc json.cc security.cc)
 mixture_target_defaults(mixture_common)
 find_package(ZLIB REQUIRED)  # CRC-32 of demo and weights files
-target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf Threads::Threads
+find_package(nlohmann_json REQUIRED)  # JSON output
+target_link_libraries(mixture_common PUBLIC spdlog::spdlog protobuf::libprotobuf Threads::Threads nlohmann_json::nlohmann_json
                       PRIVATE ZLIB::ZLIB)
 
 protobuf_generate_cpp(MIXTURE_PROTO_SRCS MIXTURE_PROTO_HDRS

@@ -1,79 +1,70 @@
 #include "common/json.h"
 
 #include <cmath>
-#include <cstdio>
 
 namespace mixture {
+namespace {
 
-std::string JsonEscape(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
+// Non-finite numbers are written as null (JSON has no NaN or infinity).
+nlohmann::ordered_json Number(double value) {
+  return std::isfinite(value) ? nlohmann::ordered_json(value) : nlohmann::ordered_json(nullptr);
+}
+
+// The library writes every key, string and number; only the layout is ours: one line, a space
+// after every ':' and ',' (as the files and outputs have always been).
+std::string Format(const nlohmann::ordered_json& j) {
+  if (j.is_object()) {
+    std::string out = "{";
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      out += (it == j.begin() ? "" : ", ") + nlohmann::ordered_json(it.key()).dump() + ": " + Format(it.value());
     }
+    return out + "}";
   }
-  return out + "\"";
+  if (j.is_array()) {
+    std::string out = "[";
+    for (size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + Format(j[i]);
+    return out + "]";
+  }
+  return j.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
-std::string JsonNumber(double value) {
-  if (!std::isfinite(value)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.10g", value);
-  return buf;
-}
 
-void JsonObject::Key(const std::string& key) {
-  if (!body_.empty()) body_ += ", ";
-  body_ += JsonEscape(key) + ": ";
-}
+}  // namespace
+
+std::string JsonEscape(const std::string& s) { return nlohmann::ordered_json(s).dump(); }
 
 JsonObject& JsonObject::Add(const std::string& key, double value) {
-  Key(key);
-  body_ += JsonNumber(value);
+  json_[key] = Number(value);
   return *this;
 }
 
 JsonObject& JsonObject::Add(const std::string& key, long long value) {
-  Key(key);
-  body_ += std::to_string(value);
+  json_[key] = value;
   return *this;
 }
 
 JsonObject& JsonObject::Add(const std::string& key, const std::string& value) {
-  Key(key);
-  body_ += JsonEscape(value);
+  json_[key] = value;
   return *this;
 }
 
 JsonObject& JsonObject::Add(const std::string& key, bool value) {
-  Key(key);
-  body_ += value ? "true" : "false";
+  json_[key] = value;
   return *this;
 }
 
 JsonObject& JsonObject::Add(const std::string& key, const std::vector<double>& values) {
-  Key(key);
-  body_ += "[";
-  for (size_t i = 0; i < values.size(); ++i) body_ += (i ? ", " : "") + JsonNumber(values[i]);
-  body_ += "]";
+  nlohmann::ordered_json array = nlohmann::ordered_json::array();
+  for (double v : values) array.push_back(Number(v));
+  json_[key] = std::move(array);
   return *this;
 }
 
 JsonObject& JsonObject::Add(const std::string& key, const JsonObject& object) {
-  Key(key);
-  body_ += object.ToString();
+  json_[key] = object.json_;
   return *this;
 }
+
+std::string JsonObject::ToString() const { return Format(json_); }
 
 }  // namespace mixture

@@ -1,9 +1,13 @@
-// JsonObject: builds one flat JSON object for --json outputs (numbers, strings, arrays of
-// numbers, nested objects). Keys keep insertion order.
+// JsonObject: builds one JSON object for --json outputs and summary files (numbers, strings,
+// booleans, arrays of numbers, nested objects) on nlohmann::ordered_json, which escapes every
+// key and string and formats every number; keys keep insertion order and are unique (adding a
+// key again replaces its value). ToString writes one line, `{"key": value, ...}`.
 #pragma once
 
 #include <string>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 namespace mixture {
 
@@ -17,14 +21,14 @@ class JsonObject {
   JsonObject& Add(const std::string& key, bool value);
   JsonObject& Add(const std::string& key, const std::vector<double>& values);
   JsonObject& Add(const std::string& key, const JsonObject& object);
-  std::string ToString() const { return "{" + body_ + "}"; }
+  std::string ToString() const;
+  const nlohmann::ordered_json& json() const { return json_; }
 
  private:
-  void Key(const std::string& key);
-  std::string body_;
+  nlohmann::ordered_json json_ = nlohmann::ordered_json::object();
 };
 
+// A JSON string literal of `s` (quoted, escaped).
 std::string JsonEscape(const std::string& s);
-std::string JsonNumber(double value);
 
 }  // namespace mixture

@@ -6,10 +6,10 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ccache pkg-config
   cyclonedds-dev cyclonedds-tools
-  libtorch-dev libopenblas0-pthread
+  libtorch-dev libopenblas0-pthread libopenblas-dev
   libeigen3-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
-  iproute2 gnuplot-nox
+  iproute2 gnuplot-nox openssl
   libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev zlib1g-dev
   chromium nodejs
 )

@@ -92,3 +92,10 @@ endforeach()
 # The rules of the tree: includes between rooms, file and function lengths.
 mixture_add_test(architecture_test SOURCES architecture/architecture_test.cc LIBS)
 target_compile_definitions(architecture_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# DDS Security of a run (docs/security.md): deploy/secure-run.sh, the outsider, secured runs
+# (hand-started roles with one identity each, and train --secure).
+add_test(NAME security_secure_run
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/security/secure_run_test.sh $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/security_out)
+set_tests_properties(security_secure_run PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)

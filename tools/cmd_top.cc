@@ -97,17 +97,15 @@ void Record(const mixture_msg_Metrics& m, std::map<std::string, Seen>* seen, std
 
 // One JSON object keyed by source (non-finite values as -1).
 std::string SnapshotJson(const std::map<std::string, Seen>& seen) {
-  std::string body = "{";
-  bool first = true;
+  JsonObject all;
   for (const auto& [source, s] : seen) {
     JsonObject o;
     o.Add("role", s.role).Add("step", static_cast<long long>(s.step));
     o.Add("wall_seconds", s.wall_ns / 1e9);
     for (const auto& [k, v] : s.values) o.Add(k, std::isfinite(v) ? v : -1.0);
-    body += (first ? "\"" : ",\"") + source + "\":" + o.ToString();
-    first = false;
+    all.Add(source, o);
   }
-  return body + "}";
+  return all.ToString();
 }
 
 // Takes the Metrics samples as they arrive (waiting up to 100 ms each time); with --once, prints

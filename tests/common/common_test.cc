@@ -1,6 +1,7 @@
 // Status, atomic files, CRC-32 and text-format config loading with errors that name the place.
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -114,7 +115,16 @@ TEST(Rng, DeterministicAndRoughlyUniform) {
 TEST(Json, EscapesAndFormats) {
   JsonObject o;
   o.Add("a", 1).Add("b", "x\"y").Add("c", std::vector<double>{0.5, 2}).Add("d", true);
-  EXPECT_EQ(o.ToString(), R"({"a": 1, "b": "x\"y", "c": [0.5, 2], "d": true})");
+  EXPECT_EQ(o.ToString(), R"({"a": 1, "b": "x\"y", "c": [0.5, 2.0], "d": true})");
+}
+
+TEST(Json, KeysAreEscapedAndUniqueAndNonFiniteIsNull) {
+  JsonObject o;
+  o.Add("a\"b\n", 1).Add("x", 1.5).Add("x", 2.5).Add("nan", std::nan("")).Add("inf", HUGE_VAL);
+  JsonObject inner;
+  inner.Add("k", "v\x01");
+  o.Add("o", inner);
+  EXPECT_EQ(o.ToString(), R"({"a\"b\n": 1, "x": 2.5, "nan": null, "inf": null, "o": {"k": "v\u0001"}})");
 }
 
 }  // namespace

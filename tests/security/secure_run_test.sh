@@ -16,9 +16,10 @@
 #     with the observer identity) show no forged version adopted and the run goes on. The
 #     orchestrator identity then stops it with Control STOP; every role exits 0, and the final
 #     protocol on OUT/run/best (mixture eval) gives a finite steps-to-win.
-#  4. `mixture train` under security with one shared identity (role "all": its children inherit
-#     one CYCLONEDDS_URI) finishes with summary.json and a finite steps-to-win, while an
-#     unauthenticated outsider gets nothing.
+#  4. `mixture train --secure DIR` (every child with its own role identity, checked in each
+#     child's environment) finishes with summary.json and a finite steps-to-win, while an
+#     unauthenticated outsider gets nothing; --secure on a directory without certificates is
+#     refused with one line.
 # Every wait is bounded; every child is stopped on exit. Exit 0 when every check passed.
 # SECURE_TEST_ITERATIONS (default 6) sets the iterations of both runs.
 set -euo pipefail
@@ -209,26 +210,37 @@ finite() { grep -Eq "\"$2\": [0-9]+(\.[0-9]+)?[,}]" "$1"; }
 check "secured run: the final protocol gives a finite steps-to-win" finite "$RUN/final_eval.json" steps_to_win_mean
 echo "secured run (hand-launched roles): $t_trained s from the start to the final evaluation"
 
-# ---- 4. mixture train under security, one shared identity ----
-"$SRC/deploy/secure-run.sh" "$OUT/certs-all" --run-id "train-$RID" --domain "$DOMAIN" --roles all >/dev/null
+# ---- 4. mixture train --secure: every child with its own role identity ----
+check "train --secure on a directory without certificates is refused with one line naming the file" \
+  bash -c "! '$BIN' train --preset pp_easy --method mixture --out '$OUT/nocerts-run' --secure '$OUT/nocerts' 2>'$OUT/nocerts.txt' && grep -q 'nocerts' '$OUT/nocerts.txt' && [ \$(wc -l < '$OUT/nocerts.txt') = 1 ]"
+"$SRC/deploy/secure-run.sh" "$OUT/certs-train" --run-id "train-$RID" --domain "$DOMAIN" >/dev/null
 TRAIN="$OUT/train"
 rm -rf "$TRAIN"
 printf 'final_repeats: 3\n' >"$OUT/train.pbtxt"
 t0=$SECONDS
-CYCLONEDDS_URI="$(role_uri "$OUT/certs-all" all)" timeout 900 "$BIN" train --preset pp_easy --method mixture \
+timeout 900 "$BIN" train --preset pp_easy --method mixture --secure "$OUT/certs-train" \
   --iterations "$ITER" --config "$OUT/train.pbtxt" --actors 2 --out "$TRAIN" --run-id "train-$RID" --domain "$DOMAIN" --quiet \
   >"$OUT/train.txt" 2>&1 &
 train_pid=$!
 pids+=("$train_pid")
 wait_for 120 bash -c "grep -qs 'first weights' '$TRAIN/logs/actor-0.log'" || true
+# Each child's CYCLONEDDS_URI names its own role's fragment (learner.xml, actor.xml, ...).
+roles_ok=1
+for role in replay learner actor eval; do
+  pid="$(pgrep -f -- "$BIN $role .*train-$RID" | head -n 1 || true)"
+  if [ -z "$pid" ] || ! tr '\0' '\n' < "/proc/$pid/environ" | grep -q "^CYCLONEDDS_URI=.*certs-train/$role.xml"; then
+    echo "  $role (pid ${pid:-none}) does not run with certs-train/$role.xml"; roles_ok=0
+  fi
+done
+check "train --secure: replay, learner, actor and eval each join with their own identity" [ "$roles_ok" = 1 ]
 timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "train-$RID" --seconds 4 --match-seconds 3 --hold-seconds 1 --expect-isolated \
   >"$OUT/outsider-train.txt" 2>&1 && rc=0 || rc=$?
 cat "$OUT/outsider-train.txt"
-check "train under security: the unauthenticated outsider gets nothing (exit $rc)" [ "$rc" = 0 ]
+check "train --secure: the unauthenticated outsider gets nothing (exit $rc)" [ "$rc" = 0 ]
 wait "$train_pid" && rc=0 || rc=$?
 echo "train: $(tail -n 2 "$OUT/train.txt")"
-check "train under security exits 0 (exit $rc)" [ "$rc" = 0 ]
-check "train under security writes summary.json with a finite steps-to-win" \
+check "train --secure exits 0 (exit $rc)" [ "$rc" = 0 ]
+check "train --secure writes summary.json with a finite steps-to-win" \
   finite "$TRAIN/summary.json" steps_to_win_mean
 echo "train under security: $((SECONDS - t0)) s"
 
