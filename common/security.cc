@@ -3,6 +3,9 @@
 #include <sys/stat.h>
 
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
 
 namespace mixture::security {
 namespace {
@@ -58,6 +61,29 @@ Status CheckSecureDir(const std::string& secure_dir, const std::vector<std::stri
     RETURN_IF_ERROR(CheckPrivateKey(dir + "/" + role + ".key"));
     RETURN_IF_ERROR(CheckFile(dir + "/permissions-" + role + ".p7s"));
     RETURN_IF_ERROR(CheckFile(dir + "/" + role + ".xml"));
+  }
+  return Status::Ok();
+}
+
+Status CheckSecureRun(const std::string& secure_dir, const std::string& run_id, int domain) {
+  const std::string path = AbsoluteDir(secure_dir) + "/run.txt";
+  std::ifstream in(path);
+  if (!in) return NotFoundError(path + ": missing (written by deploy/secure-run.sh)");
+  std::map<std::string, std::string> fields;
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream words(line);
+    std::string key, value;
+    if (words >> key >> value) fields[key] = value;
+  }
+  const std::string partition = "mixture." + run_id;
+  if (fields["partition"] != partition && fields["partition"] != "mixture.*") {
+    return FailedPreconditionError(path + ": the permissions are for partition '" + fields["partition"] +
+                                   "', this run is " + partition + " (deploy/secure-run.sh DIR --run-id " +
+                                   run_id + ")");
+  }
+  if (domain >= 0 && fields["domain"] != std::to_string(domain)) {
+    return FailedPreconditionError(path + ": the permissions are for DDS domain " + fields["domain"] +
+                                   ", this run uses " + std::to_string(domain));
   }
   return Status::Ok();
 }

@@ -25,4 +25,9 @@ std::string SecureRoleUri(const std::string& base_uri, const std::string& secure
 // ca.key is not needed (and should not be on a host that only runs roles).
 Status CheckSecureDir(const std::string& secure_dir, const std::vector<std::string>& roles);
 
+// OK when secure_dir/run.txt (deploy/secure-run.sh) grants the partition of `run_id`
+// ("mixture.<run id>", or "mixture.*") and, for domain >= 0, that domain; otherwise an error
+// naming the file and what differs.
+Status CheckSecureRun(const std::string& secure_dir, const std::string& run_id, int domain);
+
 }  // namespace mixture::security

@@ -49,12 +49,21 @@ std::vector<std::string> SecureRoles(int actors) {
 struct Plan {
   core::TrainerConfig config;
   std::string dir, run_id, demos;
+  std::string base_uri;  // this process's CYCLONEDDS_URI before any role fragment
   int actors = 0, envs = 0;
 };
 
 StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions& d) {
   Plan p;
   p.dir = options.out_dir;
+  const char* base = std::getenv("CYCLONEDDS_URI");
+  p.base_uri = base ? base : "";
+  p.run_id = d.run_id.empty() ? MakeRunId(p.dir) : d.run_id;
+  RETURN_IF_ERROR(dds::ValidateRunId(p.run_id));
+  if (!d.secure_dir.empty()) {  // before anything is written
+    RETURN_IF_ERROR(security::CheckSecureDir(d.secure_dir, SecureRoles(d.actors)));
+    RETURN_IF_ERROR(security::CheckSecureRun(d.secure_dir, p.run_id, d.domain));
+  }
   ASSIGN_OR_RETURN(learner::RunStart start,
                    learner::OpenRunDirectory(p.dir, options.resume, options.config));
   p.config = start.config;
@@ -62,10 +71,7 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
   if (p.actors == 0 && p.config.method != core::Method::kBcDc) {
     return InvalidArgumentError("--actors must be >= 1 for online methods");
   }
-  if (!d.secure_dir.empty()) RETURN_IF_ERROR(security::CheckSecureDir(d.secure_dir, SecureRoles(p.actors)));
   p.envs = d.envs_per_actor > 0 ? d.envs_per_actor : std::max(1, p.config.num_envs / std::max(1, p.actors));
-  p.run_id = d.run_id.empty() ? MakeRunId(p.dir) : d.run_id;
-  RETURN_IF_ERROR(dds::ValidateRunId(p.run_id));
   RETURN_IF_ERROR(MakeDirs(p.dir + "/logs"));
   ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(p.config.preset));
   RETURN_IF_ERROR(WriteRunConfig(p.config, p.dir));
@@ -86,10 +92,9 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
 // Replay, learner, actors, eval, each with the run's address and (secured) its identity.
 Status StartRoles(const TrainOptions& options, const DistributedOptions& d, const Plan& p,
                   ChildProcesses* children) {
-  const char* base = std::getenv("CYCLONEDDS_URI");
   auto env = [&](const std::string& role) {
     std::map<std::string, std::string> e;
-    if (!d.secure_dir.empty()) e["CYCLONEDDS_URI"] = security::SecureRoleUri(base ? base : "", d.secure_dir, role);
+    if (!d.secure_dir.empty()) e["CYCLONEDDS_URI"] = security::SecureRoleUri(p.base_uri, d.secure_dir, role);
     return e;
   };
   const std::vector<std::string> address = {"--run-id", p.run_id, "--domain", std::to_string(d.domain)};
@@ -190,9 +195,8 @@ Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) 
     std::printf("%s\n", plan.run_id.c_str());
     return Status::Ok();
   }
-  if (!d.secure_dir.empty()) {  // before this process's first DDS entity
-    const char* base = std::getenv("CYCLONEDDS_URI");
-    setenv("CYCLONEDDS_URI", security::SecureRoleUri(base ? base : "", d.secure_dir, "orchestrator").c_str(), 1);
+  if (!d.secure_dir.empty()) {  // before this process's first DDS entity; children get their own
+    setenv("CYCLONEDDS_URI", security::SecureRoleUri(plan.base_uri, d.secure_dir, "orchestrator").c_str(), 1);
   }
   ASSIGN_OR_RETURN(auto participant, dds::Participant::Create(d.domain, dds::RunPartition(plan.run_id)));
   ASSIGN_OR_RETURN(auto metrics_reader, dds::Reader<mixture_msg_Metrics>::Create(*participant));

@@ -213,6 +213,7 @@ echo "secured run (hand-launched roles): $t_trained s from the start to the fina
 # ---- 4. mixture train --secure: every child with its own role identity ----
 check "train --secure on a directory without certificates is refused with one line naming the file" \
   bash -c "! '$BIN' train --preset pp_easy --method mixture --out '$OUT/nocerts-run' --secure '$OUT/nocerts' 2>'$OUT/nocerts.txt' && grep -q 'nocerts' '$OUT/nocerts.txt' && [ \$(wc -l < '$OUT/nocerts.txt') = 1 ]"
+rm -rf "$OUT/certs-train" "$OUT/nocerts-run"
 "$SRC/deploy/secure-run.sh" "$OUT/certs-train" --run-id "train-$RID" --domain "$DOMAIN" >/dev/null
 TRAIN="$OUT/train"
 rm -rf "$TRAIN"
