@@ -30,16 +30,18 @@ ModelConfig ReferenceModelConfig(Method method, bool easy) {
 }
 
 Status ValidateModelConfig(const ModelConfig& c) {
-  if (c.hidden <= 0)
-    return InvalidArgumentError("hidden must be > 0, got " + std::to_string(c.hidden));
+  if (c.hidden <= 0 || c.hidden > 4096)
+    return InvalidArgumentError("hidden must be in [1, 4096], got " + std::to_string(c.hidden));
   const bool attention = c.comm == CommKind::kAttention || c.mim == MimKind::kAttention;
   if (attention && c.hidden % 2 != 0) {
     return InvalidArgumentError("hidden must be even for 2-head attention, got " +
                                 std::to_string(c.hidden));
   }
-  if (c.lambda_mim < 0) return InvalidArgumentError("lambda_mim must be >= 0");
+  if (!(c.lambda_mim >= 0 && c.lambda_mim <= 1000))  // NaN fails too
+    return InvalidArgumentError("lambda_mim must be a finite number in [0, 1000], got " + std::to_string(c.lambda_mim));
   if (c.comm_size < 0) return InvalidArgumentError("comm_size must be >= 0");
-  if (c.discriminator_width <= 0) return InvalidArgumentError("discriminator_width must be > 0");
+  if (c.discriminator_width <= 0 || c.discriminator_width > 4096)
+    return InvalidArgumentError("discriminator_width must be in [1, 4096], got " + std::to_string(c.discriminator_width));
   return Status::Ok();
 }
 

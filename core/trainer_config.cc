@@ -1,6 +1,7 @@
 #include "core/trainer_config.h"
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "config.pb.h"
@@ -109,33 +110,56 @@ StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method
   return c;
 }
 
+namespace {
+
+// An integer size in [lo, hi] (docs/config.md lists the bounds).
+Status InRange(const char* field, int64_t v, int64_t lo, int64_t hi) {
+  if (v < lo || v > hi) {
+    return InvalidArgumentError(std::string(field) + " must be in [" + std::to_string(lo) + ", " +
+                                std::to_string(hi) + "], got " + std::to_string(v));
+  }
+  return Status::Ok();
+}
+
+// A finite number in [lo, hi]; `open_lo` excludes lo.
+Status FiniteIn(const char* field, double v, double lo, double hi, bool open_lo = false) {
+  if (!std::isfinite(v) || v < lo || v > hi || (open_lo && v == lo)) {
+    char range[64];
+    std::snprintf(range, sizeof(range), "%s%g, %g]", open_lo ? "(" : "[", lo, hi);
+    return InvalidArgumentError(std::string(field) + " must be a finite number in " + range + ", got " +
+                                std::to_string(v));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status ValidateTrainerConfig(const TrainerConfig& c) {
-  auto positive = [](const char* field, double v) -> Status {
-    if (!(v > 0)) return InvalidArgumentError(std::string(field) + " must be > 0");
-    return Status::Ok();
-  };
-  RETURN_IF_ERROR(positive("num_envs", c.num_envs));
-  RETURN_IF_ERROR(positive("rollout_steps", c.rollout_steps));
-  RETURN_IF_ERROR(positive("segment_length", c.segment_length));
-  RETURN_IF_ERROR(positive("iterations", c.iterations + 1));
-  RETURN_IF_ERROR(positive("epochs", c.epochs));
-  RETURN_IF_ERROR(positive("minibatch_segments", c.minibatch_segments));
-  RETURN_IF_ERROR(positive("lr", c.lr));
-  RETURN_IF_ERROR(positive("bc_minibatch", c.bc_minibatch));
-  RETURN_IF_ERROR(positive("discriminator_minibatch", c.discriminator_minibatch));
-  RETURN_IF_ERROR(positive("eval_episodes", c.eval_episodes));
-  RETURN_IF_ERROR(positive("eval_every", c.eval_every));
-  RETURN_IF_ERROR(positive("final_repeats", c.final_repeats));
-  RETURN_IF_ERROR(positive("discriminator_minibatch", c.discriminator_minibatch));
-  RETURN_IF_ERROR(positive("bc_offline_minibatch", c.bc_offline_minibatch));
-  if (c.critic_lr < 0) return InvalidArgumentError("critic_lr must be >= 0");
-  if (c.gamma < 0 || c.gamma > 1) return InvalidArgumentError("gamma must be in [0, 1]");
-  if (c.gae_lambda < 0 || c.gae_lambda > 1)
-    return InvalidArgumentError("gae_lambda must be in [0, 1]");
-  if (c.bc_weight < 0) return InvalidArgumentError("bc_weight must be >= 0");
-  if (c.grad_clip < 0) return InvalidArgumentError("grad_clip must be >= 0");
-  if (c.update_threads < 1 || c.update_threads > 64)
-    return InvalidArgumentError("update_threads must be in [1, 64]");
+  // Sizes: bounded so that a typo cannot exhaust memory before the first iteration.
+  RETURN_IF_ERROR(InRange("num_envs", c.num_envs, 1, 4096));
+  RETURN_IF_ERROR(InRange("rollout_steps", c.rollout_steps, 1, 1 << 22));
+  RETURN_IF_ERROR(InRange("segment_length", c.segment_length, 1, 1024));
+  RETURN_IF_ERROR(InRange("iterations", c.iterations, 0, 10000000));
+  RETURN_IF_ERROR(InRange("epochs", c.epochs, 1, 1000));
+  RETURN_IF_ERROR(InRange("minibatch_segments", c.minibatch_segments, 1, 1 << 16));
+  RETURN_IF_ERROR(InRange("bc_minibatch", c.bc_minibatch, 1, 1 << 16));
+  RETURN_IF_ERROR(InRange("bc_offline_minibatch", c.bc_offline_minibatch, 1, 1 << 16));
+  RETURN_IF_ERROR(InRange("discriminator_minibatch", c.discriminator_minibatch, 1, 1 << 20));
+  RETURN_IF_ERROR(InRange("eval_episodes", c.eval_episodes, 1, 100000));
+  RETURN_IF_ERROR(InRange("eval_every", c.eval_every, 1, 10000000));
+  RETURN_IF_ERROR(InRange("final_repeats", c.final_repeats, 1, 1000));
+  RETURN_IF_ERROR(InRange("demo_steps", c.demo_steps, 1, int64_t{1} << 30));
+  RETURN_IF_ERROR(InRange("update_threads", c.update_threads, 1, 64));
+  // Rates and weights: finite, in the ranges that make sense.
+  RETURN_IF_ERROR(FiniteIn("lr", c.lr, 0, 1, /*open_lo=*/true));
+  RETURN_IF_ERROR(FiniteIn("critic_lr", c.critic_lr, 0, 1));
+  RETURN_IF_ERROR(FiniteIn("discriminator_lr", c.discriminator_lr, 0, 1, /*open_lo=*/true));
+  RETURN_IF_ERROR(FiniteIn("gamma", c.gamma, 0, 1));
+  RETURN_IF_ERROR(FiniteIn("gae_lambda", c.gae_lambda, 0, 1));
+  RETURN_IF_ERROR(FiniteIn("clip", c.clip, 0, 10, /*open_lo=*/true));
+  RETURN_IF_ERROR(FiniteIn("value_coef", c.value_coef, 0, 1000));
+  RETURN_IF_ERROR(FiniteIn("grad_clip", c.grad_clip, 0, 1e6));
+  RETURN_IF_ERROR(FiniteIn("bc_weight", c.bc_weight, 0, 1000));
   return ValidateModelConfig(c.model);
 }
 
