@@ -28,10 +28,10 @@
 #   <role>.xml                    the role's <Domain><Security> section for Cyclone DDS 0.10
 #   run.txt                       run id, partition, domain, roles, protection
 #
-# Topics of a run (common/dds.cc TopicName) and who writes / reads them (the roles' code:
+# Topics of a run (common/dds/dds.cc TopicName) and who writes / reads them (the roles' code:
 # learner/learner_service.cc, actor/actor.cc, actor/eval_service.cc, replay/service.cc,
-# tools/cmd_runtime.cc train / top / publish-demos, tools/cmd_record.cc, tools/cmd_watch.cc;
-# every role's ControlWatcher reads Control, common/runtime.cc):
+# run/orchestrator.cc (train), tools/cmd_top.cc, tools/cmd_publish_demos.cc, tools/cmd_record.cc, tools/cmd_watch.cc;
+# every role's ControlWatcher reads Control, common/dds/runtime.cc):
 #   mixture_PolicyWeights  written by learner                        read by actor, eval, watch
 #   mixture_Control        written by orchestrator (RUN, STOP)       read by learner, actor, replay, eval
 #   mixture_Trajectory     written by actor                          read by replay
