@@ -62,6 +62,7 @@ class Actor {
   int64_t seq_ = 0, steps_ = 0, chunks_ = 0, steps_this_version_ = 0, paced_version_ = -1;
   double paced_ = 0;
   double blocked_ = 0;
+  double first_weights_s_ = -1;  // seconds from start to the first weights (-1 before)
   Clock::time_point wait_log_;
   dds::Every metrics_due_{o_.metrics_period};
 };
@@ -105,6 +106,7 @@ Status Actor::TakeWeights() {
   if (fresh && newest != version_) {
     RETURN_IF_ERROR(worker_->SetWeights(w, newest));
     if (version_ < 0) {
+      first_weights_s_ = Since(start_);
       LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o_.actor_id, newest, Since(start_));
     }
     version_ = newest;
@@ -163,6 +165,7 @@ void Actor::PublishMetrics() {
       .Set("blocked_seconds", blocked_)
       .Set("paced_seconds", paced_)
       .Set("dropped_weights", static_cast<double>(bad_weights_.total()))
+      .Set("first_weights_seconds", first_weights_s_)
       .Set("envs", o_.num_envs);
   (void)metrics_writer_.Write(metrics_.Build(chunks_));
 }

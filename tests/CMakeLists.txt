@@ -79,13 +79,19 @@ target_compile_definitions(common_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOU
 add_executable(dds_echo common/dds/dds_echo.cc)
 mixture_target_defaults(dds_echo)
 target_link_libraries(dds_echo PRIVATE mixture_dds)
+# metrics_wait: blocks on a run's Metrics for the shell tests (tests/run/netns_two_hosts.sh).
+add_executable(metrics_wait common/dds/metrics_wait.cc)
+mixture_target_defaults(metrics_wait)
+target_compile_definitions(metrics_wait PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(metrics_wait PRIVATE mixture_dds)
 mixture_add_folder_tests(common/dds mixture_replay mixture_dds)
 mixture_add_folder_tests(run mixture_run mixture_replay)
 foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test training_test)
   if(TARGET ${t})
     target_compile_definitions(${t} PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"
-      DDS_ECHO_BIN="$<TARGET_FILE:dds_echo>" MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    add_dependencies(${t} mixture dds_echo)
+      DDS_ECHO_BIN="$<TARGET_FILE:dds_echo>" METRICS_WAIT_BIN="$<TARGET_FILE:metrics_wait>"
+      MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    add_dependencies(${t} mixture dds_echo metrics_wait)
   endif()
 endforeach()
 

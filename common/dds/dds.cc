@@ -207,17 +207,33 @@ StatusOr<int> MatchedWriters(dds_entity_t reader) {
   return static_cast<int>(st.current_count);
 }
 
+// Blocks on the writer's publication-matched status condition (a waitset), re-reading the
+// count after each change; reading the status resets its trigger.
 Status WaitForReaders(dds_entity_t writer, int count, int64_t timeout_ns) {
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::nanoseconds(timeout_ns);
+  const dds_time_t deadline = dds_time() + timeout_ns;
+  RETURN_IF_ERROR(DdsStatus(dds_set_status_mask(writer, DDS_PUBLICATION_MATCHED_STATUS),
+                            "setting a writer's status mask"));
+  const dds_entity_t ws = dds_create_waitset(dds_get_participant(writer));
+  RETURN_IF_ERROR(DdsStatus(ws, "creating a waitset"));
+  Entity owned_ws(ws);
+  RETURN_IF_ERROR(DdsStatus(dds_waitset_attach(ws, writer, 0), "attaching a writer"));
   while (true) {
     ASSIGN_OR_RETURN(int n, MatchedReaders(writer));
-    if (n >= count) return Status::Ok();
-    if (std::chrono::steady_clock::now() > deadline) {
+    if (n >= count) break;
+    const dds_return_t woke = dds_waitset_wait_until(ws, nullptr, 0, deadline);
+    RETURN_IF_ERROR(DdsStatus(woke, "waiting for matched readers"));
+    if (woke == 0 && dds_time() >= deadline) {
+      dds_waitset_detach(ws, writer);
       return DeadlineExceededError("only " + std::to_string(n) + " of " +
                                    std::to_string(count) + " readers matched");
     }
-    dds_sleepfor(DDS_MSECS(10));
   }
+  dds_waitset_detach(ws, writer);
+  return Status::Ok();
+}
+
+Status WaitForAcks(dds_entity_t writer, int64_t timeout_ns) {
+  return DdsStatus(dds_wait_for_acks(writer, timeout_ns), "waiting for acknowledgements");
 }
 
 }  // namespace internal

@@ -102,6 +102,7 @@ StatusOr<int> Take(dds_entity_t reader, int max,
                    const std::function<void(const void*, const SampleInfo&)>& fn);
 Status WaitForData(dds_entity_t reader, int64_t timeout_ns, bool* ready);
 Status WaitForReaders(dds_entity_t writer, int count, int64_t timeout_ns);
+Status WaitForAcks(dds_entity_t writer, int64_t timeout_ns);
 StatusOr<int> MatchedReaders(dds_entity_t writer);
 StatusOr<int> MatchedWriters(dds_entity_t reader);
 }  // namespace internal
@@ -148,9 +149,14 @@ class Writer {
       if (st.code() != StatusCode::kDeadlineExceeded || give_up()) return st;
     }
   }
+  // Blocks until `count` readers are matched (DeadlineExceeded after the timeout).
   Status WaitForReaders(int count, int64_t timeout_ns) const {
     return internal::WaitForReaders(w_.get(), count, timeout_ns);
   }
+  // Blocks until every matched reliable reader acknowledged every sample written so far
+  // (dds_wait_for_acks); DeadlineExceeded after the timeout. With no reader matched it
+  // returns at once: call WaitForReaders first when a reader must get the samples.
+  Status WaitForAcks(int64_t timeout_ns) const { return internal::WaitForAcks(w_.get(), timeout_ns); }
   StatusOr<int> MatchedReaders() const { return internal::MatchedReaders(w_.get()); }
 
  private:

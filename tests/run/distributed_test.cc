@@ -138,20 +138,23 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   // kill -9 one actor: the replay reports the lost source and training goes on.
   actor1->Kill(SIGKILL);
   const double at_kill = iteration();
-  EXPECT_TRUE(metrics.WaitFor(30, [&] { return metrics.Get("replay/0", "lost_events") >= 1; }))
-      << replay.log_text();
-  EXPECT_NE(replay.log_text().find("lost actor 1"), std::string::npos);
+  auto replay_metric = [&](const char* name) { return metrics.Get("replay/0", name); };
+  EXPECT_TRUE(metrics.WaitFor(30, [&] { return replay_metric("lost_events") >= 1; })) << replay.log_text();
+  EXPECT_EQ(replay_metric("lost_actors"), 1) << replay.log_text();
+  EXPECT_EQ(replay_metric("live_actors"), 1) << "actor 0 stays, actor 1 is lost";
   EXPECT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= at_kill + 2; }))
       << "training stopped after the actor died";
 
-  // A restarted actor gets the weights within 2 s.
+  // A restarted actor gets the weights within 2 s (its own first_weights_seconds), and the
+  // replay counts it live again.
+  metrics.Forget("actor/1");
   actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1b.log");
-  ASSERT_TRUE(metrics.WaitFor(60, [&] { return actor1->log_text().find("first weights") != std::string::npos; }));
-  std::smatch m;
-  const std::string log1 = actor1->log_text();
-  ASSERT_TRUE(std::regex_search(log1, m, std::regex("first weights \\(version (\\d+)\\) after ([0-9.]+) s")));
-  EXPECT_LT(std::stod(m[2]), 2.0) << log1;
-  EXPECT_TRUE(metrics.WaitFor(20, [&] { return replay.log_text().find("actor 1 is back") != std::string::npos; }));
+  ASSERT_TRUE(metrics.WaitFor(60, [&] { return metrics.Get("actor/1", "first_weights_seconds") >= 0; }))
+      << actor1->log_text();
+  EXPECT_LT(metrics.Get("actor/1", "first_weights_seconds"), 2.0) << actor1->log_text();
+  EXPECT_GE(metrics.Get("actor/1", "policy_version"), 0);
+  EXPECT_TRUE(metrics.WaitFor(20, [&] { return replay_metric("lost_actors") == 0 && replay_metric("live_actors") == 2; }))
+      << replay.log_text();
 
   // kill -9 the learner: the checkpoint is intact and --resume continues the versions.
   const double seen_version = metrics.Get("learner/0", "policy_version");
@@ -161,23 +164,25 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   ASSERT_TRUE(LoadTextProto(r.dir + "/state/manifest.pbtxt", &manifest).ok());
   EXPECT_GE(manifest.policy_version(), seen_version) << "the checkpoint is written before publishing";
   learner_args.push_back("--resume");
+  metrics.Forget("learner/0");  // from here on, only the restarted learner's values
   learner = std::make_unique<Process>(bin, learner_args, logs + "/learner-2.log");
   std::vector<double> versions;
   ASSERT_TRUE(metrics.WaitFor(120, [&] {
     const double v = metrics.Get("learner/0", "policy_version");
-    if (versions.empty() || versions.back() != v) versions.push_back(v);
+    if (v >= 0 && (versions.empty() || versions.back() != v)) versions.push_back(v);
     return v >= manifest.policy_version() + 3;
   })) << learner->log_text();
-  // Versions after the restart never go below the checkpoint and never decrease.
-  size_t first = 0;
-  while (first < versions.size() && versions[first] < manifest.policy_version()) ++first;
-  for (size_t i = first + 1; i < versions.size(); ++i) EXPECT_GT(versions[i], versions[i - 1]);
+  // Versions after the restart start at the checkpoint and only increase.
+  EXPECT_GE(versions.front(), manifest.policy_version());
+  for (size_t i = 1; i < versions.size(); ++i) EXPECT_GT(versions[i], versions[i - 1]);
+  EXPECT_GT(metrics.Get("learner/0", "iteration"), manifest.iteration());
   EXPECT_NE(learner->log_text().find("resumed at iteration"), std::string::npos);
 
   mixture_msg_Control stop{};
   stop.generation = dds::NowNs();
   stop.command = mixture_msg_COMMAND_STOP;
   ASSERT_TRUE(control.Write(stop).ok());
+  EXPECT_TRUE(control.WaitForAcks(DDS_SECS(10)).ok()) << "a role never acknowledged STOP";
   EXPECT_EQ(learner->Wait(60), 0) << learner->log_text();
   EXPECT_EQ(replay.Wait(30), 0);
   EXPECT_EQ(actor0.Wait(30), 0);
@@ -236,8 +241,9 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   mixture_msg_Trajectory huge_msg;
   dds::ToMessage(huge, 9, 2, shape, &huge_msg);
   ASSERT_TRUE(write(huge_msg).ok());
-  // And one good chunk of this run.
+  // And one good chunk of this run; the replay has them all once it acknowledged them.
   ASSERT_TRUE(write(good).ok());
+  ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(60)).ok()) << replay.log_text();
 
   EXPECT_TRUE(metrics.WaitFor(30, [&] {
     return metrics.Get("replay/0", "dropped_invalid") >= 2 && metrics.Get("replay/0", "inserted_steps") >= 4;
@@ -321,7 +327,9 @@ TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
     other.set_preset("fc_easy");
     mixture_msg_Demonstration m;
     dds::ToMessage(a.episodes[0], 8, 0, other, &m);
+    ASSERT_TRUE(writer.WaitForReaders(1, DDS_SECS(30)).ok());
     ASSERT_TRUE(writer.Write(m).ok());
+    ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(10)).ok()) << "the replay never acknowledged the sample";
     EXPECT_TRUE(m1.WaitFor(20, [&] { return m1.Get("replay/0", "live_rejected") >= 1; }));
   }
   // The same learner process takes them in: its live count is since its start.
@@ -388,19 +396,18 @@ bool AnyProcessOf(const std::string& run) {
 TEST(Distributed, TrainStopsCleanlyOnCtrlCAndFailsWhenAChildDies) {
   testing::UseLoopbackProfile();
   const std::string dir = testing::TempDir("dist_train");
-  auto wait_for_iteration = [&](const std::string& log) {
-    for (int i = 0; i < 600; ++i) {
-      if (Slurp(log).find("iteration 2/") != std::string::npos) return true;
-      usleep(100000);
-    }
-    return false;
+  // The learner's iteration metric of the run (train's children publish on its partition).
+  auto wait_for_iteration = [&](const std::string& run) {
+    auto participant = *dds::Participant::Create(-1, dds::RunPartition(run));
+    MetricsWatch metrics(*participant);
+    return metrics.WaitFor(60, [&] { return metrics.Get("learner/0", "iteration") >= 2; });
   };
   // Ctrl-C: the children stop, the learner's state is saved, the exit code says so.
   const std::string run1 = testing::UniqueRunId("sigint");
   Process a(MIXTURE_BIN, {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
                           "--actors", "1", "--out", dir + "/a", "--run-id", run1, "--quiet"},
             dir + "/a.log");
-  ASSERT_TRUE(wait_for_iteration(dir + "/a/logs/learner.log")) << a.log_text();
+  ASSERT_TRUE(wait_for_iteration(run1)) << a.log_text() << Slurp(dir + "/a/logs/learner.log");
   kill(a.pid(), SIGINT);
   const int rc = a.Wait(90);
   EXPECT_NE(rc, 0);
@@ -415,7 +422,7 @@ TEST(Distributed, TrainStopsCleanlyOnCtrlCAndFailsWhenAChildDies) {
   Process b(MIXTURE_BIN, {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
                           "--actors", "1", "--out", dir + "/b", "--run-id", run2, "--quiet"},
             dir + "/b.log");
-  ASSERT_TRUE(wait_for_iteration(dir + "/b/logs/learner.log")) << b.log_text();
+  ASSERT_TRUE(wait_for_iteration(run2)) << b.log_text() << Slurp(dir + "/b/logs/learner.log");
   ASSERT_EQ(std::system(("pkill -9 -f 'mixture learne[r] --run-id " + run2 + "'").c_str()), 0);
   const int rc2 = b.Wait(90);
   EXPECT_NE(rc2, 0);

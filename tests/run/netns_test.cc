@@ -10,7 +10,7 @@
 TEST(TwoHosts, ActorsInOneNamespaceTrainTheLearnerInAnother) {
   const std::string work = "/tmp/mixture_test_netns_" + std::to_string(getpid());
   const std::string cmd = std::string(MIXTURE_SOURCE_DIR) + "/tests/run/netns_two_hosts.sh " +
-                          MIXTURE_BIN + " " + MIXTURE_SOURCE_DIR + " " + work;
+                          MIXTURE_BIN + " " + MIXTURE_SOURCE_DIR + " " + work + " " + METRICS_WAIT_BIN;
   const int rc = std::system(cmd.c_str());
   ASSERT_TRUE(WIFEXITED(rc));
   if (WEXITSTATUS(rc) == 77) GTEST_SKIP() << "network namespaces unavailable (needs root)";

@@ -2,10 +2,12 @@
 # Two "hosts" on one machine: network namespaces A and B joined by a veth pair. Replay and
 # learner run in A, an actor in B (deploy/launch-actors.sh), both with the multi-host Cyclone
 # profile on the veth ends and unicast peers. Passes when the learner completes iterations on
-# the actor's trajectories. Needs root and iproute2; exits 77 when they are missing (skip).
-#   tests/run/netns_two_hosts.sh MIXTURE_BIN SOURCE_DIR WORK_DIR
+# the actor's trajectories: the learner's `iteration` metric reaches 3 and the replay counts the
+# actor live (metrics_wait, in A, blocks on the run's Metrics). Needs root and iproute2; exits
+# 77 when they are missing (skip).
+#   tests/run/netns_two_hosts.sh MIXTURE_BIN SOURCE_DIR WORK_DIR METRICS_WAIT_BIN
 set -uo pipefail
-bin="$1" src="$2" work="$3"
+bin="$1" src="$2" work="$3" metrics_wait="$4"
 [ "$(id -u)" -eq 0 ] || { echo "netns: not root: skipped"; exit 77; }
 command -v ip >/dev/null || { echo "netns: no iproute2: skipped"; exit 77; }
 tag=$$
@@ -39,14 +41,11 @@ ip netns exec "$b" env MIXTURE_BUILD="$(dirname "$(dirname "$bin")")" \
   "$src/deploy/launch-actors.sh" --run-id "$run" --config "$cfg" --actors 1 --envs 8 \
   --iface "$vb" --peers 10.231.7.1,10.231.7.2 --logs "$work/logs" > "$work/logs/launch-actors.log" 2>&1 &
 set +e
-for i in $(seq 1 120); do
-  if grep -q "iteration 3/" "$work/logs/learner.log" 2>/dev/null; then
-    grep -q "actor 0 joined" "$work/logs/replay.log" || { echo "netns: replay never saw the actor"; exit 1; }
-    echo "netns: the learner in $a trained 3 iterations on trajectories from the actor in $b"
-    exit 0
-  fi
-  sleep 1
-done
+if ip netns exec "$a" env CYCLONEDDS_URI="$uri_a" MIXTURE_DDS_INTERFACE="$va" \
+     "$metrics_wait" "$run" 120 learner/0 iteration 3 replay/0 live_actors 1 > "$work/logs/metrics_wait.log" 2>&1; then
+  echo "netns: the learner in $a trained 3 iterations on trajectories from the actor in $b"
+  exit 0
+fi
 echo "netns: no training progress in 120 s"
 for f in "$work"/logs/*.log; do echo "== $f"; tail -n 5 "$f"; done
 exit 1

@@ -34,7 +34,10 @@ class RoundTrip : public ::testing::Test {
   void StartEcho() {
     echo_.Start(DDS_ECHO_BIN, {run_, "60"}, dir_ + "/echo.log");
   }
-  // Writes `sample` until the echo's copy arrives (discovery takes a moment), then checks it.
+  // Writes `sample` until the echo's copy arrives, then checks it. The echo's writer may match
+  // this process's reader only after it republished (discovery is not symmetric in time), and
+  // a volatile or best-effort copy sent before that is lost: so the sample is written again
+  // each time a second passes without a copy (blocking on the reader in between).
   template <typename T, typename Check>
   void Expect(const T& sample, Check check, double timeout = 20) {
     auto w = dds::Writer<T>::Create(*out_);
@@ -43,14 +46,10 @@ class RoundTrip : public ::testing::Test {
     ASSERT_TRUE(w->WaitForReaders(1, DDS_SECS(10)).ok());
     bool got = false;
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout);
-    auto last_write = std::chrono::steady_clock::now() - std::chrono::seconds(10);
     while (!got && std::chrono::steady_clock::now() < deadline) {
-      if (std::chrono::steady_clock::now() - last_write > std::chrono::seconds(1)) {
-        ASSERT_TRUE(w->Write(sample).ok());
-        last_write = std::chrono::steady_clock::now();
-      }
+      ASSERT_TRUE(w->Write(sample).ok());
       bool ready = false;
-      ASSERT_TRUE(r->Wait(DDS_MSECS(100), &ready).ok());
+      ASSERT_TRUE(r->Wait(DDS_SECS(1), &ready).ok());
       ASSERT_TRUE(r->Take(16, [&](const T& s, const dds::SampleInfo& info) {
                      if (!info.valid_data || got) return;
                      check(s);
@@ -213,7 +212,7 @@ TEST_F(RoundTrip, LargestModelWeightsReachALateJoiner) {
   bool got = false;
   while (!got && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30)) {
     bool ready = false;
-    ASSERT_TRUE(reader->Wait(DDS_MSECS(100), &ready).ok());
+    ASSERT_TRUE(reader->Wait(DDS_SECS(1), &ready).ok());
     ASSERT_TRUE(reader->Take(4, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
                    if (!info.valid_data) return;
                    EXPECT_TRUE(dds::ValidateWeights(m, layout.layout_hash, count).ok());
@@ -236,23 +235,38 @@ TEST_F(RoundTrip, OtherRunsPartitionIsInvisible) {
   auto foreign = dds::Writer<mixture_msg_Control>::Create(**other);
   auto back = dds::Reader<mixture_msg_Control>::Create(*back_);
   ASSERT_TRUE(foreign.ok() && back.ok());
-  mixture_msg_Control cm{};
-  cm.generation = 1;
-  cm.command = mixture_msg_COMMAND_STOP;
-  for (int i = 0; i < 5; ++i) {
-    ASSERT_TRUE(foreign->Write(cm).ok());
-    dds_sleepfor(DDS_MSECS(200));
-  }
-  // Same run: arrives (proves the echo is alive), other run: never.
+  // Same run: arrives (the echo is up, and its reader of this run has been discovered).
   mixture_msg_Control mine{};
   mine.generation = 2;
   mine.command = mixture_msg_COMMAND_RUN;
   Expect(mine, [&](const mixture_msg_Control& m) { EXPECT_EQ(m.generation, 2); });
+  // Other run: its writer matches none of the echo's readers, so what it writes goes nowhere.
+  EXPECT_EQ(*foreign->MatchedReaders(), 0) << "a reader of another partition matched";
+  mixture_msg_Control cm{};
+  cm.generation = 1;
+  cm.command = mixture_msg_COMMAND_STOP;
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(foreign->Write(cm).ok());
+  ASSERT_TRUE(foreign->WaitForAcks(DDS_SECS(5)).ok());
+  // A later sample of this run, acknowledged by the echo, comes back; the other run's never.
+  auto w = dds::Writer<mixture_msg_Control>::Create(*out_);
+  ASSERT_TRUE(w.ok() && w->WaitForReaders(1, DDS_SECS(10)).ok());
+  mine.generation = 3;
+  ASSERT_TRUE(w->Write(mine).ok());
+  ASSERT_TRUE(w->WaitForAcks(DDS_SECS(10)).ok());
   int foreign_seen = 0;
-  ASSERT_TRUE(back->Take(64, [&](const mixture_msg_Control& m, const dds::SampleInfo& info) {
-                 if (info.valid_data && m.generation == 1) ++foreign_seen;
-               }).ok());
+  bool came_back = false;
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (!came_back && std::chrono::steady_clock::now() < deadline) {
+    bool ready = false;
+    ASSERT_TRUE(back->Wait(DDS_SECS(1), &ready).ok());
+    ASSERT_TRUE(back->Take(64, [&](const mixture_msg_Control& m, const dds::SampleInfo& info) {
+                   if (info.valid_data && m.generation == 1) ++foreign_seen;
+                   if (info.valid_data && m.generation == 3) came_back = true;
+                 }).ok());
+  }
+  EXPECT_TRUE(came_back) << "the echo never returned generation 3";
   EXPECT_EQ(foreign_seen, 0);
+  EXPECT_EQ(*foreign->MatchedReaders(), 0);
 }
 
 }  // namespace

@@ -1,10 +1,16 @@
 // Shared by the runtime tests: the loopback Cyclone profile, unique run ids, child processes
-// of the `mixture` binary with logs, and a Metrics watcher.
+// of the `mixture` binary with logs, and a Metrics watcher. Tests wait on what the roles
+// publish (MetricsWatch::WaitFor blocks on the Metrics reader) or on a child's exit (a pidfd),
+// never on sleeps or log text.
 #pragma once
 
+#include <poll.h>
 #include <signal.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
+
+#include <algorithm>
 
 #include <chrono>
 #include <cstdlib>
@@ -71,19 +77,28 @@ class Process {
       pid_ = -1;
     }
   }
-  // Waits up to `seconds` for exit; returns the exit status, or -1 if still running.
+  // Waits up to `seconds` for exit; returns the exit status (128 + signal when killed), or -1
+  // if still running. Blocks in poll() on a pidfd (the child's exit wakes it); a kernel
+  // without pidfd_open falls back to re-checking every 20 ms.
   int Wait(double seconds) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    const int fd = pid_ > 0 ? static_cast<int>(syscall(SYS_pidfd_open, pid_, 0)) : -1;
+    int status = -1;
     while (pid_ > 0) {
       int st = 0;
       if (waitpid(pid_, &st, WNOHANG) == pid_) {
         pid_ = -1;
-        return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        break;
       }
-      if (std::chrono::steady_clock::now() > deadline) return -1;
-      usleep(20000);
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+          deadline - std::chrono::steady_clock::now()).count();
+      if (left < 0) break;
+      pollfd p{fd, POLLIN, 0};
+      if (fd < 0 || poll(&p, 1, static_cast<int>(std::min<int64_t>(left, 1 << 30))) < 0) usleep(20000);
     }
-    return -1;
+    if (fd >= 0) close(fd);
+    return status;
   }
   bool running() const { return pid_ > 0; }
   pid_t pid() const { return pid_; }
@@ -99,11 +114,13 @@ class Process {
   std::string log_;
 };
 
-// Latest metrics per source of one run.
+// Latest metrics per source of one run. WaitFor blocks on the Metrics reader (Reader::Wait, a
+// waitset with a read condition) until a sample arrives, then re-evaluates its predicate.
 class MetricsWatch {
  public:
   explicit MetricsWatch(const dds::Participant& p)
       : reader_(std::move(*dds::Reader<mixture_msg_Metrics>::Create(p))) {}
+  // Takes every waiting sample; the newest values of each source win.
   void Poll() {
     (void)reader_.Take(256, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
       if (!info.valid_data) return;
@@ -116,17 +133,24 @@ class MetricsWatch {
     auto v = s->second.find(name);
     return v == s->second.end() ? fallback : v->second;
   }
-  // Polls until pred() or the timeout; returns pred().
+  // Drops what a source published so far (before a process of the same source restarts).
+  void Forget(const std::string& source) {
+    Poll();
+    latest_.erase(source);
+  }
+  // Blocks until pred() holds (re-checked after each Metrics sample) or the timeout; returns pred().
   template <typename Pred>
   bool WaitFor(double seconds, Pred pred) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (std::chrono::steady_clock::now() < deadline) {
-      Poll();
-      if (pred()) return true;
-      usleep(50000);
-    }
     Poll();
-    return pred();
+    while (!pred()) {
+      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(
+          deadline - std::chrono::steady_clock::now()).count();
+      bool ready = false;
+      if (left <= 0 || !reader_.Wait(left, &ready).ok()) return false;
+      Poll();
+    }
+    return true;
   }
 
  private:
