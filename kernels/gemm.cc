@@ -2,9 +2,21 @@
 
 #include <cblas.h>
 
+#include <cstdlib>
+#include <cstring>
+
 #include "kernels/small_gemm.h"
+#include "kernels/xsmm_gemm.h"
 
 namespace mixture::kernels {
+
+bool SmallProductsUseXsmm() {
+  static const bool xsmm = [] {
+    const char* env = std::getenv("MIXTURE_GEMM");
+    return env != nullptr && std::strcmp(env, "xsmm") == 0;
+  }();
+  return xsmm;
+}
 
 void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, int lda,
           const float* b, int ldb, float beta, float* c, int ldc) {
@@ -16,6 +28,7 @@ void Gemm(bool ta, bool tb, int m, int n, int k, float alpha, const float* a, in
     return;
   }
   if (SmallGemmPreferred(ta, tb, m, n, k)) {
+    if (SmallProductsUseXsmm() && XsmmGemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc)) return;
     SmallGemm(ta, tb, m, n, k, alpha, a, lda, b, ldb, beta, c, ldc);
     return;
   }

@@ -1,7 +1,7 @@
 // `mixture bench learner`: seconds per training iteration (rollout + learner update) with the
 // reference settings of a preset and method, where the time goes, an estimate of the learner's
 // achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison;
-// `mixture bench gemm`: the fused passes' product shapes in OpenBLAS against SmallGemm.
+// `mixture bench gemm`: the fused passes' product shapes in OpenBLAS, SmallGemm and libxsmm.
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -18,6 +18,7 @@
 #include "learner/learner.h"
 #include "actor/rollout_worker.h"
 #include "kernels/small_gemm.h"
+#include "kernels/xsmm_gemm.h"
 #include "learner/threads.h"
 #include "core/trainer_config.h"
 #include "tools/commands.h"
@@ -221,7 +222,7 @@ double NanosPerCall(double seconds, Fn&& fn) {
 }
 
 // The fused passes' product shapes at hidden size h and `rows` rows: OpenBLAS's cblas_sgemm
-// against SmallGemm, one thread each.
+// against SmallGemm and libxsmm (kernels/xsmm_gemm.h), one thread each.
 Status RunGemmBench(const GemmBenchFlags& f) {
   if (f.hidden <= 0 || f.rows <= 0) return InvalidArgumentError("--hidden and --rows must be > 0");
   if (f.seconds <= 0) return InvalidArgumentError("--seconds must be > 0");
@@ -254,17 +255,24 @@ Status RunGemmBench(const GemmBenchFlags& f) {
     const double small = NanosPerCall(f.seconds, [&] {
       kernels::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
     });
+    const bool jit = kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f,
+                                       c.data(), ldc);
+    const double xsmm = !jit ? -1 : NanosPerCall(f.seconds, [&] {
+      kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+    });
     const double flops = 2.0 * s.m * s.n * s.k;
     JsonObject row;
-    row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small);
+    row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small).Add("xsmm_ns", xsmm);
     row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
+    row.Add("xsmm_over_small", jit ? xsmm / small : -1);
     const bool used = kernels::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
     row.Add("fused_passes_use", used ? "small" : "blas");
     out.Add(std::string(s.name) + " m" + std::to_string(s.m), row);
     if (!f.json) {
-      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), %.2fx; "
-                  "the passes use %s\n",
-                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, blas / small, used ? "small" : "BLAS");
+      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), "
+                  "libxsmm %8.0f ns (%5.1f GFLOP/s); small %.2fx BLAS, libxsmm %.2fx small's time; the passes use %s\n",
+                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, xsmm, jit ? flops / xsmm : 0.0,
+                  blas / small, jit ? xsmm / small : -1.0, used ? "small" : "BLAS");
     }
   }
   if (f.json) std::printf("%s\n", out.ToString().c_str());
@@ -291,7 +299,7 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
   cmd->callback([f, result] { *result = RunLearnerBench(*f); });
 
   auto g = std::make_shared<GemmBenchFlags>();
-  auto* gemm = bench->add_subcommand("gemm", "the fused passes' matrix products: BLAS against SmallGemm");
+  auto* gemm = bench->add_subcommand("gemm", "the fused passes' matrix products: OpenBLAS, SmallGemm and libxsmm");
   gemm->add_option("--hidden", g->hidden, "hidden size (64 easy, 256 medium)")->capture_default_str();
   gemm->add_option("--rows", g->rows, "rows of a minibatch's products")->capture_default_str();
   gemm->add_option("--seconds", g->seconds, "time per measurement")->capture_default_str();

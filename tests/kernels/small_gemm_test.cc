@@ -2,6 +2,7 @@
 // (m % 4) and columns (n % 16, n % 8), strides wider than the matrices, alpha / beta, and
 // beta 0 over a C full of NaN (which must not leak in, as with BLAS).
 #include "kernels/small_gemm.h"
+#include "kernels/xsmm_gemm.h"
 
 #include <gtest/gtest.h>
 
@@ -27,7 +28,8 @@ std::vector<float> Random(int rows, int ld, std::mt19937& gen) {
   return x;
 }
 
-void Check(const Case& cs, std::mt19937& gen) {
+// `xsmm`: the product through libxsmm (kernels/xsmm_gemm.h) instead of SmallGemm.
+void Check(const Case& cs, std::mt19937& gen, bool xsmm = false) {
   const int pad = 3;  // leading dimensions wider than the matrices
   const int a_rows = cs.ta ? cs.k : cs.m, a_cols = cs.ta ? cs.m : cs.k;
   const int b_rows = cs.tb ? cs.n : cs.k, b_cols = cs.tb ? cs.k : cs.n;
@@ -40,7 +42,13 @@ void Check(const Case& cs, std::mt19937& gen) {
     }
   }
   const std::vector<float> c0 = c;
-  kernels::SmallGemm(cs.ta, cs.tb, cs.m, cs.n, cs.k, cs.alpha, a.data(), lda, b.data(), ldb, cs.beta, c.data(), ldc);
+  if (xsmm) {
+    ASSERT_TRUE(kernels::XsmmGemm(cs.ta, cs.tb, cs.m, cs.n, cs.k, cs.alpha, a.data(), lda, b.data(), ldb, cs.beta,
+                                  c.data(), ldc))
+        << "libxsmm has no kernel for ta " << cs.ta << " tb " << cs.tb << " m " << cs.m << " n " << cs.n;
+  } else {
+    kernels::SmallGemm(cs.ta, cs.tb, cs.m, cs.n, cs.k, cs.alpha, a.data(), lda, b.data(), ldb, cs.beta, c.data(), ldc);
+  }
   for (int i = 0; i < cs.m; ++i) {
     for (int j = 0; j < ldc; ++j) {
       const size_t at = static_cast<size_t>(i) * ldc + j;
@@ -83,6 +91,26 @@ TEST(SmallGemmTest, MatchesReferenceForEveryLayoutAndTail) {
     }
   }
   EXPECT_EQ(cases, 2 * 2 * 8 * 10 * 4);
+}
+
+// The comparison path (MIXTURE_GEMM=xsmm): the same products through libxsmm, for the alpha 1 and
+// beta 0 / 1 the fused passes use; other alpha / beta are declined so that the BLAS runs them.
+TEST(XsmmGemmTest, MatchesReferenceForEveryLayoutAndDeclinesOtherScales) {
+  if (!kernels::SmallGemmEnabled()) GTEST_SKIP() << "no AVX2 + FMA on this CPU (or MIXTURE_SMALL_GEMM=0)";
+  std::mt19937 gen(11);
+  for (bool ta : {false, true}) {
+    for (bool tb : {false, true}) {
+      for (int m : {1, 3, 8, 33}) {
+        for (int n : {1, 9, 64, 192}) {
+          for (int k : {1, 8, 64}) Check({ta, tb, m, n, k, 1.0f, (m + n + k) % 2 == 0 ? 0.0f : 1.0f}, gen, true);
+        }
+      }
+    }
+  }
+  std::vector<float> a(4, 1.0f), b(4, 1.0f), c(4, 0.0f);
+  EXPECT_FALSE(kernels::XsmmGemm(false, false, 2, 2, 2, 0.5f, a.data(), 2, b.data(), 2, 0.0f, c.data(), 2));
+  EXPECT_FALSE(kernels::XsmmGemm(false, false, 2, 2, 2, 1.0f, a.data(), 2, b.data(), 2, -0.5f, c.data(), 2));
+  EXPECT_EQ(c, std::vector<float>(4, 0.0f)) << "a declined product wrote C";
 }
 
 TEST(SmallGemmTest, ZeroDepthScalesCByBeta) {
