@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <numeric>
+#include <string>
 
 namespace mixture::core {
 namespace {
@@ -82,7 +83,9 @@ StatusOr<std::shared_ptr<const EnvSpec>> MakeEnvSpec(const std::string& preset,
     return InvalidArgumentError("unknown env preset '" + preset + "' (one of: " + all + ")");
   }
   if (options.n_fires < 0) return InvalidArgumentError("n_fires must be >= 0");
-  if (options.max_steps < 0) return InvalidArgumentError("max_steps must be >= 0");
+  if (options.max_steps < 0 || options.max_steps > kMaxEpisodeSteps) {
+    return InvalidArgumentError("max_steps must be in [0, " + std::to_string(kMaxEpisodeSteps) + "]");
+  }
   auto spec = std::make_shared<EnvSpec>();
   spec->preset = found->name;
   spec->domain = found->domain;

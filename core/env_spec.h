@@ -16,6 +16,13 @@ enum class Domain { kPredatorPrey, kPredatorCapture, kFireCommander, kSimpleFire
 // Number of discrete messages of the communication wrapper used in every experiment (§2.7).
 inline constexpr int kCommSize = 26;
 
+// Upper bound of an episode cap (a preset's, an EnvOptions override's, a demo header's).
+inline constexpr int kMaxEpisodeSteps = 100000;
+
+// Every observation value lies in [-kObsLimit, kObsLimit]: positions are 2c/(m-1) - 1 and
+// vision cells 0 or 1 (envs/env.cc Observe). Demonstration files are checked against it.
+inline constexpr float kObsLimit = 1.0f;
+
 struct AgentClass {
   std::string name;     // "predator", "capture", "perception" or "action"
   int count = 0;        // agents of this class

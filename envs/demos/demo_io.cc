@@ -16,6 +16,7 @@ using proto::DemoHeader;
 constexpr size_t kPreambleSize = kDemoMagicSize + 4;    // magic + fixed32 version
 constexpr uint64_t kMaxRecordSize = uint64_t{1} << 30;  // well below protobuf's 2 GiB limit
 constexpr int kMaxVarintBytes = 10;
+constexpr int kMaxDemoCommSize = 256;  // message symbols of a with_comm file (experiments: 26)
 
 void AppendFixed32(uint32_t v, std::string* out) {
   for (int b = 0; b < 4; ++b) out->push_back(static_cast<char>((v >> (8 * b)) & 0xFF));
@@ -248,16 +249,39 @@ proto::DemoHeader MakeDemoHeader(const core::EnvSpec& spec, proto::DemoSource so
   return header;
 }
 
+namespace {
+
+// The header's preset must be one this build knows, with its layout (classes, map, vision);
+// the cap and fire count may differ from the preset's (§4.5) but stay within bounds.
+Status CheckHeaderPreset(const proto::DemoHeader& header) {
+  auto spec = core::MakeEnvSpec(header.preset());
+  if (!spec.ok()) return InvalidArgumentError("preset: " + spec.status().message());
+  RETURN_IF_ERROR(CheckDemoHeaderMatchesSpec(header, **spec));
+  if (header.max_steps() < 1 || header.max_steps() > core::kMaxEpisodeSteps) {
+    return InvalidArgumentError("max_steps " + std::to_string(header.max_steps()) +
+                                " outside [1, " + std::to_string(core::kMaxEpisodeSteps) + "]");
+  }
+  const int cells = (*spec)->map_size * (*spec)->map_size;
+  if (header.n_fires() < 0 || header.n_fires() > cells) {
+    return InvalidArgumentError("n_fires " + std::to_string(header.n_fires()) + " outside [0, " +
+                                std::to_string(cells) + "]");
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status ValidateDemoHeader(const proto::DemoHeader& header) {
   if (header.preset().empty()) return InvalidArgumentError("empty preset");
   if (header.classes_size() == 0) return InvalidArgumentError("no agent classes");
   for (int c = 0; c < header.classes_size(); ++c) RETURN_IF_ERROR(CheckClass(header.classes(c), c));
-  if (header.max_steps() < 1) return InvalidArgumentError("max_steps must be >= 1");
+  RETURN_IF_ERROR(CheckHeaderPreset(header));
   if (!proto::DemoSource_IsValid(header.source())) {
     return InvalidArgumentError("unknown source " + std::to_string(header.source()));
   }
-  if (header.with_comm() && header.comm_size() < 2) {
-    return InvalidArgumentError("with_comm needs comm_size >= 2, got " +
+  if (header.with_comm() && (header.comm_size() < 2 || header.comm_size() > kMaxDemoCommSize)) {
+    return InvalidArgumentError("with_comm needs comm_size in [2, " +
+                                std::to_string(kMaxDemoCommSize) + "], got " +
                                 std::to_string(header.comm_size()));
   }
   if (!header.with_comm() && header.comm_size() != 0) {
@@ -307,9 +331,15 @@ Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpi
     RETURN_IF_ERROR(CheckRange(episode.messages(), limits, "message"));
   }
   for (int k = 0; k < episode.obs_size(); ++k) {
-    if (!std::isfinite(episode.obs(k))) {
+    const float v = episode.obs(k);
+    if (!std::isfinite(v)) {
       return InvalidArgumentError("non-finite obs value at step " + std::to_string(k / obs_size) +
                                   " index " + std::to_string(k % obs_size));
+    }
+    if (v < -core::kObsLimit || v > core::kObsLimit) {
+      return InvalidArgumentError("obs value " + std::to_string(v) + " at step " +
+                                  std::to_string(k / obs_size) + " index " +
+                                  std::to_string(k % obs_size) + " outside the env's [-1, 1]");
     }
   }
   return ValidateStepSeconds(episode);

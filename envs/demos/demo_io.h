@@ -1,8 +1,9 @@
 // Demonstration files (design §5, format in common/proto/demo.proto): an 8-byte magic, a fixed32
 // format version, then CRC-checked length-delimited records — a DemoHeader and num_episodes
-// DemoEpisode messages. Reading checks everything a consumer relies on (counts, shapes, action
-// and message ranges, finite observations) so that a truncated or corrupt file is one clear error
-// naming the file and the episode / byte offset, never a partial read. Functions are thread-safe.
+// DemoEpisode messages. Reading checks everything a consumer relies on (a known preset and its
+// layout, counts, shapes, action and message ranges, observations finite and in the env's range)
+// so that a truncated, corrupt or forged file is one clear error naming the file and the
+// episode / byte offset, never a partial read. Functions are thread-safe.
 #pragma once
 
 #include <cstdint>
@@ -30,11 +31,14 @@ struct Demonstrations {
 proto::DemoHeader MakeDemoHeader(const core::EnvSpec& spec, proto::DemoSource source,
                                  const std::string& generator, uint64_t seed, int comm_size = 0);
 
-// Checks the header on its own: preset, classes, cap, comm settings, counts >= 0.
+// Checks the header on its own: a known preset whose layout (classes, map, vision) it has, the
+// cap in [1, core::kMaxEpisodeSteps], fires in [0, map cells], comm_size in [2, 256] with comm,
+// counts >= 0.
 Status ValidateDemoHeader(const proto::DemoHeader& header);
 
 // Checks one episode against the header: length in [1, max_steps], obs / actions / messages
-// sizes, action and message ranges, finite observations. Messages do not name a file.
+// sizes, action and message ranges, observations finite and in the env's [-1, 1]
+// (core::kObsLimit). Messages do not name a file.
 Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpisode& episode);
 
 // Checks that demonstrations recorded under `header` fit `spec`: same preset, map, vision and

@@ -147,7 +147,8 @@ TEST_F(DemoIoTest, RoundTripKeepsUnusualFloatsAndMessages) {
   auto episodes = RandomEpisodes(spec, 2, 5, /*with_messages=*/true);
   episodes[0].set_obs(0, -0.0f);
   episodes[0].set_obs(1, std::numeric_limits<float>::denorm_min());
-  episodes[1].set_obs(2, std::numeric_limits<float>::max());
+  episodes[1].set_obs(2, -core::kObsLimit);  // the observation range's bounds are kept
+  episodes[1].set_obs(3, core::kObsLimit);
   const auto header = MakeDemoHeader(*spec, proto::DEMO_SOURCE_HUMAN, "kmeans:26", 1, core::kCommSize);
   ASSERT_TRUE(WriteDemoFile(path_, header, episodes).ok());
   auto read = ReadDemoFile(path_, spec.get());
@@ -312,6 +313,43 @@ TEST_F(DemoIoTest, InvalidHeaders) {
   h.set_max_steps(0);
   ExpectBad(RawFile(h, episodes_));
   EXPECT_FALSE(WriteDemoFile(path_ + "2", h, episodes_).ok());
+}
+
+// Files with good CRCs whose contents no env could produce (issue 15 §3): each refused naming
+// the file and the field, with or without an expected spec.
+TEST_F(DemoIoTest, ImpossibleContentsWithGoodCrcs) {
+  auto expect = [&](const std::string& bytes, const std::string& field) {
+    for (const core::EnvSpec* expected : {static_cast<const core::EnvSpec*>(nullptr), spec_.get()}) {
+      const Status st = ExpectBad(bytes, expected);
+      EXPECT_NE(st.message().find(field), std::string::npos) << st.message();
+    }
+  };
+  std::vector<DemoEpisode> eps = episodes_;
+  eps[1].set_obs(2, 1e6f);  // positions are in [-1, 1], vision cells 0 or 1
+  expect(RawFile(Counted(header_, eps), eps), "obs value");
+  eps[1].set_obs(2, -1.5f);
+  expect(RawFile(Counted(header_, eps), eps), "outside the env's [-1, 1]");
+  eps[1].set_obs(2, 1.0f);
+  Put(RawFile(Counted(header_, eps), eps));
+  EXPECT_TRUE(ReadDemoFile(path_).ok());  // the bounds themselves are values the env writes
+
+  DemoHeader h = Counted(header_, episodes_);
+  h.set_max_steps(std::numeric_limits<int32_t>::max());  // the cap of 2^31 - 1
+  expect(RawFile(h, episodes_), "max_steps");
+  h = Counted(header_, episodes_);
+  h.set_preset("pp_galactic");  // a preset this build does not know
+  const Status st = ExpectBad(RawFile(h, episodes_));
+  EXPECT_NE(st.message().find("preset: unknown env preset 'pp_galactic'"), std::string::npos)
+      << st.message();
+  h = Counted(header_, episodes_);
+  h.set_map_size(1000);
+  expect(RawFile(h, episodes_), "map 1000");
+  h = Counted(header_, episodes_);
+  h.set_n_fires(-3);
+  expect(RawFile(h, episodes_), "n_fires");
+  const DemoHeader comm = MakeDemoHeader(*spec_, proto::DEMO_SOURCE_HEURISTIC, "t", 0, 1 << 30);
+  std::vector<DemoEpisode> with_messages = RandomEpisodes(spec_, 2, 3, /*with_messages=*/true);
+  expect(RawFile(Counted(comm, with_messages), with_messages), "comm_size");
 }
 
 TEST_F(DemoIoTest, ExpectedSpecMismatch) {
