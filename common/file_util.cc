@@ -34,6 +34,9 @@ Status WriteAll(int fd, std::string_view data, const std::string& path) {
 }  // namespace
 
 StatusOr<std::string> ReadFile(const std::string& path) {
+  std::error_code ec;
+  // An ifstream opens a directory and reads nothing: that would pass as an empty file.
+  if (std::filesystem::is_directory(path, ec)) return InvalidArgumentError(path + ": is a directory, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) return NotFoundError(path + ": cannot open: " + ErrnoText());
   std::ostringstream buffer;

@@ -9,6 +9,7 @@
 
 namespace mixture {
 
+// The whole file; NotFound when it cannot be opened, InvalidArgument for a directory.
 StatusOr<std::string> ReadFile(const std::string& path);
 
 // Writes `data` to `path` so that readers see either the old file or the complete new one:

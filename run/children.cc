@@ -96,6 +96,13 @@ std::string ChildProcesses::Describe(const Child& c) {
   return c.name + how + " (" + c.log + ": " + LastLine(c.log) + ")";
 }
 
+pid_t ChildProcesses::Pid(const std::string& name) const {
+  for (const Child& c : children_) {
+    if (c.name == name) return c.pid;
+  }
+  return -1;
+}
+
 std::string ChildProcesses::FirstExit() const {
   for (const Child& c : children_) {
     if (c.exited) return Describe(c);

@@ -35,6 +35,8 @@ class ChildProcesses {
   // After Stop: the first child that did not exit with status 0, described; empty if none.
   std::string FirstFailure() const;
   bool AllExited() const;
+  // The process id of child `name`; -1 when there is none.
+  pid_t Pid(const std::string& name) const;
 
   // Waits up to `grace_seconds` for every child to exit, then SIGTERM, `kill_seconds` later
   // SIGKILL, and reaps every child.

@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <vector>
@@ -15,9 +17,12 @@
 #include "common/dds/messages.h"
 #include "common/dds/runtime.h"
 #include "common/file_util.h"
+#include "common/logging.h"
 #include "common/security.h"
+#include "envs/demos/demo_io.h"
 #include "learner/run_start.h"
 #include "run/children.h"
+#include "run/stall_watch.h"
 
 namespace mixture::run {
 namespace {
@@ -72,8 +77,12 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
     return InvalidArgumentError("--actors must be >= 1 for online methods");
   }
   p.envs = d.envs_per_actor > 0 ? d.envs_per_actor : std::max(1, p.config.num_envs / std::max(1, p.actors));
-  RETURN_IF_ERROR(MakeDirs(p.dir + "/logs"));
   ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(p.config.preset));
+  if (!p.config.demo_file.empty()) {  // what the replay will read, checked before anything is written
+    const Status st = envs::ReadDemoFile(p.config.demo_file, spec.get()).status();
+    if (!st.ok()) return Status(st.code(), "demo_file: " + st.message());
+  }
+  RETURN_IF_ERROR(MakeDirs(p.dir + "/logs"));
   RETURN_IF_ERROR(WriteRunConfig(p.config, p.dir));
   if (core::NeedsDemos(p.config)) {
     ASSIGN_OR_RETURN(p.demos, PrepareDemoFile(p.config, spec, p.dir));
@@ -132,14 +141,54 @@ std::string Score(const std::map<std::string, double>& v, const char* key) {
   return it != v.end() && it->second >= 0 ? std::to_string(it->second).substr(0, 6) : "-";
 }
 
-void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wall) {
+void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wall,
+                   const std::string& silent) {
   auto& lm = latest["learner/0"];
   const auto& em = latest["eval/0"];
   std::fprintf(stderr,
-               "it %4.0f/%d | steps %9.0f | %7.0f steps/s | %.2f s/it | lag %.0f | eval %s (best %s) | %.0f s\n",
+               "it %4.0f/%d | steps %9.0f | %7.0f steps/s | %.2f s/it | lag %.0f | eval %s (best %s) | %.0f s%s\n",
                lm["iteration"], config.iterations, lm["env_steps"], lm["steps_per_second"],
                lm["iteration_seconds"], lm["policy_lag"], Score(em, "eval_steps_to_win").c_str(),
-               Score(em, "best_steps_to_win").c_str(), wall);
+               Score(em, "best_steps_to_win").c_str(), wall,
+               silent.empty() ? "" : (" | silent: " + silent).c_str());
+}
+
+// How long a child may send no Metrics before train reports it: replay and actors publish once
+// a second; eval does not while it evaluates (minutes at hard presets with --eval-repeats 10);
+// the learner publishes once per iteration, however long that takes, and is not watched.
+constexpr double kSilentSeconds = 10;
+constexpr double kEvalSilentSeconds = 120;
+
+StallWatch WatchRoles(int actors) {
+  StallWatch watch;
+  const auto now = Clock::now();
+  watch.Watch("replay/0", "replay", kSilentSeconds, now);
+  for (int i = 0; i < actors; ++i) {
+    watch.Watch("actor/" + std::to_string(i), "actor-" + std::to_string(i), kSilentSeconds, now);
+  }
+  watch.Watch("eval/0", "eval", kEvalSilentSeconds, now);
+  return watch;
+}
+
+// " (process 1234 is stopped)" when /proc/PID/stat says so (SIGSTOP, a debugger), else "".
+std::string StoppedNote(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  const std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t paren = stat.rfind(')');  // the state follows "(comm) "
+  if (pid <= 0 || paren == std::string::npos || paren + 2 >= stat.size()) return "";
+  const char state = stat[paren + 2];
+  return state == 'T' || state == 't' ? " (process " + std::to_string(pid) + " is stopped)" : "";
+}
+
+// Logs each child that went silent (or came back) since the last call.
+void ReportSilence(StallWatch* watch, const ChildProcesses& children) {
+  for (const StallWatch::Event& e : watch->Check(Clock::now())) {
+    if (e.silent) {
+      LOG_WARN("train: {}{}", e.line, StoppedNote(children.Pid(e.name)));
+    } else {
+      LOG_INFO("train: {}", e.line);
+    }
+  }
 }
 
 enum class Outcome { kFinished, kInterrupted, kChildExited };
@@ -148,7 +197,7 @@ enum class Outcome { kFinished, kInterrupted, kChildExited };
 // exits, or a stop signal arrives.
 StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig& config,
                          dds::Reader<mixture_msg_Metrics>& reader, ChildProcesses* children,
-                         Metrics* latest) {
+                         StallWatch* watch, Metrics* latest) {
   const auto start = Clock::now();
   double last_iteration = -1;
   while (true) {
@@ -158,13 +207,18 @@ StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig&
     bool ready = false;
     RETURN_IF_ERROR(reader.Wait(DDS_MSECS(200), &ready));
     RETURN_IF_ERROR(reader.Take(64, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
-      if (info.valid_data) (*latest)[std::string(m.source, strnlen(m.source, sizeof(m.source)))] = dds::MetricValues(m);
+      if (!info.valid_data) return;
+      const std::string source(m.source, strnlen(m.source, sizeof(m.source)));
+      (*latest)[source] = dds::MetricValues(m);
+      watch->Heard(source, Clock::now());
     }).status());
+    ReportSilence(watch, *children);  // every child process exists here
     auto& lm = (*latest)["learner/0"];
     auto& em = (*latest)["eval/0"];
     if (!lm.empty() && lm["iteration"] != last_iteration) {
       last_iteration = lm["iteration"];
-      if (options.progress) PrintProgress(config, *latest, std::chrono::duration<double>(Clock::now() - start).count());
+      const double wall = std::chrono::duration<double>(Clock::now() - start).count();
+      if (options.progress) PrintProgress(config, *latest, wall, watch->Silent(Clock::now()));
     }
     if (!lm.empty() && lm["done"] == 1 && !em.empty() && em["evaluated_version"] >= lm["policy_version"]) {
       return Outcome::kFinished;
@@ -175,11 +229,17 @@ StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig&
 }  // namespace
 
 Status CheckDistributedOptions(const DistributedOptions& d) {
-  if (d.actors < 0) return InvalidArgumentError("--actors must be >= 0");
-  if (d.envs_per_actor < 0) return InvalidArgumentError("--envs-per-actor must be >= 0");
+  if (d.actors < 0 || d.actors > kMaxActors) {
+    return InvalidArgumentError("--actors must be in [0, " + std::to_string(kMaxActors) + "]");
+  }
+  if (d.envs_per_actor < 0 || d.envs_per_actor > 4096) {
+    return InvalidArgumentError("--envs-per-actor must be in [0, 4096]");
+  }
   if (d.domain < -1 || d.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
-  if (d.max_policy_lag < 0) return InvalidArgumentError("--max-policy-lag must be >= 0");
-  if (d.eval_repeats < 1) return InvalidArgumentError("--eval-repeats must be >= 1");
+  if (d.max_policy_lag < 0 || d.max_policy_lag > 1000000) {
+    return InvalidArgumentError("--max-policy-lag must be in [0, 1000000]");
+  }
+  if (d.eval_repeats < 1 || d.eval_repeats > 1000) return InvalidArgumentError("--eval-repeats must be in [1, 1000]");
   if (!d.run_id.empty()) RETURN_IF_ERROR(dds::ValidateRunId(d.run_id));
   return Status::Ok();
 }
@@ -216,7 +276,8 @@ Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) 
                  plan.dir.c_str());
   }
   Metrics latest;
-  const StatusOr<Outcome> outcome = Follow(options, plan.config, metrics_reader, &children, &latest);
+  StallWatch watch = WatchRoles(plan.actors);
+  const StatusOr<Outcome> outcome = Follow(options, plan.config, metrics_reader, &children, &watch, &latest);
   const std::string first_exit = children.FirstExit();
   (void)send(mixture_msg_COMMAND_STOP);
   children.Stop(60, 10);

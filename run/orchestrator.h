@@ -1,6 +1,8 @@
 // `mixture train` over DDS: prepares the run directory (the one resume path,
 // learner/run_start.h), starts replay, learner, actors and eval as child processes of this
 // binary (run/children.h owns them), prints progress from the learner's and eval's metrics,
+// reports a child whose process exists but that sends no Metrics (run/stall_watch.h: "replay
+// has sent nothing for 10 s (process N is stopped)"; replay and actors after 10 s, eval 120 s),
 // stops every child when the learner is done and eval has scored its last weights, and runs the
 // final §8.4 protocol on best/. With secure_dir (deploy/secure-run.sh) every process joins with
 // its role's DDS Security identity (docs/security.md).
@@ -25,7 +27,14 @@ struct DistributedOptions {
   std::string secure_dir;      // empty: no DDS Security
 };
 
+// Upper bound of --actors (each is a child process).
+inline constexpr int kMaxActors = 256;
+
 // Every option is checked before anything is written or started; errors name the flag.
+// Bounds: --actors [0, 256], --envs-per-actor [0, 4096] (num_envs' bound), --max-policy-lag
+// [0, 10^6], --eval-repeats [1, 1000], --domain [-1, 232]. A config's demo_file is read and
+// checked against the preset (envs::ReadDemoFile) before the run directory is written, with or
+// without --prepare.
 Status CheckDistributedOptions(const DistributedOptions& d);
 
 Status RunDistributed(const TrainOptions& options, const DistributedOptions& d);

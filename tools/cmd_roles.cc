@@ -66,9 +66,7 @@ Status RunLearnerRole(const RoleFlags& f) {
     ASSIGN_OR_RETURN(o.config, RoleConfig(cfg, f.preset, f.method));
   }
   if (f.checkpoint_every <= 0) return InvalidArgumentError("--checkpoint-every must be > 0");
-  if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
-  if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
-  if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
+  RETURN_IF_ERROR(CheckThreadFlags(f.threads, f.blas_threads, f.update_threads));
   o.checkpoint_every = f.checkpoint_every;
   o.max_policy_lag = f.max_lag;
   o.threads = f.threads;

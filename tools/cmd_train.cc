@@ -15,6 +15,7 @@
 #include "run/trainer.h"
 #include "model/weights_file.h"
 #include "tools/commands.h"
+#include "tools/run_flags.h"
 
 namespace mixture::tools {
 namespace {
@@ -29,11 +30,13 @@ struct TrainFlags {
 };
 
 Status RunTrain(const CLI::App& cmd, const TrainFlags& f) {
-  if (f.threads <= 0) return InvalidArgumentError("--threads must be > 0");
-  if (f.blas_threads < 0) return InvalidArgumentError("--blas-threads must be >= 0");
-  if (f.update_threads < 0) return InvalidArgumentError("--update-threads must be >= 0");
+  // The learner role's check: --prepare must not accept what the roles would refuse.
+  RETURN_IF_ERROR(CheckThreadFlags(f.threads, f.blas_threads, f.update_threads));
   if (f.inprocess && !f.dist.secure_dir.empty()) {
     return InvalidArgumentError("--secure is for distributed runs (without --inprocess)");
+  }
+  if (f.inprocess && f.dist.prepare_only) {
+    return InvalidArgumentError("--prepare is for distributed runs (without --inprocess)");
   }
   if (!f.inprocess) RETURN_IF_ERROR(run::CheckDistributedOptions(f.dist));
   run::TrainOptions options;

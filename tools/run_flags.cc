@@ -18,6 +18,17 @@ StatusOr<dds::RunAddress> Address(const RunFlags& f) {
   return dds::RunAddress{f.run_id, f.domain};
 }
 
+Status CheckThreadFlags(int threads, int blas_threads, int update_threads) {
+  if (threads < 1 || threads > 1024) return InvalidArgumentError("--threads must be in [1, 1024]");
+  if (blas_threads < 0 || blas_threads > 1024) {
+    return InvalidArgumentError("--blas-threads must be in [0, 1024]");
+  }
+  if (update_threads < 0 || update_threads > 64) {
+    return InvalidArgumentError("--update-threads must be in [0, 64]");
+  }
+  return Status::Ok();
+}
+
 StatusOr<core::TrainerConfig> RoleConfig(const std::string& config, const std::string& preset,
                                             const std::string& method) {
   if (!config.empty()) {

@@ -319,4 +319,30 @@ TEST(Cli, ResumeAndEvalRefuseDamagedRunFiles) {
   std::filesystem::remove_all(dir);
 }
 
+// `train --prepare` refuses what the started roles (or an in-process run) would refuse: a
+// missing or corrupt demo_file, a directory as --config, role flags out of range, --inprocess.
+// Nothing is written for a refused run (issue 15 §3).
+TEST(Cli, PrepareChecksWhatTrainingChecks) {
+  const std::string dir = TempDir() + "/prepare";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  Spit(dir + "/missing.pbtxt", "demo_file: \"" + dir + "/no_such.demo\"\n");
+  Spit(dir + "/corrupt.demo", "MXDEMO\r\n\x01\x00\x00\x00garbage");
+  Spit(dir + "/corrupt.pbtxt", "demo_file: \"" + dir + "/corrupt.demo\"\n");
+  const std::string base = "train --preset pp_easy --method mixture --quiet --out " + dir + "/run";
+  for (const char* mode : {" --prepare", " --inprocess"}) {
+    ExpectOneLineError(base + mode + " --config " + dir + "/missing.pbtxt", {dir + "/no_such.demo"});
+    ExpectOneLineError(base + mode + " --config " + dir + "/corrupt.pbtxt", {dir + "/corrupt.demo"});
+    ExpectOneLineError(base + mode + " --config " + dir, {dir + ": is a directory"});
+    ExpectOneLineError(base + mode + " --update-threads 65", {"--update-threads"});
+    ExpectOneLineError(base + mode + " --threads 0", {"--threads"});
+  }
+  ExpectOneLineError(base + " --prepare --actors 100000", {"--actors"});
+  ExpectOneLineError(base + " --prepare --envs-per-actor 100000", {"--envs-per-actor"});
+  ExpectOneLineError(base + " --prepare --eval-repeats 100000", {"--eval-repeats"});
+  ExpectOneLineError(base + " --prepare --inprocess", {"--prepare"});
+  EXPECT_FALSE(std::filesystem::exists(dir + "/run/run_id"));
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
