@@ -28,6 +28,8 @@ class Actor {
   // Creates the env spec, the DDS endpoints and the worker.
   Status Setup();
   bool Stopped() { return control_->Stopped(); }
+  // Why Stopped() became true when it was no STOP: the Control topic failed (OK otherwise).
+  const Status& ControlError() const { return control_->error(); }
   // Installs the newest valid weights among those waiting; a new version starts a new share.
   Status TakeWeights();
   bool HasWeights() const { return version_ >= 0; }
@@ -199,7 +201,7 @@ Status RunActor(const ActorOptions& o) {
   }
   actor.PublishMetrics();
   actor.LogStop();
-  return Status::Ok();
+  return actor.ControlError();
 }
 
 }  // namespace mixture::actor

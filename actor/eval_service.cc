@@ -22,7 +22,9 @@ Status SaveBest(const std::string& dir, const core::FlatWeights& w,
                 const core::TrainerConfig& c, int64_t version, int64_t iteration,
                 double score) {
   const std::string staged = dir + "/best.tmp";
-  std::filesystem::remove_all(staged);
+  std::error_code ec;
+  std::filesystem::remove_all(staged, ec);
+  if (ec) return InternalError(staged + ": cannot remove: " + ec.message());
   RETURN_IF_ERROR(MakeDirs(staged));
   RETURN_IF_ERROR(model::WriteWeightsFile(staged + "/weights.bin", w));
   proto::CheckpointManifest m;
@@ -55,6 +57,8 @@ class EvalService {
   // creates the DDS endpoints and the evaluator.
   Status Setup();
   bool Stopped() { return control_->Stopped(); }
+  // Why Stopped() became true when it was no STOP: the Control topic failed (OK otherwise).
+  const Status& ControlError() const { return control_->error(); }
   // The newest valid weights among those waiting (none: version -1).
   Status TakeWeights(Offer* offer);
   // A version older than the last evaluated one: the learner restarted from an older
@@ -219,7 +223,7 @@ Status RunEvalService(const EvalServiceOptions& o) {
     if (due || service.MetricsDue()) service.PublishMetrics();
     if (!due) RETURN_IF_ERROR(service.WaitForWeights());
   }
-  return Status::Ok();
+  return service.ControlError();
 }
 
 }  // namespace mixture::actor

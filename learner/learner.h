@@ -38,6 +38,13 @@ struct IterationMetrics {
   double ppo_forward_seconds = 0, ppo_backward_seconds = 0, ppo_step_seconds = 0;
 };
 
+// One file of a saved training state as written: its name in the directory, size, CRC-32.
+struct StateFile {
+  std::string name;
+  uint64_t size = 0;
+  uint32_t crc32 = 0;
+};
+
 class Learner {
  public:
   // `demos` must match the spec (checked by the caller with ReadDemoFile(..., spec)); it may be
@@ -81,8 +88,13 @@ class Learner {
   // learner's demonstrations must be the checkpoint's or extend them (the checkpoint's
   // episodes first, in the same order, as after AddDemonstrations): the extra episodes then
   // join the restored samplers as AddDemonstrations would add them.
-  Status Save(const std::string& dir) const;
-  Status Load(const std::string& dir);
+  // Save fails with a Status naming the file and the cause (a full disk: "No space left on
+  // device"); *files (when not null) gets each written file's size and CRC-32, for the manifest.
+  // Load checks each file against `expected` when that lists files (another size or CRC-32 is
+  // DataLoss naming the file), then every tensor's type, shape and range; after an error the
+  // learner is partly restored and must not be used.
+  Status Save(const std::string& dir, std::vector<StateFile>* files = nullptr) const;
+  Status Load(const std::string& dir, const std::vector<StateFile>* expected = nullptr);
   // Only the policy weights (for evaluation checkpoints).
   Status SavePolicy(const std::string& path) const;
 

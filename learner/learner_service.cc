@@ -1,16 +1,14 @@
 #include "learner/metrics_csv.h"
 #include "learner/learner_service.h"
 
+#include "learner/checkpoint.h"
 #include "learner/run_start.h"
 
 #include <chrono>
-#include <filesystem>
 #include <memory>
 #include <set>
 #include <sstream>
 #include <vector>
-
-#include <google/protobuf/text_format.h>
 
 #include "checkpoint.pb.h"
 #include "common/file_util.h"
@@ -129,7 +127,7 @@ Status Service::Setup() {
   ASSIGN_OR_RETURN(learner_, Learner::Create(c_, spec_, core::NeedsDemos(c_) ? &demos_ : nullptr));
   if (core::NeedsDemos(c_)) RETURN_IF_ERROR(PersistDemos());
   if (o_.resume) {
-    RETURN_IF_ERROR(learner_->Load(o_.dir + "/state"));
+    RETURN_IF_ERROR(LoadCheckpoint(*learner_, manifest, o_.dir));
     env_steps_ = manifest.env_steps();
     wall_before_ = manifest.wall_seconds();
     LOG_INFO("learner: resumed at iteration {} (policy version {})", learner_->iteration(),
@@ -244,21 +242,14 @@ Status Service::PublishWeights() {
 }
 
 Status Service::Checkpoint() {
-  const std::string staged = o_.dir + "/state.tmp";
-  std::filesystem::remove_all(staged);
-  RETURN_IF_ERROR(learner_->Save(staged));
   proto::CheckpointManifest m;
-  m.set_format_version(1);
   ToProto(c_, m.mutable_config());
   m.set_iteration(learner_->iteration());
   m.set_policy_version(learner_->version());
   m.set_env_steps(env_steps_);
   m.set_wall_seconds(wall_before_ + Since(start_));
   m.set_layout_hash(shape_.layout_hash);
-  std::string text;
-  google::protobuf::TextFormat::PrintToString(m, &text);
-  RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", text));
-  return ReplaceDirectory(staged, o_.dir + "/state");
+  return SaveCheckpoint(*learner_, std::move(m), o_.dir);
 }
 
 void Service::PublishMetrics(const IterationMetrics& m, double lag) {
@@ -350,7 +341,7 @@ Status Service::Finish() {
     PublishMetrics(IterationMetrics{}, 0);
     dds_sleepfor(DDS_MSECS(200));
   }
-  return Status::Ok();
+  return control_->error();  // the Control topic failed: the exit status says so
 }
 
 // Steps: (1) set up and publish the first weights, (2) per iteration: the live demonstrations,

@@ -34,7 +34,8 @@ std::string MetricsCsvText(const std::vector<std::string>& rows) {
 
 StatusOr<std::vector<std::string>> MetricsCsvRowsUpTo(const std::string& path, int64_t iteration) {
   std::vector<std::string> rows;
-  if (!std::filesystem::exists(path)) return rows;
+  std::error_code ec;  // exists() without it throws on an unreadable directory
+  if (!std::filesystem::exists(path, ec)) return rows;
   ASSIGN_OR_RETURN(std::string csv, ReadFile(path));
   std::istringstream in(csv);
   std::string line;

@@ -1,7 +1,8 @@
 // How every trainer opens its run directory (the in-process loop, the distributed orchestrator
 // and the learner role): one resume path. A fresh start refuses a directory that already holds
 // a state; --resume refuses a missing directory, finishes an interrupted checkpoint swap
-// (RecoverDirectory) and takes the config recorded in dir/state/manifest.pbtxt, validated.
+// (RecoverDirectory), removes an unfinished dir/state.tmp (a checkpoint that failed half-way)
+// and takes the config recorded in dir/state/manifest.pbtxt, validated.
 #pragma once
 
 #include <string>

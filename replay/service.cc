@@ -37,6 +37,8 @@ class Replay {
   // endpoints.
   Status Setup();
   bool Stopped() { return control_->Stopped(); }
+  // Why Stopped() became true when it was no STOP: the Control topic failed (OK otherwise).
+  const Status& ControlError() const { return control_->error(); }
   // Live demonstrations into the expert table (new episodes only).
   Status TakeDemonstrations();
   // Trajectories into the online table while the rate limiter allows; true when any arrived.
@@ -358,7 +360,7 @@ Status RunReplay(const ReplayOptions& o) {
     if (!ingested && !answered) RETURN_IF_ERROR(replay.WaitForRequests());
   }
   replay.LogStop();
-  return Status::Ok();
+  return replay.ControlError();
 }
 
 }  // namespace mixture::replay

@@ -12,6 +12,7 @@
 #include <google/protobuf/text_format.h>
 
 #include "checkpoint.pb.h"
+#include "common/build_info.h"
 #include "common/file_util.h"
 #include "common/json.h"
 #include "common/logging.h"
@@ -22,6 +23,7 @@
 #include "envs/demos/demo_io.h"
 #include "envs/heuristics/kmeans.h"
 #include "actor/evaluator.h"
+#include "learner/checkpoint.h"
 #include "learner/learner.h"
 #include "learner/run_start.h"
 #include "actor/rollout_worker.h"
@@ -116,7 +118,7 @@ Status Run::Setup() {
 
 Status Run::Restore() {
   const proto::CheckpointManifest& m = manifest_;
-  RETURN_IF_ERROR(learner_->Load(dir_ + "/state"));
+  RETURN_IF_ERROR(learner::LoadCheckpoint(*learner_, m, dir_));
   env_steps_ = m.env_steps();
   best_ = m.best_steps_to_win();
   best_iteration_ = m.best_iteration();
@@ -155,7 +157,7 @@ proto::CheckpointManifest Run::Manifest() const {
 
 Status Run::SaveBest(double score) {
   const std::string staged = dir_ + "/best.tmp";
-  std::filesystem::remove_all(staged);
+  RETURN_IF_ERROR(learner::RemoveTree(staged));
   RETURN_IF_ERROR(MakeDirs(staged));
   RETURN_IF_ERROR(model::WriteWeightsFile(staged + "/weights.bin", learner_->PolicyWeights()));
   proto::CheckpointManifest m = Manifest();
@@ -164,13 +166,7 @@ Status Run::SaveBest(double score) {
   return ReplaceDirectory(staged, dir_ + "/best");
 }
 
-Status Run::SaveState() {
-  const std::string staged = dir_ + "/state.tmp";
-  std::filesystem::remove_all(staged);
-  RETURN_IF_ERROR(learner_->Save(staged));
-  RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", TextOf(Manifest())));
-  return ReplaceDirectory(staged, dir_ + "/state");
-}
+Status Run::SaveState() { return learner::SaveCheckpoint(*learner_, Manifest(), dir_); }
 
 Status Run::WriteCsv() {
   return WriteFileAtomically(dir_ + "/metrics.csv", learner::MetricsCsvText(csv_rows_));
@@ -287,7 +283,8 @@ StatusOr<std::string> PrepareDemoFile(const core::TrainerConfig& c,
   const bool comm = c.model.comm_size > 0;
   if (!c.demo_file.empty()) return c.demo_file;
   const std::string path = dir + (comm ? "/demos_comm.demo" : "/demos.demo");
-  if (!std::filesystem::exists(path)) {
+  std::error_code ec;  // exists() without it throws on an unreadable directory
+  if (!std::filesystem::exists(path, ec)) {
     LOG_INFO("generating {} heuristic demonstration steps for {}{}", c.demo_steps, c.preset,
              comm ? " with K-means messages" : "");
     ASSIGN_OR_RETURN(auto episodes, envs::GenerateDemos(spec, c.demo_steps, c.seed));
@@ -344,6 +341,7 @@ std::string SummaryJson(const TrainSummary& s) {
   o.Add("wall_seconds", s.wall_seconds).Add("steps_to_win_mean", s.steps_to_win_mean);
   o.Add("steps_to_win_std", s.steps_to_win_std).Add("win_rate", s.win_rate);
   o.Add("best_eval", s.best_eval).Add("best_iteration", static_cast<long long>(s.best_iteration));
+  o.Add("commit", BuildCommit());  // the build that ran the final protocol
   return o.ToString();
 }
 

@@ -1,11 +1,33 @@
 // `mixture`: the one CLI. Subcommands: envs, demos, bench (see `mixture --help`).
 #include <cstdio>
+#include <exception>
 #include <string>
 
 #include <CLI/CLI.hpp>
 
 #include "common/logging.h"
 #include "tools/commands.h"
+
+namespace {
+
+// "mixture <subcommand>" of the command being run, for the last-resort error line.
+std::string CommandName(CLI::App& app) {
+  std::string name = "mixture";
+  for (CLI::App* a = &app; a != nullptr;) {
+    auto subs = a->get_subcommands();
+    a = subs.empty() ? nullptr : subs.front();
+    if (a != nullptr) name += " " + a->get_name();
+  }
+  return name;
+}
+
+// The first line of an exception's text: the cause (LibTorch's c10::Error appends a backtrace).
+std::string FirstLine(const char* what) {
+  const std::string text = what != nullptr ? what : "";
+  return text.substr(0, text.find('\n'));
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   mixture::InitLogging();
@@ -46,6 +68,16 @@ int main(int argc, char** argv) {
     }
     std::fprintf(stderr, "mixture: %s (see --help)\n", e.what());
     return 2;
+  } catch (const std::exception& e) {
+    // Last resort: every failure a role expects is a Status; an exception of a dependency that
+    // reached here is still one line and a non-zero exit, not an abort with a backtrace.
+    std::fprintf(stderr, "%s: unexpected error: %s\n", CommandName(app).c_str(),
+                 FirstLine(e.what()).c_str());
+    return 1;
+  } catch (...) {
+    std::fprintf(stderr, "%s: unexpected error (an exception of unknown type)\n",
+                 CommandName(app).c_str());
+    return 1;
   }
   if (!result.ok()) {
     std::fprintf(stderr, "mixture: %s\n", result.message().c_str());

@@ -147,16 +147,21 @@ Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>
   if (o.on_listening) o.on_listening(url);
   InstallTerminationHandlers();
   std::atomic<bool> done{false};
+  Status poll_error;  // written by the poller, read after joining it
   std::thread poller([&] {
-    while (!done && !g_stop_requested && !(stop && stop())) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    try {
+      while (!done && !g_stop_requested && !(stop && stop())) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      }
+    } catch (const std::exception& e) {  // the caller's stop check: ends the server, reported
+      poll_error = InternalError(o.banner + ": the stop check failed: " + e.what());
     }
     server.stop();
   });
   server.listen_after_bind();
   done = true;
   poller.join();
-  return Status::Ok();
+  return poll_error;
 }
 
 }  // namespace mixture::ui

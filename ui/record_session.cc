@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "common/logging.h"
 #include "common/rng.h"
 #include "envs/demos/demo_io.h"
 #include "envs/predator_prey.h"
@@ -189,13 +190,20 @@ void RecordSession::TickLoop() {
       tick_cv_.wait_for(lock, std::chrono::duration<double>(wait));
       continue;
     }
-    StepTeam();
-    if (unpublished_ && o_.on_episode) {
-      unpublished_ = false;
-      const proto::DemoEpisode episode = episodes_.back();
-      lock.unlock();
-      o_.on_episode(episode);
-      lock.lock();
+    try {
+      StepTeam();
+      if (unpublished_ && o_.on_episode) {
+        unpublished_ = false;
+        const proto::DemoEpisode episode = episodes_.back();
+        lock.unlock();
+        o_.on_episode(episode);
+        lock.lock();
+      }
+    } catch (const std::exception& e) {  // no exception leaves the thread: the page shows it
+      if (!lock.owns_lock()) lock.lock();
+      write_status_ = InternalError(std::string("the step clock stopped: ") + e.what());
+      LOG_ERROR("record: {}", write_status_.message());
+      return;
     }
   }
 }

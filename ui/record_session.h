@@ -61,7 +61,8 @@ class RecordSession : public PageSession {
 
   // Rounds in the file (earlier sessions' and this one's).
   int64_t rounds_recorded() const;
-  // The last error of a file write (OK when none); the page shows it too.
+  // The last error of a file write, or why the step clock (the tick thread) stopped; OK when
+  // none. The page shows it too.
   Status write_status() const;
 
  private:

@@ -214,7 +214,15 @@ void WatchSession::PlayLoop() {
       cv_.wait_until(lock, next_step_);
       continue;
     }
-    Advance();
+    try {
+      Advance();
+    } catch (const std::exception& e) {  // a source failed: the replay ends, the page says why
+      error_ = std::string("the replay stopped: ") + e.what();
+      LOG_WARN("watch: {}", error_);
+      finished_ = true;
+      playing_ = false;
+      continue;
+    }
     next_step_ += std::chrono::duration_cast<Clock::duration>(
         std::chrono::duration<double>(Interval()));
     if (next_step_ < now) next_step_ = now;  // fell behind: no burst of catch-up steps

@@ -35,13 +35,17 @@ StatusOr<std::unique_ptr<ControlWatcher>> ControlWatcher::Create(const Participa
 }
 
 bool ControlWatcher::Stopped() {
+  if (!error_.ok()) return true;
   auto taken = reader_.Take(16, [&](const mixture_msg_Control& c, const SampleInfo& info) {
     if (!info.valid_data || c.generation <= generation_) return;
     generation_ = c.generation;
     if (c.command == mixture_msg_COMMAND_STOP) stop_ = true;
     if (c.command == mixture_msg_COMMAND_CHECKPOINT) checkpoint_ = true;
   });
-  (void)taken;
+  if (!taken.ok()) {
+    error_ = Status(taken.status().code(), "Control topic: " + taken.status().message());
+    return true;
+  }
   return stop_ || StopRequested();
 }
 

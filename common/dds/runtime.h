@@ -27,17 +27,23 @@ void InstallStopSignals();
 bool StopRequested();
 void RequestStop();
 
-// Watches the Control topic: Stopped() once a STOP of this run arrived (or a signal).
+// Watches the Control topic: Stopped() once a STOP of this run arrived, a signal, or reading
+// the topic failed; error() then holds that failure (sticky: the reader is not polled again),
+// and a role returns it once it has stopped, so that the failure is its exit status. Not
+// thread-safe (the role's one thread).
 class ControlWatcher {
  public:
   static StatusOr<std::unique_ptr<ControlWatcher>> Create(const Participant& p);
   bool Stopped();                  // polls the reader
   bool checkpoint_requested();     // a CHECKPOINT since the last call
+  // OK, or why the Control topic could not be read ("Control topic: <dds error>").
+  const Status& error() const { return error_; }
 
  private:
   Reader<mixture_msg_Control> reader_;
   int64_t generation_ = -1;
   bool stop_ = false, checkpoint_ = false;
+  Status error_;
 };
 
 class Every {

@@ -1,6 +1,7 @@
 // Replay tables, the rate limiter and sample validation, without DDS traffic; live
 // demonstrations: their identity (origin) through the messages, the replay's de-duplication,
-// and a Learner that adds episodes while it trains and resumes from a shorter checkpoint.
+// and a Learner that adds episodes while it trains and resumes from a shorter checkpoint; a
+// Control topic that can no longer be read stops a role with that error.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +10,7 @@
 #include <unistd.h>
 
 #include "common/dds/messages.h"
+#include "common/dds/runtime.h"
 #include "envs/demos/demo_gen.h"
 #include "core/env_spec.h"
 #include "envs/heuristics/kmeans.h"
@@ -259,6 +261,25 @@ TEST(LiveDemonstrations, LearnerAddsEpisodesWhileTrainingAndResumesFromAShorterC
     EXPECT_NE(st.message().find("other demonstrations"), std::string::npos) << st.ToString();
   }
   std::system(("rm -rf " + dir).c_str());
+}
+
+TEST(ControlWatcher, AFailedTakeStopsTheRoleWithTheError) {
+  setenv("CYCLONEDDS_URI", "file://" MIXTURE_SOURCE_DIR "/deploy/cyclonedds.xml", 0);
+  auto p = dds::Participant::Create(-1, dds::RunPartition("control-watcher-" + std::to_string(getpid())));
+  ASSERT_TRUE(p.ok()) << p.status().ToString();
+  auto w = dds::ControlWatcher::Create(**p);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  dds::ControlWatcher& watcher = **w;
+  EXPECT_FALSE(watcher.Stopped());
+  EXPECT_TRUE(watcher.error().ok());
+  // The participant's tree (the watcher's reader with it) goes away under the watcher.
+  ASSERT_EQ(dds_delete((*p)->handle()), DDS_RETCODE_OK);
+  EXPECT_TRUE(watcher.Stopped());
+  ASSERT_FALSE(watcher.error().ok());
+  EXPECT_NE(watcher.error().message().find("Control topic"), std::string::npos)
+      << watcher.error().ToString();
+  EXPECT_TRUE(watcher.Stopped()) << "sticky";
+  EXPECT_FALSE(watcher.checkpoint_requested());
 }
 
 }  // namespace

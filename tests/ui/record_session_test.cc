@@ -4,6 +4,7 @@
 #include <chrono>
 #include <filesystem>
 #include <set>
+#include <stdexcept>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -184,6 +185,27 @@ TEST(RecordSession, TickModeAdvancesWithoutInput) {
   EXPECT_EQ(e.actions(0), envs::kRight);  // robot 0's chosen action, the rest stayed
   for (int i = 1; i < spec->num_agents(); ++i) EXPECT_EQ(e.actions(i), envs::kStay);
   for (float v : e.step_seconds()) EXPECT_GT(v, 0.02f);
+}
+
+// An exception in the tick thread (here: the callback that publishes a finished round) ends
+// the step clock with the error on the page; the process goes on (no std::terminate).
+TEST(RecordSession, TickThreadFailureIsReportedNotFatal) {
+  auto spec = Spec("sfc_easy");
+  RecordOptions o = Fresh(spec, "tick_throw.demo");
+  o.tick_seconds = 0.05;  // the smallest tick allowed
+  o.episodes = 2;
+  o.on_episode = [](const proto::DemoEpisode&) { throw std::runtime_error("publisher gone"); };
+  auto s = MakeSession(o);
+  ASSERT_NE(s, nullptr);
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (s->write_status().ok() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  const Status st = s->write_status();
+  ASSERT_FALSE(st.ok()) << "the round should have ended at the step cap";
+  EXPECT_NE(st.message().find("publisher gone"), std::string::npos) << st.message();
+  EXPECT_EQ(s->rounds_recorded(), 1);  // written before the callback failed
 }
 
 TEST(RecordSession, AppendsToItsFileAndRefusesAnotherOne) {

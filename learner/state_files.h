@@ -1,0 +1,53 @@
+// The files of a learner checkpoint (learner_state.cc only; it includes LibTorch): each LibTorch
+// archive is serialised in memory and written with WriteFileAtomically, so a failed write (a
+// full disk) is a Status naming the file and the cause, never an exception inside LibTorch's
+// file writer (whose destructor would terminate the process). Reading takes the file whole,
+// checks it against the manifest's size and CRC-32, and parses it from memory; every LibTorch
+// error becomes a Status naming the file. Not thread-safe (stateless functions).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "common/status.h"
+#include "learner/learner.h"
+
+namespace mixture::learner {
+
+// Serialises the archive `fill` writes into dir/name; appends the file's size and CRC-32 to
+// *files (when not null).
+Status WriteArchive(const std::string& dir, const std::string& name,
+                    const std::function<void(torch::serialize::OutputArchive&)>& fill,
+                    std::vector<StateFile>* files);
+
+// Reads dir/name (checked against `expected` when that lists files: a missing entry, another
+// size or CRC-32 is DataLoss naming the file) and hands the parsed archive to `use`; an error of
+// `use` or a LibTorch exception comes back prefixed with the file's path.
+Status ReadArchive(const std::string& dir, const std::string& name,
+                   const std::vector<StateFile>* expected,
+                   const std::function<Status(torch::serialize::InputArchive&)>& use);
+
+// Whether `ar` holds every parameter and buffer of `m` (recursively) with m's shape and dtype.
+// Module::load would take any shape (it replaces the tensors), and the fused passes read the
+// tensors raw, so this runs before it.
+Status CheckModuleArchive(const torch::nn::Module& m, torch::serialize::InputArchive& ar,
+                          const std::string& prefix = "");
+
+// Whether every per-parameter state of `opt` (after a load) has its parameter's shape, is
+// float and contiguous, with a step >= 0: AdamStep writes through the raw pointers.
+Status CheckAdamState(const torch::optim::Adam& opt);
+
+// `t` as a C++ vector when it holds `dtype` (DataLoss naming `key` otherwise).
+template <typename T>
+StatusOr<std::vector<T>> TensorValues(const torch::Tensor& t, torch::Dtype dtype, const char* key) {
+  if (!t.defined() || t.scalar_type() != dtype) {
+    return DataLossError(std::string("tensor ") + key + " has another type");
+  }
+  const torch::Tensor c = t.contiguous();
+  return std::vector<T>(c.data_ptr<T>(), c.data_ptr<T>() + c.numel());
+}
+
+}  // namespace mixture::learner
