@@ -19,7 +19,8 @@ struct PublishFlags {
 };
 
 // Publishes a demo file's episodes on the Demonstration topic (transient-local: a replay
-// that joins later still gets them while this process lives; it waits for one reader).
+// that joins later still gets them while this process lives; it waits for one reader, then
+// for the readers' acknowledgements).
 Status RunPublishDemos(const PublishFlags& f) {
   ASSIGN_OR_RETURN(dds::RunAddress run, Address(f.run));
   if (f.source_id < 0) return InvalidArgumentError("--source-id must be >= 0");
@@ -33,7 +34,12 @@ Status RunPublishDemos(const PublishFlags& f) {
     dds::ToMessage(demos.episodes[i], f.source_id, static_cast<int64_t>(i), demos.header, &m);
     RETURN_IF_ERROR(writer.Write(m));
   }
-  dds_sleepfor(DDS_SECS(1));  // let the reliable writer deliver before the participant goes
+  // The replay has every episode once it acknowledged them; then the participant may go.
+  Status acked = writer.WaitForAcks(static_cast<int64_t>(f.wait * 1e9));
+  if (!acked.ok()) {
+    return UnavailableError("the replay of run " + run.run_id +
+                            " did not acknowledge the episodes within --wait");
+  }
   std::printf("published %zu demonstration episodes of %s to run %s\n", demos.episodes.size(),
               f.file.c_str(), run.run_id.c_str());
   return Status::Ok();

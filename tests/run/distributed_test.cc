@@ -139,7 +139,8 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   actor1->Kill(SIGKILL);
   const double at_kill = iteration();
   auto replay_metric = [&](const char* name) { return metrics.Get("replay/0", name); };
-  EXPECT_TRUE(metrics.WaitFor(30, [&] { return replay_metric("lost_events") >= 1; })) << replay.log_text();
+  EXPECT_TRUE(metrics.WaitFor(30, [&] { return replay_metric("lost_events") >= 1; }))
+      << replay.log_text();
   EXPECT_EQ(replay_metric("lost_actors"), 1) << replay.log_text();
   EXPECT_EQ(replay_metric("live_actors"), 1) << "actor 0 stays, actor 1 is lost";
   EXPECT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= at_kill + 2; }))
@@ -149,12 +150,13 @@ TEST(Distributed, SurvivesKilledActorsAndAKilledLearner) {
   // replay counts it live again.
   metrics.Forget("actor/1");
   actor1 = std::make_unique<Process>(bin, actor_args(1), logs + "/actor-1b.log");
-  ASSERT_TRUE(metrics.WaitFor(60, [&] { return metrics.Get("actor/1", "first_weights_seconds") >= 0; }))
-      << actor1->log_text();
-  EXPECT_LT(metrics.Get("actor/1", "first_weights_seconds"), 2.0) << actor1->log_text();
+  auto first_weights = [&] { return metrics.Get("actor/1", "first_weights_seconds"); };
+  ASSERT_TRUE(metrics.WaitFor(60, [&] { return first_weights() >= 0; })) << actor1->log_text();
+  EXPECT_LT(first_weights(), 2.0) << actor1->log_text();
   EXPECT_GE(metrics.Get("actor/1", "policy_version"), 0);
-  EXPECT_TRUE(metrics.WaitFor(20, [&] { return replay_metric("lost_actors") == 0 && replay_metric("live_actors") == 2; }))
-      << replay.log_text();
+  EXPECT_TRUE(metrics.WaitFor(20, [&] {
+    return replay_metric("lost_actors") == 0 && replay_metric("live_actors") == 2;
+  })) << replay.log_text();
 
   // kill -9 the learner: the checkpoint is intact and --resume continues the versions.
   const double seen_version = metrics.Get("learner/0", "policy_version");
@@ -329,7 +331,7 @@ TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
     dds::ToMessage(a.episodes[0], 8, 0, other, &m);
     ASSERT_TRUE(writer.WaitForReaders(1, DDS_SECS(30)).ok());
     ASSERT_TRUE(writer.Write(m).ok());
-    ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(10)).ok()) << "the replay never acknowledged the sample";
+    ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(10)).ok()) << "the replay never acknowledged it";
     EXPECT_TRUE(m1.WaitFor(20, [&] { return m1.Get("replay/0", "live_rejected") >= 1; }));
   }
   // The same learner process takes them in: its live count is since its start.

@@ -95,7 +95,8 @@ class Process {
           deadline - std::chrono::steady_clock::now()).count();
       if (left < 0) break;
       pollfd p{fd, POLLIN, 0};
-      if (fd < 0 || poll(&p, 1, static_cast<int>(std::min<int64_t>(left, 1 << 30))) < 0) usleep(20000);
+      const int ms = static_cast<int>(std::min<int64_t>(left, 1 << 30));
+      if (fd < 0 || poll(&p, 1, ms) < 0) usleep(20000);
     }
     if (fd >= 0) close(fd);
     return status;
@@ -138,7 +139,8 @@ class MetricsWatch {
     Poll();
     latest_.erase(source);
   }
-  // Blocks until pred() holds (re-checked after each Metrics sample) or the timeout; returns pred().
+  // Blocks until pred() holds (re-checked after each Metrics sample) or the timeout; returns
+  // pred().
   template <typename Pred>
   bool WaitFor(double seconds, Pred pred) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);

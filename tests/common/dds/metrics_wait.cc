@@ -23,11 +23,14 @@ struct Condition {
 
 int main(int argc, char** argv) {
   if (argc < 6 || (argc - 3) % 3 != 0) {
-    std::fprintf(stderr, "usage: metrics_wait RUN_ID SECONDS SOURCE NAME MIN [SOURCE NAME MIN ...]\n");
+    std::fprintf(stderr,
+                 "usage: metrics_wait RUN_ID SECONDS SOURCE NAME MIN [SOURCE NAME MIN ...]\n");
     return 2;
   }
   std::vector<Condition> conditions;
-  for (int i = 3; i + 2 < argc; i += 3) conditions.push_back({argv[i], argv[i + 1], std::atof(argv[i + 2])});
+  for (int i = 3; i + 2 < argc; i += 3) {
+    conditions.push_back({argv[i], argv[i + 1], std::atof(argv[i + 2])});
+  }
   auto participant = dds::Participant::Create(-1, dds::RunPartition(argv[1]));
   if (!participant.ok()) {
     std::fprintf(stderr, "metrics_wait: %s\n", participant.status().ToString().c_str());
