@@ -29,6 +29,8 @@ void RegisterRoleCommands(CLI::App& app, Status* result);
 void RegisterTopCommand(CLI::App& app, Status* result);
 void RegisterPlotCommand(CLI::App& app, Status* result);
 void RegisterPublishDemosCommand(CLI::App& app, Status* result);
+// results (docs/results.md's tables and curves from run directories).
+void RegisterResultsCommand(CLI::App& app, Status* result);
 // Adds the role-mode flags (--run-id, --dir, ...) to `eval`; the returned function runs the
 // eval role and returns true when --run-id was given.
 std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval);

@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterRecordCommand(app, &result);
   mixture::tools::RegisterWatchCommand(app, &result);
   mixture::tools::RegisterStudyCommands(app, &result);
+  mixture::tools::RegisterResultsCommand(app, &result);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

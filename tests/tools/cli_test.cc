@@ -85,7 +85,7 @@ TEST(Cli, EverySubcommandHasHelp) {
                           "bench learner", "bench ingest", "bench weights", "train", "eval",
                           "actor", "replay", "learner", "top", "plot", "publish-demos",
                           "demos export", "demos augment", "record", "watch", "study",
-                          "study serve", "study report", "study compare"}) {
+                          "study serve", "study report", "study compare", "results"}) {
     Result r = RunCli(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << cmd;

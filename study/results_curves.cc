@@ -1,0 +1,181 @@
+// The learning curves of one preset (the paper's Fig. 2) and `mixture results` as one call.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+
+#include "common/file_util.h"
+#include "study/plot.h"
+#include "study/results.h"
+#include "study/stats.h"
+
+namespace mixture::study {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Num(double v) {
+  if (!std::isfinite(v)) return "NaN";
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.10g", v);
+  return buf;
+}
+
+// One method's curve: per iteration that every seed evaluated, the mean env steps, the mean
+// steps-to-win and its min and max over the seeds.
+struct MethodCurve {
+  std::string method;
+  int seeds = 0;
+  std::vector<std::array<double, 4>> rows;  // x, mean, min, max
+};
+
+MethodCurve Aggregate(const std::string& method, const std::vector<const ResultCell*>& seeds) {
+  MethodCurve m{method, static_cast<int>(seeds.size()), {}};
+  std::map<int64_t, std::vector<const CurvePoint*>> by_iteration;
+  for (const ResultCell* c : seeds) {
+    for (const CurvePoint& p : c->curve) by_iteration[p.iteration].push_back(&p);
+  }
+  for (const auto& [it, points] : by_iteration) {
+    if (points.size() != seeds.size()) continue;
+    std::vector<double> x, y;
+    for (const CurvePoint* p : points) {
+      x.push_back(static_cast<double>(p->env_steps));
+      y.push_back(p->steps_to_win);
+    }
+    m.rows.push_back({Mean(x), Mean(y), *std::min_element(y.begin(), y.end()),
+                      *std::max_element(y.begin(), y.end())});
+  }
+  return m;
+}
+
+// The curves of `preset`: finished cells with env steps, by method in the cells' order.
+std::vector<MethodCurve> PresetCurves(const std::vector<ResultCell>& cells,
+                                      const std::string& preset) {
+  std::vector<std::string> methods;
+  std::map<std::string, std::vector<const ResultCell*>> seeds;
+  for (const ResultCell& c : cells) {
+    if (c.preset != preset || !c.finished || c.env_steps == 0 || c.curve.empty()) continue;
+    if (!seeds.count(c.method)) methods.push_back(c.method);
+    seeds[c.method].push_back(&c);
+  }
+  std::vector<MethodCurve> out;
+  for (const std::string& m : methods) {
+    MethodCurve curve = Aggregate(m, seeds[m]);
+    if (!curve.rows.empty()) out.push_back(std::move(curve));
+  }
+  return out;
+}
+
+}  // namespace
+
+StatusOr<std::string> CurvesScript(const std::vector<ResultCell>& cells,
+                                   const std::string& preset) {
+  const std::vector<MethodCurve> curves = PresetCurves(cells, preset);
+  if (curves.empty()) {
+    return InvalidArgumentError(preset + ": no finished run with evaluations and env steps to plot");
+  }
+  std::string s =
+      "set terminal pngcairo noenhanced size 900,560 font 'Sans,10'\nset output\nset grid\n"
+      "set key top right\nset xlabel 'environment steps'\n"
+      "set ylabel 'evaluation steps to win (100 episodes; lower is better)'\n"
+      "set style fill transparent solid 0.2 noborder\n";
+  s += "set title " + GnuplotString(preset + ": mean over seeds, band min-max") + "\n";
+  std::string plot = "plot ";
+  for (size_t k = 0; k < curves.size(); ++k) {
+    const MethodCurve& m = curves[k];
+    const std::string block = "$m" + std::to_string(k), lc = " lc " + std::to_string(k + 1);
+    s += block + " << EOD\n";
+    for (const auto& r : m.rows) s += Num(r[0]) + " " + Num(r[1]) + " " + Num(r[2]) + " " + Num(r[3]) + "\n";
+    s += "EOD\n";
+    const std::string title = m.method + " (" + std::to_string(m.seeds) + " seed" +
+                              (m.seeds == 1 ? ")" : "s)");
+    plot += std::string(k ? ", " : "") + block + " using 1:3:4 with filledcurves" + lc + " notitle, " +
+            block + " using 1:2 with linespoints lw 2 pt 7 ps 0.5" + lc + " title " +
+            GnuplotString(title);
+    if (auto paper = PaperStepsToWin(preset, m.method)) {
+      plot += ", " + Num(*paper) + " with lines dt 2" + lc + " title " +
+              GnuplotString(m.method + ": the paper's Table 1, " + Num(*paper));
+    }
+  }
+  return s + plot + "\n";
+}
+
+StatusOr<std::string> RenderCurves(const std::string& gnuplot,
+                                   const std::vector<ResultCell>& cells,
+                                   const std::string& preset) {
+  ASSIGN_OR_RETURN(std::string script, CurvesScript(cells, preset));
+  auto png = RunProgram({gnuplot}, script);
+  if (!png.ok()) {
+    return Status(png.status().code(),
+                  png.status().message() + " (install gnuplot-nox: deploy/setup.sh)");
+  }
+  return png;
+}
+
+namespace {
+
+// Every preset's curves into DIR/curves_<preset>.png; presets without a curve are skipped.
+Status WriteCurves(const ResultsOptions& o, const std::vector<ResultCell>& cells,
+                   std::vector<CurveFile>* files, ResultsReport* report) {
+  RETURN_IF_ERROR(MakeDirs(o.curves_dir));
+  std::vector<std::string> presets;
+  for (const ResultCell& c : cells) {
+    if (std::find(presets.begin(), presets.end(), c.preset) == presets.end()) presets.push_back(c.preset);
+  }
+  for (const std::string& preset : presets) {
+    if (PresetCurves(cells, preset).empty()) continue;
+    ASSIGN_OR_RETURN(std::string png, RenderCurves(o.gnuplot, cells, preset));
+    const std::string path = (fs::path(o.curves_dir) / ("curves_" + preset + ".png")).string();
+    RETURN_IF_ERROR(WriteFileAtomically(path, png));
+    files->push_back({preset, path});
+    report->written.push_back(path);
+  }
+  return Status::Ok();
+}
+
+std::string Header(const ResultsReport& r) {
+  return "<!-- generated by `mixture results` from " + std::to_string(r.finished) +
+         " finished and " + std::to_string(r.running) +
+         " running runs; do not edit by hand (see \"Regenerating\") -->\n";
+}
+
+std::string DirOf(const std::string& file) { return fs::path(file).parent_path().string(); }
+
+std::string JoinRoots(const std::vector<std::string>& roots) {
+  std::string out;
+  for (const std::string& r : roots) out += (out.empty() ? "" : ", ") + r;
+  return out;
+}
+
+}  // namespace
+
+StatusOr<ResultsReport> WriteResults(const ResultsOptions& o) {
+  if (o.runs.empty()) return InvalidArgumentError("--runs: give at least one directory");
+  if (o.out.empty() && o.update.empty() && o.curves_dir.empty() && o.archive_dir.empty()) {
+    return InvalidArgumentError("nothing to do: give --out, --update, --curves or --archive");
+  }
+  ASSIGN_OR_RETURN(std::vector<ResultCell> cells, LoadCells(o.runs));
+  if (cells.empty()) return NotFoundError(JoinRoots(o.runs) + ": no run directories or archived cells");
+  ResultsReport report;
+  for (const ResultCell& c : cells) ++(c.finished ? report.finished : report.running);
+  if (!o.archive_dir.empty()) RETURN_IF_ERROR(ArchiveCells(cells, o.archive_dir, o.commit, &report.written));
+  std::vector<CurveFile> curves;
+  if (!o.curves_dir.empty()) RETURN_IF_ERROR(WriteCurves(o, cells, &curves, &report));
+  if (!o.out.empty()) {
+    const std::string md = Header(report) + ResultsMarkdown(cells, curves, DirOf(o.out));
+    RETURN_IF_ERROR(WriteFileAtomically(o.out, md));
+    report.written.push_back(o.out);
+  }
+  if (!o.update.empty()) {
+    ASSIGN_OR_RETURN(std::string text, ReadFile(o.update));
+    const std::string md = Header(report) + ResultsMarkdown(cells, curves, DirOf(o.update));
+    ASSIGN_OR_RETURN(std::string updated, ReplaceResultsBlock(text, md, o.update));
+    RETURN_IF_ERROR(WriteFileAtomically(o.update, updated));
+    report.written.push_back(o.update);
+  }
+  return report;
+}
+
+}  // namespace mixture::study
