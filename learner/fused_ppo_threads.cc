@@ -106,6 +106,8 @@ struct FusedPpo::Workers {
   std::vector<State*> states;               // [0] = FusedPpo::s_
   std::vector<std::unique_ptr<State>> owned;  // the others
   std::vector<std::unique_ptr<kernels::HelperThread>> helpers;
+  // Whether a minibatch's parts go to the helpers or all run here (kernels/helper_thread.h).
+  kernels::SplitTimer split_timer;
   struct Part {
     std::vector<int> segments;  // of the whole minibatch, longest first
     std::vector<int64_t> rows, lengths, h0_rows;
@@ -147,6 +149,10 @@ int FusedPpo::threads() const { return w_ ? static_cast<int>(w_->states.size()) 
 
 void FusedPpo::RunOnThreads(const std::function<void(int part, int parts)>& fn) {
   const int parts = threads();
+  if (w_ == nullptr || !w_->split_timer.PrefersSplit()) {  // the helpers cannot run now: all here
+    for (int w = 0; w < parts; ++w) fn(w, parts);
+    return;
+  }
   for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Post([&fn, w, parts] { fn(w, parts); });
   fn(0, parts);
   for (int w = 1; w < parts; ++w) w_->helpers[w - 1]->Wait();
@@ -222,9 +228,15 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
     part.losses = st.Compute(part.batch, st.Prepare(part.batch), sh);
     if (bc) st.FinalHidden(part.batch, part.final_hidden.data());
   };
-  for (int w = 1; w < W; ++w) helpers[w - 1]->Post([&work, w] { work(w); });
-  work(0);
-  for (auto& helper : helpers) helper->Wait();
+  const auto parts_start = std::chrono::steady_clock::now();
+  if (split_timer.Split()) {
+    for (int w = 1; w < W; ++w) helpers[w - 1]->Post([&work, w] { work(w); });
+    work(0);
+    for (auto& helper : helpers) helper->Wait();
+  } else {
+    for (int w = 0; w < W; ++w) work(w);
+  }
+  split_timer.Record(std::chrono::duration<double>(std::chrono::steady_clock::now() - parts_start).count());
   pending = true;
   for (Param& p : lead.params) p.value.mutable_grad() = p.grad;
   lead.bc_mode = false;
