@@ -4,6 +4,7 @@
 #include <memory>
 #include <vector>
 
+#include "common/clock.h"
 #include "common/logging.h"
 #include "common/dds/messages.h"
 #include "common/rng.h"
@@ -15,10 +16,6 @@ namespace mixture::actor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double Since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 // One actor process: its DDS endpoints, the rollout worker and the counters its Metrics report.
 // Not thread-safe (the role's one thread).
@@ -108,8 +105,8 @@ Status Actor::TakeWeights() {
   if (fresh && newest != version_) {
     RETURN_IF_ERROR(worker_->SetWeights(w, newest));
     if (version_ < 0) {
-      first_weights_s_ = Since(start_);
-      LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o_.actor_id, newest, Since(start_));
+      first_weights_s_ = SecondsSince(start_);
+      LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o_.actor_id, newest, SecondsSince(start_));
     }
     version_ = newest;
   }
@@ -124,7 +121,7 @@ Status Actor::WaitForNextVersion() {
   const auto t0 = Clock::now();
   bool ready = false;
   RETURN_IF_ERROR(weights_reader_.Wait(DDS_MSECS(100), &ready));
-  paced_ += Since(t0);
+  paced_ += SecondsSince(t0);
   if (metrics_due_.Due()) PublishMetrics();
   return Status::Ok();
 }
@@ -132,7 +129,7 @@ Status Actor::WaitForNextVersion() {
 Status Actor::WaitForFirstWeights() {
   bool ready = false;
   RETURN_IF_ERROR(weights_reader_.Wait(DDS_MSECS(200), &ready));
-  if (Since(wait_log_) > 5) {
+  if (SecondsSince(wait_log_) > 5) {
     LOG_INFO("actor {}: waiting for the learner's weights on run {}", o_.actor_id, o_.run.run_id);
     wait_log_ = Clock::now();
   }
@@ -149,7 +146,7 @@ Status Actor::CollectAndPublish() {
     // The replay's reader may be full (backpressure): keep trying unless stopped.
     const Status st = traj_writer_.WriteRetrying(msg, [&] { return control_->Stopped(); });
     if (!st.ok() && st.code() != StatusCode::kDeadlineExceeded) return st;
-    blocked_ += Since(t0);
+    blocked_ += SecondsSince(t0);
     steps_ += chunk.length;
     steps_this_version_ += chunk.length;
     ++chunks_;
@@ -159,7 +156,7 @@ Status Actor::CollectAndPublish() {
 }
 
 void Actor::PublishMetrics() {
-  const double wall = Since(start_);
+  const double wall = SecondsSince(start_);
   metrics_.Set("policy_version", static_cast<double>(version_))
       .Set("env_steps", static_cast<double>(steps_))
       .Set("chunks", static_cast<double>(chunks_))

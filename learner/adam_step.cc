@@ -1,15 +1,11 @@
 #include "learner/adam_step.h"
 
 #include <Eigen/Core>
-#include <c10/util/C++17.h>
 
-#include <algorithm>
-#include <cinttypes>
 #include <cmath>
-#include <cstdio>
 #include <cstdint>
-#include <memory>
 #include <string>
+#include <utility>
 
 #include "common/logging.h"
 #include "kernels/cpu_clones.h"
@@ -35,6 +31,33 @@ void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __
   }
 }
 
+std::string ShapeText(const torch::Tensor& t) {
+  std::string s = "[";
+  for (int64_t d = 0; d < t.dim(); ++d) s += (d > 0 ? ", " : "") + std::to_string(t.size(d));
+  return s + "]";
+}
+
+// Reads archive key `key` as a tensor of p's shape and dtype (DataLoss naming it otherwise).
+StatusOr<torch::Tensor> ReadMoment(torch::serialize::InputArchive& ar, const std::string& key,
+                                   const torch::Tensor& p) {
+  torch::Tensor t;
+  if (!ar.try_read(key, t)) return DataLossError("optimiser state has no " + key);
+  if (t.sizes() != p.sizes() || t.scalar_type() != p.scalar_type()) {
+    return DataLossError("optimiser state " + key + " is " + ShapeText(t) + ", the parameter's is " +
+                         ShapeText(p));
+  }
+  return t.contiguous().clone();
+}
+
+StatusOr<int64_t> ReadInt(torch::serialize::InputArchive& ar, const std::string& key) {
+  torch::Tensor t;
+  if (!ar.try_read(key, t)) return DataLossError("optimiser state has no " + key);
+  if (t.numel() != 1 || t.scalar_type() != torch::kInt64) {
+    return DataLossError("optimiser state " + key + " is no int64 scalar");
+  }
+  return t.item<int64_t>();
+}
+
 }  // namespace
 
 double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
@@ -48,33 +71,6 @@ double ClipGradNorm(const std::vector<torch::Tensor>& params, double max_norm) {
     }
   }
   return norm;
-}
-
-namespace {
-// The key torch::optim::Adam files a parameter's state under: its TensorImpl's address as
-// c10::guts::to_string writes it ("0x" and lowercase hex, as an ostream prints a pointer),
-// formatted without a stream (this runs for every parameter of every step).
-std::string StateKey(const torch::Tensor& p) {
-  char key[2 + 2 * sizeof(void*) + 1];
-  std::snprintf(key, sizeof(key), "0x%" PRIxPTR, reinterpret_cast<uintptr_t>(p.unsafeGetTensorImpl()));
-  return key;
-}
-}  // namespace
-
-void AdamEnsureState(torch::optim::Adam& opt) {
-  auto& states = opt.state();
-  for (auto& group : opt.param_groups()) {
-    for (torch::Tensor& p : group.params()) {
-      // The keys must be LibTorch's own (checkpoints and torch's step find the state by them).
-      MIXTURE_CHECK(StateKey(p) == c10::guts::to_string(p.unsafeGetTensorImpl()));
-      if (!p.grad().defined() || states.count(StateKey(p)) > 0) continue;
-      auto state = std::make_unique<torch::optim::AdamParamState>();
-      state->step(0);
-      state->exp_avg(torch::zeros_like(p, torch::MemoryFormat::Preserve));
-      state->exp_avg_sq(torch::zeros_like(p, torch::MemoryFormat::Preserve));
-      states.emplace(StateKey(p), std::move(state));
-    }
-  }
 }
 
 double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int parts) {
@@ -95,46 +91,96 @@ double GradNormSquared(const std::vector<torch::Tensor>& params, int part, int p
   return sum;
 }
 
-void AdamStep(torch::optim::Adam& opt, int part, int parts, float grad_scale) {
-  MIXTURE_CHECK(parts >= 1 && part >= 0 && part < parts);
+Adam::Adam(std::vector<torch::Tensor> params, double lr, double beta1, double beta2, double eps)
+    : params_(std::move(params)), state_(params_.size()), lr_(lr), beta1_(beta1), beta2_(beta2), eps_(eps) {
+  for (const torch::Tensor& p : params_) {
+    MIXTURE_CHECK(p.is_contiguous() && p.scalar_type() == torch::kFloat);
+  }
+}
+
+void Adam::ZeroGrad() {
+  for (torch::Tensor& p : params_) {
+    if (!p.grad().defined()) continue;
+    p.mutable_grad().detach_();
+    p.mutable_grad().zero_();
+  }
+}
+
+void Adam::EnsureState() {
   torch::NoGradGuard no_grad;
-  if (parts == 1) AdamEnsureState(opt);
-  auto& states = opt.state();
+  for (size_t i = 0; i < params_.size(); ++i) {
+    if (!params_[i].grad().defined() || state_[i].exp_avg.defined()) continue;
+    state_[i].exp_avg = torch::zeros_like(params_[i], torch::MemoryFormat::Contiguous);
+    state_[i].exp_avg_sq = torch::zeros_like(params_[i], torch::MemoryFormat::Contiguous);
+  }
+}
+
+void Adam::Step(int part, int parts, float grad_scale) {
+  MIXTURE_CHECK(parts >= 1 && part >= 0 && part < parts);
+  if (parts == 1) EnsureState();
   int64_t total = 0;
-  for (auto& group : opt.param_groups()) {
-    for (torch::Tensor& p : group.params()) total += p.grad().defined() ? p.numel() : 0;
-  }
+  for (const torch::Tensor& p : params_) total += p.grad().defined() ? p.numel() : 0;
+  const float b1 = static_cast<float>(beta1_), b2 = static_cast<float>(beta2_);
+  const float a1 = static_cast<float>(1.0 - beta1_), a2 = static_cast<float>(1.0 - beta2_);
+  const float eps = static_cast<float>(eps_);
   int64_t before = 0;  // elements of the parameters (with gradients) ahead of this one
-  for (auto& group : opt.param_groups()) {
-    const auto& options = static_cast<const torch::optim::AdamOptions&>(group.options());
-    MIXTURE_CHECK(options.weight_decay() == 0 && !options.amsgrad());
-    const double beta1 = std::get<0>(options.betas()), beta2 = std::get<1>(options.betas());
-    for (torch::Tensor& p : group.params()) {
-      if (!p.grad().defined()) continue;
-      const int64_t start = before;
-      before += p.numel();
-      if (!InShare(start, total, part, parts)) continue;
-      MIXTURE_CHECK(p.is_contiguous() && p.grad().is_contiguous() && p.scalar_type() == torch::kFloat);
-      // The state lives where torch::optim::Adam keeps it, under the same key.
-      auto it = states.find(StateKey(p));
-      MIXTURE_CHECK(it != states.end());
-      auto& state = static_cast<torch::optim::AdamParamState&>(*it->second);
-      state.step(state.step() + 1);
-      const double bc1 = 1.0 - std::pow(beta1, static_cast<double>(state.step()));
-      const double bc2 = 1.0 - std::pow(beta2, static_cast<double>(state.step()));
-      const float b1 = static_cast<float>(beta1), b2 = static_cast<float>(beta2);
-      const float a1 = static_cast<float>(1.0 - beta1), a2 = static_cast<float>(1.0 - beta2);
-      const float inv_root_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
-      const float eps = static_cast<float>(options.eps());
-      const float step = static_cast<float>(-options.lr() / bc1);
-      MIXTURE_CHECK(state.exp_avg().is_contiguous() && state.exp_avg_sq().is_contiguous());
-      float* w = p.data_ptr<float>();
-      const float* g = p.grad().data_ptr<float>();
-      float* m = state.exp_avg().data_ptr<float>();
-      float* v = state.exp_avg_sq().data_ptr<float>();
-      Update(p.numel(), g, m, v, w, b1, a1, b2, a2, inv_root_bc2, eps, step, grad_scale);
-    }
+  for (size_t i = 0; i < params_.size(); ++i) {
+    torch::Tensor& p = params_[i];
+    if (!p.grad().defined()) continue;
+    const int64_t start = before;
+    before += p.numel();
+    if (!InShare(start, total, part, parts)) continue;
+    ParamState& s = state_[i];
+    MIXTURE_CHECK(s.exp_avg.defined() && p.grad().is_contiguous());
+    ++s.step;
+    const double bc1 = 1.0 - std::pow(beta1_, static_cast<double>(s.step));
+    const double bc2 = 1.0 - std::pow(beta2_, static_cast<double>(s.step));
+    const float inv_root_bc2 = static_cast<float>(1.0 / std::sqrt(bc2));
+    const float step = static_cast<float>(-lr_ / bc1);
+    Update(p.numel(), p.grad().data_ptr<float>(), s.exp_avg.data_ptr<float>(), s.exp_avg_sq.data_ptr<float>(),
+           p.data_ptr<float>(), b1, a1, b2, a2, inv_root_bc2, eps, step, grad_scale);
   }
+}
+
+void Adam::Save(torch::serialize::OutputArchive& ar) const {
+  ar.write("adam_format", torch::tensor(int64_t{1}));
+  ar.write("parameters", torch::tensor(static_cast<int64_t>(params_.size())));
+  for (size_t i = 0; i < params_.size(); ++i) {
+    const ParamState& s = state_[i];
+    if (!s.exp_avg.defined()) continue;
+    const std::string n = std::to_string(i);
+    ar.write("step/" + n, torch::tensor(s.step));
+    ar.write("exp_avg/" + n, s.exp_avg);
+    ar.write("exp_avg_sq/" + n, s.exp_avg_sq);
+  }
+}
+
+Status Adam::Load(torch::serialize::InputArchive& ar) {
+  torch::Tensor format;
+  if (!ar.try_read("adam_format", format)) {
+    return DataLossError("optimiser state in LibTorch's own format (a checkpoint of a build before the "
+                         "optimiser kept its own state): resume it with the build that wrote it, or start afresh");
+  }
+  if (format.numel() != 1 || format.scalar_type() != torch::kInt64 || format.item<int64_t>() != 1) {
+    return DataLossError("optimiser state has an unknown adam_format");
+  }
+  ASSIGN_OR_RETURN(const int64_t count, ReadInt(ar, "parameters"));
+  if (count != static_cast<int64_t>(params_.size())) {
+    return DataLossError("optimiser state has " + std::to_string(count) + " parameters, the model " +
+                         std::to_string(params_.size()));
+  }
+  std::vector<ParamState> loaded(params_.size());
+  for (size_t i = 0; i < params_.size(); ++i) {
+    const std::string n = std::to_string(i);
+    torch::Tensor step;
+    if (!ar.try_read("step/" + n, step)) continue;  // no step taken yet
+    ASSIGN_OR_RETURN(loaded[i].step, ReadInt(ar, "step/" + n));
+    if (loaded[i].step < 0) return DataLossError("optimiser state step/" + n + " is negative");
+    ASSIGN_OR_RETURN(loaded[i].exp_avg, ReadMoment(ar, "exp_avg/" + n, params_[i]));
+    ASSIGN_OR_RETURN(loaded[i].exp_avg_sq, ReadMoment(ar, "exp_avg_sq/" + n, params_[i]));
+  }
+  state_ = std::move(loaded);
+  return Status::Ok();
 }
 
 }  // namespace mixture::learner

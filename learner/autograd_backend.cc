@@ -46,9 +46,9 @@ class AutogradBackend : public UpdateBackend {
     const torch::Tensor exp = s_.discriminator->Logits(rows(s_.demos.obs, f, er), rows(s_.demos.actions, n, er),
                                                        rows(s_.demos.messages, n, er));
     const torch::Tensor loss = DiscriminatorLoss(pol, exp);
-    s_.discriminator_opt->zero_grad();
+    s_.discriminator_opt->ZeroGrad();
     loss.backward();
-    s_.discriminator_opt->step();
+    s_.discriminator_opt->Step();
     return {loss.item<double>(), torch::sigmoid(pol).mean().item<double>(),
             torch::sigmoid(exp).mean().item<double>()};
   }
@@ -88,8 +88,8 @@ class AutogradBackend : public UpdateBackend {
     loss.backward();
     m->ppo_backward_seconds += Lap(t);
     if (s_.config.grad_clip > 0) torch::nn::utils::clip_grad_norm_(s_.clipped, s_.config.grad_clip);
-    s_.policy_opt->step();
-    if (s_.critic_opt) s_.critic_opt->step();
+    s_.policy_opt->Step();
+    if (s_.critic_opt) s_.critic_opt->Step();
     m->ppo_step_seconds += Lap(t);
     if (!bc_segs.empty()) {
       s_.CarryBcHidden(bc_segs, s_.config.q3_bc_hidden_from_ppo ? out.hidden.detach() : bc_final);

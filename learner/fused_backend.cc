@@ -56,10 +56,10 @@ class FusedBackend : public UpdateBackend {
     // With update threads: the two batches on two threads, the step split by parameters.
     const FusedDiscriminator::Stats st = discriminator_->Gradients(pol, exp, split() ? &on_threads_ : nullptr);
     if (split()) {
-      AdamEnsureState(*s_.discriminator_opt);  // a dozen parameters
-      ppo_.RunOnThreads([this](int part, int parts) { AdamStep(*s_.discriminator_opt, part, parts); });
+      s_.discriminator_opt->EnsureState();  // a dozen parameters
+      ppo_.RunOnThreads([this](int part, int parts) { s_.discriminator_opt->Step(part, parts); });
     } else {
-      AdamStep(*s_.discriminator_opt);
+      s_.discriminator_opt->Step();
     }
     return {st.loss, st.policy_prob, st.expert_prob};
   }
@@ -150,8 +150,8 @@ class FusedBackend : public UpdateBackend {
     const auto& c = s_.config;
     if (!split()) {
       if (c.grad_clip > 0) ClipGradNorm(s_.clipped, c.grad_clip);
-      AdamStep(*s_.policy_opt);
-      if (s_.critic_opt) AdamStep(*s_.critic_opt);
+      s_.policy_opt->Step();
+      if (s_.critic_opt) s_.critic_opt->Step();
       return;
     }
     const double sum = ppo_.SumGradients();
@@ -161,13 +161,13 @@ class FusedBackend : public UpdateBackend {
       if (coef < 1.0) scale = static_cast<float>(coef);
     }
     if (!s_.adam_states_ready) {
-      AdamEnsureState(*s_.policy_opt);
-      if (s_.critic_opt) AdamEnsureState(*s_.critic_opt);
+      s_.policy_opt->EnsureState();
+      if (s_.critic_opt) s_.critic_opt->EnsureState();
     }
     s_.adam_states_ready = true;
     ppo_.RunOnThreads([this, scale](int part, int parts) {
-      AdamStep(*s_.policy_opt, part, parts, scale);
-      if (s_.critic_opt) AdamStep(*s_.critic_opt, part, parts, scale);
+      s_.policy_opt->Step(part, parts, scale);
+      if (s_.critic_opt) s_.critic_opt->Step(part, parts, scale);
     });
   }
 

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <numeric>
 
+#include "common/clock.h"
 #include "common/logging.h"
 #include "learner/fused_ppo.h"
 #include "learner/learner_impl.h"
@@ -17,10 +18,6 @@
 
 namespace mixture::learner {
 namespace {
-
-double Since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
 
 Status CheckDemos(const core::TrainerConfig& config, const envs::Demonstrations* demos) {
   if (core::NeedsDemos(config) && (demos == nullptr || demos->episodes.empty())) {
@@ -40,8 +37,7 @@ Status CheckDemos(const core::TrainerConfig& config, const envs::Demonstrations*
 void MakeOptimizers(TrainingState& s) {
   const core::TrainerConfig& config = s.config;
   if (s.discriminator) {
-    s.discriminator_opt = std::make_unique<torch::optim::Adam>(
-        s.discriminator->parameters(), torch::optim::AdamOptions(config.discriminator_lr));
+    s.discriminator_opt = std::make_unique<Adam>(s.discriminator->parameters(), config.discriminator_lr);
   }
   std::vector<torch::Tensor> policy_params = s.policy.core_parameters();
   if (!(config.q2_untrained_comm_modules && !config.combined)) {
@@ -52,13 +48,13 @@ void MakeOptimizers(TrainingState& s) {
   if (config.combined) {
     std::vector<torch::Tensor> all = policy_params;
     all.insert(all.end(), critic_params.begin(), critic_params.end());
-    s.policy_opt = std::make_unique<torch::optim::Adam>(all, torch::optim::AdamOptions(config.lr));
+    s.policy_opt = std::make_unique<Adam>(all, config.lr);
     s.clipped = all;
     return;
   }
-  s.policy_opt = std::make_unique<torch::optim::Adam>(policy_params, torch::optim::AdamOptions(config.lr));
+  s.policy_opt = std::make_unique<Adam>(policy_params, config.lr);
   if (config.critic_lr > 0) {
-    s.critic_opt = std::make_unique<torch::optim::Adam>(critic_params, torch::optim::AdamOptions(config.critic_lr));
+    s.critic_opt = std::make_unique<Adam>(critic_params, config.critic_lr);
   }
   s.clipped = s.policy.parameters();
   s.clipped.insert(s.clipped.end(), critic_params.begin(), critic_params.end());
@@ -359,13 +355,13 @@ IterationMetrics Learner::RunIteration(const std::vector<core::TrajectoryChunk>&
   const torch::Tensor rewards = s.TrainingRewards(r);
   m.mean_reward = (rewards * r.mask.unsqueeze(-1)).sum().item<double>() /
                   std::max(1.0, r.mask.sum().item<double>() * s.n);
-  m.reward_seconds = Since(t);
+  m.reward_seconds = SecondsSince(t);
   t = std::chrono::steady_clock::now();
   s.UpdateDiscriminator(r, &m);
-  m.discriminator_seconds = Since(t);
+  m.discriminator_seconds = SecondsSince(t);
   t = std::chrono::steady_clock::now();
   s.PpoEpochs(r, rewards, &m);
-  m.ppo_seconds = Since(t);
+  m.ppo_seconds = SecondsSince(t);
   ++s.iteration;
   ++s.version;
   m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -387,7 +383,7 @@ IterationMetrics Learner::RunBcEpoch() {
     if (segs.empty()) break;
     s.ZeroGrad();
     loss.backward();
-    s.policy_opt->step();  // the BC trainer does not clip
+    s.policy_opt->Step();  // the BC trainer does not clip
     s.CarryBcHidden(segs, final_hidden);
     m.bc_loss += loss.item<double>();
     ++m.updates;

@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include "common/rng.h"
+#include "learner/adam_step.h"
 #include "learner/bc_sampler.h"
 #include "learner/learner.h"
 #include "learner/returns.h"
@@ -64,11 +65,11 @@ struct TrainingState {
   model::TeamPolicy policy;
   model::Critic critic;
   std::shared_ptr<model::Discriminator> discriminator;
-  std::unique_ptr<torch::optim::Adam> policy_opt;  // PPO/BC trainer: policy; combined: everything
-  std::unique_ptr<torch::optim::Adam> critic_opt;  // PPO trainer only
-  std::unique_ptr<torch::optim::Adam> discriminator_opt;
+  std::unique_ptr<Adam> policy_opt;  // PPO/BC trainer: policy; combined: everything
+  std::unique_ptr<Adam> critic_opt;  // PPO trainer only
+  std::unique_ptr<Adam> discriminator_opt;
   std::vector<torch::Tensor> clipped;              // parameters under the grad-norm clip
-  // Whether every optimiser has the state of each parameter it steps (AdamEnsureState ran
+  // Whether every optimiser has the state of each parameter it steps (Adam::EnsureState ran
   // after the first gradients; cleared when a checkpoint replaces the states).
   bool adam_states_ready = false;
   std::unique_ptr<UpdateBackend> backend;          // fused or autograd, chosen at creation

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "checkpoint.pb.h"
+#include "common/clock.h"
 #include "common/file_util.h"
 #include "common/logging.h"
 #include "common/dds/messages.h"
@@ -22,10 +23,6 @@ namespace mixture::learner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double Since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 class Service {
  public:
@@ -210,8 +207,8 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
   bool done = false;
   while (!done) {
     if (control_->Stopped()) return Status(StatusCode::kUnavailable, "stop requested");
-    if (Since(sent) > o_.request_timeout) {
-      if (Since(sent) < 3600) {
+    if (SecondsSince(sent) > o_.request_timeout) {
+      if (SecondsSince(sent) < 3600) {
         LOG_INFO("learner: still waiting for {} team steps from the replay (request {})",
                  team_steps, r.request_id);
       }
@@ -247,7 +244,7 @@ Status Service::Checkpoint() {
   m.set_iteration(learner_->iteration());
   m.set_policy_version(learner_->version());
   m.set_env_steps(env_steps_);
-  m.set_wall_seconds(wall_before_ + Since(start_));
+  m.set_wall_seconds(wall_before_ + SecondsSince(start_));
   m.set_layout_hash(shape_.layout_hash);
   return SaveCheckpoint(*learner_, std::move(m), o_.dir);
 }
@@ -272,7 +269,7 @@ void Service::PublishMetrics(const IterationMetrics& m, double lag) {
       .Set("expert_steps", static_cast<double>(learner_->demo_steps()))
       .Set("live_episodes", static_cast<double>(live_episodes_))
       .Set("live_rejected", static_cast<double>(live_rejected_))
-      .Set("wall_seconds", wall_before_ + Since(start_))
+      .Set("wall_seconds", wall_before_ + SecondsSince(start_))
       .Set("done", learner_->iteration() >= c_.iterations ? 1 : 0);
   (void)metrics_writer_.Write(metrics_->Build(learner_->iteration()));
 }
@@ -292,12 +289,12 @@ StatusOr<Service::Outcome> Service::Iterate(IterationMetrics* m, double* lag) {
     if (st.code() == StatusCode::kUnavailable) return Outcome::kStopped;  // stop requested while waiting
     RETURN_IF_ERROR(st);
     if (chunks.empty()) return Outcome::kNoData;
-    const double wait = Since(t0);
+    const double wait = SecondsSince(t0);
     for (const auto& ch : chunks) *lag = std::max(*lag, static_cast<double>(learner_->version() - ch.policy_version));
     *m = learner_->RunIteration(chunks);
     m->rollout_seconds = wait;
   }
-  m->seconds = Since(t0);
+  m->seconds = SecondsSince(t0);
   env_steps_ += m->env_steps;
   return Outcome::kRan;
 }
@@ -319,7 +316,7 @@ Status Service::Publish(const IterationMetrics& m, double lag, int64_t* since_ch
     RETURN_IF_ERROR(Checkpoint());
     *since_checkpoint = 0;
   }
-  csv_rows_.push_back(learner::MetricsCsvRow(learner_->iteration(), env_steps_, wall_before_ + Since(start_),
+  csv_rows_.push_back(learner::MetricsCsvRow(learner_->iteration(), env_steps_, wall_before_ + SecondsSince(start_),
                                     m, false, 0, 0));
   RETURN_IF_ERROR(WriteFileAtomically(o_.dir + "/metrics.csv", MetricsCsvText(csv_rows_)));
   RETURN_IF_ERROR(PublishWeights());

@@ -52,12 +52,8 @@ Status LoadModule(torch::nn::Module& m, const std::string& dir, const char* name
   });
 }
 
-Status LoadAdam(torch::optim::Adam& opt, const std::string& dir, const char* name,
-                const std::vector<StateFile>* expected) {
-  return ReadArchive(dir, name, expected, [&opt](InputArchive& ar) {
-    opt.load(ar);
-    return CheckAdamState(opt);
-  });
+Status LoadAdam(Adam& opt, const std::string& dir, const char* name, const std::vector<StateFile>* expected) {
+  return ReadArchive(dir, name, expected, [&opt](InputArchive& ar) { return opt.Load(ar); });
 }
 
 // The models and optimisers of `dir` (the optimisers' per-parameter states are replaced).
@@ -181,9 +177,9 @@ Status SaveModule(const torch::nn::Module& m, const std::string& dir, const char
   return WriteArchive(dir, name, [&m](OutputArchive& ar) { m.save(ar); }, files);
 }
 
-Status SaveAdam(const torch::optim::Adam& opt, const std::string& dir, const char* name,
+Status SaveAdam(const Adam& opt, const std::string& dir, const char* name,
                 std::vector<StateFile>* files) {
-  return WriteArchive(dir, name, [&opt](OutputArchive& ar) { opt.save(ar); }, files);
+  return WriteArchive(dir, name, [&opt](OutputArchive& ar) { opt.Save(ar); }, files);
 }
 
 }  // namespace

@@ -121,26 +121,4 @@ Status CheckModuleArchive(const torch::nn::Module& m, torch::serialize::InputArc
   return Status::Ok();
 }
 
-Status CheckAdamState(const torch::optim::Adam& opt) {
-  const auto& states = opt.state();
-  int index = 0;
-  for (const auto& group : opt.param_groups()) {
-    for (const torch::Tensor& p : group.params()) {
-      const auto it = states.find(c10::guts::to_string(p.unsafeGetTensorImpl()));
-      const std::string name = "optimiser state of parameter " + std::to_string(index++);
-      if (it == states.end()) continue;
-      const auto* s = dynamic_cast<const torch::optim::AdamParamState*>(it->second.get());
-      if (s == nullptr) return DataLossError(name + " is no Adam state");
-      for (const torch::Tensor& t : {s->exp_avg(), s->exp_avg_sq()}) {
-        if (!SameKind(t, p) || !t.is_contiguous()) {
-          return DataLossError(name + " is " + (t.defined() ? ShapeText(t) : "missing") +
-                               ", the parameter's is " + ShapeText(p));
-        }
-      }
-      if (s->step() < 0) return DataLossError(name + " has a negative step");
-    }
-  }
-  return Status::Ok();
-}
-
 }  // namespace mixture::learner

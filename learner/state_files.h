@@ -36,10 +36,6 @@ Status ReadArchive(const std::string& dir, const std::string& name,
 Status CheckModuleArchive(const torch::nn::Module& m, torch::serialize::InputArchive& ar,
                           const std::string& prefix = "");
 
-// Whether every per-parameter state of `opt` (after a load) has its parameter's shape, is
-// float and contiguous, with a step >= 0: AdamStep writes through the raw pointers.
-Status CheckAdamState(const torch::optim::Adam& opt);
-
 // `t` as a C++ vector when it holds `dtype` (DataLoss naming `key` otherwise).
 template <typename T>
 StatusOr<std::vector<T>> TensorValues(const torch::Tensor& t, torch::Dtype dtype, const char* key) {

@@ -9,6 +9,7 @@
 
 #include <torch/torch.h>
 
+#include "common/clock.h"
 #include "common/json.h"
 #include "envs/demos/demo_gen.h"
 #include "envs/demos/demo_io.h"
@@ -35,10 +36,6 @@ struct LearnerBenchFlags {
   bool autograd = false;
 };
 
-double Since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
-
 // GFLOP/s of an m x k by k x n float matrix product, best of a few repeats.
 double MatmulGflops(int64_t m, int64_t k, int64_t n) {
   const torch::Tensor a = torch::randn({m, k}), b = torch::randn({k, n});
@@ -46,7 +43,7 @@ double MatmulGflops(int64_t m, int64_t k, int64_t n) {
   int reps = std::max<int64_t>(1, 200000000 / (2 * m * k * n));
   const auto t = Clock::now();
   for (int i = 0; i < reps; ++i) c = torch::mm(a, b);
-  return 2.0 * m * k * n * reps / Since(t) / 1e9;
+  return 2.0 * m * k * n * reps / SecondsSince(t) / 1e9;
 }
 
 // The reference config of --preset and --method with the flags' overrides, checked.
@@ -123,11 +120,11 @@ StatusOr<BenchTotals> TimeIterations(int iterations, const core::TrainerConfig& 
   for (int it = 0; it < iterations; ++it) {
     const auto t = Clock::now();
     const auto chunks = worker->Collect(config.rollout_steps);
-    const double r = Since(t);
+    const double r = SecondsSince(t);
     const learner::IterationMetrics m = learner->RunIteration(chunks);
     RETURN_IF_ERROR(worker->SetWeights(learner->PolicyWeights(), learner->version()));
     if (it == 0) continue;  // warm-up
-    b.total += Since(t);
+    b.total += SecondsSince(t);
     b.rollout += r;
     b.ppo += m.ppo_seconds;
     b.fwd += m.ppo_forward_seconds;
@@ -215,8 +212,8 @@ double NanosPerCall(double seconds, Fn&& fn) {
     do {
       for (int i = 0; i < 16; ++i) fn();
       calls += 16;
-    } while (Since(t) < seconds / 3);
-    best = std::min(best, Since(t) * 1e9 / calls);
+    } while (SecondsSince(t) < seconds / 3);
+    best = std::min(best, SecondsSince(t) * 1e9 / calls);
   }
   return best;
 }
