@@ -48,7 +48,9 @@ Status ChildProcesses::Spawn(const std::string& name, const std::vector<std::str
   Child c;
   c.name = name;
   c.log = log_dir_ + "/" + name + ".log";
-  static const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  std::error_code ec;
+  static const std::string self = std::filesystem::read_symlink("/proc/self/exe", ec).string();
+  if (self.empty()) return InternalError("cannot start " + name + ": /proc/self/exe unreadable (" + ec.message() + ")");
   std::vector<std::string> strings = {self};
   strings.insert(strings.end(), args.begin(), args.end());
   std::vector<char*> argv;

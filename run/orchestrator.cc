@@ -89,7 +89,8 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
     // The learner's whole expert set, live demonstrations included: a resumed run starts its
     // replay with it, so that every live episode is kept.
     const std::string expert = p.dir + "/expert.demo";
-    if (options.resume && std::filesystem::exists(expert)) {
+    std::error_code ec;  // a failed check (permissions) counts as absent: the demo file stays
+    if (options.resume && std::filesystem::exists(expert, ec)) {
       p.demos = expert;
       if (options.progress) std::fprintf(stderr, "train: the replay starts with %s\n", expert.c_str());
     }
