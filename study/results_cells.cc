@@ -7,6 +7,7 @@
 #include <sstream>
 #include <tuple>
 
+#include "common/csv.h"
 #include "common/file_util.h"
 #include "study/results.h"
 
@@ -78,15 +79,6 @@ Status ReadSummary(const Json& s, const std::string& path, ResultCell* c) {
   return Status::Ok();
 }
 
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  std::istringstream in(line);
-  while (std::getline(in, cell, ',')) out.push_back(cell);
-  if (!line.empty() && line.back() == ',') out.push_back("");
-  return out;
-}
-
 bool ParseNumber(const std::string& s, double* out) {
   if (s.empty()) return false;
   char* end = nullptr;
@@ -101,7 +93,7 @@ Status ReadMetrics(const std::string& path, ResultCell* c) {
   std::istringstream in(text);
   std::string line;
   if (!std::getline(in, line)) return InvalidArgumentError(path + ": empty file");
-  const auto header = SplitCsv(line);
+  const auto header = SplitCsvLine(line);
   auto col = [&](const char* name) {
     auto it = std::find(header.begin(), header.end(), name);
     return it == header.end() ? -1 : static_cast<int>(it - header.begin());
@@ -116,7 +108,7 @@ Status ReadMetrics(const std::string& path, ResultCell* c) {
   int64_t last = 0;
   for (int row = 2; std::getline(in, line); ++row) {
     if (line.empty()) continue;
-    const auto v = SplitCsv(line);
+    const auto v = SplitCsvLine(line);
     double it = 0, steps = 0, stw = 0, win = 0;
     if (static_cast<int>(v.size()) <= std::max({it_col, x, y, w}) || !ParseNumber(v[it_col], &it) ||
         !ParseNumber(v[x], &steps)) {

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "common/csv.h"
 #include "common/file_util.h"
 #include "study/plot.h"
 #include "tools/commands.h"
@@ -19,15 +20,6 @@ struct PlotFlags {
   std::string csv, out, title;
 };
 
-std::vector<std::string> SplitCsv(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cell;
-  std::istringstream in(line);
-  while (std::getline(in, cell, ',')) out.push_back(cell);
-  if (!line.empty() && line.back() == ',') out.push_back("");
-  return out;
-}
-
 // Points (env steps, steps-to-win) from a trainer metrics.csv, an eval service evals.csv, or
 // a `top --csv` recording (the eval rows).
 StatusOr<std::vector<std::pair<double, double>>> CurvePoints(const std::string& path) {
@@ -35,7 +27,7 @@ StatusOr<std::vector<std::pair<double, double>>> CurvePoints(const std::string& 
   std::istringstream in(text);
   std::string line;
   if (!std::getline(in, line)) return InvalidArgumentError(path + ": empty file");
-  const auto header = SplitCsv(line);
+  const auto header = SplitCsvLine(line);
   auto col = [&](const std::string& name) {
     for (size_t i = 0; i < header.size(); ++i) if (header[i] == name) return static_cast<int>(i);
     return -1;
@@ -47,7 +39,7 @@ StatusOr<std::vector<std::pair<double, double>>> CurvePoints(const std::string& 
     std::map<std::pair<std::string, long long>, std::pair<double, double>> evals;  // (source, step)
     while (std::getline(in, line)) {
       ++row;
-      const auto c = SplitCsv(line);
+      const auto c = SplitCsvLine(line);
       if (c.size() < header.size()) return InvalidArgumentError(path + ":" + std::to_string(row) + ": short row");
       if (c[src].rfind("eval/", 0) != 0) continue;
       auto& p = evals[{c[src], std::atoll(c[step].c_str())}];
@@ -64,7 +56,7 @@ StatusOr<std::vector<std::pair<double, double>>> CurvePoints(const std::string& 
     }
     while (std::getline(in, line)) {
       ++row;
-      const auto c = SplitCsv(line);
+      const auto c = SplitCsvLine(line);
       if (static_cast<int>(c.size()) <= std::max(x, y)) {
         return InvalidArgumentError(path + ":" + std::to_string(row) + ": short row");
       }
