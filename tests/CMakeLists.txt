@@ -105,3 +105,9 @@ add_test(NAME security_secure_run
          COMMAND ${PROJECT_SOURCE_DIR}/tests/security/secure_run_test.sh $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/security_out)
 set_tests_properties(security_secure_run PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+
+# The Table 1 campaign script's bookkeeping: shards, skip, resume, locks, job lines.
+add_test(NAME tools_run_table1
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/tools/run_table1_test.sh
+                 ${CMAKE_BINARY_DIR}/run_table1_out)
+set_tests_properties(tools_run_table1 PROPERTIES TIMEOUT 120)
