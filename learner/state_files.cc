@@ -1,20 +1,22 @@
 #include "learner/state_files.h"
 
-#include <algorithm>
-#include <cinttypes>
-#include <cstdio>
 #include <sstream>
 
 #include "common/file_util.h"
+#include "learner/state_check.h"
 
 namespace mixture::learner {
 namespace {
 
-std::string Hex(uint32_t v) {
-  char buf[16];
-  std::snprintf(buf, sizeof(buf), "%08" PRIx32, v);
-  return buf;
+// The bytes of `path`, checked against its entry in `expected` (when that lists files).
+StatusOr<std::string> ReadChecked(const std::string& path, const std::string& name,
+                                  const std::vector<StateFile>* expected) {
+  ASSIGN_OR_RETURN(std::string bytes, ReadFile(path));
+  RETURN_IF_ERROR(CheckStateFileBytes(path, name, bytes, expected));
+  return bytes;
 }
+
+}  // namespace
 
 std::string ShapeText(const torch::Tensor& t) {
   std::ostringstream out;
@@ -22,45 +24,25 @@ std::string ShapeText(const torch::Tensor& t) {
   return out.str();
 }
 
-bool SameKind(const torch::Tensor& a, const torch::Tensor& b) {
-  return a.defined() && b.defined() && a.sizes().equals(b.sizes()) &&
-         a.scalar_type() == b.scalar_type();
-}
-
-// The bytes of `path`, checked against its entry in `expected` (when that lists files).
-StatusOr<std::string> ReadChecked(const std::string& path, const std::string& name,
-                                  const std::vector<StateFile>* expected) {
-  ASSIGN_OR_RETURN(std::string bytes, ReadFile(path));
-  if (expected == nullptr || expected->empty()) return bytes;
-  const auto it = std::find_if(expected->begin(), expected->end(),
-                               [&](const StateFile& f) { return f.name == name; });
-  if (it == expected->end()) {
-    return DataLossError(path + ": not among the files the checkpoint's manifest records");
-  }
-  if (bytes.size() != it->size) {
-    return DataLossError(path + ": " + std::to_string(bytes.size()) +
-                         " bytes, the manifest records " + std::to_string(it->size) +
-                         " (truncated or replaced)");
-  }
-  const uint32_t crc = Crc32(bytes.data(), bytes.size());
-  if (crc != it->crc32) {
-    return DataLossError(path + ": CRC-32 " + Hex(crc) + " differs from the manifest's " +
-                         Hex(it->crc32) + " (the file is corrupt)");
-  }
-  return bytes;
-}
-
-Status CheckTensor(torch::serialize::InputArchive& ar, const std::string& key,
-                   const torch::Tensor& want, const std::string& name) {
+StatusOr<torch::Tensor> ReadTensorLike(torch::serialize::InputArchive& ar, const std::string& key,
+                                       const torch::Tensor& want, const std::string& name,
+                                       const char* whose) {
   torch::Tensor t;
   if (!ar.try_read(key, t)) return DataLossError("no tensor " + name);
-  if (!SameKind(t, want)) {
-    return DataLossError(name + " is " + ShapeText(t) + ", the model's is " + ShapeText(want));
+  if (!t.defined() || !t.sizes().equals(want.sizes()) || t.scalar_type() != want.scalar_type()) {
+    return DataLossError(name + " is " + ShapeText(t) + ", " + whose + " is " + ShapeText(want));
   }
-  return Status::Ok();
+  return t;
 }
 
-}  // namespace
+StatusOr<int64_t> ReadCount(torch::serialize::InputArchive& ar, const std::string& key) {
+  torch::Tensor t;
+  if (!ar.try_read(key, t)) return DataLossError("no tensor " + key);
+  if (t.numel() != 1 || t.scalar_type() != torch::kInt64 || t.item<int64_t>() < 0) {
+    return DataLossError(key + " is no count >= 0 (one int64)");
+  }
+  return t.item<int64_t>();
+}
 
 Status WriteArchive(const std::string& dir, const std::string& name,
                     const std::function<void(torch::serialize::OutputArchive&)>& fill,
@@ -108,10 +90,10 @@ Status ReadArchive(const std::string& dir, const std::string& name,
 Status CheckModuleArchive(const torch::nn::Module& m, torch::serialize::InputArchive& ar,
                           const std::string& prefix) {
   for (const auto& p : m.named_parameters(/*recurse=*/false)) {
-    RETURN_IF_ERROR(CheckTensor(ar, p.key(), p.value(), prefix + p.key()));
+    RETURN_IF_ERROR(ReadTensorLike(ar, p.key(), p.value(), prefix + p.key(), "the model's").status());
   }
   for (const auto& b : m.named_buffers(/*recurse=*/false)) {
-    RETURN_IF_ERROR(CheckTensor(ar, b.key(), b.value(), prefix + b.key()));
+    RETURN_IF_ERROR(ReadTensorLike(ar, b.key(), b.value(), prefix + b.key(), "the model's").status());
   }
   for (const auto& c : m.named_children()) {
     torch::serialize::InputArchive sub;

@@ -25,7 +25,11 @@ Status WriteWeightsFile(const std::string& path, const core::FlatWeights& w) {
 }
 
 StatusOr<core::FlatWeights> ReadWeightsFile(const std::string& path) {
-  ASSIGN_OR_RETURN(std::string data, ReadFile(path));
+  ASSIGN_OR_RETURN(const std::string data, ReadFile(path));
+  return ParseWeightsFile(path, data);
+}
+
+StatusOr<core::FlatWeights> ParseWeightsFile(const std::string& path, std::string_view data) {
   if (data.size() < 28 || std::memcmp(data.data(), kMagic, 8) != 0) {
     return DataLossError(path + ": not a mixture weights file (bad magic or too short)");
   }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "common/status.h"
 #include "core/flat_weights.h"
@@ -13,5 +14,7 @@ namespace mixture::model {
 
 Status WriteWeightsFile(const std::string& path, const core::FlatWeights& weights);
 StatusOr<core::FlatWeights> ReadWeightsFile(const std::string& path);
+// The same for a file's bytes in memory (`path` names it in errors; tests/fuzz calls it).
+StatusOr<core::FlatWeights> ParseWeightsFile(const std::string& path, std::string_view data);
 
 }  // namespace mixture::model

@@ -37,17 +37,11 @@ void AddRoutes(httplib::Server& server, HttpApp& app) {
     }
     if (const Asset* a = FindAsset(asset)) return res.set_content(a->data, a->size, a->content_type);
     if (last.empty()) return SendError(res, 404, "this build has no page " + asset + " (ui/assets)");
-    const Reply r = app.Handle("GET", req.path, nlohmann::json::object());
+    const Reply r = HandleRequest(app, "GET", req.path, "");
     SendJson(res, r.status, r.body);
   });
   server.Post(R"(/[A-Za-z0-9_./-]*)", [&app](const httplib::Request& req, httplib::Response& res) {
-    nlohmann::json body = nlohmann::json::object();
-    if (!req.body.empty()) {
-      body = nlohmann::json::parse(req.body, nullptr, /*allow_exceptions=*/false);
-      if (body.is_discarded()) return SendError(res, 400, "the body is not valid JSON");
-      if (!body.is_object()) return SendError(res, 400, "the body must be a JSON object");
-    }
-    const Reply r = app.Handle("POST", req.path, body);
+    const Reply r = HandleRequest(app, "POST", req.path, req.body);
     SendJson(res, r.status, r.body);
   });
 }
@@ -112,6 +106,17 @@ void InstallTerminationHandlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+}
+
+Reply HandleRequest(HttpApp& app, const std::string& method, const std::string& path,
+                    const std::string& body_text) {
+  nlohmann::json body = nlohmann::json::object();
+  if (method == "POST" && !body_text.empty()) {
+    body = nlohmann::json::parse(body_text, nullptr, /*allow_exceptions=*/false);
+    if (body.is_discarded()) return Reply::Error(400, "the body is not valid JSON");
+    if (!body.is_object()) return Reply::Error(400, "the body must be a JSON object");
+  }
+  return app.Handle(method, path, body);
 }
 
 Reply HandleSession(PageSession& session, const std::string& method, const std::string& rest,

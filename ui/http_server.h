@@ -47,6 +47,12 @@ class HttpApp {
                        const nlohmann::json& body) = 0;
 };
 
+// What the routes do with a request cpp-httplib has read (size-limited) that is not an asset: a
+// non-empty POST body must be a JSON object (400 with its reason otherwise), then app.Handle
+// (GET with an empty object). No socket: tests/fuzz calls it directly.
+Reply HandleRequest(HttpApp& app, const std::string& method, const std::string& path,
+                    const std::string& body_text);
+
 // Serves `app` until SIGINT or SIGTERM (or `stop` returns true, polled every 100 ms).
 // Prints "<banner>: serving http://ADDR:PORT/ <detail>" on stdout when listening.
 Status ServeApp(HttpApp& app, const ServeOptions& options,

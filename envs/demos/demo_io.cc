@@ -403,6 +403,11 @@ Status WriteDemoFile(const std::string& path, const proto::DemoHeader& header,
 
 StatusOr<Demonstrations> ReadDemoFile(const std::string& path, const core::EnvSpec* expected) {
   ASSIGN_OR_RETURN(const std::string data, ReadFile(path));
+  return ParseDemoFile(path, data, expected);
+}
+
+StatusOr<Demonstrations> ParseDemoFile(const std::string& path, std::string_view data,
+                                       const core::EnvSpec* expected) {
   Demonstrations demos;
   size_t pos = 0;
   RETURN_IF_ERROR(ReadPreambleAndHeader(path, data, &pos, &demos.header));

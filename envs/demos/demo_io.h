@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "common/status.h"
@@ -55,5 +56,10 @@ Status WriteDemoFile(const std::string& path, const proto::DemoHeader& header,
 // (CheckDemoHeaderMatchesSpec). Errors: NotFound for a missing file, DataLoss for a truncated
 // or corrupt one, InvalidArgument for a valid file of another environment.
 StatusOr<Demonstrations> ReadDemoFile(const std::string& path, const core::EnvSpec* expected = nullptr);
+
+// The same for a file's bytes already in memory (`path` names it in errors; the fuzz target
+// tests/fuzz/demo_file_fuzz.cc calls it).
+StatusOr<Demonstrations> ParseDemoFile(const std::string& path, std::string_view data,
+                                       const core::EnvSpec* expected = nullptr);
 
 }  // namespace mixture::envs
