@@ -9,6 +9,7 @@
 
 #include "common/logging.h"
 #include "kernels/cpu_clones.h"
+#include "learner/state_files.h"
 
 namespace mixture::learner {
 namespace {
@@ -31,31 +32,12 @@ void Update(int64_t n, const float* __restrict g, float* __restrict m, float* __
   }
 }
 
-std::string ShapeText(const torch::Tensor& t) {
-  std::string s = "[";
-  for (int64_t d = 0; d < t.dim(); ++d) s += (d > 0 ? ", " : "") + std::to_string(t.size(d));
-  return s + "]";
-}
-
-// Reads archive key `key` as a tensor of p's shape and dtype (DataLoss naming it otherwise).
+// Archive key `key` as a contiguous copy of a tensor of p's shape and dtype.
 StatusOr<torch::Tensor> ReadMoment(torch::serialize::InputArchive& ar, const std::string& key,
                                    const torch::Tensor& p) {
-  torch::Tensor t;
-  if (!ar.try_read(key, t)) return DataLossError("optimiser state has no " + key);
-  if (t.sizes() != p.sizes() || t.scalar_type() != p.scalar_type()) {
-    return DataLossError("optimiser state " + key + " is " + ShapeText(t) + ", the parameter's is " +
-                         ShapeText(p));
-  }
+  ASSIGN_OR_RETURN(const torch::Tensor t,
+                   ReadTensorLike(ar, key, p, "optimiser state " + key, "the parameter's"));
   return t.contiguous().clone();
-}
-
-StatusOr<int64_t> ReadInt(torch::serialize::InputArchive& ar, const std::string& key) {
-  torch::Tensor t;
-  if (!ar.try_read(key, t)) return DataLossError("optimiser state has no " + key);
-  if (t.numel() != 1 || t.scalar_type() != torch::kInt64) {
-    return DataLossError("optimiser state " + key + " is no int64 scalar");
-  }
-  return t.item<int64_t>();
 }
 
 }  // namespace
@@ -164,7 +146,7 @@ Status Adam::Load(torch::serialize::InputArchive& ar) {
   if (format.numel() != 1 || format.scalar_type() != torch::kInt64 || format.item<int64_t>() != 1) {
     return DataLossError("optimiser state has an unknown adam_format");
   }
-  ASSIGN_OR_RETURN(const int64_t count, ReadInt(ar, "parameters"));
+  ASSIGN_OR_RETURN(const int64_t count, ReadCount(ar, "parameters"));
   if (count != static_cast<int64_t>(params_.size())) {
     return DataLossError("optimiser state has " + std::to_string(count) + " parameters, the model " +
                          std::to_string(params_.size()));
@@ -174,8 +156,7 @@ Status Adam::Load(torch::serialize::InputArchive& ar) {
     const std::string n = std::to_string(i);
     torch::Tensor step;
     if (!ar.try_read("step/" + n, step)) continue;  // no step taken yet
-    ASSIGN_OR_RETURN(loaded[i].step, ReadInt(ar, "step/" + n));
-    if (loaded[i].step < 0) return DataLossError("optimiser state step/" + n + " is negative");
+    ASSIGN_OR_RETURN(loaded[i].step, ReadCount(ar, "step/" + n));
     ASSIGN_OR_RETURN(loaded[i].exp_avg, ReadMoment(ar, "exp_avg/" + n, params_[i]));
     ASSIGN_OR_RETURN(loaded[i].exp_avg_sq, ReadMoment(ar, "exp_avg_sq/" + n, params_[i]));
   }

@@ -36,13 +36,6 @@ StatusOr<std::vector<T>> ReadValues(InputArchive& ar, const char* key, torch::Dt
   return TensorValues<T>(Read(ar, key), dtype, key);
 }
 
-// A single int64 counter, >= 0.
-StatusOr<int64_t> ReadCount(InputArchive& ar, const char* key) {
-  ASSIGN_OR_RETURN(std::vector<int64_t> v, ReadValues<int64_t>(ar, key, torch::kInt64));
-  if (v.size() != 1 || v[0] < 0) return DataLossError(std::string(key) + " is no count >= 0");
-  return v[0];
-}
-
 Status LoadModule(torch::nn::Module& m, const std::string& dir, const char* name,
                   const std::vector<StateFile>* expected) {
   return ReadArchive(dir, name, expected, [&m](InputArchive& ar) {

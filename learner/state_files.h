@@ -36,6 +36,18 @@ Status ReadArchive(const std::string& dir, const std::string& name,
 Status CheckModuleArchive(const torch::nn::Module& m, torch::serialize::InputArchive& ar,
                           const std::string& prefix = "");
 
+// "[2, 3] Float": a tensor's shape and dtype for error messages.
+std::string ShapeText(const torch::Tensor& t);
+
+// Archive key `key` as a tensor of want's shape and dtype; DataLoss "no tensor <name>" or
+// "<name> is <shape>, <whose> is <shape>" otherwise (`whose`: "the model's", "the parameter's").
+StatusOr<torch::Tensor> ReadTensorLike(torch::serialize::InputArchive& ar, const std::string& key,
+                                       const torch::Tensor& want, const std::string& name,
+                                       const char* whose);
+
+// Archive key `key` as one int64 >= 0 (a counter); DataLoss naming the key otherwise.
+StatusOr<int64_t> ReadCount(torch::serialize::InputArchive& ar, const std::string& key);
+
 // `t` as a C++ vector when it holds `dtype` (DataLoss naming `key` otherwise).
 template <typename T>
 StatusOr<std::vector<T>> TensorValues(const torch::Tensor& t, torch::Dtype dtype, const char* key) {
