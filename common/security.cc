@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -84,6 +85,18 @@ Status CheckSecureRun(const std::string& secure_dir, const std::string& run_id, 
   if (domain >= 0 && fields["domain"] != std::to_string(domain)) {
     return FailedPreconditionError(path + ": the permissions are for DDS domain " + fields["domain"] +
                                    ", this run uses " + std::to_string(domain));
+  }
+  return Status::Ok();
+}
+
+Status UseRoleIdentity(const std::string& secure_dir, const std::string& role,
+                       const std::string& run_id, int domain) {
+  RETURN_IF_ERROR(CheckSecureDir(secure_dir, {role}));
+  if (!run_id.empty()) RETURN_IF_ERROR(CheckSecureRun(secure_dir, run_id, domain));
+  const char* inherited = std::getenv("CYCLONEDDS_URI");
+  const std::string uri = SecureRoleUri(inherited ? inherited : "", secure_dir, role);
+  if (::setenv("CYCLONEDDS_URI", uri.c_str(), 1) != 0) {
+    return InternalError("cannot set CYCLONEDDS_URI for the " + role + " identity");
   }
   return Status::Ok();
 }

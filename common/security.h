@@ -30,4 +30,12 @@ Status CheckSecureDir(const std::string& secure_dir, const std::vector<std::stri
 // naming the file and what differs.
 Status CheckSecureRun(const std::string& secure_dir, const std::string& run_id, int domain);
 
+// Makes this process join as `role` with the identity in `secure_dir`: CheckSecureDir for that
+// role, CheckSecureRun for `run_id` (not checked when empty) and `domain`, then sets
+// CYCLONEDDS_URI to SecureRoleUri(the inherited CYCLONEDDS_URI, secure_dir, role). Child
+// processes started afterwards inherit it. Call before this process creates its first DDS
+// participant (Cyclone reads the variable then). Not thread-safe (setenv).
+Status UseRoleIdentity(const std::string& secure_dir, const std::string& role,
+                       const std::string& run_id, int domain);
+
 }  // namespace mixture::security

@@ -26,6 +26,7 @@
 #include "run/trainer.h"
 #include "core/trainer_config.h"
 #include "tools/commands.h"
+#include "tools/run_flags.h"
 
 namespace mixture::tools {
 namespace {
@@ -33,10 +34,20 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct IngestFlags {
-  std::string preset = "pp_easy", method = "mixture";
+  std::string preset = "pp_easy", method = "mixture", secure_dir;
   double seconds = 10;
-  int chunk_steps = 256;
+  int chunk_steps = 256, domain = -1;
 };
+
+// --domain in range, and with --secure this process (and the children it starts, which
+// inherit CYCLONEDDS_URI) joins with the `all` identity: the bench's run ids are its own, so
+// the permissions must cover every run (made without --run-id).
+Status JoinBench(const std::string& secure_dir, const std::string& run, int domain) {
+  if (domain < -1 || domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  Status st = JoinSecurely(secure_dir, "all", run, domain);
+  if (st.ok() || st.code() == StatusCode::kNotFound) return st;
+  return Status(st.code(), st.message() + " (bench: deploy/secure-run.sh DIR --roles all, without --run-id)");
+}
 
 pid_t SpawnSelf(const std::vector<std::string>& args, const std::string& log) {
   static std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
@@ -102,14 +113,15 @@ Status RunIngest(const IngestFlags& f) {
   proto::TrainConfig file;
   ASSIGN_OR_RETURN(auto c, core::ResolveTrainerConfig(file, f.preset, f.method));
   ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(c.preset));
+  const std::string run = "ingest-" + std::to_string(getpid());
+  RETURN_IF_ERROR(JoinBench(f.secure_dir, run, f.domain));
   const std::string dir = "/tmp/mixture_bench_ingest_" + std::to_string(getpid());
   std::filesystem::create_directories(dir);
   RETURN_IF_ERROR(run::WriteRunConfig(c, dir));
-  const std::string run = "ingest-" + std::to_string(getpid());
-  const pid_t replay = SpawnSelf({"replay", "--run-id", run, "--config", dir + "/config.pbtxt",
-                                  "--max-inserts-per-sample", "1000000000000"},
+  const pid_t replay = SpawnSelf({"replay", "--run-id", run, "--domain", std::to_string(f.domain), "--config",
+                                  dir + "/config.pbtxt", "--max-inserts-per-sample", "1000000000000"},
                                  dir + "/replay.log");
-  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(-1, dds::RunPartition(run)));
+  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(f.domain, dds::RunPartition(run)));
   ASSIGN_OR_RETURN(auto writer, dds::Writer<mixture_msg_Trajectory>::Create(*p));
   ASSIGN_OR_RETURN(auto metrics, dds::Reader<mixture_msg_Metrics>::Create(*p));
   RETURN_IF_ERROR(writer.WaitForReaders(1, DDS_SECS(60)));
@@ -141,15 +153,15 @@ Status RunIngest(const IngestFlags& f) {
 }
 
 struct WeightsFlags {
-  std::string preset = "fc_hard", method = "mixture", run;
-  int receivers = 1, repeats = 10, id = 0;
+  std::string preset = "fc_hard", method = "mixture", run, secure_dir;
+  int receivers = 1, repeats = 10, id = 0, domain = -1;
   bool receiver = false;
 };
 
 // Receiver: on every PolicyWeights sample, publishes Metrics with the write-to-take latency.
 Status RunWeightsReceiver(const WeightsFlags& f) {
   dds::InstallStopSignals();
-  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(-1, dds::RunPartition(f.run)));
+  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(f.domain, dds::RunPartition(f.run)));
   ASSIGN_OR_RETURN(auto reader, dds::Reader<mixture_msg_PolicyWeights>::Create(*p));
   ASSIGN_OR_RETURN(auto writer, dds::Writer<mixture_msg_Metrics>::Create(*p));
   dds::MetricsMessage m("bench", std::to_string(f.id));
@@ -173,12 +185,14 @@ Status RunWeightsBench(const WeightsFlags& f) {
   ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(c.preset));
   const core::PolicyLayoutInfo layout = core::PolicyLayout(*spec, c.model);
   const std::string run = "weights-" + std::to_string(getpid());
+  RETURN_IF_ERROR(JoinBench(f.secure_dir, run, f.domain));
   std::vector<pid_t> pids;
   for (int i = 0; i < f.receivers; ++i) {
-    pids.push_back(SpawnSelf({"bench", "weights", "--receiver", "--run", run, "--id", std::to_string(i)},
+    pids.push_back(SpawnSelf({"bench", "weights", "--receiver", "--run", run, "--id", std::to_string(i),
+                              "--domain", std::to_string(f.domain)},
                              "/tmp/mixture_bench_weights_" + std::to_string(i) + ".log"));
   }
-  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(-1, dds::RunPartition(run)));
+  ASSIGN_OR_RETURN(auto p, dds::Participant::Create(f.domain, dds::RunPartition(run)));
   ASSIGN_OR_RETURN(auto writer, dds::Writer<mixture_msg_PolicyWeights>::Create(*p));
   ASSIGN_OR_RETURN(auto metrics, dds::Reader<mixture_msg_Metrics>::Create(*p));
   RETURN_IF_ERROR(writer.WaitForReaders(f.receivers, DDS_SECS(60)));
@@ -229,6 +243,8 @@ void RegisterDdsBench(CLI::App* bench, Status* result) {
   ingest->add_option("--method", i->method, "method")->capture_default_str();
   ingest->add_option("--seconds", i->seconds, "publishing time")->capture_default_str();
   ingest->add_option("--chunk-steps", i->chunk_steps, "team steps per chunk (whole episodes)")->capture_default_str();
+  ingest->add_option("--domain", i->domain, "DDS domain id (-1 = the configured default)")->capture_default_str();
+  AddSecureFlag(ingest, &i->secure_dir, "all", "the replay it starts inherits it; DIR made without --run-id");
   ingest->callback([i, result] {
     if (i->seconds <= 0 || i->chunk_steps <= 0) { *result = InvalidArgumentError("--seconds and --chunk-steps must be > 0"); return; }
     *result = RunIngest(*i);
@@ -239,6 +255,8 @@ void RegisterDdsBench(CLI::App* bench, Status* result) {
   weights->add_option("--method", w->method, "method")->capture_default_str();
   weights->add_option("--receivers", w->receivers, "receiver processes")->capture_default_str();
   weights->add_option("--repeats", w->repeats, "broadcasts")->capture_default_str();
+  weights->add_option("--domain", w->domain, "DDS domain id (-1 = the configured default)")->capture_default_str();
+  AddSecureFlag(weights, &w->secure_dir, "all", "the receivers it starts inherit it; DIR made without --run-id");
   weights->add_flag("--receiver", w->receiver, "internal: run as a receiver");
   weights->add_option("--run", w->run, "internal: run id of the receiver");
   weights->add_option("--id", w->id, "internal: receiver id");

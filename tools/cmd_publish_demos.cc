@@ -24,6 +24,7 @@ struct PublishFlags {
 Status RunPublishDemos(const PublishFlags& f) {
   ASSIGN_OR_RETURN(dds::RunAddress run, Address(f.run));
   if (f.source_id < 0) return InvalidArgumentError("--source-id must be >= 0");
+  RETURN_IF_ERROR(JoinSecurely(f.run.secure_dir, "demos", run.run_id, run.domain));
   ASSIGN_OR_RETURN(envs::Demonstrations demos, envs::ReadDemoFile(f.file, nullptr));
   ASSIGN_OR_RETURN(auto p, dds::Participant::Create(run.domain, dds::RunPartition(run.run_id)));
   ASSIGN_OR_RETURN(auto writer, dds::Writer<mixture_msg_Demonstration>::Create(*p));
@@ -56,6 +57,7 @@ void RegisterPublishDemosCommand(CLI::App& app, Status* result) {
                       "id of this demonstration source: episode i is \"ID:i\", and the replay keeps each "
                       "once (give every file its own id)")->capture_default_str();
   publish->add_option("--wait", dp->wait, "seconds to wait for the replay")->capture_default_str();
+  AddSecureFlag(publish, &dp->run.secure_dir, "demos");
   publish->callback([dp, result] { *result = RunPublishDemos(*dp); });
 
 }

@@ -12,6 +12,7 @@
 #include "common/dds/runtime.h"
 #include "envs/demos/demo_io.h"
 #include "tools/commands.h"
+#include "tools/run_flags.h"
 #include "ui/http_server.h"
 #include "ui/record_session.h"
 
@@ -31,6 +32,7 @@ struct RecordFlags {
   std::string run_id;
   int domain = -1;
   int source_id = -1;
+  std::string secure_dir;
 };
 
 // A live publisher of finished rounds (one DDS participant in the run's partition).
@@ -40,6 +42,7 @@ class LivePublisher {
                                                          const proto::DemoHeader& header) {
     RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
     if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+    RETURN_IF_ERROR(JoinSecurely(f.secure_dir, "demos", f.run_id, f.domain));
     auto p = std::make_unique<LivePublisher>();
     p->header_ = header;
     // A source id stable across restarts of the same recording (the replay drops repeats).
@@ -72,6 +75,9 @@ class LivePublisher {
 Status RunRecord(const RecordFlags& f) {
   ui::InstallTerminationHandlers();
   if (f.out.empty()) return InvalidArgumentError("--out is required");
+  if (!f.secure_dir.empty() && f.run_id.empty()) {
+    return InvalidArgumentError("--secure is for --run-id (live demonstrations to a run)");
+  }
   if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
   ASSIGN_OR_RETURN(auto spec, core::MakeEnvSpec(f.env.preset, {f.env.n_fires, f.env.max_steps}));
   ui::RecordOptions o;
@@ -136,6 +142,7 @@ void RegisterRecordCommand(CLI::App& app, Status* result) {
   cmd->add_option("--source-id", f->source_id,
                   "demonstration source id on the run (-1 = derived from --out)")
       ->capture_default_str();
+  AddSecureFlag(cmd, &f->secure_dir, "demos", "with --run-id only");
   cmd->callback([f, result] { *result = RunRecord(*f); });
 }
 

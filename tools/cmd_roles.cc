@@ -38,6 +38,7 @@ Status RunActorRole(const RoleFlags& f) {
   o.max_chunks = f.max_chunks;
   if (f.steps_per_version < 0) return InvalidArgumentError("--steps-per-version must be >= 0");
   o.steps_per_version = f.steps_per_version;
+  RETURN_IF_ERROR(JoinSecurely(f.run.secure_dir, "actor", o.run.run_id, o.run.domain));
   return actor::RunActor(o);
 }
 
@@ -52,6 +53,7 @@ Status RunReplayRole(const RoleFlags& f) {
   o.capacity_steps = f.capacity;
   o.max_policy_lag = f.max_lag;
   o.max_inserts_per_sample = f.max_inserts;
+  RETURN_IF_ERROR(JoinSecurely(f.run.secure_dir, "replay", o.run.run_id, o.run.domain));
   return replay::RunReplay(o);
 }
 
@@ -72,6 +74,7 @@ Status RunLearnerRole(const RoleFlags& f) {
   o.threads = f.threads;
   o.blas_threads = f.blas_threads;
   o.update_threads = f.update_threads;
+  RETURN_IF_ERROR(JoinSecurely(f.run.secure_dir, "learner", o.run.run_id, o.run.domain));
   return learner::RunLearnerService(o);
 }
 
@@ -85,9 +88,13 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval) {
   eval->add_option("--eval-repeats", ef->eval_repeats,
                    "role mode: repeats of eval_episodes per evaluation (1 = checkpoint selection "
                    "as in process, 10 = the final protocol)")->capture_default_str();
+  AddSecureFlag(eval, &ef->run.secure_dir, "eval", "role mode (--run-id) only");
   return [ef](Status* result) {
-    if (ef->run.run_id.empty()) return false;  // checkpoint mode
+    if (ef->run.run_id.empty() && ef->run.secure_dir.empty()) return false;  // checkpoint mode
     *result = [&]() -> Status {
+      if (ef->run.run_id.empty()) {
+        return InvalidArgumentError("--secure is for the eval role: give --run-id ID --dir DIR");
+      }
       actor::EvalServiceOptions o;
       ASSIGN_OR_RETURN(o.run, Address(ef->run));
       if (ef->dir.empty()) return InvalidArgumentError("eval --run-id needs --dir RUN_DIR");
@@ -95,6 +102,7 @@ std::function<bool(Status*)> AddEvalRoleFlags(CLI::App* eval) {
       if (ef->eval_repeats < 1) return InvalidArgumentError("--eval-repeats must be >= 1");
       o.repeats = ef->eval_repeats;
       ASSIGN_OR_RETURN(o.config, RoleConfig(ef->config.empty() ? ef->dir + "/config.pbtxt" : ef->config, "", ""));
+      RETURN_IF_ERROR(JoinSecurely(ef->run.secure_dir, "eval", o.run.run_id, o.run.domain));
       return actor::RunEvalService(o);
     }();
     return true;
@@ -112,6 +120,7 @@ void RegisterRoleCommands(CLI::App& app, Status* result) {
   actor->add_option("--steps-per-version", af->steps_per_version,
                     "team steps published per policy version (0 = rollout_steps)")->capture_default_str();
   actor->add_option("--max-chunks", af->max_chunks, "stop after N chunks (0 = until STOP)")->capture_default_str();
+  AddSecureFlag(actor, &af->run.secure_dir, "actor");
   actor->callback([af, result] { *result = RunActorRole(*af); });
 
   auto rf = std::make_shared<RoleFlags>();
@@ -125,6 +134,7 @@ void RegisterRoleCommands(CLI::App& app, Status* result) {
   replay->add_option("--max-inserts-per-sample", rf->max_inserts,
                      "team steps inserted between samples before backpressure (0 = 2 x rollout_steps)")
       ->capture_default_str();
+  AddSecureFlag(replay, &rf->run.secure_dir, "replay");
   replay->callback([rf, result] { *result = RunReplayRole(*rf); });
 
   auto lf = std::make_shared<RoleFlags>();
@@ -140,6 +150,7 @@ void RegisterRoleCommands(CLI::App& app, Status* result) {
   learner->add_option("--blas-threads", lf->blas_threads, "OpenBLAS threads (0 = default)")->capture_default_str();
   learner->add_option("--update-threads", lf->update_threads, "threads per PPO minibatch (0 = the config's)")
       ->capture_default_str();
+  AddSecureFlag(learner, &lf->run.secure_dir, "learner");
   learner->callback([lf, result] { *result = RunLearnerRole(*lf); });
 
 }

@@ -113,6 +113,7 @@ std::string SnapshotJson(const std::map<std::string, Seen>& seen) {
 Status RunTop(const TopFlags& f) {
   ASSIGN_OR_RETURN(dds::RunAddress run, Address(f.run));
   if (f.interval <= 0 || f.wait <= 0) return InvalidArgumentError("--interval and --wait must be > 0");
+  RETURN_IF_ERROR(JoinSecurely(f.run.secure_dir, "observer", run.run_id, run.domain));
   dds::InstallStopSignals();
   ASSIGN_OR_RETURN(auto participant, dds::Participant::Create(run.domain, dds::RunPartition(run.run_id)));
   ASSIGN_OR_RETURN(auto reader, dds::Reader<mixture_msg_Metrics>::Create(*participant));
@@ -156,6 +157,7 @@ void RegisterTopCommand(CLI::App& app, Status* result) {
   top->add_flag("--json", tf->json, "with --once: one JSON object keyed by source");
   top->add_option("--interval", tf->interval, "seconds between refreshes")->capture_default_str();
   top->add_option("--wait", tf->wait, "with --once: seconds to collect")->capture_default_str();
+  AddSecureFlag(top, &tf->run.secure_dir, "observer");
   top->callback([tf, result] { *result = RunTop(*tf); });
 
 }

@@ -14,6 +14,7 @@
 #include "learner/threads.h"
 #include "run/trainer.h"
 #include "tools/commands.h"
+#include "tools/run_flags.h"
 #include "ui/http_server.h"
 #include "ui/watch_session.h"
 
@@ -21,7 +22,7 @@ namespace mixture::tools {
 namespace {
 
 struct WatchFlags {
-  std::string checkpoint, demos, run_id, dir, config;
+  std::string checkpoint, demos, run_id, dir, config, secure_dir;
   int domain = -1;
   double wait = 30;
   int episodes = 5;
@@ -47,8 +48,8 @@ Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
       return InvalidArgumentError("--domain must be in [-1, 232]");
     }
     if (!(f.wait > 0)) return InvalidArgumentError("--wait must be > 0");
-  } else if (!f.dir.empty() || !f.config.empty()) {
-    return InvalidArgumentError("--dir and --config apply to --run-id only");
+  } else if (!f.dir.empty() || !f.config.empty() || !f.secure_dir.empty()) {
+    return InvalidArgumentError("--dir, --config and --secure apply to --run-id only");
   }
   const bool episodes_set = cmd.get_option("--episodes")->count() > 0;
   if (episodes_set && (f.episodes < 1 || f.episodes > ui::kMaxWatchEpisodes)) {
@@ -122,6 +123,7 @@ StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const
   const std::string path = f.config.empty() ? f.dir + "/config.pbtxt" : f.config;
   auto config = run::LoadRunConfig(path);
   if (!config.ok()) return Status(config.status().code(), path + ": " + config.status().message());
+  RETURN_IF_ERROR(JoinSecurely(f.secure_dir, "watch", f.run_id, f.domain));
   ASSIGN_OR_RETURN(auto created, WeightsFollower::Create(f, *config));
   *follower = std::move(created);
   std::printf("watch: waiting for the first PolicyWeights of run %s\n", f.run_id.c_str());
@@ -183,6 +185,7 @@ void RegisterWatchCommand(CLI::App& app, Status* result) {
       ->capture_default_str();
   cmd->add_option("--wait", f->wait, "--run-id: seconds to wait for the first PolicyWeights")
       ->capture_default_str();
+  AddSecureFlag(cmd, &f->secure_dir, "watch", "with --run-id only");
   cmd->add_option("--episodes", f->episodes,
                   "episodes to play (--demos: the file's first N, default all; --run-id: default "
                   "unlimited)")

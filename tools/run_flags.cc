@@ -1,5 +1,6 @@
 #include "tools/run_flags.h"
 
+#include "common/security.h"
 #include "config.pb.h"
 #include "run/trainer.h"
 
@@ -16,6 +17,21 @@ StatusOr<dds::RunAddress> Address(const RunFlags& f) {
   RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
   if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
   return dds::RunAddress{f.run_id, f.domain};
+}
+
+void AddSecureFlag(CLI::App* cmd, std::string* secure_dir, const std::string& role,
+                   const std::string& scope) {
+  cmd->add_option("--secure", *secure_dir,
+                  "DDS Security: join with the " + role + " identity in DIR (made by "
+                  "deploy/secure-run.sh; docs/security.md)" + (scope.empty() ? "" : "; " + scope));
+}
+
+Status JoinSecurely(const std::string& secure_dir, const std::string& role,
+                    const std::string& run_id, int domain) {
+  if (secure_dir.empty()) return Status::Ok();
+  Status st = security::UseRoleIdentity(secure_dir, role, run_id, domain);
+  if (!st.ok()) return Status(st.code(), "--secure: " + st.message());
+  return st;
 }
 
 Status CheckThreadFlags(int threads, int blas_threads, int update_threads) {

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -342,6 +343,53 @@ TEST(Cli, PrepareChecksWhatTrainingChecks) {
   ExpectOneLineError(base + " --prepare --eval-repeats 100000", {"--eval-repeats"});
   ExpectOneLineError(base + " --prepare --inprocess", {"--prepare"});
   EXPECT_FALSE(std::filesystem::exists(dir + "/run/run_id"));
+  std::filesystem::remove_all(dir);
+}
+
+// --secure DIR on every command that joins a run (docs/security.md): a directory without the
+// command's role identity, certificates of another run or domain, or a key readable by others
+// are refused with one line naming the file, before any DDS participant exists.
+TEST(Cli, SecureRefusesMissingOrMismatchingCertificates) {
+  const std::string dir = TempDir() + "/secure";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/certs");
+  const std::string certs = dir + "/certs";
+  Spit(certs + "/ca.pem", "x");
+  Spit(certs + "/governance.p7s", "x");
+  Spit(certs + "/run.txt", "run_id r9\npartition mixture.r9\ndomain 141\n");
+  Spit(dir + "/config.pbtxt", "preset: \"pp_easy\"\nmethod: \"mixture\"\n");
+  const std::string run = " --run-id r9 --domain 141 --secure " + certs;
+  const std::string roles = " --preset pp_easy --method mixture" + run;
+  const std::vector<std::pair<std::string, std::string>> commands = {
+      {"learner --dir " + dir + roles, "learner"},
+      {"actor" + roles, "actor"},
+      {"replay" + roles, "replay"},
+      {"eval --dir " + dir + run, "eval"},
+      {"top --once" + run, "observer"},
+      {"publish-demos --file " + dir + "/none.demo" + run, "demos"},
+      {"record --env pp_easy --out " + dir + "/rec.demo" + run, "demos"},
+      {"watch --config " + dir + "/config.pbtxt" + run, "watch"},
+      {"bench ingest --domain 141 --secure " + certs, "all"},
+      {"bench weights --domain 141 --secure " + certs, "all"}};
+  for (const auto& [args, role] : commands) {
+    ExpectOneLineError(args, {"--secure", certs + "/" + role + ".pem", "missing"});
+  }
+  ExpectOneLineError("top --once --run-id r9 --secure " + dir + "/none", {dir + "/none", "no such security directory"});
+  for (const char* role : {"observer", "all"}) {
+    for (const std::string suffix : {".pem", ".key", ".xml"}) Spit(certs + "/" + role + suffix, "x");
+    Spit(certs + "/permissions-" + role + ".p7s", "x");
+    std::filesystem::permissions(certs + "/" + role + ".key", std::filesystem::perms::owner_read |
+                                                                  std::filesystem::perms::owner_write);
+  }
+  ExpectOneLineError("top --once --run-id r8 --domain 141 --secure " + certs, {certs + "/run.txt", "mixture.r8"});
+  ExpectOneLineError("top --once --run-id r9 --domain 142 --secure " + certs, {certs + "/run.txt", "domain 141"});
+  ExpectOneLineError("bench weights --domain 141 --secure " + certs, {certs + "/run.txt", "without --run-id"});
+  std::filesystem::permissions(certs + "/observer.key", std::filesystem::perms::group_read,
+                               std::filesystem::perm_options::add);
+  ExpectOneLineError("top --once" + run, {certs + "/observer.key", "chmod 600"});
+  ExpectOneLineError("eval --secure " + certs, {"--run-id"});
+  ExpectOneLineError("watch --checkpoint " + dir + " --secure " + certs, {"--secure", "--run-id"});
+  ExpectOneLineError("record --env pp_easy --out " + dir + "/rec.demo --secure " + certs, {"--secure", "--run-id"});
   std::filesystem::remove_all(dir);
 }
 
