@@ -31,6 +31,10 @@ class Actor {
   Status TakeWeights();
   bool HasWeights() const { return version_ >= 0; }
   bool SharePublished() const { return HasWeights() && steps_this_version_ >= budget_; }
+  // A new replay (Trajectory reader) or learner (PolicyWeights writer) matched since the last
+  // call: whatever was published to the old one is lost, so this version's share starts again
+  // (docs/protocol.md, Faults and restarts).
+  Status RenewShareOnNewPeer();
   // This version's share is published: waits (up to 100 ms) for the learner's next weights.
   Status WaitForNextVersion();
   // Waits (up to 200 ms) for the first weights, saying so every 5 s.
@@ -59,6 +63,7 @@ class Actor {
   Clock::time_point start_;
   int64_t budget_ = 0;  // team steps per policy version
   int64_t seq_ = 0, steps_ = 0, chunks_ = 0, steps_this_version_ = 0, paced_version_ = -1;
+  int peers_ = 0;  // replays and learners matched since the start
   double paced_ = 0;
   double blocked_ = 0;
   double first_weights_s_ = -1;  // seconds from start to the first weights (-1 before)
@@ -114,6 +119,19 @@ Status Actor::TakeWeights() {
     paced_version_ = version_;
     steps_this_version_ = 0;
   }
+  return Status::Ok();
+}
+
+Status Actor::RenewShareOnNewPeer() {
+  ASSIGN_OR_RETURN(const int replays, traj_writer_.TotalMatchedReaders());
+  ASSIGN_OR_RETURN(const int learners, weights_reader_.TotalMatchedWriters());
+  if (replays + learners == peers_) return Status::Ok();
+  if (peers_ > 0 && steps_this_version_ > 0) {
+    LOG_INFO("actor {}: a new replay or learner joined: version {}'s share starts again ({} team "
+             "steps sent before)", o_.actor_id, version_, steps_this_version_);
+  }
+  peers_ = replays + learners;
+  steps_this_version_ = 0;
   return Status::Ok();
 }
 
@@ -175,9 +193,10 @@ void Actor::LogStop() const {
 
 }  // namespace
 
-// Steps: (1) take the newest weights, (2) wait while this version's share is published or
-// before the first weights, (3) collect and publish one chunk per env, (4) after STOP or
-// max_chunks, publish the last metrics.
+// Steps: (1) take the newest weights, and start a new share when a new replay or learner
+// matched, (2) wait while this version's share is published or before the first weights,
+// (3) collect and publish one chunk per env, (4) after STOP or max_chunks, publish the last
+// metrics.
 Status RunActor(const ActorOptions& o) {
   dds::InstallStopSignals();
   model::SetComputeThreads(1, 1);
@@ -185,6 +204,7 @@ Status RunActor(const ActorOptions& o) {
   RETURN_IF_ERROR(actor.Setup());
   while (!actor.Stopped()) {
     RETURN_IF_ERROR(actor.TakeWeights());
+    RETURN_IF_ERROR(actor.RenewShareOnNewPeer());
     if (actor.SharePublished()) {
       RETURN_IF_ERROR(actor.WaitForNextVersion());
       continue;

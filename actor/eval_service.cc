@@ -1,3 +1,4 @@
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 
@@ -40,6 +41,17 @@ Status SaveBest(const std::string& dir, const core::FlatWeights& w,
   google::protobuf::TextFormat::PrintToString(m, &text);
   RETURN_IF_ERROR(WriteFileAtomically(staged + "/manifest.pbtxt", text));
   return ReplaceDirectory(staged, dir + "/best");
+}
+
+// The version of the last row of evals.csv text `csv` (-1 when it has none).
+int64_t LastCsvVersion(const std::string& csv) {
+  const size_t end = csv.find_last_not_of('\n');
+  if (end == std::string::npos) return -1;
+  const size_t start = csv.rfind('\n', end);
+  const std::string row = csv.substr(start == std::string::npos ? 0 : start + 1, end + 1);
+  char* rest = nullptr;
+  const long long v = std::strtoll(row.c_str(), &rest, 10);
+  return rest != row.c_str() && *rest == ',' ? v : -1;  // the header: -1
 }
 
 // The newest valid PolicyWeights sample taken (version -1: none).
@@ -109,6 +121,9 @@ Status EvalService::Setup() {
   }
   if (auto old = ReadFile(o_.dir + "/evals.csv"); old.ok()) csv_ = *old;
   if (csv_.empty()) csv_ = "version,iteration,env_steps,eval_steps_to_win,eval_win_rate,seconds\n";
+  // A restarted eval (or a resumed run) goes on after the last version it wrote: no row twice.
+  evaluated_version_ = LastCsvVersion(csv_);
+  if (evaluated_version_ >= 0) last_eval_ = evaluated_version_ - evaluated_version_ % c_.eval_every;
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));

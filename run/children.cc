@@ -48,25 +48,47 @@ Status ChildProcesses::Spawn(const std::string& name, const std::vector<std::str
   Child c;
   c.name = name;
   c.log = log_dir_ + "/" + name + ".log";
+  c.args = args;
+  c.env = env;
+  RETURN_IF_ERROR(Start(&c));
+  children_.push_back(c);
+  return Status::Ok();
+}
+
+Status ChildProcesses::Restart(const std::string& name, const std::vector<std::string>& args) {
+  for (Child& c : children_) {
+    if (c.name != name) continue;
+    if (!c.exited) return FailedPreconditionError(name + " is still running");
+    if (!args.empty()) c.args = args;
+    RETURN_IF_ERROR(Start(&c));
+    c.exited = c.taken = false;
+    c.status = 0;
+    return Status::Ok();
+  }
+  return NotFoundError("no child named " + name);
+}
+
+Status ChildProcesses::Start(Child* c) {
   std::error_code ec;
   static const std::string self = std::filesystem::read_symlink("/proc/self/exe", ec).string();
-  if (self.empty()) return InternalError("cannot start " + name + ": /proc/self/exe unreadable (" + ec.message() + ")");
+  if (self.empty()) return InternalError("cannot start " + c->name + ": /proc/self/exe unreadable (" + ec.message() + ")");
   std::vector<std::string> strings = {self};
-  strings.insert(strings.end(), args.begin(), args.end());
+  strings.insert(strings.end(), c->args.begin(), c->args.end());
   std::vector<char*> argv;
   for (std::string& s : strings) argv.push_back(s.data());
   argv.push_back(nullptr);
-  std::vector<std::string> env_strings = ChildEnvironment(env);
+  std::vector<std::string> env_strings = ChildEnvironment(c->env);
   std::vector<char*> envp;
   for (std::string& s : env_strings) envp.push_back(s.data());
   envp.push_back(nullptr);
+  const char* log = c->log.c_str();
   const pid_t parent = getpid();
   const pid_t pid = fork();
-  if (pid < 0) return InternalError("fork failed for " + name);
+  if (pid < 0) return InternalError("fork failed for " + c->name);
   if (pid == 0) {  // only async-signal-safe calls from here on
     prctl(PR_SET_PDEATHSIG, SIGTERM);
     if (getppid() != parent) _exit(1);
-    const int fd = open(c.log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    const int fd = open(log, O_WRONLY | O_CREAT | O_APPEND, 0644);
     if (fd >= 0) {
       dup2(fd, 1);
       dup2(fd, 2);
@@ -76,8 +98,7 @@ Status ChildProcesses::Spawn(const std::string& name, const std::vector<std::str
     execve(argv[0], argv.data(), envp.data());
     _exit(127);
   }
-  c.pid = pid;
-  children_.push_back(c);
+  c->pid = pid;
   return Status::Ok();
 }
 
@@ -91,11 +112,28 @@ void ChildProcesses::Poll() {
   }
 }
 
+std::vector<ChildProcesses::Exit> ChildProcesses::TakeExits() {
+  std::vector<Exit> out;
+  for (Child& c : children_) {
+    if (!c.exited || c.taken) continue;
+    c.taken = true;
+    out.push_back({c.name, Describe(c), WIFSIGNALED(c.status) ? WTERMSIG(c.status) : 0});
+  }
+  return out;
+}
+
 std::string ChildProcesses::Describe(const Child& c) {
   const std::string how = WIFSIGNALED(c.status)
                               ? " was killed by signal " + std::to_string(WTERMSIG(c.status))
                               : " exited with status " + std::to_string(WEXITSTATUS(c.status));
   return c.name + how + " (" + c.log + ": " + LastLine(c.log) + ")";
+}
+
+std::vector<std::string> ChildProcesses::Args(const std::string& name) const {
+  for (const Child& c : children_) {
+    if (c.name == name) return c.args;
+  }
+  return {};
 }
 
 pid_t ChildProcesses::Pid(const std::string& name) const {
@@ -114,7 +152,7 @@ std::string ChildProcesses::FirstExit() const {
 
 std::string ChildProcesses::FirstFailure() const {
   for (const Child& c : children_) {
-    if (c.exited && (!WIFEXITED(c.status) || WEXITSTATUS(c.status) != 0)) return Describe(c);
+    if (c.exited && !c.taken && (!WIFEXITED(c.status) || WEXITSTATUS(c.status) != 0)) return Describe(c);
   }
   return "";
 }

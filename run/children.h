@@ -27,14 +27,27 @@ class ChildProcesses {
   Status Spawn(const std::string& name, const std::vector<std::string>& args,
                const std::map<std::string, std::string>& env = {});
 
+  // Starts the exited child `name` again, with `args` (those it was started with when empty)
+  // and its environment; its log is appended to and Pid() names the new process.
+  Status Restart(const std::string& name, const std::vector<std::string>& args = {});
+
   // Reaps the children that have exited.
   void Poll();
+  struct Exit {
+    std::string name, description;  // description as FirstExit's
+    int signal = 0;                  // the signal that killed it; 0 when it exited
+  };
+  // The children that exited since the last call (each exit once), in start order.
+  std::vector<Exit> TakeExits();
   // The first child (in start order) that has exited, described with the last line of its log
   // ("learner exited with status 1 (RUN/logs/learner.log: ...)"); empty while all run.
   std::string FirstExit() const;
-  // After Stop: the first child that did not exit with status 0, described; empty if none.
+  // After Stop: the first child that did not exit with status 0, described, among those whose
+  // exit TakeExits has not returned (those were handled); empty if none.
   std::string FirstFailure() const;
   bool AllExited() const;
+  // The arguments child `name` was (last) started with; empty when there is none.
+  std::vector<std::string> Args(const std::string& name) const;
   // The process id of child `name`; -1 when there is none.
   pid_t Pid(const std::string& name) const;
 
@@ -45,10 +58,14 @@ class ChildProcesses {
  private:
   struct Child {
     std::string name, log;
+    std::vector<std::string> args;
+    std::map<std::string, std::string> env;
     pid_t pid = -1;
-    bool exited = false;
+    bool exited = false, taken = false;  // taken: returned by TakeExits
     int status = 0;
   };
+  // Forks and execs `c` (sets c->pid).
+  static Status Start(Child* c);
   bool WaitAll(double seconds);
   static std::string Describe(const Child& c);
 

@@ -22,6 +22,7 @@
 #include "envs/demos/demo_io.h"
 #include "learner/run_start.h"
 #include "run/children.h"
+#include "run/restart_policy.h"
 #include "run/stall_watch.h"
 
 namespace mixture::run {
@@ -143,15 +144,16 @@ std::string Score(const std::map<std::string, double>& v, const char* key) {
 }
 
 void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wall,
-                   const std::string& silent) {
+                   const std::string& silent, const std::string& restarts) {
   auto& lm = latest["learner/0"];
   const auto& em = latest["eval/0"];
   std::fprintf(stderr,
-               "it %4.0f/%d | steps %9.0f | %7.0f steps/s | %.2f s/it | lag %.0f | eval %s (best %s) | %.0f s%s\n",
+               "it %4.0f/%d | steps %9.0f | %7.0f steps/s | %.2f s/it | lag %.0f | eval %s (best %s) | %.0f s%s%s\n",
                lm["iteration"], config.iterations, lm["env_steps"], lm["steps_per_second"],
                lm["iteration_seconds"], lm["policy_lag"], Score(em, "eval_steps_to_win").c_str(),
                Score(em, "best_steps_to_win").c_str(), wall,
-               silent.empty() ? "" : (" | silent: " + silent).c_str());
+               silent.empty() ? "" : (" | silent: " + silent).c_str(),
+               restarts.empty() ? "" : (" | " + restarts).c_str());
 }
 
 // How long a child may send no Metrics before train reports it: replay and actors publish once
@@ -160,15 +162,114 @@ void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wa
 constexpr double kSilentSeconds = 10;
 constexpr double kEvalSilentSeconds = 120;
 
+// The Metrics source of child `name` ("actor-3" -> "actor/3", "replay" -> "replay/0").
+std::string SourceOf(const std::string& name) {
+  const size_t dash = name.find('-');
+  return dash == std::string::npos ? name + "/0" : name.substr(0, dash) + "/" + name.substr(dash + 1);
+}
+
+// Starts watching child `name` (not the learner) from `now`.
+void WatchRole(StallWatch* watch, const std::string& name, Clock::time_point now) {
+  if (name == "learner") return;
+  watch->Watch(SourceOf(name), name, name == "eval" ? kEvalSilentSeconds : kSilentSeconds, now);
+}
+
 StallWatch WatchRoles(int actors) {
   StallWatch watch;
   const auto now = Clock::now();
-  watch.Watch("replay/0", "replay", kSilentSeconds, now);
-  for (int i = 0; i < actors; ++i) {
-    watch.Watch("actor/" + std::to_string(i), "actor-" + std::to_string(i), kSilentSeconds, now);
-  }
-  watch.Watch("eval/0", "eval", kEvalSilentSeconds, now);
+  WatchRole(&watch, "replay", now);
+  for (int i = 0; i < actors; ++i) WatchRole(&watch, "actor-" + std::to_string(i), now);
+  WatchRole(&watch, "eval", now);
   return watch;
+}
+
+// Restarts the children that die by a signal, within the RestartPolicy's bound, with the
+// arguments a restart needs: the learner continues from RUN/state (--resume), the replay
+// starts with RUN/expert.demo when the learner wrote one. A child that exits with a status
+// said why (bad input, a full disk): that, or a spent bound, stops the run.
+class Supervisor {
+ public:
+  Supervisor(const Plan& plan, int max_restarts, ChildProcesses* children, StallWatch* watch,
+             Metrics* latest)
+      : plan_(plan), policy_(max_restarts), children_(children), watch_(watch), latest_(latest) {}
+  // Takes the exits since the last call; returns the cause the run stops with, or "".
+  std::string OnExits();
+  // Starts every restart whose back-off has passed.
+  Status StartDue();
+  // "restarts 2 (last: replay died (signal 9), restarted (1/5))"; "" before the first.
+  std::string Summary() const;
+
+ private:
+  struct Pending {
+    std::string name, line;  // line: "replay died (signal 9), restarted (1/5)"
+    Clock::time_point at;
+  };
+  std::vector<std::string> RestartArgs(const std::string& name) const;
+
+  const Plan& plan_;
+  RestartPolicy policy_;
+  ChildProcesses* children_;
+  StallWatch* watch_;
+  Metrics* latest_;
+  std::vector<Pending> pending_;
+  std::string last_;
+};
+
+std::string Supervisor::OnExits() {
+  for (const ChildProcesses::Exit& e : children_->TakeExits()) {
+    if (e.signal == 0) return e.description;
+    const auto now = Clock::now();
+    const RestartPolicy::Decision d = policy_.OnDeath(e.name, now);
+    if (!d.restart) {
+      return e.description + "; not restarted: " + std::to_string(d.max) + " restarts within " +
+             std::to_string(static_cast<int>(RestartPolicy::kWindowSeconds / 60)) + " min already";
+    }
+    watch_->Unwatch(SourceOf(e.name));
+    const std::string died = e.name + " died (signal " + std::to_string(e.signal) + ")";
+    const std::string count = std::to_string(d.count) + "/" + std::to_string(d.max);
+    LOG_WARN("train: {}; restart {} in {:.0f} s ({})", died, count, d.delay_seconds, e.description);
+    const std::string line = died + ", restarted (" + count + ")";
+    pending_.push_back({e.name, line,
+                        now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(d.delay_seconds))});
+  }
+  return "";
+}
+
+std::vector<std::string> Supervisor::RestartArgs(const std::string& name) const {
+  std::vector<std::string> args = children_->Args(name);
+  std::error_code ec;
+  if (name == "learner" && std::find(args.begin(), args.end(), "--resume") == args.end() &&
+      (std::filesystem::exists(plan_.dir + "/state", ec) || std::filesystem::exists(plan_.dir + "/state.old", ec))) {
+    args.push_back("--resume");  // from its last checkpoint; versions continue from it
+  }
+  const std::string expert = plan_.dir + "/expert.demo";
+  const auto demos = std::find(args.begin(), args.end(), "--demos");
+  if (name == "replay" && demos != args.end() && demos + 1 != args.end() && std::filesystem::exists(expert, ec)) {
+    *(demos + 1) = expert;  // the learner's whole expert set: table indices stay the learner's
+  }
+  return args;
+}
+
+Status Supervisor::StartDue() {
+  const auto now = Clock::now();
+  for (auto it = pending_.begin(); it != pending_.end();) {
+    if (it->at > now) {
+      ++it;
+      continue;
+    }
+    RETURN_IF_ERROR(children_->Restart(it->name, RestartArgs(it->name)));
+    latest_->erase(SourceOf(it->name));  // only the new process's values from here on
+    WatchRole(watch_, it->name, now);
+    LOG_WARN("train: {}", it->line);
+    last_ = it->line;
+    it = pending_.erase(it);
+  }
+  return Status::Ok();
+}
+
+std::string Supervisor::Summary() const {
+  if (policy_.total() == 0) return "";
+  return "restarts " + std::to_string(policy_.total()) + " (last: " + last_ + ")";
 }
 
 // " (process 1234 is stopped)" when /proc/PID/stat says so (SIGSTOP, a debugger), else "".
@@ -195,15 +296,17 @@ void ReportSilence(StallWatch* watch, const ChildProcesses& children) {
 enum class Outcome { kFinished, kInterrupted, kChildExited };
 
 // Follows the run until the learner is done and eval has scored its last weights, a child
-// exits, or a stop signal arrives.
+// exits or dies past the restart bound (*cause says which and why), or a stop signal arrives.
 StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig& config,
                          dds::Reader<mixture_msg_Metrics>& reader, ChildProcesses* children,
-                         StallWatch* watch, Metrics* latest) {
+                         StallWatch* watch, Supervisor* supervisor, Metrics* latest, std::string* cause) {
   const auto start = Clock::now();
   double last_iteration = -1;
   while (true) {
     children->Poll();
-    if (!children->FirstExit().empty()) return Outcome::kChildExited;
+    *cause = supervisor->OnExits();
+    if (!cause->empty()) return Outcome::kChildExited;
+    RETURN_IF_ERROR(supervisor->StartDue());
     if (dds::StopRequested()) return Outcome::kInterrupted;
     bool ready = false;
     RETURN_IF_ERROR(reader.Wait(DDS_MSECS(200), &ready));
@@ -213,13 +316,15 @@ StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig&
       (*latest)[source] = dds::MetricValues(m);
       watch->Heard(source, Clock::now());
     }).status());
-    ReportSilence(watch, *children);  // every child process exists here
+    ReportSilence(watch, *children);  // every watched child's process exists here
     auto& lm = (*latest)["learner/0"];
     auto& em = (*latest)["eval/0"];
     if (!lm.empty() && lm["iteration"] != last_iteration) {
       last_iteration = lm["iteration"];
       const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-      if (options.progress) PrintProgress(config, *latest, wall, watch->Silent(Clock::now()));
+      if (options.progress) {
+        PrintProgress(config, *latest, wall, watch->Silent(Clock::now()), supervisor->Summary());
+      }
     }
     if (!lm.empty() && lm["done"] == 1 && !em.empty() && em["evaluated_version"] >= lm["policy_version"]) {
       return Outcome::kFinished;
@@ -241,6 +346,7 @@ Status CheckDistributedOptions(const DistributedOptions& d) {
     return InvalidArgumentError("--max-policy-lag must be in [0, 1000000]");
   }
   if (d.eval_repeats < 1 || d.eval_repeats > 1000) return InvalidArgumentError("--eval-repeats must be in [1, 1000]");
+  if (d.max_restarts < 0 || d.max_restarts > 1000) return InvalidArgumentError("--max-restarts must be in [0, 1000]");
   if (!d.run_id.empty()) RETURN_IF_ERROR(dds::ValidateRunId(d.run_id));
   return Status::Ok();
 }
@@ -278,8 +384,10 @@ Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) 
   }
   Metrics latest;
   StallWatch watch = WatchRoles(plan.actors);
-  const StatusOr<Outcome> outcome = Follow(options, plan.config, metrics_reader, &children, &watch, &latest);
-  const std::string first_exit = children.FirstExit();
+  Supervisor supervisor(plan, d.max_restarts, &children, &watch, &latest);
+  std::string first_exit;
+  const StatusOr<Outcome> outcome =
+      Follow(options, plan.config, metrics_reader, &children, &watch, &supervisor, &latest, &first_exit);
   (void)send(mixture_msg_COMMAND_STOP);
   children.Stop(60, 10);
   if (!outcome.ok()) return outcome.status();

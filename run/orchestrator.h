@@ -3,6 +3,10 @@
 // binary (run/children.h owns them), prints progress from the learner's and eval's metrics,
 // reports a child whose process exists but that sends no Metrics (run/stall_watch.h: "replay
 // has sent nothing for 10 s (process N is stopped)"; replay and actors after 10 s, eval 120 s),
+// restarts a child killed by a signal (a crash, the OOM killer, kill -9: at most max_restarts
+// times per child within 10 min, back-off doubling from 1 s; the learner from RUN/state, the
+// replay with RUN/expert.demo when it exists; "train: replay died (signal 9), restarted (1/5)"),
+// stops the run with the cause when a child exits with a status or the bound is spent,
 // stops every child when the learner is done and eval has scored its last weights, and runs the
 // final §8.4 protocol on best/. With secure_dir (deploy/secure-run.sh) every process joins with
 // its role's DDS Security identity (docs/security.md).
@@ -22,6 +26,9 @@ struct DistributedOptions {
   int domain = -1;             // DDS domain (-1 = the configured default)
   int64_t max_policy_lag = 1;
   int eval_repeats = 1;        // the eval role's repeats per evaluation
+  // Restarts of one child killed by a signal within 10 min (run/restart_policy.h); 0: a dead
+  // child stops the run.
+  int max_restarts = 5;
   bool prepare_only = false;   // write config.pbtxt, demos and run_id, start nothing
   std::string run_id;          // empty: derived from the run directory's name
   std::string secure_dir;      // empty: no DDS Security
@@ -32,9 +39,9 @@ inline constexpr int kMaxActors = 256;
 
 // Every option is checked before anything is written or started; errors name the flag.
 // Bounds: --actors [0, 256], --envs-per-actor [0, 4096] (num_envs' bound), --max-policy-lag
-// [0, 10^6], --eval-repeats [1, 1000], --domain [-1, 232]. A config's demo_file is read and
-// checked against the preset (envs::ReadDemoFile) before the run directory is written, with or
-// without --prepare.
+// [0, 10^6], --eval-repeats [1, 1000], --domain [-1, 232], --max-restarts [0, 1000]. A
+// config's demo_file is read and checked against the preset (envs::ReadDemoFile) before the run
+// directory is written, with or without --prepare.
 Status CheckDistributedOptions(const DistributedOptions& d);
 
 Status RunDistributed(const TrainOptions& options, const DistributedOptions& d);

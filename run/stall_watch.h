@@ -21,6 +21,8 @@ class StallWatch {
   // `limit_seconds` (> 0) without a sample.
   void Watch(const std::string& source, const std::string& name, double limit_seconds,
              Clock::time_point now);
+  // Stops watching `source` (its process exited; Watch again once it is restarted).
+  void Unwatch(const std::string& source) { sources_.erase(source); }
   // A sample from `source` arrived at `now` (unwatched sources are ignored).
   void Heard(const std::string& source, Clock::time_point now);
   struct Event {

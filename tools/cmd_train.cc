@@ -157,6 +157,9 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
                     "distributed: repeats of eval_episodes per periodic evaluation (10 = the §8.4 "
                     "protocol at every evaluation)")->capture_default_str();
   train->add_option("--domain", f->dist.domain, "DDS domain id (-1 = configured default)")->capture_default_str();
+  train->add_option("--max-restarts", f->dist.max_restarts,
+                    "distributed: restarts of one child killed by a signal within 10 min, back-off "
+                    "doubling from 1 s (0 = a dead child stops the run)")->capture_default_str();
   train->add_option("--secure", f->dist.secure_dir,
                     "DDS Security: every process joins with its role's identity from this "
                     "directory (made by deploy/secure-run.sh; docs/security.md)");

@@ -207,6 +207,20 @@ StatusOr<int> MatchedWriters(dds_entity_t reader) {
   return static_cast<int>(st.current_count);
 }
 
+StatusOr<int> TotalMatchedReaders(dds_entity_t writer) {
+  dds_publication_matched_status_t st;
+  RETURN_IF_ERROR(DdsStatus(dds_get_publication_matched_status(writer, &st),
+                            "reading the publication-matched status"));
+  return static_cast<int>(st.total_count);
+}
+
+StatusOr<int> TotalMatchedWriters(dds_entity_t reader) {
+  dds_subscription_matched_status_t st;
+  RETURN_IF_ERROR(DdsStatus(dds_get_subscription_matched_status(reader, &st),
+                            "reading the subscription-matched status"));
+  return static_cast<int>(st.total_count);
+}
+
 // Blocks on the writer's publication-matched status condition (a waitset), re-reading the
 // count after each change; reading the status resets its trigger.
 Status WaitForReaders(dds_entity_t writer, int count, int64_t timeout_ns) {

@@ -105,6 +105,9 @@ Status WaitForReaders(dds_entity_t writer, int count, int64_t timeout_ns);
 Status WaitForAcks(dds_entity_t writer, int64_t timeout_ns);
 StatusOr<int> MatchedReaders(dds_entity_t writer);
 StatusOr<int> MatchedWriters(dds_entity_t reader);
+// Matches since creation (DDS total_count): a peer that went away and came back counts twice.
+StatusOr<int> TotalMatchedReaders(dds_entity_t writer);
+StatusOr<int> TotalMatchedWriters(dds_entity_t reader);
 }  // namespace internal
 
 // A domain participant with one publisher and one subscriber in `partition`.
@@ -158,6 +161,8 @@ class Writer {
   // returns at once: call WaitForReaders first when a reader must get the samples.
   Status WaitForAcks(int64_t timeout_ns) const { return internal::WaitForAcks(w_.get(), timeout_ns); }
   StatusOr<int> MatchedReaders() const { return internal::MatchedReaders(w_.get()); }
+  // Readers matched since creation (a restarted reader process counts again).
+  StatusOr<int> TotalMatchedReaders() const { return internal::TotalMatchedReaders(w_.get()); }
 
  private:
   explicit Writer(dds_entity_t w) : w_(w) {}
@@ -186,6 +191,8 @@ class Reader {
     return internal::WaitForData(r_.get(), timeout_ns, ready);
   }
   StatusOr<int> MatchedWriters() const { return internal::MatchedWriters(r_.get()); }
+  // Writers matched since creation (a restarted writer process counts again).
+  StatusOr<int> TotalMatchedWriters() const { return internal::TotalMatchedWriters(r_.get()); }
   dds_entity_t handle() const { return r_.get(); }
 
  private:

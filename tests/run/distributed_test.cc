@@ -297,7 +297,8 @@ TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
   }
   const std::string out = dir + "/run";
   auto train_args = [&](const std::string& run, bool resume) {
-    std::vector<std::string> args = {"train", "--run-id", run, "--actors", "1", "--quiet"};
+    // --max-restarts 0: the learner killed below stops the run (as before restarts existed).
+    std::vector<std::string> args = {"train", "--run-id", run, "--actors", "1", "--quiet", "--max-restarts", "0"};
     if (resume) {
       args.insert(args.end(), {"--resume", out});
     } else {
@@ -419,10 +420,11 @@ TEST(Distributed, TrainStopsCleanlyOnCtrlCAndFailsWhenAChildDies) {
   EXPECT_TRUE(LoadTextProto(dir + "/a/state/manifest.pbtxt", &m).ok());
   EXPECT_GE(m.iteration(), 2);
 
-  // A child killed: train stops the others and exits non-zero naming it.
+  // A child killed with restarts off (tests/run/faults_test.cc has them on): train stops the
+  // others and exits non-zero naming it.
   const std::string run2 = testing::UniqueRunId("childdies");
   Process b(MIXTURE_BIN, {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations", "1000",
-                          "--actors", "1", "--out", dir + "/b", "--run-id", run2, "--quiet"},
+                          "--actors", "1", "--out", dir + "/b", "--run-id", run2, "--quiet", "--max-restarts", "0"},
             dir + "/b.log");
   ASSERT_TRUE(wait_for_iteration(run2)) << b.log_text() << Slurp(dir + "/b/logs/learner.log");
   ASSERT_EQ(std::system(("pkill -9 -f 'mixture learne[r] --run-id " + run2 + "'").c_str()), 0);
