@@ -17,13 +17,19 @@ if(CCACHE_PROGRAM)
 endif()
 
 option(MIXTURE_BUILD_TESTS "Build the GoogleTest suite" ON)
+# The libFuzzer targets of the parsers of outside bytes (tests/fuzz, docs/security.md "Fuzzing"):
+# a build of its own (build-fuzz/, clang, ASan + UBSan) with only the rooms they need, no
+# LibTorch and no test suite. deploy/fuzz.sh configures, builds and runs it.
+option(MIXTURE_FUZZ "Build only the libFuzzer targets (clang; its own build folder)" OFF)
 
 find_package(Threads REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(Eigen3 REQUIRED NO_MODULE)
-find_package(Torch REQUIRED)
+if(NOT MIXTURE_FUZZ)
+  find_package(Torch REQUIRED)
+endif()
 find_package(CycloneDDS REQUIRED)
 
 # Warnings apply to our own targets only; third-party headers come in as system includes.
@@ -31,6 +37,11 @@ function(mixture_target_defaults target)
   target_compile_options(${target} PRIVATE -Wall -Wextra)
   target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 endfunction()
+
+if(MIXTURE_FUZZ)
+  include(tests/fuzz/fuzz.cmake)
+  return()
+endif()
 
 # Rooms from the bottom up (docs/architecture.md has the graph; tests/architecture checks it).
 add_subdirectory(idl)

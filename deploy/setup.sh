@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every Debian package mixture's build and tests need. Idempotent: installs only what
 # is missing and says what it installs. Fails with one clear line when it cannot.
+# --fuzz: also clang and libFuzzer, for deploy/fuzz.sh (not needed by the build or the tests).
 set -euo pipefail
 
 PACKAGES=(
@@ -13,6 +14,9 @@ PACKAGES=(
   libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev zlib1g-dev
   chromium nodejs
 )
+# Optional: `deploy/setup.sh --fuzz` also installs what deploy/fuzz.sh builds with (libFuzzer).
+FUZZ_PACKAGES=(clang libfuzzer-14-dev)
+if [ "${1:-}" = "--fuzz" ]; then PACKAGES+=("${FUZZ_PACKAGES[@]}"); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
