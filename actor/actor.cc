@@ -2,11 +2,14 @@
 
 #include <chrono>
 #include <memory>
+#include <optional>
+#include <utility>
 #include <vector>
 
 #include "common/clock.h"
 #include "common/logging.h"
 #include "common/dds/messages.h"
+#include "common/dds/writer_pin.h"
 #include "common/rng.h"
 #include "core/policy_layout.h"
 #include "actor/rollout_worker.h"
@@ -58,6 +61,7 @@ class Actor {
   std::unique_ptr<dds::ControlWatcher> control_;
   std::unique_ptr<RolloutWorker> worker_;
   dds::DropCounter bad_weights_{"PolicyWeights"};
+  dds::WriterPin<std::pair<int64_t, core::FlatWeights>> pin_{dds::kMaxWeightsVersionJump};
   dds::MetricsMessage metrics_{"actor", std::to_string(o_.actor_id)};
   int64_t version_ = -1;
   Clock::time_point start_;
@@ -91,24 +95,29 @@ Status Actor::Setup() {
 }
 
 Status Actor::TakeWeights() {
-  core::FlatWeights w;
-  int64_t newest = version_;
-  bool fresh = false;
   RETURN_IF_ERROR(weights_reader_
                       .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
                         if (!info.valid_data) return;
                         Status st = dds::ValidateWeights(m, layout_.layout_hash, layout_.num_values);
                         if (!st.ok()) return bad_weights_.Drop("learner", st);
-                        // The newest sample wins; a lower version than ours means the
-                        // learner was restarted from its checkpoint: follow it.
-                        newest = m.version;
-                        fresh = true;
-                        w.layout_hash = m.layout_hash;
-                        w.values = dds::CopyOut<float>(m.values);
+                        // The newest sample of the pinned learner writer wins.
+                        pin_.Offer(info, m.version, [&] {
+                          core::FlatWeights w;
+                          w.layout_hash = m.layout_hash;
+                          w.values = dds::CopyOut<float>(m.values);
+                          return std::make_pair(m.version, std::move(w));
+                        });
                       })
                       .status());
-  if (fresh && newest != version_) {
-    RETURN_IF_ERROR(worker_->SetWeights(w, newest));
+  std::optional<std::pair<int64_t, core::FlatWeights>> got = pin_.Resolve(weights_reader_);
+  if (pin_.first_refusal()) {
+    LOG_WARN("actor {}: refused PolicyWeights of another writer than the learner's, or a version "
+             "jump (counted as refused_weights)", o_.actor_id);
+  }
+  // A lower version than ours means the learner was restarted from its checkpoint: follow it.
+  if (got && got->first != version_) {
+    const int64_t newest = got->first;
+    RETURN_IF_ERROR(worker_->SetWeights(got->second, newest));
     if (version_ < 0) {
       first_weights_s_ = SecondsSince(start_);
       LOG_INFO("actor {}: first weights (version {}) after {:.2f} s", o_.actor_id, newest, SecondsSince(start_));
@@ -182,6 +191,8 @@ void Actor::PublishMetrics() {
       .Set("blocked_seconds", blocked_)
       .Set("paced_seconds", paced_)
       .Set("dropped_weights", static_cast<double>(bad_weights_.total()))
+      .Set("refused_weights", static_cast<double>(pin_.refused()))
+      .Set("refused_control", static_cast<double>(control_->refused()))
       .Set("first_weights_seconds", first_weights_s_)
       .Set("envs", o_.num_envs);
   (void)metrics_writer_.Write(metrics_.Build(chunks_));

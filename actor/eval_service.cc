@@ -1,6 +1,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <optional>
 
 #include <google/protobuf/text_format.h>
 
@@ -9,6 +10,7 @@
 #include "common/file_util.h"
 #include "common/logging.h"
 #include "common/dds/messages.h"
+#include "common/dds/writer_pin.h"
 #include "common/rng.h"
 #include "common/text_proto.h"
 #include "actor/evaluator.h"
@@ -99,11 +101,13 @@ class EvalService {
   dds::Writer<mixture_msg_Metrics> metrics_writer_;
   std::unique_ptr<dds::ControlWatcher> control_;
   dds::DropCounter bad_{"PolicyWeights"};
+  dds::WriterPin<Offer> pin_{dds::kMaxWeightsVersionJump};
   dds::MetricsMessage metrics_{"eval", std::to_string(o_.eval_id)};
   std::unique_ptr<actor::Evaluator> evaluator_;
+  // Of the last evaluation; -1 before the first (docs/protocol.md, Metrics).
   double last_score_ = -1, last_win_ = -1;
-  int64_t last_env_steps_ = 0, last_iteration_ = 0;
-  double last_std_ = 0;
+  int64_t last_env_steps_ = -1, last_iteration_ = -1;
+  double last_std_ = -1;
   int64_t evaluated_version_ = -1, evaluations_ = 0;
   dds::Every metrics_due_{1.0};
 };
@@ -134,18 +138,28 @@ Status EvalService::Setup() {
 }
 
 Status EvalService::TakeWeights(Offer* offer) {
-  return weights_reader_
+  RETURN_IF_ERROR(weights_reader_
       .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
         if (!info.valid_data) return;
         Status st = dds::ValidateWeights(m, layout_.layout_hash, layout_.num_values);
         if (!st.ok()) return bad_.Drop("learner", st);
-        offer->version = m.version;
-        offer->iteration = m.iteration;
-        offer->env_steps = m.env_steps;
-        offer->weights.layout_hash = m.layout_hash;
-        offer->weights.values = dds::CopyOut<float>(m.values);
+        pin_.Offer(info, m.version, [&] {  // the newest sample of the pinned learner writer wins
+          Offer o;
+          o.version = m.version;
+          o.iteration = m.iteration;
+          o.env_steps = m.env_steps;
+          o.weights.layout_hash = m.layout_hash;
+          o.weights.values = dds::CopyOut<float>(m.values);
+          return o;
+        });
       })
-      .status();
+      .status());
+  if (std::optional<Offer> got = pin_.Resolve(weights_reader_)) *offer = std::move(*got);
+  if (pin_.first_refusal()) {
+    LOG_WARN("eval: refused PolicyWeights of another writer than the learner's, or a version jump "
+             "(counted as refused_weights)");
+  }
+  return Status::Ok();
 }
 
 void EvalService::FollowRestart(const Offer& offer) {
@@ -210,7 +224,9 @@ void EvalService::PublishMetrics() {
       .Set("eval_repeats", o_.repeats)
       .Set("best_steps_to_win", best_ < 1e299 ? best_ : -1)
       .Set("evaluations", static_cast<double>(evaluations_))
-      .Set("dropped_weights", static_cast<double>(bad_.total()));
+      .Set("dropped_weights", static_cast<double>(bad_.total()))
+      .Set("refused_weights", static_cast<double>(pin_.refused()))
+      .Set("refused_control", static_cast<double>(control_->refused()));
   (void)metrics_writer_.Write(metrics_.Build(evaluated_version_));
 }
 

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -58,7 +59,8 @@ class Service {
   // Writes demos_ to RUN_DIR/expert.demo (atomically) when it holds live episodes the file
   // does not have yet.
   Status PersistDemos();
-  void PublishMetrics(const IterationMetrics& m, double lag);
+  // Metrics of the last iteration that ran (kept while no new one runs, -1 before the first).
+  void PublishMetrics();
 
   LearnerServiceOptions o_;
   core::TrainerConfig c_;
@@ -85,8 +87,12 @@ class Service {
   std::set<std::string> origins_;                   // of the live episodes in demos_
   size_t persisted_episodes_ = 0;                   // episodes in RUN_DIR/expert.demo
   double wall_before_ = 0;
+  // The last iteration that ran and its largest policy lag (none yet: published as -1).
+  std::optional<IterationMetrics> last_;
+  double last_lag_ = -1;
   std::vector<std::string> csv_rows_;  // metrics.csv (rollout_seconds = waiting for the batch)
   Clock::time_point start_ = Clock::now();
+  dds::Every metrics_due_{1.0};
 };
 
 Status Service::Setup() {
@@ -215,6 +221,7 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
       RETURN_IF_ERROR(request_writer_.Write(r));
       sent = Clock::now();
     }
+    if (learner_ && metrics_due_.Due()) PublishMetrics();  // about once a second while waiting
     bool ready = false;
     RETURN_IF_ERROR(batch_reader_.Wait(DDS_MSECS(100), &ready));
     RETURN_IF_ERROR(batch_reader_
@@ -249,22 +256,26 @@ Status Service::Checkpoint() {
   return SaveCheckpoint(*learner_, std::move(m), o_.dir);
 }
 
-void Service::PublishMetrics(const IterationMetrics& m, double lag) {
+void Service::PublishMetrics() {
+  const IterationMetrics m = last_.value_or(IterationMetrics{});
+  auto last = [&](double v) { return last_ ? v : -1.0; };
+  const double lag = last_lag_;
   metrics_->Set("iteration", static_cast<double>(learner_->iteration()))
       .Set("iterations", c_.iterations)
       .Set("policy_version", static_cast<double>(learner_->version()))
       .Set("env_steps", static_cast<double>(env_steps_))
-      .Set("iteration_seconds", m.seconds)
-      .Set("wait_seconds", m.rollout_seconds)
-      .Set("steps_per_second", m.seconds > 0 ? m.env_steps / m.seconds : 0)
-      .Set("policy_loss", m.policy_loss)
-      .Set("value_loss", m.value_loss)
-      .Set("bc_loss", m.bc_loss)
-      .Set("mim_loss", m.mim_loss)
-      .Set("discriminator_loss", m.discriminator_loss)
-      .Set("rollout_length", m.rollout_length)
+      .Set("iteration_seconds", last(m.seconds))
+      .Set("wait_seconds", last(m.rollout_seconds))
+      .Set("steps_per_second", last(m.seconds > 0 ? m.env_steps / m.seconds : 0))
+      .Set("policy_loss", last(m.policy_loss))
+      .Set("value_loss", last(m.value_loss))
+      .Set("bc_loss", last(m.bc_loss))
+      .Set("mim_loss", last(m.mim_loss))
+      .Set("discriminator_loss", last(m.discriminator_loss))
+      .Set("rollout_length", last(m.rollout_length))
       .Set("policy_lag", lag)
       .Set("dropped_invalid", static_cast<double>(bad_chunks_.total()))
+      .Set("refused_control", static_cast<double>(control_->refused()))
       .Set("expert_episodes", static_cast<double>(learner_->demo_episodes()))
       .Set("expert_steps", static_cast<double>(learner_->demo_steps()))
       .Set("live_episodes", static_cast<double>(live_episodes_))
@@ -320,7 +331,9 @@ Status Service::Publish(const IterationMetrics& m, double lag, int64_t* since_ch
                                     m, false, 0, 0));
   RETURN_IF_ERROR(WriteFileAtomically(o_.dir + "/metrics.csv", MetricsCsvText(csv_rows_)));
   RETURN_IF_ERROR(PublishWeights());
-  PublishMetrics(m, lag);
+  last_ = m;
+  last_lag_ = lag;
+  PublishMetrics();
   LOG_INFO("learner: iteration {}/{} | {} env steps | {:.2f} s (waited {:.2f} s) | lag {} | pol {:+.4f} bc {:.3f}",
            learner_->iteration(), c_.iterations, env_steps_, m.seconds, m.rollout_seconds, lag,
            m.policy_loss, m.bc_loss);
@@ -329,13 +342,13 @@ Status Service::Publish(const IterationMetrics& m, double lag, int64_t* since_ch
 
 Status Service::Finish() {
   RETURN_IF_ERROR(Checkpoint());
-  PublishMetrics(IterationMetrics{}, 0);
+  PublishMetrics();
   LOG_INFO("learner: {} at iteration {} (checkpoint written)",
            learner_->iteration() >= c_.iterations ? "done" : "stopped", learner_->iteration());
   // Stay until the weights reached the readers (they are transient-local, but this process
   // owns them); the orchestrator stops us with Control STOP.
   while (!control_->Stopped()) {
-    PublishMetrics(IterationMetrics{}, 0);
+    PublishMetrics();
     dds_sleepfor(DDS_MSECS(200));
   }
   return control_->error();  // the Control topic failed: the exit status says so
@@ -348,7 +361,7 @@ Status Service::Finish() {
 Status Service::Go() {
   RETURN_IF_ERROR(Setup());
   RETURN_IF_ERROR(PublishWeights());
-  PublishMetrics(IterationMetrics{}, 0);
+  PublishMetrics();
   int64_t since_checkpoint = 0;
   while (learner_->iteration() < c_.iterations) {
     if (control_->Stopped()) break;

@@ -3,11 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <map>
+#include <optional>
 #include <set>
 #include <vector>
 
 #include "common/logging.h"
 #include "common/dds/messages.h"
+#include "common/dds/writer_pin.h"
 #include "envs/demos/demo_io.h"
 #include "core/policy_layout.h"
 #include "replay/tables.h"
@@ -41,6 +43,9 @@ class Replay {
   const Status& ControlError() const { return control_->error(); }
   // Live demonstrations into the expert table (new episodes only).
   Status TakeDemonstrations();
+  // The version of the newest weights of the pinned learner writer (chunks tagged with a later
+  // version are refused).
+  Status TakeWeightsVersion();
   // Trajectories into the online table while the rate limiter allows; true when any arrived.
   StatusOr<bool> TakeTrajectories();
   // The learners' new requests (older ids than the last answered one are ignored).
@@ -81,11 +86,16 @@ class Replay {
   dds::Reader<mixture_msg_Trajectory> traj_reader_;
   dds::Reader<mixture_msg_Demonstration> demo_reader_;
   dds::Reader<mixture_msg_SampleRequest> request_reader_;
+  dds::Reader<mixture_msg_PolicyWeights> weights_reader_;
   dds::Writer<mixture_msg_SampleBatch> batch_writer_;
   dds::Writer<mixture_msg_Metrics> metrics_writer_;
   std::unique_ptr<dds::ControlWatcher> control_;
 
-  dds::DropCounter bad_chunks_{"Trajectory"}, bad_demos_{"Demonstration"};
+  dds::DropCounter bad_chunks_{"Trajectory"}, bad_demos_{"Demonstration"}, bad_weights_{"PolicyWeights"};
+  dds::WriterPin<int64_t> weights_pin_{dds::kMaxWeightsVersionJump};
+  int64_t newest_weights_ = -1;  // version of the pinned learner's newest weights (-1: none yet)
+  int64_t refused_chunks_ = 0, refused_steps_ = 0;
+  int64_t num_values_ = 0;
   dds::MetricsMessage metrics_{"replay", "0"};
   std::map<int32_t, Pending> pending_;   // per learner
   std::map<int32_t, int64_t> answered_;  // last request id answered per learner
@@ -98,7 +108,7 @@ class Replay {
   int64_t throttled_chunks_ = 0, throttled_steps_ = 0;
   int64_t live_episodes_ = 0, live_rejected_ = 0, live_duplicates_ = 0;
   int64_t lost_events_ = 0, batches_ = 0, bytes_in_ = 0, steps_in_ = 0, current_version_ = 0;
-  double max_lag_seen_ = 0;
+  double max_lag_seen_ = -1;  // -1 before the first online batch
   Clock::time_point start_;
   dds::Every metrics_due_{o_.metrics_period};
   Clock::time_point rate_start_;
@@ -110,12 +120,14 @@ Status Replay::Setup() {
   ASSIGN_OR_RETURN(std::shared_ptr<const core::EnvSpec> spec, core::MakeEnvSpec(c_.preset));
   const core::PolicyLayoutInfo layout = core::PolicyLayout(*spec, c_.model);
   shape_ = dds::MakeChunkShape(*spec, c_.model.comm_size, c_.model.hidden, layout.layout_hash);
+  num_values_ = layout.num_values;
   RETURN_IF_ERROR(LoadDemoFile(spec));
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(traj_reader_, dds::Reader<mixture_msg_Trajectory>::Create(*participant_));
   ASSIGN_OR_RETURN(demo_reader_, dds::Reader<mixture_msg_Demonstration>::Create(*participant_));
   ASSIGN_OR_RETURN(request_reader_, dds::Reader<mixture_msg_SampleRequest>::Create(*participant_));
+  ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));
   ASSIGN_OR_RETURN(batch_writer_, dds::Writer<mixture_msg_SampleBatch>::Create(*participant_));
   ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
@@ -169,7 +181,25 @@ void Replay::TakeDemonstration(const mixture_msg_Demonstration& m) {
   }
 }
 
+Status Replay::TakeWeightsVersion() {
+  RETURN_IF_ERROR(weights_reader_
+                      .Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
+                        if (!info.valid_data) return;
+                        Status st = dds::ValidateWeights(m, shape_.layout_hash, num_values_);
+                        if (!st.ok()) return bad_weights_.Drop("learner", st);
+                        weights_pin_.Offer(info, m.version, [&] { return m.version; });
+                      })
+                      .status());
+  if (std::optional<int64_t> v = weights_pin_.Resolve(weights_reader_)) newest_weights_ = *v;
+  if (weights_pin_.first_refusal()) {
+    LOG_WARN("replay: refused PolicyWeights of another writer than the learner's, or a version jump "
+             "(counted as refused_weights)");
+  }
+  return Status::Ok();
+}
+
 StatusOr<bool> Replay::TakeTrajectories() {
+  RETURN_IF_ERROR(TakeWeightsVersion());  // first: an actor's chunk follows the weights it used
   ASSIGN_OR_RETURN(int n, traj_reader_.Take(32, [&](const mixture_msg_Trajectory& m,
                                                     const dds::SampleInfo& info) {
     if (!info.valid_data) return NoteWriterGone(m, info);
@@ -190,6 +220,14 @@ void Replay::Ingest(const mixture_msg_Trajectory& m) {
   const std::string source = "actor " + std::to_string(m.actor_id);
   Status st = dds::ValidateTrajectory(m, shape_);
   if (!st.ok()) return bad_chunks_.Drop(source, st);
+  if (m.policy_version > newest_weights_) {  // no learner published that version (yet)
+    if (refused_chunks_++ == 0) {
+      LOG_WARN("replay: refused a chunk of {} tagged with version {}, ahead of the newest weights ({}) "
+               "(counted as refused_chunks)", source, m.policy_version, newest_weights_);
+    }
+    refused_steps_ += m.length;
+    return;
+  }
   if (live_actors_.insert(m.actor_id).second) {
     if (lost_actors_.erase(m.actor_id)) LOG_INFO("replay: actor {} is back", m.actor_id);
     else LOG_INFO("replay: actor {} joined", m.actor_id);
@@ -318,6 +356,10 @@ void Replay::PublishMetrics() {
       .Set("stale_steps", s.stale_steps)
       .Set("stale_chunks", s.stale_chunks)
       .Set("dropped_invalid", static_cast<double>(bad_chunks_.total() + bad_demos_.total()))
+      .Set("refused_chunks", static_cast<double>(refused_chunks_))
+      .Set("refused_steps", static_cast<double>(refused_steps_))
+      .Set("refused_weights", static_cast<double>(weights_pin_.refused()))
+      .Set("refused_control", static_cast<double>(control_->refused()))
       .Set("live_actors", static_cast<double>(live_actors_.size()))
       .Set("lost_actors", static_cast<double>(lost_actors_.size()))
       .Set("lost_events", static_cast<double>(lost_events_))

@@ -95,14 +95,20 @@ void Record(const mixture_msg_Metrics& m, std::map<std::string, Seen>* seen, std
   }
 }
 
-// One JSON object keyed by source (non-finite values as -1).
+// One JSON object keyed by source: the sample's header (role, step, sent_wall_seconds) and every
+// metric by name (non-finite values as -1). No key twice (docs/protocol.md, Metrics): a metric
+// named like a header key, or starting with "metric:", is written as "metric:<name>" (a
+// one-to-one renaming that never yields a header key; the map has each name once).
 std::string SnapshotJson(const std::map<std::string, Seen>& seen) {
   JsonObject all;
   for (const auto& [source, s] : seen) {
     JsonObject o;
     o.Add("role", s.role).Add("step", static_cast<long long>(s.step));
-    o.Add("wall_seconds", s.wall_ns / 1e9);
-    for (const auto& [k, v] : s.values) o.Add(k, std::isfinite(v) ? v : -1.0);
+    o.Add("sent_wall_seconds", s.wall_ns / 1e9);
+    for (const auto& [k, v] : s.values) {
+      const bool rename = k == "role" || k == "step" || k == "sent_wall_seconds" || k.rfind("metric:", 0) == 0;
+      o.Add(rename ? "metric:" + k : k, std::isfinite(v) ? v : -1.0);
+    }
     all.Add(source, o);
   }
   return all.ToString();

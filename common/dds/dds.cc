@@ -143,6 +143,12 @@ StatusOr<dds_entity_t> CreateWriter(const Participant& p, dds_entity_t topic, To
 
 StatusOr<dds_entity_t> CreateReader(const Participant& p, dds_entity_t topic, Topic kind) {
   QosPtr q = TopicQos(kind);
+  if (kind == Topic::kPolicyWeights || kind == Topic::kControl) {
+    // Keyless: one instance for every writer. A reader keeps the last 4 samples, so that one
+    // sample of another writer cannot replace the pinned writer's newest before the role takes
+    // it (WriterPin, docs/security.md); writers keep 1 for late joiners.
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 4);
+  }
   const dds_entity_t r = dds_create_reader(p.subscriber(), topic, q.get(), nullptr);
   RETURN_IF_ERROR(DdsStatus(r, std::string("creating a reader on ") + TopicName(kind)));
   return r;
@@ -219,6 +225,13 @@ StatusOr<int> TotalMatchedWriters(dds_entity_t reader) {
   RETURN_IF_ERROR(DdsStatus(dds_get_subscription_matched_status(reader, &st),
                             "reading the subscription-matched status"));
   return static_cast<int>(st.total_count);
+}
+
+bool IsMatchedWriter(dds_entity_t reader, uint64_t publication) {
+  dds_builtintopic_endpoint_t* data = dds_get_matched_publication_data(reader, publication);
+  if (data == nullptr) return false;
+  dds_builtintopic_free_endpoint(data);
+  return true;
 }
 
 // Blocks on the writer's publication-matched status condition (a waitset), re-reading the

@@ -108,6 +108,9 @@ StatusOr<int> MatchedWriters(dds_entity_t reader);
 // Matches since creation (DDS total_count): a peer that went away and came back counts twice.
 StatusOr<int> TotalMatchedReaders(dds_entity_t writer);
 StatusOr<int> TotalMatchedWriters(dds_entity_t reader);
+// Whether the writer with instance handle `publication` is matched with `reader` now (false
+// once it is gone: deleted, or its participant's lease expired).
+bool IsMatchedWriter(dds_entity_t reader, uint64_t publication);
 }  // namespace internal
 
 // A domain participant with one publisher and one subscriber in `partition`.
@@ -193,6 +196,10 @@ class Reader {
   StatusOr<int> MatchedWriters() const { return internal::MatchedWriters(r_.get()); }
   // Writers matched since creation (a restarted writer process counts again).
   StatusOr<int> TotalMatchedWriters() const { return internal::TotalMatchedWriters(r_.get()); }
+  // Whether the writer of SampleInfo::publication_handle `publication` is still matched.
+  bool IsMatchedWriter(uint64_t publication) const {
+    return internal::IsMatchedWriter(r_.get(), publication);
+  }
   dds_entity_t handle() const { return r_.get(); }
 
  private:

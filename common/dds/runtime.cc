@@ -1,6 +1,9 @@
 #include "common/dds/runtime.h"
 
 #include <csignal>
+#include <optional>
+
+#include "common/logging.h"
 
 namespace mixture::dds {
 namespace {
@@ -37,14 +40,20 @@ StatusOr<std::unique_ptr<ControlWatcher>> ControlWatcher::Create(const Participa
 bool ControlWatcher::Stopped() {
   if (!error_.ok()) return true;
   auto taken = reader_.Take(16, [&](const mixture_msg_Control& c, const SampleInfo& info) {
-    if (!info.valid_data || c.generation <= generation_) return;
-    generation_ = c.generation;
-    if (c.command == mixture_msg_COMMAND_STOP) stop_ = true;
-    if (c.command == mixture_msg_COMMAND_CHECKPOINT) checkpoint_ = true;
+    if (info.valid_data) pin_.Offer(info, c.generation, [&] { return c; });
   });
   if (!taken.ok()) {
     error_ = Status(taken.status().code(), "Control topic: " + taken.status().message());
     return true;
+  }
+  const std::optional<mixture_msg_Control> c = pin_.Resolve(reader_);
+  if (pin_.first_refusal()) {
+    LOG_WARN("Control: refused a command of another writer than the pinned one (counted as refused_control)");
+  }
+  if (c && c->generation > generation_) {
+    generation_ = c->generation;
+    if (c->command == mixture_msg_COMMAND_STOP) stop_ = true;
+    if (c->command == mixture_msg_COMMAND_CHECKPOINT) checkpoint_ = true;
   }
   return stop_ || StopRequested();
 }

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "common/dds/dds.h"
+#include "common/dds/writer_pin.h"
 #include "common/status.h"
 
 namespace mixture::dds {
@@ -29,8 +30,10 @@ void RequestStop();
 
 // Watches the Control topic: Stopped() once a STOP of this run arrived, a signal, or reading
 // the topic failed; error() then holds that failure (sticky: the reader is not polled again),
-// and a role returns it once it has stopped, so that the failure is its exit status. Not
-// thread-safe (the role's one thread).
+// and a role returns it once it has stopped, so that the failure is its exit status. Commands
+// count only from one writer (WriterPin: the first whose sample arrived, for a child of
+// `mixture train` the orchestrator's latched RUN; re-pinned once that writer is gone); the
+// others are refused and counted (refused()). Not thread-safe (the role's one thread).
 class ControlWatcher {
  public:
   static StatusOr<std::unique_ptr<ControlWatcher>> Create(const Participant& p);
@@ -38,9 +41,12 @@ class ControlWatcher {
   bool checkpoint_requested();     // a CHECKPOINT since the last call
   // OK, or why the Control topic could not be read ("Control topic: <dds error>").
   const Status& error() const { return error_; }
+  // Control samples of other writers than the pinned one, refused.
+  int64_t refused() const { return pin_.refused(); }
 
  private:
   Reader<mixture_msg_Control> reader_;
+  WriterPin<mixture_msg_Control> pin_{-1};
   int64_t generation_ = -1;
   bool stop_ = false, checkpoint_ = false;
   Status error_;

@@ -5,8 +5,11 @@
 #     refuses to overwrite them without --force); key files are 0600, documents verify.
 #  2. Without security the threat is real: an unauthenticated outsider (tests/security/outsider.c,
 #     built here with idlc + gcc) reads a plain run's samples (the weights among them) from
-#     partition mixture.*, its forged all-zero weights (layout copied) are evaluated by the
-#     run's eval, and its forged Control STOP stops every role.
+#     partition mixture.*. The roles' defence in depth (docs/security.md, "Without security")
+#     refuses its forged all-zero weights (layout copied; another writer than the learner's
+#     pinned one): eval and the actor log the refusal and nothing forged is evaluated. Its
+#     forged Control STOP still stops every role: these roles were started by hand and had no
+#     command yet, so the outsider's writer is the first and wins the pin (no authentication).
 #  3. A secured run, every role started by hand with its own identity
 #     (CYCLONEDDS_URI=deploy/cyclonedds.xml,OUT/certs/<role>.xml): replay, learner, eval, 2 actors.
 #     While it trains: the unauthenticated outsider reads 0 samples and none of its writers
@@ -120,15 +123,18 @@ cat "$OUT/outsider-plain.txt"
 check "no security: the outsider reads the run's samples" [ "$(field "$OUT/outsider-plain.txt" read)" -gt 0 ]
 check "no security: ... the policy itself among them" grep -Eq "read mixture_PolicyWeights: [1-9]" "$OUT/outsider-plain.txt"
 check "no security: the outsider's writers match the run's readers" [ "$(field "$OUT/outsider-plain.txt" matched)" -gt 0 ]
-check "no security: eval evaluates the forged all-zero weights" \
-  wait_for 20 grep -q "eval: version 1000000000000000" "$PLAIN/logs/eval.log"
+check "no security: eval refuses the forged all-zero weights (not the learner's writer)" \
+  wait_for 30 grep -q "eval: refused PolicyWeights" "$PLAIN/logs/eval.log"
+check "no security: ... and so does the actor" wait_for 15 grep -q "refused PolicyWeights" "$PLAIN/logs/actor-0.log"
+check "no security: nothing forged is evaluated" bash -c "! grep -q 'eval: version 1000000000000000' '$PLAIN/logs/eval.log'"
 echo "  (plain run's best/ now holds policy $(sed -n 's/^policy_version: //p' "$PLAIN/best/manifest.pbtxt" 2>/dev/null)" \
      "$(grep -c '^1000000000000000,' "$PLAIN/evals.csv" 2>/dev/null) forged evaluation(s) in evals.csv)"
 timeout 60 "$OUTSIDER" --domain "$DOMAIN" --run-id "plain-$RID" --no-read --write Control --readers 4 \
   --match-seconds 10 --hold-seconds 2 >"$OUT/outsider-plain-stop.txt" 2>&1 || true
 cat "$OUT/outsider-plain-stop.txt"
 plain_gone() { local n; for n in "${!plain_pid[@]}"; do alive "${plain_pid[$n]}" && return 1; done; return 0; }
-check "no security: the outsider's Control STOP stops every role" wait_for 30 plain_gone
+check "no security: the outsider's Control STOP, the first command these roles see, stops every role" \
+  wait_for 30 plain_gone
 
 # ---- 3. a secured run, every role with its own identity ----
 RUN="$OUT/run"

@@ -1,0 +1,176 @@
+// Defence in depth without DDS Security (docs/security.md "Without security", docs/protocol.md
+// Security, issue 15 §1): a run of real role processes on loopback DDS, a stopper that sends
+// RUN first (as `mixture train` does), and an outsider participant in the run's partition. The
+// outsider's weights (a valid version just ahead, and a huge one), its STOP and its chunks
+// ahead of the newest weights are refused and counted, the real learner's weights are taken;
+// then the learner is killed with -9 and restarted from its checkpoint (a new writer), and
+// the roles follow it; the stopper's STOP stops every role.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "core/policy_layout.h"
+#include "run/trainer.h"
+#include "tests/common/dds/dds_test_util.h"
+
+namespace mixture {
+namespace {
+
+using testing::MetricsWatch;
+using testing::Process;
+
+std::vector<std::string> RoleArgs(const std::string& role, const std::string& run,
+                                  std::vector<std::string> more) {
+  std::vector<std::string> a = {role, "--run-id", run};
+  a.insert(a.end(), more.begin(), more.end());
+  return a;
+}
+
+mixture_msg_Control Command(mixture_msg_Command command, int64_t generation) {
+  mixture_msg_Control c{};
+  c.generation = generation;
+  c.command = command;
+  return c;
+}
+
+// A valid chunk of `shape` (one 4-step episode) tagged with `version`.
+core::TrajectoryChunk ValidChunk(const dds::ChunkShape& shape, int64_t version) {
+  const int N = shape.num_agents;
+  core::TrajectoryChunk c;
+  c.length = 4;
+  c.policy_version = version;
+  c.obs.assign(4 * shape.obs_size, 0.f);
+  c.actions.assign(4 * N, 0);
+  c.log_probs.assign(4 * N, -1.f);
+  c.env_rewards.assign(4 * N, 0.f);
+  c.terminals = {0, 0, 0, 1};
+  c.segment_starts = {0};
+  c.segment_hidden.assign(N * shape.hidden, 0.f);
+  c.episode_lengths = {4};
+  c.episode_won = {0};
+  return c;
+}
+
+TEST(Defence, ForgedWeightsStopAndChunksAreRefusedAndARestartedLearnerIsFollowed) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("defence");
+  core::TrainerConfig c = *core::ReferenceTrainerConfig("pp_easy", core::Method::kMixture);
+  c.iterations = 1000;
+  c.eval_episodes = 10;
+  c.eval_every = 1;
+  c.demo_steps = 2000;
+  ASSERT_TRUE(run::WriteRunConfig(c, dir).ok());
+  auto spec = *core::MakeEnvSpec("pp_easy");
+  const auto demos = run::PrepareDemoFile(c, spec, dir);
+  ASSERT_TRUE(demos.ok()) << demos.status().ToString();
+  const core::PolicyLayoutInfo layout = core::PolicyLayout(*spec, c.model);
+  const dds::ChunkShape shape = dds::MakeChunkShape(*spec, 0, c.model.hidden, layout.layout_hash);
+  const std::string run = testing::UniqueRunId("defence"), bin = MIXTURE_BIN, cfg = dir + "/config.pbtxt";
+
+  // The legitimate stopper sends RUN before any role starts (latched), as the orchestrator does.
+  auto own = *dds::Participant::Create(-1, dds::RunPartition(run));
+  MetricsWatch metrics(*own);
+  auto control = *dds::Writer<mixture_msg_Control>::Create(*own);
+  ASSERT_TRUE(control.Write(Command(mixture_msg_COMMAND_RUN, 1)).ok());
+  Process replay(bin, RoleArgs("replay", run, {"--config", cfg, "--demos", *demos}), dir + "/replay.log");
+  auto learner_args = RoleArgs("learner", run, {"--dir", dir});
+  auto learner = std::make_unique<Process>(bin, learner_args, dir + "/learner.log");
+  // A share of 3 iterations per version: the batch the killed learner took with it is made up.
+  const std::string share = std::to_string(3 * c.rollout_steps);
+  Process actor(bin, RoleArgs("actor", run, {"--config", cfg, "--id", "0", "--envs", "8", "--steps-per-version", share}),
+                dir + "/actor.log");
+  Process eval(bin, RoleArgs("eval", run, {"--dir", dir}), dir + "/eval.log");
+  auto get = [&](const char* source, const char* name) { return metrics.Get(source, name); };
+  ASSERT_TRUE(metrics.WaitFor(180, [&] {
+    return get("learner/0", "iteration") >= 1 && get("actor/0", "policy_version") >= 1 &&
+           get("eval/0", "evaluated_version") >= 0;
+  })) << learner->log_text() << actor.log_text();
+
+  // The outsider: another participant, its own writers, valid samples.
+  auto outsider = *dds::Participant::Create(-1, dds::RunPartition(run));
+  auto forged_weights = *dds::Writer<mixture_msg_PolicyWeights>::Create(*outsider);
+  auto forged_control = *dds::Writer<mixture_msg_Control>::Create(*outsider);
+  auto forged_chunks = *dds::Writer<mixture_msg_Trajectory>::Create(*outsider);
+  ASSERT_TRUE(forged_weights.WaitForReaders(3, DDS_SECS(30)).ok()) << "actor, eval and replay";
+  ASSERT_TRUE(forged_control.WaitForReaders(4, DDS_SECS(30)).ok()) << "every role";
+  ASSERT_TRUE(forged_chunks.WaitForReaders(1, DDS_SECS(30)).ok()) << "the replay";
+  core::FlatWeights zeros;
+  zeros.layout_hash = layout.layout_hash;
+  zeros.values.assign(layout.num_values, 0.f);
+  const int64_t near = static_cast<int64_t>(get("learner/0", "policy_version")) + 500;
+  const int64_t huge = 1000000000000000LL;
+  for (int64_t version : {near, huge}) {  // one at a time: the writer keeps the last sample only
+    mixture_msg_PolicyWeights w;
+    dds::ToMessage(zeros, version, version, 0, "pp_easy", &w);
+    ASSERT_TRUE(forged_weights.Write(w).ok());
+    ASSERT_TRUE(forged_weights.WaitForAcks(DDS_SECS(30)).ok());
+  }
+  ASSERT_TRUE(forged_control.Write(Command(mixture_msg_COMMAND_STOP, INT64_MAX)).ok());
+  for (int64_t version : {near, huge}) {
+    const core::TrajectoryChunk chunk = ValidChunk(shape, version);  // the message borrows it
+    mixture_msg_Trajectory t;
+    dds::ToMessage(chunk, 4242, version, shape, &t);
+    ASSERT_TRUE(forged_chunks.Write(t).ok());
+  }
+  ASSERT_TRUE(forged_control.WaitForAcks(DDS_SECS(30)).ok());
+  ASSERT_TRUE(forged_chunks.WaitForAcks(DDS_SECS(30)).ok());
+
+  // Refused and counted (a foreign sample is refused at the pinned writer's next sample, or
+  // after the 10 s hold); the roles go on with the learner's weights.
+  double max_actor_version = 0, max_evaluated = 0;
+  ASSERT_TRUE(metrics.WaitFor(60, [&] {
+    max_actor_version = std::max(max_actor_version, get("actor/0", "policy_version"));
+    max_evaluated = std::max(max_evaluated, get("eval/0", "evaluated_version"));
+    return get("actor/0", "refused_weights") >= 2 && get("eval/0", "refused_weights") >= 2 &&
+           get("replay/0", "refused_weights") >= 2 && get("replay/0", "refused_chunks") >= 2 &&
+           get("actor/0", "refused_control") >= 1 && get("eval/0", "refused_control") >= 1 &&
+           get("replay/0", "refused_control") >= 1 && get("learner/0", "refused_control") >= 1;
+  })) << "actor " << get("actor/0", "refused_weights") << " eval " << get("eval/0", "refused_weights")
+      << " replay " << get("replay/0", "refused_weights") << "/" << get("replay/0", "refused_chunks")
+      << " control " << get("actor/0", "refused_control") << get("eval/0", "refused_control")
+      << get("replay/0", "refused_control") << get("learner/0", "refused_control") << " replay dropped "
+      << get("replay/0", "dropped_invalid") << "\n" << replay.log_text();
+  EXPECT_EQ(get("replay/0", "refused_steps"), 8);
+  EXPECT_TRUE(replay.running() && learner->running() && actor.running() && eval.running())
+      << "the forged STOP stopped a role";
+  const double at_forgery = get("learner/0", "iteration");
+  ASSERT_TRUE(metrics.WaitFor(120, [&] {
+    max_actor_version = std::max(max_actor_version, get("actor/0", "policy_version"));
+    return get("learner/0", "iteration") >= at_forgery + 2 && get("actor/0", "policy_version") >= at_forgery + 1;
+  })) << "the learner's weights are still taken\n" << actor.log_text();
+  EXPECT_LT(max_actor_version, near) << "the actor installed forged weights";
+  EXPECT_LT(max_evaluated, near) << "eval evaluated forged weights";
+  EXPECT_NE(actor.log_text().find("refused PolicyWeights"), std::string::npos) << actor.log_text();
+  {
+    std::ifstream in(dir + "/evals.csv");
+    std::stringstream s;
+    s << in.rdbuf();
+    EXPECT_EQ(s.str().find(std::to_string(near) + ","), std::string::npos) << s.str();
+    EXPECT_EQ(s.str().find(std::to_string(huge) + ","), std::string::npos) << s.str();
+  }
+
+  // kill -9 the learner; a new learner process (a new writer) resumes from the checkpoint: the
+  // actor and eval take its weights once the dead writer is gone (its lease, 2 s).
+  learner->Kill(SIGKILL);
+  const double before_restart = get("actor/0", "policy_version");
+  metrics.Forget("learner/0");
+  learner_args.push_back("--resume");
+  learner = std::make_unique<Process>(bin, learner_args, dir + "/learner-2.log");
+  ASSERT_TRUE(metrics.WaitFor(180, [&] {
+    return get("learner/0", "policy_version") >= before_restart + 2 &&
+           get("actor/0", "policy_version") >= before_restart + 2 &&
+           get("eval/0", "evaluated_version") >= before_restart + 2;
+  })) << "the restarted learner's weights were not taken: actor at " << get("actor/0", "policy_version")
+      << ", learner at " << get("learner/0", "policy_version") << "\n" << learner->log_text();
+
+  // The stopper's STOP stops every role.
+  ASSERT_TRUE(control.Write(Command(mixture_msg_COMMAND_STOP, dds::NowNs())).ok());
+  EXPECT_EQ(learner->Wait(60), 0) << learner->log_text();
+  EXPECT_EQ(replay.Wait(30), 0) << replay.log_text();
+  EXPECT_EQ(actor.Wait(30), 0) << actor.log_text();
+  EXPECT_EQ(eval.Wait(60), 0) << eval.log_text();
+}
+
+}  // namespace
+}  // namespace mixture
