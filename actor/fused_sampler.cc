@@ -68,10 +68,11 @@ void FusedSampler::Sample(int64_t batch, const float* obs, const float* hidden,
   const float* head_src = next_hidden;
   if (s.attention) {
     model::MultiHeadAttention& mha = s.policy.comm_attention();
-    torch::nn::LayerNorm& ln = s.policy.comm_norm();
-    CommForwardPass(B, N, H, next_hidden, mha->in_proj_weight.data_ptr<float>(), mha->in_proj_bias.data_ptr<float>(),
-                    DenseOf(mha->out_proj), ln->weight.data_ptr<float>(), ln->bias.data_ptr<float>(), ln->options.eps(),
-                    s.comm);
+    torch::nn::LayerNorm& ln = s.policy.comm_norm();  // null without comm_layer_norm
+    const CommShape shape{B, N, H, s.policy.config().comm_heads};
+    CommForwardPass(shape, next_hidden, mha->in_proj_weight.data_ptr<float>(), mha->in_proj_bias.data_ptr<float>(),
+                    DenseOf(mha->out_proj), ln ? ln->weight.data_ptr<float>() : nullptr,
+                    ln ? ln->bias.data_ptr<float>() : nullptr, ln ? ln->options.eps() : 0.0, s.comm);
     head_src = s.comm.y.data();
   }
   for (int c = 0; c < s.layout.num_classes(); ++c) {

@@ -37,6 +37,14 @@ struct ModelConfig {
   CommKind comm = CommKind::kNone;
   MimKind mim = MimKind::kNone;
   int hidden = 64;          // H (fc_dim): encoder / GRU / critic width
+  // Heads of the attention communication (comm = kAttention); each attends over H / heads
+  // features, so heads must divide H. The reference uses 2.
+  int comm_heads = 2;
+  // The attention communication's output: true (reference) LayerNorm(Z + ReLU(MHA(Z)));
+  // false Z + ReLU(MHA(Z)) (no LayerNorm parameters).
+  bool comm_layer_norm = true;
+  // Heads of each class's reverse attention RA_c (mim = kAttention); must divide H. Reference 2.
+  int reverse_heads = 2;
   double lambda_mim = 0.0;  // weight of the MIM loss (0.1 easy, 0.01 medium/hard)
   // Within-class random permutation of concatenated per-agent inputs (§1.2).
   bool permute_within_classes = true;
@@ -62,8 +70,19 @@ struct ModelConfig {
 // medium/hard (10x10, 20x20).
 ModelConfig ReferenceModelConfig(Method method, bool easy);
 
-// Checks ranges and combinations; errors name the field.
+// Checks what building the models needs (ranges, heads dividing hidden); errors name the
+// field. TeamPolicy CHECKs it.
 Status ValidateModelConfig(const ModelConfig& config);
+
+// Checks that the policy is one the reference's agent classes define (§5.3-§5.6) and that the
+// MIM weight and the reverse model go together: a reverse model needs differentiable
+// communication (attention reverse model: attention communication) and lambda_mim > 0;
+// lambda_mim > 0 needs a reverse model. Errors name the fields (those of TrainConfig).
+Status ValidateArchitecture(const ModelConfig& config);
+
+// Parses a TrainConfig `comm` / `reverse_model` value (the names below); errors name `field`.
+StatusOr<CommKind> ParseCommKind(const std::string& name, const char* field);
+StatusOr<MimKind> ParseMimKind(const std::string& name, const char* field);
 
 const char* CommKindName(CommKind kind);
 const char* MimKindName(MimKind kind);

@@ -76,8 +76,8 @@ std::vector<TensorLayout> PolicyTensors(const EnvSpec& spec, const ModelConfig& 
     b.Linear(cl.name + "_head", head_in, cl.num_logits);
   }
   if (model.comm == CommKind::kAttention) {
-    b.Attention("comm_attention", h);
-    b.LayerNorm("comm_norm", h);
+    b.Attention("comm_attention", h);  // the heads split it without parameters of their own
+    if (model.comm_layer_norm) b.LayerNorm("comm_norm", h);
   }
   ReverseModel(layout, model, &b);
   return std::move(b.tensors);

@@ -20,7 +20,8 @@ struct PolicyLayoutInfo {
 };
 
 // Every parameter of the policy in registration order: per class (env order) the encoder,
-// GRU and head; the attention communication and its LayerNorm; the MIM reverse model.
+// GRU and head; the attention communication and its LayerNorm (if comm_layer_norm); the MIM
+// reverse model.
 std::vector<TensorLayout> PolicyTensors(const EnvSpec& spec, const ModelConfig& model);
 
 PolicyLayoutInfo PolicyLayout(const EnvSpec& spec, const ModelConfig& model);

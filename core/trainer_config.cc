@@ -132,6 +132,42 @@ Status FiniteIn(const char* field, double v, double lo, double hi, bool open_lo 
   return Status::Ok();
 }
 
+// A field that only the attention communication (or reverse model) has, set without it.
+Status OnlyWith(const char* field, const char* needs, const char* what, const char* got) {
+  return InvalidArgumentError(std::string(field) + " is for " + needs + " 'attention' only, got " + needs + " '" +
+                              got + "' (" + what + ")");
+}
+
+// The architecture fields of `p` over the method's reference model in `c` (proto fields
+// docs: common/proto/config.proto).
+Status ApplyArchitecture(const proto::TrainConfig& p, TrainerConfig* c) {
+  ModelConfig& m = c->model;
+  if (p.has_comm()) {
+    ASSIGN_OR_RETURN(m.comm, ParseCommKind(p.comm(), "comm"));
+  }
+  if (p.has_reverse_model()) {
+    ASSIGN_OR_RETURN(m.mim, ParseMimKind(p.reverse_model(), "reverse_model"));
+    if (!p.has_lambda_mim()) {
+      const bool easy = DifficultyOf(c->preset) == Difficulty::kEasy;
+      const double reference = ReferenceModelConfig(c->method, easy).lambda_mim;
+      const double mixture = ReferenceModelConfig(Method::kMixture, easy).lambda_mim;
+      m.lambda_mim = m.mim == MimKind::kNone ? 0.0 : reference > 0 ? reference : mixture;
+    }
+  }
+  const char* comm = CommKindName(m.comm);
+  const char* reverse = MimKindName(m.mim);
+  const bool attention_comm = m.comm == CommKind::kAttention, attention_reverse = m.mim == MimKind::kAttention;
+  if (p.has_comm_heads() && !attention_comm) return OnlyWith("comm_heads", "comm", "no attention to split into heads", comm);
+  if (p.has_comm_layer_norm() && !attention_comm) return OnlyWith("comm_layer_norm", "comm", "no attention block", comm);
+  if (p.has_reverse_heads() && !attention_reverse) {
+    return OnlyWith("reverse_heads", "reverse_model", "no reverse attention", reverse);
+  }
+  if (p.has_comm_heads()) m.comm_heads = p.comm_heads();
+  if (p.has_comm_layer_norm()) m.comm_layer_norm = p.comm_layer_norm();
+  if (p.has_reverse_heads()) m.reverse_heads = p.reverse_heads();
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ValidateTrainerConfig(const TrainerConfig& c) {
@@ -160,7 +196,14 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
   RETURN_IF_ERROR(FiniteIn("value_coef", c.value_coef, 0, 1000));
   RETURN_IF_ERROR(FiniteIn("grad_clip", c.grad_clip, 0, 1e6));
   RETURN_IF_ERROR(FiniteIn("bc_weight", c.bc_weight, 0, 1000));
-  return ValidateModelConfig(c.model);
+  RETURN_IF_ERROR(ValidateModelConfig(c.model));
+  RETURN_IF_ERROR(ValidateArchitecture(c.model));
+  if (c.method == Method::kBcDc && c.model.mim != MimKind::kNone) {
+    return InvalidArgumentError(std::string("reverse_model '") + MimKindName(c.model.mim) +
+                                "' needs PPO (its loss is part of the PPO step), but method bc_dc trains by offline BC "
+                                "only; use reverse_model 'none'");
+  }
+  return Status::Ok();
 }
 
 StatusOr<TrainerConfig> CheckpointTrainerConfig(const proto::TrainConfig& recorded,
@@ -215,6 +258,7 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(fused_update, fused_update);
   MIXTURE_APPLY(update_threads, update_threads);
 #undef MIXTURE_APPLY
+  RETURN_IF_ERROR(ApplyArchitecture(p, &c));
   c.model.fused_sampling = c.fused_update;
   return c;
 }
@@ -255,6 +299,13 @@ void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
   p->set_combined(c.combined);
   p->set_fused_update(c.fused_update);
   p->set_update_threads(c.update_threads);
+  p->set_comm(CommKindName(c.model.comm));
+  p->set_reverse_model(MimKindName(c.model.mim));
+  if (c.model.comm == CommKind::kAttention) {
+    p->set_comm_heads(c.model.comm_heads);
+    p->set_comm_layer_norm(c.model.comm_layer_norm);
+  }
+  if (c.model.mim == MimKind::kAttention) p->set_reverse_heads(c.model.reverse_heads);
 }
 
 bool NeedsDemos(const TrainerConfig& c) {

@@ -1,5 +1,5 @@
 // Short vector loops of the attention passes (learner/fused_ppo_attention.cc,
-// fused_kernels::CommForwardPass): a head's dot products and updates over d = H / 2 floats.
+// fused_kernels::CommForwardPass): a head's dot products and updates over d = H / heads floats.
 // Written so the compiler vectorises them, the dot product with 16 partial sums (a float sum
 // in one order does not vectorise), and built for AVX2 + FMA as well as the baseline (picked
 // by the CPU at load time). No LibTorch or Eigen here.

@@ -1,5 +1,5 @@
 // The attention pieces of the fused PPO pass (learner/fused_ppo.h): the attention
-// communication's forward / backward (MHA + ReLU + residual + LayerNorm, §5.5) and the attention
+// communication's forward / backward (MHA + ReLU + residual + optional LayerNorm, §5.5) and the attention
 // reverse model (FullAttentionMIMAgents, §5.6). The rest of the pass is learner/fused_ppo.cc
 // (forward) and learner/fused_ppo_backward.cc.
 #include <algorithm>
@@ -18,7 +18,9 @@ using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 using fused_ppo_detail::ClassBuffers;
 
 void FusedPpo::State::CommForward(int V) {
-  CommForwardPass(V, n, h, z.data(), comm_in_w.w(), comm_in_b.w(), comm_out, ln_w.w(), ln_b.w(), ln_eps, comm);
+  const CommShape shape{V, n, h, comm_heads};
+  CommForwardPass(shape, z.data(), comm_in_w.w(), comm_in_b.w(), comm_out, layer_norm ? ln_w.w() : nullptr,
+                  layer_norm ? ln_b.w() : nullptr, ln_eps, comm);
 }
 
 void FusedPpo::State::CommBackward(int V) {
@@ -37,6 +39,11 @@ void FusedPpo::State::CommBackward(int V) {
 
 void FusedPpo::State::CommNormBackward(int V) {
   const int H = h, R = V * n;
+  if (!layer_norm) {  // Y = Z + ReLU(.): both branches get dY
+    dxr = dyc;
+    for (size_t x = 0; x < dxr.size(); ++x) dz[x] += dxr[x];
+    return;
+  }
   const float* gamma = ln_w.w();
   float* dgamma = ln_w.g();
   float* dbeta = ln_b.g();
@@ -65,7 +72,7 @@ void FusedPpo::State::CommNormBackward(int V) {
 }
 
 void FusedPpo::State::CommAttentionBackward(int V) {
-  const int N = n, H = h, heads = 2, d = H / heads;
+  const int N = n, H = h, heads = comm_heads, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
   dqkv.assign(static_cast<size_t>(V) * N * 3 * H, 0.0f);
   std::vector<float> da(N);
@@ -169,7 +176,7 @@ void FusedPpo::State::MimProjectionsForward(int c, int V) {
 }
 
 void FusedPpo::State::MimAttendForward(int c, int V) {
-  const int N = n, H = h, heads = 2, d = H / heads;
+  const int N = n, H = h, heads = reverse_heads, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
   const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
@@ -224,7 +231,7 @@ void FusedPpo::State::AttentionMimBackward(int V) {
 }
 
 void FusedPpo::State::MimAttendBackward(int c, int V) {
-  const int N = n, H = h, heads = 2, d = H / heads;
+  const int N = n, H = h, heads = reverse_heads, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
   ClassBuffers& cb = buf[c];
   const int nc = layout.cls(c).count, rows = V * nc;

@@ -43,6 +43,8 @@ struct FusedPpo::State {
   bool attention_mim = false;  // attention reverse model
   bool include_self = true;
   bool detach_target = false;
+  bool layer_norm = true;              // the attention communication's LayerNorm
+  int comm_heads = 2, reverse_heads = 2;  // heads of the communication / reverse attention
   double lambda_mim = 0, clip = 0, value_coef = 0;
   int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
 
@@ -141,7 +143,8 @@ struct FusedPpo::State {
   void GruGatesBackward(fused_ppo_detail::ClassBuffers& cb, int q0, int cnt, int carried);
   void CommForward(int V);
   void CommBackward(int V);  // dyc -> dz
-  // Its stages: LayerNorm + residual (dyc -> dxr, dz), the attention (dmix -> dqkv).
+  // Its stages: LayerNorm + residual (dyc -> dxr, dz; without the LayerNorm dxr = dyc), the
+  // attention (dmix -> dqkv).
   void CommNormBackward(int V);
   void CommAttentionBackward(int V);
   // Class c's reverse-model error: sum of (z_hat - z)^2 over its agents' computed steps;

@@ -68,6 +68,9 @@ void InitState(FusedPpo::State& s, const core::TrainerConfig& config) {
   s.attention_mim = config.model.mim == core::MimKind::kAttention;
   s.include_self = config.model.mim_include_self;
   s.detach_target = config.model.mim_detach_target;
+  s.layer_norm = config.model.comm_layer_norm;
+  s.comm_heads = config.model.comm_heads;
+  s.reverse_heads = config.model.reverse_heads;
   s.lambda_mim = config.model.lambda_mim;
   s.clip = config.clip;
   s.value_coef = config.value_coef;
@@ -83,9 +86,11 @@ void InitState(FusedPpo::State& s, const core::TrainerConfig& config) {
     s.comm_in_w = s.Track(mha->in_proj_weight);
     s.comm_in_b = s.Track(mha->in_proj_bias);
     s.comm_out = s.TrackLinear(mha->out_proj);
-    s.ln_w = s.Track(policy.comm_norm()->weight);
-    s.ln_b = s.Track(policy.comm_norm()->bias);
-    s.ln_eps = policy.comm_norm()->options.eps();
+    if (s.layer_norm) {
+      s.ln_w = s.Track(policy.comm_norm()->weight);
+      s.ln_b = s.Track(policy.comm_norm()->bias);
+      s.ln_eps = policy.comm_norm()->options.eps();
+    }
   }
   if (s.attention_mim) s.projection = s.TrackLinear(policy.attention_reverse_model()->projection());
   for (int c = 0; c < layout.num_classes(); ++c) s.nets.push_back(TrackClass(s, c));

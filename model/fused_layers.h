@@ -90,13 +90,16 @@ struct CommBuffers {
   std::vector<float> qkv, att, mix, co, xhat, rstd, y;
 };
 
-// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each of V steps (§5.5): z and
-// y are [V, N, H]; the buffers keep what the backward pass needs.
+// The attention communication's sizes: V steps of N agents, H features split into `heads`
+// heads of d = H / heads features (ModelConfig::comm_heads).
+struct CommShape {
+  int V = 0, N = 0, H = 0, heads = 2;
+};
 
-inline void CommForwardPass(int V, int N, int H, const float* z, const float* in_w, const float* in_b,
-                     const Dense& out_proj, const float* gamma, const float* beta, double eps,
-                     CommBuffers& cm) {
-  const int R = V * N, heads = 2, d = H / heads;
+// MHA(Z, Z, Z) before its output projection over the N agents of each of V steps: z [V, N, H]
+// -> cm.qkv [V, N, 3H], cm.att [V, heads, N, N] (softmax weights), cm.mix [V, N, H].
+inline void CommAttend(const CommShape& s, const float* z, const float* in_w, const float* in_b, CommBuffers& cm) {
+  const int V = s.V, N = s.N, H = s.H, R = V * N, heads = s.heads, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
   std::vector<float>& qkv = cm.qkv;
   std::vector<float>& att = cm.att;
@@ -129,11 +132,25 @@ inline void CommForwardPass(int V, int N, int H, const float* z, const float* in
       }
     }
   }
+}
+
+// Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over the N agents of each of V steps (§5.5), or
+// Z + ReLU(MHA(Z, Z, Z)) when gamma is null: z and y are [V, N, H]; the buffers keep what the
+// backward pass needs (xhat and rstd only with the LayerNorm).
+inline void CommForwardPass(const CommShape& s, const float* z, const float* in_w, const float* in_b,
+                            const Dense& out_proj, const float* gamma, const float* beta, double eps,
+                            CommBuffers& cm) {
+  const int R = s.V * s.N, H = s.H;
+  CommAttend(s, z, in_w, in_b, cm);
   cm.co.resize(static_cast<size_t>(R) * H);
-  out_proj.Forward(R, mix.data(), cm.co.data());
+  out_proj.Forward(R, cm.mix.data(), cm.co.data());
+  cm.y.resize(cm.co.size());
+  if (gamma == nullptr) {
+    for (size_t x = 0; x < cm.y.size(); ++x) cm.y[x] = z[x] + std::max(cm.co[x], 0.0f);
+    return;
+  }
   cm.xhat.resize(cm.co.size());
   cm.rstd.resize(R);
-  cm.y.resize(cm.co.size());
   for (int r = 0; r < R; ++r) {
     const float* zr = z + static_cast<size_t>(r) * H;
     const float* cr = &cm.co[static_cast<size_t>(r) * H];

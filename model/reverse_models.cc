@@ -37,7 +37,7 @@ std::vector<torch::Tensor> MlpReverseModel::Predict(const std::vector<torch::Ten
   return out;
 }
 
-AttentionReverseModel::AttentionReverseModel(const core::TeamLayout& layout, int hidden,
+AttentionReverseModel::AttentionReverseModel(const core::TeamLayout& layout, int hidden, int heads,
                                              bool include_self)
     : layout_(layout), include_self_(include_self) {
   for (int c = 0; c < layout.num_classes(); ++c) {
@@ -47,7 +47,7 @@ AttentionReverseModel::AttentionReverseModel(const core::TeamLayout& layout, int
     decode_.push_back(
         register_module(cl.name + "_reverse_query", torch::nn::Linear(cl.num_logits, hidden)));
     attentions_.push_back(
-        register_module(cl.name + "_reverse_attention", MultiHeadAttention(hidden, 2)));
+        register_module(cl.name + "_reverse_attention", MultiHeadAttention(hidden, heads)));
   }
   projection_ = register_module("reverse_projection", torch::nn::Linear(hidden, hidden));
 }

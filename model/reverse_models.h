@@ -39,7 +39,8 @@ class MlpReverseModel : public ReverseModel {
 };
 
 // FullAttentionMIMAgents (medium/hard MixTURE): per class E_c = Linear(A_c + H -> H),
-// D_c = Linear(A_c -> H), reverse attention RA_c (2 heads); one shared P = Linear(H -> H).
+// D_c = Linear(A_c -> H), reverse attention RA_c (`heads` heads, the reference's 2); one shared
+// P = Linear(H -> H).
 // Agent i: tokens ReLU(E(logits_j, z_j)) for every agent j (with or without i itself, see
 // `include_self`, QUIRK Q4) plus ReLU(D(logits_i)) last; RA over them; output at the last
 // token; z_hat_i = P(ReLU(.)). Predict computes the N shared tokens and their keys / values
@@ -47,7 +48,7 @@ class MlpReverseModel : public ReverseModel {
 // naive per-agent evaluation built from the public pieces below.
 class AttentionReverseModel : public ReverseModel {
  public:
-  AttentionReverseModel(const core::TeamLayout& layout, int hidden, bool include_self);
+  AttentionReverseModel(const core::TeamLayout& layout, int hidden, int heads, bool include_self);
   std::vector<torch::Tensor> Predict(const std::vector<torch::Tensor>& logits,
                                      const std::vector<torch::Tensor>& z) override;
 

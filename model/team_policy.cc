@@ -33,17 +33,18 @@ TeamPolicy::TeamPolicy(const core::EnvSpec& spec, const core::ModelConfig& confi
     nets_.push_back(net);
   }
   if (config.comm == core::CommKind::kAttention) {
-    attention_ = register_module("comm_attention", MultiHeadAttention(h, 2));
-    norm_ = register_module("comm_norm",
-                            torch::nn::LayerNorm(torch::nn::LayerNormOptions({h}).eps(1e-5)));
+    attention_ = register_module("comm_attention", MultiHeadAttention(h, config.comm_heads));
+    if (config.comm_layer_norm) {
+      norm_ = register_module("comm_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({h}).eps(1e-5)));
+    }
   }
   if (config.mim == core::MimKind::kMlp) {
     reverse_ = register_module(
         "mim", std::make_shared<MlpReverseModel>(layout_, hidden_, config.permute_within_classes,
                                                  Rng::DeriveSeed(seed, 2)));
   } else if (config.mim == core::MimKind::kAttention) {
-    reverse_ = register_module(
-        "mim", std::make_shared<AttentionReverseModel>(layout_, hidden_, config.mim_include_self));
+    reverse_ = register_module("mim", std::make_shared<AttentionReverseModel>(
+                                          layout_, hidden_, config.reverse_heads, config.mim_include_self));
   }
 }
 
@@ -88,9 +89,11 @@ std::vector<torch::Tensor> TeamPolicy::Heads(const std::vector<torch::Tensor>& z
   if (config_.comm == core::CommKind::kNone) {
     for (int c = 0; c < layout_.num_classes(); ++c) logits.push_back(nets_[c].head->forward(z[c]));
   } else if (config_.comm == core::CommKind::kAttention) {
-    // Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over all N agents of each (t, b) (§5.5).
+    // Y = LayerNorm(Z + ReLU(MHA(Z, Z, Z))) over all N agents of each (t, b) (§5.5); without
+    // the LayerNorm (comm_layer_norm false) Y = Z + ReLU(MHA(Z, Z, Z)).
     const torch::Tensor all = torch::cat(z, 2);
-    const torch::Tensor y = norm_->forward(all + torch::relu(attention_->forward(all)));
+    torch::Tensor y = all + torch::relu(attention_->forward(all));
+    if (norm_) y = norm_->forward(y);
     for (int c = 0; c < layout_.num_classes(); ++c) {
       const core::ClassLayout& cl = layout_.cls(c);
       logits.push_back(nets_[c].head->forward(y.narrow(2, cl.first_agent, cl.count)));
@@ -193,10 +196,8 @@ std::vector<torch::Tensor> TeamPolicy::core_parameters() const {
 
 std::vector<torch::Tensor> TeamPolicy::comm_parameters() const {
   std::vector<torch::Tensor> out;
-  if (attention_) {
-    Append(out, attention_->parameters());
-    Append(out, norm_->parameters());
-  }
+  if (attention_) Append(out, attention_->parameters());
+  if (norm_) Append(out, norm_->parameters());
   return out;
 }
 

@@ -88,7 +88,7 @@ class TeamPolicy : public torch::nn::Module {
   torch::nn::Linear& head(int c) { return nets_[c].head; }
   core::WithinClassPermuter& head_permuter() { return permuter_; }
   MultiHeadAttention& comm_attention() { return attention_; }  // null unless comm = kAttention
-  torch::nn::LayerNorm& comm_norm() { return norm_; }
+  torch::nn::LayerNorm& comm_norm() { return norm_; }  // null unless comm_layer_norm too
   // Reseeds the permutation and sampling generators.
   void Seed(uint64_t seed);
 

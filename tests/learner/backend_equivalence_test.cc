@@ -5,6 +5,7 @@
 // them), and on the next rollout's log-probabilities.
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,14 +26,56 @@ namespace {
 
 using Values = std::vector<std::pair<std::string, std::vector<float>>>;
 
+// The policy's architecture when it is not the method's reference one (TrainConfig comm,
+// comm_heads, comm_layer_norm, reverse_model, reverse_heads).
+struct Architecture {
+  core::CommKind comm;
+  core::MimKind reverse;
+  int heads = 2;  // of the communication and of the reverse attention
+  bool layer_norm = true;
+};
+
 struct Case {
   std::string preset;
   core::Method method;
   int hidden;
+  std::optional<Architecture> architecture = std::nullopt;
+  bool readme = false;  // the README configuration's trainer (configs/readme_*.pbtxt)
 };
+
+std::string Describe(const Case& c) {
+  std::string what = c.preset + " " + core::MethodName(c.method) + " hidden " + std::to_string(c.hidden);
+  if (c.architecture) {
+    const Architecture& a = *c.architecture;
+    what += std::string(" comm ") + core::CommKindName(a.comm) + " reverse " + core::MimKindName(a.reverse) +
+            " heads " + std::to_string(a.heads) + (a.layer_norm ? "" : " no LayerNorm");
+  }
+  return what + (c.readme ? " (README trainer)" : "");
+}
+
+void Apply(const Case& c, core::TrainerConfig* config) {
+  if (c.architecture) {
+    const Architecture& a = *c.architecture;
+    core::ModelConfig& m = config->model;
+    m.comm = a.comm;
+    m.mim = a.reverse;
+    m.comm_heads = m.reverse_heads = a.heads;
+    m.comm_layer_norm = a.layer_norm;
+    if (a.reverse == core::MimKind::kNone) m.lambda_mim = 0;
+    if (a.reverse != core::MimKind::kNone && m.lambda_mim == 0) m.lambda_mim = 0.1;
+  }
+  if (c.readme) {
+    config->model.lambda_mim = 0.01;
+    config->combined = true;
+    config->bc_weight = 0.1;
+    config->lr = 1e-3;
+    config->grad_clip = 0;
+  }
+}
 
 core::TrainerConfig SmallConfig(const Case& c, bool fused) {
   core::TrainerConfig config = *core::ReferenceTrainerConfig(c.preset, c.method);
+  Apply(c, &config);
   config.rollout_steps = 256;
   config.num_envs = 4;
   config.model.hidden = c.hidden;
@@ -60,10 +103,11 @@ void ExpectClose(double a, double b, const std::string& what) {
 }
 
 void RunCase(const Case& c) {
-  SCOPED_TRACE(c.preset + " " + core::MethodName(c.method));
+  SCOPED_TRACE(Describe(c));
   model::SetComputeThreads(1);
   auto spec = *core::MakeEnvSpec(c.preset);
   const core::TrainerConfig fused_config = SmallConfig(c, true), autograd_config = SmallConfig(c, false);
+  ASSERT_TRUE(core::ValidateTrainerConfig(fused_config).ok()) << core::ValidateTrainerConfig(fused_config).ToString();
   ASSERT_TRUE(FusedPpo::Supports(fused_config));
   ASSERT_FALSE(FusedPpo::Supports(autograd_config));
   envs::Demonstrations demos;
@@ -127,6 +171,45 @@ TEST(BackendEquivalence, PcpEasyMaGail) { RunCase({"pcp_easy", core::Method::kMa
 TEST(BackendEquivalence, PpEasyMarl) { RunCase({"pp_easy", core::Method::kMarl, 32}); }
 // The combined BC + PPO trainer of medium / hard (one Adam, BC term, no clip).
 TEST(BackendEquivalence, PpMediumMixtureCombinedBc) { RunCase({"pp_medium", core::Method::kMixture, 32}); }
+
+// Architecture by config: every communication x reverse model the reference's agent classes
+// define (RecurrentAgents, RecurrentCommChannelAgents, RecurrentAttentionCommAgents,
+// RecurrentMIMAgents2, MLPAttentionMIMAgents, FullAttentionMIMAgents), on methods and sizes
+// whose reference model is another one.
+TEST(BackendEquivalence, EveryReferenceCommAndReverseModel) {
+  using core::CommKind;
+  using core::MimKind;
+  const std::vector<std::pair<CommKind, MimKind>> allowed = {
+      {CommKind::kNone, MimKind::kNone},           {CommKind::kFullyConnected, MimKind::kNone},
+      {CommKind::kAttention, MimKind::kNone},      {CommKind::kFullyConnected, MimKind::kMlp},
+      {CommKind::kAttention, MimKind::kMlp},       {CommKind::kAttention, MimKind::kAttention}};
+  for (const auto& [comm, reverse] : allowed) {
+    RunCase({"pcp_easy", core::Method::kMixture, 32, Architecture{comm, reverse}});
+  }
+  // With the discrete-message wrapper (MA-GAIL): logits hold the message logits too.
+  RunCase({"pp_easy", core::Method::kMaGail, 32, Architecture{CommKind::kAttention, MimKind::kAttention}});
+  RunCase({"fc_easy", core::Method::kMarl, 32, Architecture{CommKind::kFullyConnected, MimKind::kMlp}});
+}
+
+// 1, 2 and 4 heads (H = 32 divisible by each), with and without the LayerNorm, for the
+// attention communication alone and with the attention reverse model.
+TEST(BackendEquivalence, AttentionHeadsAndLayerNorm) {
+  for (int heads : {1, 2, 4}) {
+    for (bool layer_norm : {true, false}) {
+      RunCase({"pp_easy", core::Method::kMixture, 32,
+               Architecture{core::CommKind::kAttention, core::MimKind::kAttention, heads, layer_norm}});
+    }
+  }
+  RunCase({"fc_easy", core::Method::kNcMaGail, 32, Architecture{core::CommKind::kAttention, core::MimKind::kNone, 4, false}});
+}
+
+// The README configuration (configs/readme_*.pbtxt): attention + attention reverse model with
+// the combined BC + PPO trainer at easy, and at medium with 1 fire.
+TEST(BackendEquivalence, ReadmeConfiguration) {
+  const Architecture full_attention{core::CommKind::kAttention, core::MimKind::kAttention};
+  RunCase({"pp_easy", core::Method::kMixture, 32, full_attention, /*readme=*/true});
+  RunCase({"fc_medium", core::Method::kMixture, 32, full_attention, /*readme=*/true});
+}
 
 }  // namespace
 }  // namespace mixture::learner

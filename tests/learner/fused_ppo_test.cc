@@ -34,13 +34,20 @@ struct Case {
   bool attention = false;      // attention communication and reverse model at width 64
   bool include_self = true;    // Q4 (attention reverse model)
   int threads = 2;             // update_threads: the minibatch split over this many threads
+  // With `attention`: the heads of the communication and of the reverse attention, the
+  // communication's LayerNorm, and the MLP reverse model instead (MLPAttentionMIMAgents).
+  int heads = 2;
+  bool layer_norm = true;
+  bool mlp_reverse = false;
 };
 
 std::string Name(const testing::TestParamInfo<Case>& info) {
   return info.param.preset + "_" + core::MethodName(info.param.method) +
          (info.param.detach_target ? "_detached" : "") + (info.param.permute ? "" : "_sorted") +
          (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself") +
-         (info.param.threads == 2 ? "" : "_t" + std::to_string(info.param.threads));
+         (info.param.threads == 2 ? "" : "_t" + std::to_string(info.param.threads)) +
+         (info.param.heads == 2 ? "" : "_h" + std::to_string(info.param.heads)) +
+         (info.param.layer_norm ? "" : "_nonorm") + (info.param.mlp_reverse ? "_mlpreverse" : "");
 }
 
 class FusedPpoTest : public testing::TestWithParam<Case> {};
@@ -76,7 +83,11 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   config.update_threads = tc.threads;
   if (tc.attention) {
     config.model.comm = core::CommKind::kAttention;
-    config.model.mim = core::MimKind::kAttention;
+    config.model.mim = tc.mlp_reverse ? core::MimKind::kMlp : core::MimKind::kAttention;
+    config.model.comm_heads = config.model.reverse_heads = tc.heads;
+    config.model.comm_layer_norm = tc.layer_norm;
+    if (config.model.lambda_mim == 0) config.model.lambda_mim = 0.1;  // a method without MIM given one
+    ASSERT_TRUE(core::ValidateTrainerConfig(config).ok()) << core::ValidateTrainerConfig(config).ToString();
   }
   ASSERT_TRUE(FusedPpo::Supports(config));
   torch::manual_seed(3);
@@ -229,7 +240,16 @@ INSTANTIATE_TEST_SUITE_P(
                     Case{"fc_easy", core::Method::kMixture, false, true, true, true, 3},
                     Case{"pp_easy", core::Method::kMaGail, false, true, false, true, 9},
                     Case{"pp_medium", core::Method::kMixture, false, true, false, true, 1},
-                    Case{"fc_medium", core::Method::kMixture, false, true, false, true, 3}),
+                    Case{"fc_medium", core::Method::kMixture, false, true, false, true, 3},
+                    // Architecture by config: 1 and 4 heads, no LayerNorm, the MLP reverse model
+                    // on attention, and a method without learned communication given both.
+                    Case{"pcp_easy", core::Method::kMixture, false, true, true, true, 2, 1, false},
+                    Case{"fc_easy", core::Method::kMixture, false, true, true, true, 2, 4, true},
+                    Case{"pp_easy", core::Method::kMixture, true, true, true, false, 1, 4, false},
+                    Case{"pp_easy", core::Method::kMixture, false, true, true, true, 2, 2, true, true},
+                    Case{"pcp_easy", core::Method::kMaGail, false, true, true, true, 2, 4, false},
+                    Case{"pp_medium", core::Method::kMixture, false, true, true, true, 3, 4, false},
+                    Case{"fc_medium", core::Method::kMixture, false, true, true, true, 2, 1, true, true}),
     Name);
 
 // The discriminator without autograd: rewards log D and the gradient of DiscriminatorLoss of
