@@ -12,3 +12,17 @@ mixture_build() {
   cmake -S "$MIXTURE_ROOT" -B "$MIXTURE_BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null
   cmake --build "$MIXTURE_BUILD" -j "$MIXTURE_JOBS" "$@"
 }
+
+# Multi-host runs are secured by default (docs/security.md): a launch script ($1, its name)
+# refuses under the multi-host profile (CYCLONEDDS_URI names cyclonedds-multihost.xml, see
+# deploy/multihost.sh) without --secure DIR ($2) unless --insecure ($3 = 1, or
+# MIXTURE_DDS_INSECURE=1 from `source deploy/multihost.sh ... --insecure`).
+mixture_require_secure() {
+  case "$CYCLONEDDS_URI" in *cyclonedds-multihost.xml*) ;; *) return 0 ;; esac
+  [ -n "$2" ] || [ "$3" = 1 ] || [ "${MIXTURE_DDS_INSECURE:-}" = 1 ] && return 0
+  echo "$1: multi-host runs are secured by default: give --secure DIR (deploy/secure-run.sh, docs/scaling.md), or --insecure to let anyone on the network read and steer the run" >&2
+  return 1
+}
+# A field of DIR/run.txt (written by deploy/secure-run.sh), empty when absent:
+#   mixture_run_field DIR run_id|domain|partition
+mixture_run_field() { sed -n "s/^$2 //p" "$1/run.txt" 2>/dev/null | head -n 1; }

@@ -2,15 +2,19 @@
 # Starts N actors on this host that join an existing run (docs/scaling.md), logs per process.
 #   deploy/launch-actors.sh --run-id ID --config FILE --actors N [--first-id K] [--envs E]
 #                           [--iface IFACE --peers A,B,...] [--logs DIR] [--domain D]
+#                           [--secure DIR | --insecure]
 # --iface/--peers select the multi-host Cyclone profile (deploy/cyclonedds-multihost.xml) on
-# that interface with those unicast peers; without them the loopback profile is used.
+# that interface with those unicast peers; without them the loopback profile is used (or the
+# one a `source deploy/multihost.sh` set). --secure DIR: every actor joins with the actor
+# identity in DIR (mixture actor --secure; default $MIXTURE_SECURE_DIR); multi-host is refused
+# without it unless --insecure. --domain defaults to DIR/run.txt's with --secure.
 # Actor ids must be unique within the run: give each host its own --first-id.
 set -euo pipefail
 here="$(dirname "$0")"
 source "$here/env.sh"
 bin="$MIXTURE_BUILD/bin/mixture"
 [ -x "$bin" ] || { echo "launch-actors: build first (deploy/test.sh)" >&2; exit 1; }
-run_id="" config="" actors=1 first=0 envs=0 iface="" peers="" logs="" domain=-1
+run_id="" config="" actors=1 first=0 envs=0 iface="" peers="" logs="" domain="" secure="" insecure=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --run-id) run_id="$2"; shift 2 ;;
@@ -22,16 +26,30 @@ while [ $# -gt 0 ]; do
     --peers) peers="$2"; shift 2 ;;
     --logs) logs="$2"; shift 2 ;;
     --domain) domain="$2"; shift 2 ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    --secure) secure="$2"; shift 2 ;;
+    --insecure) insecure=1; shift ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "launch-actors: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 [ -n "$run_id" ] && [ -n "$config" ] || { echo "launch-actors: --run-id and --config are required" >&2; exit 2; }
 [ -f "$config" ] || { echo "launch-actors: no config file $config" >&2; exit 2; }
+[ -n "$secure" ] && [ "$insecure" = 1 ] && { echo "launch-actors: give --secure DIR or --insecure, not both" >&2; exit 2; }
+[ -z "$secure" ] && [ "$insecure" = 0 ] && secure="${MIXTURE_SECURE_DIR:-}"
 if [ -n "$iface$peers" ]; then
   source "$here/multihost.sh"
-  mixture_multihost "$iface" "$peers"
+  mode=()
+  [ -n "$secure" ] && mode=(--secure "$secure")
+  [ "$insecure" = 1 ] && mode=(--insecure)
+  mixture_multihost "$iface" "$peers" "${mode[@]}" || exit 2
 fi
+mixture_require_secure launch-actors "$secure" "$insecure" || exit 2
+secure_args=()
+if [ -n "$secure" ]; then
+  secure_args=(--secure "$secure")
+  [ -n "$domain" ] || domain="$(mixture_run_field "$secure" domain)"
+fi
+domain="${domain:--1}"
 logs="${logs:-./actor-logs-$run_id}"
 mkdir -p "$logs"
 pids=()
@@ -40,10 +58,10 @@ for ((i = first; i < first + actors; i++)); do
   extra=()
   [ "$envs" -gt 0 ] && extra=(--envs "$envs")
   "$bin" actor --run-id "$run_id" --domain "$domain" --config "$config" --id "$i" "${extra[@]}" \
-    >"$logs/actor-$i.log" 2>&1 &
+    "${secure_args[@]}" >"$logs/actor-$i.log" 2>&1 &
   pids+=($!)
 done
-echo "launch-actors: $actors actor(s) (ids $first..$((first + actors - 1))) joined run $run_id; logs in $logs"
+echo "launch-actors: $actors actor(s) (ids $first..$((first + actors - 1))) joined run $run_id${secure:+ (DDS Security: $secure)}; logs in $logs"
 status=0
 for p in "${pids[@]}"; do wait "$p" || status=1; done
 exit $status

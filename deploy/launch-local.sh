@@ -3,15 +3,20 @@
 # OUT/logs/, and stops them all when the learner is done or on Ctrl-C.
 #   deploy/launch-local.sh --out DIR [--actors K] [--envs E] [--run-id ID] [--domain D]
 #                          [--max-policy-lag L] [train flags: --preset P --method M --config F
-#                          --iterations N --seed S]
+#                          --iterations N --seed S] [--secure SDIR | --insecure]
+#                          [--iface IFACE --peers A,B,...]
 # --actors 0 starts replay, learner and eval only (actors join from other hosts:
 # deploy/launch-actors.sh, docs/scaling.md). Unlike `mixture train`, nothing is evaluated
 # at the end: run `mixture eval --checkpoint OUT/best` for the final protocol.
+# --secure SDIR (deploy/secure-run.sh; default $MIXTURE_SECURE_DIR): every role joins with its
+# own identity (--secure on each role; the script's progress check is `mixture top`, role
+# observer); the run id and domain default to SDIR/run.txt's. --iface/--peers: the multi-host
+# profile (deploy/multihost.sh), which is refused without --secure unless --insecure.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 bin="$MIXTURE_BUILD/bin/mixture"
 [ -x "$bin" ] || { echo "launch-local: build first (deploy/test.sh)" >&2; exit 1; }
-out="" actors=2 envs=0 run_id="" domain=-1 lag=1 train_args=()
+out="" actors=2 envs=0 run_id="" domain="" lag=1 train_args=() secure="" insecure=0 iface="" peers=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
@@ -21,12 +26,35 @@ while [ $# -gt 0 ]; do
     --domain) domain="$2"; shift 2 ;;
     --max-policy-lag) lag="$2"; shift 2 ;;
     --preset|--method|--config|--iterations|--seed) train_args+=("$1" "$2"); shift 2 ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    --secure) secure="$2"; shift 2 ;;
+    --insecure) insecure=1; shift ;;
+    --iface) iface="$2"; shift 2 ;;
+    --peers) peers="$2"; shift 2 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     *) echo "launch-local: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 [ -n "$out" ] || { echo "launch-local: --out DIR is required" >&2; exit 2; }
 [[ "$actors" =~ ^[0-9]+$ ]] || { echo "launch-local: --actors must be a number" >&2; exit 2; }
+[ -n "$secure" ] && [ "$insecure" = 1 ] && { echo "launch-local: give --secure SDIR or --insecure, not both" >&2; exit 2; }
+[ -z "$secure" ] && [ "$insecure" = 0 ] && secure="${MIXTURE_SECURE_DIR:-}"
+if [ -n "$iface$peers" ]; then
+  source "$(dirname "$0")/multihost.sh"
+  mode=()
+  [ -n "$secure" ] && mode=(--secure "$secure")
+  [ "$insecure" = 1 ] && mode=(--insecure)
+  mixture_multihost "$iface" "$peers" "${mode[@]}" || exit 2
+fi
+mixture_require_secure launch-local "$secure" "$insecure" || exit 2
+secure_args=()
+if [ -n "$secure" ]; then
+  [ -f "$secure/run.txt" ] || { echo "launch-local: $secure/run.txt: missing (make SDIR with deploy/secure-run.sh)" >&2; exit 2; }
+  secure_args=(--secure "$secure")
+  granted="$(mixture_run_field "$secure" run_id)"
+  [ -n "$run_id" ] || [ "$granted" = "*" ] || run_id="$granted"
+  [ -n "$domain" ] || domain="$(mixture_run_field "$secure" domain)"
+fi
+domain="${domain:--1}"
 ids=()
 [ -n "$run_id" ] && ids=(--run-id "$run_id")
 run_id=$("$bin" train --prepare --out "$out" "${ids[@]}" "${train_args[@]}" --quiet)
@@ -36,7 +64,7 @@ mkdir -p "$out/logs"
 pids=()
 start() {  # name, args...
   local name="$1"; shift
-  "$bin" "$@" --run-id "$run_id" --domain "$domain" >"$out/logs/$name.log" 2>&1 &
+  "$bin" "$@" --run-id "$run_id" --domain "$domain" "${secure_args[@]}" >"$out/logs/$name.log" 2>&1 &
   pids+=($!)
   echo "$name $!" >> "$out/pids"
 }
@@ -55,17 +83,23 @@ for ((i = 0; i < actors; i++)); do
   if [ "$envs" -eq 0 ]; then start "actor-$i" actor --config "$cfg" --id "$i"
   else start "actor-$i" actor --config "$cfg" --id "$i" --envs "$per_actor"; fi
 done
-echo "launch-local: run $run_id: replay, learner, eval, $actors actor(s); logs in $out/logs"
-echo "launch-local: watch with: $bin top --run-id $run_id"
+echo "launch-local: run $run_id: replay, learner, eval, $actors actor(s)${secure:+ (DDS Security: $secure)}; logs in $out/logs"
+echo "launch-local: watch with: $bin top --run-id $run_id --domain $domain ${secure_args[*]}"
 while true; do
   for p in "${pids[@]}"; do
     if ! kill -0 "$p" 2>/dev/null; then
-      echo "launch-local: process $p ($(grep " $p\$" "$out/pids" | cut -d' ' -f1)) exited; stopping the run" >&2
+      name="$(grep " $p\$" "$out/pids" | cut -d' ' -f1)"
+      echo "launch-local: process $p ($name) exited: $(tail -n 1 "$out/logs/$name.log"); stopping the run" >&2
       exit 1
     fi
   done
-  if "$bin" top --run-id "$run_id" --domain "$domain" --once --json --wait 2 2>/dev/null |
-      grep -o '"learner/0":{[^}]*}' | grep -q '"done": *1[,}]'; then
+  if ! snapshot="$("$bin" top --run-id "$run_id" --domain "$domain" "${secure_args[@]}" --once --json --wait 2 2>"$out/logs/top.err")"; then
+    if grep -q -- "--secure" "$out/logs/top.err"; then
+      echo "launch-local: the progress check (mixture top, role observer) failed: $(head -n 1 "$out/logs/top.err")" >&2
+      exit 1
+    fi
+  fi
+  if grep -o '"learner/0":{[^}]*}' <<<"$snapshot" | grep -q '"done": *1[,}]'; then
     echo "launch-local: the learner is done; stopping"
     exit 0
   fi

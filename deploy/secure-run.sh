@@ -2,7 +2,8 @@
 # Creates the DDS Security material of one run in DIR (docs/security.md): a CA, one identity
 # per role signed by it, the signed governance document, one signed permissions document per
 # role and one Cyclone DDS fragment per role, DIR/<role>.xml, to append to CYCLONEDDS_URI:
-#   CYCLONEDDS_URI="file://$PWD/deploy/cyclonedds.xml,file://DIR/learner.xml" mixture learner ...
+#   mixture learner --secure DIR ...   (the same as, by hand:
+#   CYCLONEDDS_URI="file://$PWD/deploy/cyclonedds.xml,file://DIR/learner.xml" mixture learner ...)
 #
 #   deploy/secure-run.sh DIR [--run-id ID] [--roles "learner actor replay eval orchestrator observer"]
 #                        [--domain D] [--days N] [--protection ENCRYPT|SIGN] [--force]
@@ -11,7 +12,7 @@
 #              mixture.*)
 # --roles      the identities to create (default: the six above); also known: demos
 #              (publish-demos, record --run-id), watch (watch --run-id) and all (every topic
-#              both ways: one identity for `mixture train`'s children today, and `bench`)
+#              both ways: `mixture bench ingest/weights`)
 # --domain     the DDS domain id the governance and permissions cover (default 0, the domain
 #              of the shipped profiles)
 # --days       validity of the certificates and permissions (default 365)
@@ -32,7 +33,7 @@
 # learner/learner_service.cc, actor/actor.cc, actor/eval_service.cc, replay/service.cc,
 # run/orchestrator.cc (train), tools/cmd_top.cc, tools/cmd_publish_demos.cc, tools/cmd_record.cc, tools/cmd_watch.cc;
 # every role's ControlWatcher reads Control, common/dds/runtime.cc):
-#   mixture_PolicyWeights  written by learner                        read by actor, eval, watch
+#   mixture_PolicyWeights  written by learner                        read by actor, eval, replay, watch
 #   mixture_Control        written by orchestrator (RUN, STOP)       read by learner, actor, replay, eval
 #   mixture_Trajectory     written by actor                          read by replay
 #   mixture_SampleBatch    written by replay                         read by learner
@@ -65,7 +66,7 @@ role_subscribes() {
   case "$1" in
     learner) echo "SampleBatch Control" ;;
     actor) echo "PolicyWeights Control" ;;
-    replay) echo "Trajectory Demonstration SampleRequest Control" ;;
+    replay) echo "Trajectory Demonstration SampleRequest Control PolicyWeights" ;;
     eval) echo "PolicyWeights Control" ;;
     orchestrator|observer) echo "Metrics" ;;
     watch) echo "PolicyWeights" ;;

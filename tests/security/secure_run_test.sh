@@ -10,19 +10,21 @@
 #     pinned one): eval and the actor log the refusal and nothing forged is evaluated. Its
 #     forged Control STOP still stops every role: these roles were started by hand and had no
 #     command yet, so the outsider's writer is the first and wins the pin (no authentication).
-#  3. A secured run, every role started by hand with its own identity
-#     (CYCLONEDDS_URI=deploy/cyclonedds.xml,OUT/certs/<role>.xml): replay, learner, eval, 2 actors.
-#     While it trains: the unauthenticated outsider reads 0 samples and none of its writers
-#     match; an outsider with a valid identity whose permissions only allow reading Metrics
-#     (observer) reads Metrics, but every other topic and every writer is refused; an outsider
+#  3. A secured run, every role started by hand with its own identity: learner, eval and actor 0
+#     with `--secure OUT/certs`, actor 1 through deploy/launch-actors.sh --secure, the replay
+#     with the hand-built CYCLONEDDS_URI=deploy/cyclonedds.xml,OUT/certs/replay.xml. A role
+#     given a --secure DIR without its identity is refused with one line naming the file, and
+#     the launch scripts refuse the multi-host profile without --secure. While it trains: the
+#     unauthenticated outsider reads 0 samples and none of its writers match; an outsider
+#     with a valid identity whose permissions only allow reading Metrics (observer) reads Metrics, but every other topic and every writer is refused; an outsider
 #     with another CA's orchestrator identity matches nothing. The run's metrics (mixture top
-#     with the observer identity) show no forged version adopted and the run goes on. The
+#     --secure, the observer identity) show no forged version adopted and the run goes on. The
 #     orchestrator identity then stops it with Control STOP; every role exits 0, and the final
 #     protocol on OUT/run/best (mixture eval) gives a finite steps-to-win.
 #  4. `mixture train --secure DIR` (every child with its own role identity, checked in each
 #     child's environment) finishes with summary.json and a finite steps-to-win, while an
 #     unauthenticated outsider gets nothing; --secure on a directory without certificates is
-#     refused with one line.
+#     refused with one line, and so is `top --secure` with the certificates of another run.
 # Every wait is bounded; every child is stopped on exit. Exit 0 when every check passed.
 # SECURE_TEST_ITERATIONS (default 6) sets the iterations of both runs.
 set -euo pipefail
@@ -143,18 +145,34 @@ rm -rf "$RUN"
   --run-id "$RID" --quiet >/dev/null
 mkdir -p "$RUN/logs"
 declare -A role_pid
-start_role() {  # identity, log name, mixture args...
-  local id="$1" name="$2"; shift 2
-  CYCLONEDDS_URI="$(role_uri "$CERTS" "$id")" "$BIN" "$@" --run-id "$RID" --domain "$DOMAIN" >"$RUN/logs/$name.log" 2>&1 &
+start_role() {  # log name, mixture args... (--secure: the command's own role identity)
+  local name="$1"; shift
+  "$BIN" "$@" --run-id "$RID" --domain "$DOMAIN" --secure "$CERTS" >"$RUN/logs/$name.log" 2>&1 &
   role_pid[$name]=$!
   pids+=("$!")
 }
+rm -rf "$OUT/certs-partial" && mkdir -p "$OUT/certs-partial"
+cp "$CERTS/ca.pem" "$CERTS/governance.p7s" "$CERTS/run.txt" "$OUT/certs-partial/"
+check "learner --secure on a directory without the learner identity is refused with one line naming the file" \
+  bash -c "! '$BIN' learner --run-id '$RID' --domain '$DOMAIN' --dir '$RUN' --secure '$OUT/certs-partial' 2>'$OUT/partial.txt' && grep -q '$OUT/certs-partial/learner.pem: missing' '$OUT/partial.txt' && [ \$(wc -l < '$OUT/partial.txt') = 1 ]"
+export MIXTURE_BUILD="$(dirname "$(dirname "$BIN")")"
+launch_actors=("$SRC/deploy/launch-actors.sh" --run-id "$RID" --config "$RUN/config.pbtxt" --actors 1 --first-id 1 --envs 8 --logs "$RUN/logs")
+check "launch-actors refuses the multi-host profile without --secure, with one line" \
+  bash -c "! CYCLONEDDS_URI='file://$SRC/deploy/cyclonedds-multihost.xml' MIXTURE_SECURE_DIR= MIXTURE_DDS_INSECURE= timeout 20 ${launch_actors[*]} 2>'$OUT/multihost-refused.txt' && grep -q 'secured by default' '$OUT/multihost-refused.txt' && [ \$(wc -l < '$OUT/multihost-refused.txt') = 1 ]"
+check "launch-actors --iface/--peers refuses without --secure or --insecure" \
+  bash -c "! MIXTURE_SECURE_DIR= timeout 20 ${launch_actors[*]} --iface lo --peers 127.0.0.1 2>'$OUT/multihost-refused2.txt' && grep -q 'secured by default' '$OUT/multihost-refused2.txt'"
 t_start=$SECONDS
-start_role replay replay replay --config "$RUN/config.pbtxt" --demos "$RUN/demos.demo"
-start_role learner learner learner --dir "$RUN"
-start_role eval eval eval --dir "$RUN"
-start_role actor actor-0 actor --config "$RUN/config.pbtxt" --id 0 --envs 8
-start_role actor actor-1 actor --config "$RUN/config.pbtxt" --id 1 --envs 8
+CYCLONEDDS_URI="$(role_uri "$CERTS" replay)" "$BIN" replay --config "$RUN/config.pbtxt" --demos "$RUN/demos.demo" \
+  --run-id "$RID" --domain "$DOMAIN" >"$RUN/logs/replay.log" 2>&1 &
+role_pid[replay]=$!
+pids+=("$!")
+start_role learner learner --dir "$RUN"
+start_role eval eval --dir "$RUN"
+start_role actor-0 actor --config "$RUN/config.pbtxt" --id 0 --envs 8
+# actor 1 through the launch script (loopback profile; the domain comes from certs/run.txt)
+"${launch_actors[@]}" --secure "$CERTS" >"$RUN/logs/launch-actors.log" 2>&1 &
+role_pid[actor-1]=$!
+pids+=("$!")
 check "secured run: actor 0 gets the learner's weights" \
   wait_for 120 grep -q "first weights" "$RUN/logs/actor-0.log"
 
@@ -180,10 +198,11 @@ echo "   $(grep -m 1 "handshake reply failed" "$OUT/outsider-rogue.txt" | cut -c
 check "another CA's orchestrator identity: reads nothing" [ "$(field "$OUT/outsider-rogue.txt" read)" = 0 ]
 check "another CA's orchestrator identity: its STOP matches no reader" [ "$(field "$OUT/outsider-rogue.txt" matched)" = 0 ]
 # the run's own metrics: nothing forged adopted, every role alive
-CYCLONEDDS_URI="$(role_uri "$CERTS" observer)" timeout 30 "$BIN" top --run-id "$RID" --domain "$DOMAIN" --once --json --wait 3 \
+timeout 30 "$BIN" top --run-id "$RID" --domain "$DOMAIN" --secure "$CERTS" --once --json --wait 3 \
   >"$OUT/top.json" 2>"$OUT/top.err" || true
 echo "top: $(head -c 600 "$OUT/top.json")"
-check "mixture top (observer identity) sees the run's processes" grep -q '"learner/0"' "$OUT/top.json"
+check "mixture top --secure (observer identity) sees the run's processes" grep -q '"learner/0"' "$OUT/top.json"
+check "  ... the actor started by launch-actors.sh --secure among them" grep -q '"actor/1"' "$OUT/top.json"
 check "no process reports the forged version 1000000000000000" \
   bash -c "! grep -q '1e+15\|1000000000000000' '$OUT/top.json' '$RUN'/logs/*.log"
 check "the replay never heard of the forged actor 4242" bash -c "! grep -q 4242 '$RUN/logs/replay.log'"
@@ -221,6 +240,8 @@ check "train --secure on a directory without certificates is refused with one li
   bash -c "! '$BIN' train --preset pp_easy --method mixture --out '$OUT/nocerts-run' --secure '$OUT/nocerts' 2>'$OUT/nocerts.txt' && grep -q 'nocerts' '$OUT/nocerts.txt' && [ \$(wc -l < '$OUT/nocerts.txt') = 1 ]"
 rm -rf "$OUT/certs-train" "$OUT/nocerts-run"
 "$SRC/deploy/secure-run.sh" "$OUT/certs-train" --run-id "train-$RID" --domain "$DOMAIN" >/dev/null
+check "top --secure with another run's certificates is refused with one line naming run.txt" \
+  bash -c "! '$BIN' top --run-id '$RID' --domain '$DOMAIN' --secure '$OUT/certs-train' --once 2>'$OUT/othercerts.txt' && grep -q 'certs-train/run.txt' '$OUT/othercerts.txt' && [ \$(wc -l < '$OUT/othercerts.txt') = 1 ]"
 TRAIN="$OUT/train"
 rm -rf "$TRAIN"
 printf 'final_repeats: 3\n' >"$OUT/train.pbtxt"
