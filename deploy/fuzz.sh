@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (tests/fuzz: clang, ASan + UBSan, MIXTURE_FUZZ=ON in build-fuzz/)
 # and runs each for a bounded time, one at a time, at nice 10 (docs/security.md, "Fuzzing").
-#   deploy/fuzz.sh [--seconds N | --runs N] [--build-only] [TARGET...]
+#   deploy/fuzz.sh [--seconds N | --runs N] [--build-only | --no-build] [TARGET...]
 # Default: every target for 60 s. Each run starts from build-fuzz/corpus/TARGET (seeded by
 # fuzz_seeds and tests/fuzz/seeds/TARGET, grown by the runs) and keeps whatever it finds (crash-*,
 # leak-*, timeout-*, oom-*: the input) in build-fuzz/findings/TARGET/. Prints one line per
@@ -12,14 +12,15 @@ source "$(dirname "$0")/env.sh"
 FUZZ_BUILD="${MIXTURE_FUZZ_BUILD:-$MIXTURE_ROOT/build-fuzz}"
 TARGETS_ALL=(demo_file_fuzz weights_file_fuzz manifest_fuzz config_fuzz dds_messages_fuzz
              record_http_fuzz study_http_fuzz)
-seconds=60 runs="" build_only=0 targets=()
+seconds=60 runs="" build_only=0 build=1 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --seconds) seconds="$2"; shift 2 ;;
     --runs) runs="$2"; shift 2 ;;
     --build-only) build_only=1; shift ;;
+    --no-build) build=0; shift ;;  # run the binaries build-fuzz/ holds
     -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
-    -*) echo "fuzz: unknown flag $1 (--seconds N, --runs N, --build-only)" >&2; exit 2 ;;
+    -*) echo "fuzz: unknown flag $1 (--seconds N, --runs N, --build-only, --no-build)" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
 done
@@ -38,10 +39,16 @@ max_len() {
   esac
 }
 
-cmake -S "$MIXTURE_ROOT" -B "$FUZZ_BUILD" -DMIXTURE_FUZZ=ON -DCMAKE_C_COMPILER=clang \
-      -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-flock /tmp/mixture-build.lock cmake --build "$FUZZ_BUILD" -j "$MIXTURE_JOBS" --target fuzz_seeds "${targets[@]}"
+if [ "$build" -eq 1 ]; then
+  cmake -S "$MIXTURE_ROOT" -B "$FUZZ_BUILD" -DMIXTURE_FUZZ=ON -DCMAKE_C_COMPILER=clang \
+        -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  # One build at a time on a shared machine (the lock the main build takes too).
+  flock /tmp/mixture-build.lock cmake --build "$FUZZ_BUILD" -j "$MIXTURE_JOBS" --target fuzz_seeds "${targets[@]}"
+fi
 [ "$build_only" -eq 0 ] || exit 0
+for t in fuzz_seeds "${targets[@]}"; do
+  [ -x "$FUZZ_BUILD/bin/$t" ] || { echo "fuzz: $FUZZ_BUILD/bin/$t not built (run without --no-build)" >&2; exit 1; }
+done
 
 seeds="$FUZZ_BUILD/seeds"
 rm -rf "$seeds"

@@ -46,7 +46,7 @@ StatusOr<core::FlatWeights> ParseWeightsFile(const std::string& path, std::strin
   std::memcpy(&crc, data.data() + data.size() - 4, 4);
   if (Crc32(data.data(), data.size() - 4) != crc) return DataLossError(path + ": CRC mismatch");
   w.values.resize(count);
-  std::memcpy(w.values.data(), data.data() + 24, count * sizeof(float));
+  if (count > 0) std::memcpy(w.values.data(), data.data() + 24, count * sizeof(float));
   for (size_t k = 0; k < w.values.size(); ++k) {
     if (!std::isfinite(w.values[k])) {
       return DataLossError(path + ": weight " + std::to_string(k) + " is not finite (" +

@@ -14,7 +14,7 @@ namespace {
 
 void SendJson(httplib::Response& res, int status, const nlohmann::json& body) {
   res.status = status;
-  res.set_content(body.dump(), "application/json");
+  res.set_content(ReplyText(body), "application/json");
 }
 
 void SendError(httplib::Response& res, int status, const std::string& reason) {
@@ -106,6 +106,10 @@ void InstallTerminationHandlers() {
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
+}
+
+std::string ReplyText(const nlohmann::json& body) {
+  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 Reply HandleRequest(HttpApp& app, const std::string& method, const std::string& path,

@@ -53,6 +53,10 @@ class HttpApp {
 Reply HandleRequest(HttpApp& app, const std::string& method, const std::string& path,
                     const std::string& body_text);
 
+// A reply's body as sent. Never throws: invalid UTF-8 (a request path or field echoed in an error)
+// becomes U+FFFD, where nlohmann::json's dump() would throw and turn a 404 into a 500.
+std::string ReplyText(const nlohmann::json& body);
+
 // Serves `app` until SIGINT or SIGTERM (or `stop` returns true, polled every 100 ms).
 // Prints "<banner>: serving http://ADDR:PORT/ <detail>" on stdout when listening.
 Status ServeApp(HttpApp& app, const ServeOptions& options,
