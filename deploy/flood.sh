@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Flood benchmark (issue 15 §4): K actors publishing as fast as they can (no pacing:
-# --steps-per-version 10^9) into one replay, against a baseline run of one paced actor. Per
+# --steps-per-version 10^9) into one replay, against a baseline run of one paced actor and
+# that baseline beside K busy loops (the flood's CPU contention without its DDS traffic). Per
 # phase: replay + learner + actors of a pp_easy MixTURE run (no eval), the replay's RSS sampled
 # every second (OUT/<phase>/rss.csv), the learner's iteration times from metrics.csv, the
 # replay's table and throttle counters (mixture top), and whether every process lived to the end.
@@ -36,9 +37,10 @@ trap stop_all INT TERM EXIT
 
 rss_kib() { awk '/^VmRSS:/ {print $2}' "/proc/$1/status" 2>/dev/null || echo 0; }
 
-# phase NAME ACTORS STEPS_PER_VERSION: one run; prints its summary line.
+# phase NAME ACTORS STEPS_PER_VERSION [HOGS]: one run (with HOGS busy-loop processes beside it);
+# prints its summary line.
 phase() {
-  local name="$1" k="$2" per_version="$3" dir="$out/$1"
+  local name="$1" k="$2" per_version="$3" hogs="${4:-0}" dir="$out/$1"
   local run_id="flood-$name-$$"
   "$bin" train --prepare --out "$dir" --run-id "$run_id" --preset "$preset" --method mixture \
     --iterations "$iterations" --quiet >/dev/null
@@ -59,14 +61,17 @@ phase() {
       --steps-per-version "$per_version" >"$dir/logs/actor-$i.log" 2>&1 &
     pids+=($!)
   done
+  for _ in $(seq 1 "$hogs"); do
+    bash -c 'while :; do :; done' &
+    pids+=($!)
+  done
   echo "seconds,iterations,replay_rss_kib" >"$dir/rss.csv"
   local t0=$SECONDS rows=0
   while [ "$rows" -lt "$iterations" ]; do
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null || { echo "flood: $name: process $p died" >&2; exit 1; }; done
     echo "$((SECONDS - t0)),$rows,$(rss_kib "$replay")" >>"$dir/rss.csv"
     sleep 1
-    rows=$(( $(cat "$dir/metrics.csv" 2>/dev/null | wc -l) - 1 ))
-    [ "$rows" -ge 0 ] || rows=0
+    [ ! -f "$dir/metrics.csv" ] || rows=$(( $(wc -l <"$dir/metrics.csv") - 1 ))
     [ $((SECONDS - t0)) -lt 1800 ] || { echo "flood: $name: timed out" >&2; exit 1; }
   done
   "$bin" top "${addr[@]}" --once --json --wait 2 >"$dir/top.json" 2>/dev/null || true
@@ -93,5 +98,8 @@ EOF
   echo "$name: actors $k | s/it ${it% *} (compute ${it#* }) | replay RSS MiB at iteration 1/max/last $rss | $table | all alive: $alive"
 }
 
+# baseline: one paced actor (as `mixture train --actors 1`); cpu: the same with as many busy
+# loops as the flood has actors (CPU contention alone, no replay load); flood: K unpaced actors.
 phase baseline 1 0
+phase cpu 1 0 "$actors"
 phase flood "$actors" 1000000000

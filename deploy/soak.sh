@@ -38,8 +38,10 @@ trap 'kill -INT $train 2>/dev/null || true; wait $train 2>/dev/null || true' INT
 kills=0
 start=$SECONDS
 while kill -0 "$train" 2>/dev/null; do
-  sleep "$every" &
-  wait $! || true
+  for _ in $(seq 1 "$every"); do
+    kill -0 "$train" 2>/dev/null || break
+    sleep 1
+  done
   kill -0 "$train" 2>/dev/null || break
   mapfile -t victims < <(pgrep -P "$train" -f " actor --run-id " || true)
   [ "${#victims[@]}" -gt 0 ] || continue
@@ -50,7 +52,7 @@ while kill -0 "$train" 2>/dev/null; do
 done
 rc=0
 wait "$train" || rc=$?
-restarts=$(grep -c "restarted (" "$out/train.log" || true)
+restarts=$(grep -cE '\] train: [a-z0-9-]+ died \(signal [0-9]+\), restarted \([0-9]+/[0-9]+\)$' "$out/train.log" || true)
 trained=$(sed -n 's/.*"steps_to_win_mean": \([-0-9.e+]*\).*/\1/p' "$out/run/summary.json" 2>/dev/null | head -1)
 random=$("$bin" envs stats --env pp_easy --policy random --episodes 1000 --json 2>/dev/null |
          sed -n 's/.*"mean": \([-0-9.e+]*\).*/\1/p' | head -1)
