@@ -99,7 +99,7 @@ while true; do
       exit 1
     fi
   fi
-  if grep -o '"learner/0":{[^}]*}' <<<"$snapshot" | grep -q '"done": *1[,}]'; then
+  if grep -o '"learner/0": *{[^}]*}' <<<"$snapshot" | grep -Eq '"done": *1(\.0*)?[,}]'; then
     echo "launch-local: the learner is done; stopping"
     exit 0
   fi
