@@ -55,6 +55,24 @@ TEST(PolicyLayout, EveryMethodPresetAndModelVariantMatchesTheModule) {
       }
     }
   }
+  // Architecture by config: no LayerNorm (its two tensors leave the layout), 1 or 4 heads.
+  for (bool layer_norm : {true, false}) {
+    for (int heads : {1, 4}) {
+      core::ModelConfig config;
+      config.comm = core::CommKind::kAttention;
+      config.mim = core::MimKind::kAttention;
+      config.hidden = 16;
+      config.lambda_mim = 0.01;
+      config.comm_heads = config.reverse_heads = heads;
+      config.comm_layer_norm = layer_norm;
+      for (const char* preset : {"pp_easy", "fc_medium"}) ExpectSameLayout(preset, config);
+      core::ModelConfig other = config;
+      other.comm_layer_norm = !layer_norm;
+      const auto spec = *core::MakeEnvSpec("pp_easy");
+      EXPECT_EQ(core::PolicyTensors(*spec, config).size() + (layer_norm ? 0 : 2),
+                core::PolicyTensors(*spec, other).size() + (layer_norm ? 2 : 0));
+    }
+  }
 }
 
 }  // namespace
