@@ -220,7 +220,10 @@ void Replay::Ingest(const mixture_msg_Trajectory& m) {
   const std::string source = "actor " + std::to_string(m.actor_id);
   Status st = dds::ValidateTrajectory(m, shape_);
   if (!st.ok()) return bad_chunks_.Drop(source, st);
-  if (m.policy_version > newest_weights_) {  // no learner published that version (yet)
+  // No learner published that version: more than kChunkVersionSlack ahead of the newest weights
+  // this replay has (the newest may still be on their way here while the actors already use
+  // them: the weights come in many fragments, chunks in between).
+  if (m.policy_version > newest_weights_ + dds::kChunkVersionSlack) {
     if (refused_chunks_++ == 0) {
       LOG_WARN("replay: refused a chunk of {} tagged with version {}, ahead of the newest weights ({}) "
                "(counted as refused_chunks)", source, m.policy_version, newest_weights_);

@@ -24,6 +24,11 @@ namespace mixture::dds {
 // real learner never gets near it.
 inline constexpr int64_t kMaxWeightsVersionJump = 10000;
 
+// The replay refuses a chunk tagged more than this above the newest weights it has: a learner's
+// newest weights can reach an actor, and its chunks the replay, before they reach the replay
+// (without a slack, legitimate chunks were refused under load in tests/run/defence_test.cc).
+inline constexpr int64_t kChunkVersionSlack = 2;
+
 // How long a sample of another writer is held while the pinned writer is matched: well past
 // the 2 s participant lease of the shipped profiles, after which a dead writer is unmatched.
 inline constexpr double kPinHoldSeconds = 10.0;

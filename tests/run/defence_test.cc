@@ -150,6 +150,14 @@ TEST(Defence, ForgedWeightsStopAndChunksAreRefusedAndARestartedLearnerIsFollowed
     EXPECT_EQ(s.str().find(std::to_string(huge) + ","), std::string::npos) << s.str();
   }
 
+  // The outsider leaves: its latched STOP goes with its writer. (While it lives, a role that
+  // starts now gets the stopper's RUN and the forged STOP in no defined order and may pin the
+  // outsider: a documented limit, docs/security.md.)
+  forged_weights = dds::Writer<mixture_msg_PolicyWeights>();
+  forged_control = dds::Writer<mixture_msg_Control>();
+  forged_chunks = dds::Writer<mixture_msg_Trajectory>();
+  outsider.reset();
+
   // kill -9 the learner; a new learner process (a new writer) resumes from the checkpoint: the
   // actor and eval take its weights once the dead writer is gone (its lease, 2 s).
   learner->Kill(SIGKILL);
