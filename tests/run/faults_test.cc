@@ -1,7 +1,8 @@
 // Faults of a distributed run (issue 15 §4): RestartPolicy on its own with a made-up clock; a
 // real `mixture train` whose actor, replay, eval and learner are each killed with SIGKILL in
 // turn and which still finishes with exit 0, every file intact and versions monotonic; a
-// killed orchestrator whose children exit and whose run `train --resume` finishes.
+// killed orchestrator whose children exit and whose run `train --resume` finishes; a replay
+// flooded by unpaced actors whose memory stays bounded.
 #include <gtest/gtest.h>
 
 #include <dirent.h>
@@ -9,6 +10,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <thread>
 
@@ -238,6 +240,66 @@ TEST(Faults, AKilledOrchestratorTakesItsChildrenAlongAndResumeFinishes) {
   ExpectEvalsCsvIntact(dir + "/run/evals.csv");
   ExpectStateIntact(dir + "/run/state", iterations);
   EXPECT_TRUE(std::filesystem::exists(dir + "/run/summary.json"));
+  std::filesystem::remove_all(dir);
+}
+
+// VmRSS of `pid` in KiB (0 when unreadable).
+int64_t RssKib(pid_t pid) {
+  std::istringstream in(Slurp("/proc/" + std::to_string(pid) + "/status"));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmRSS:", 0) == 0) return std::atoll(line.c_str() + 6);
+  }
+  return 0;
+}
+
+// Four actors that never wait for new weights flood one replay for ~20 s: the replay throttles
+// (millions of team steps validated and discarded), its online table stays within
+// --capacity-steps and its RSS within 32 MiB of what it was after the learner's second
+// iteration; every process lives. (deploy/flood.sh measures eight for docs/benchmarks.md.)
+TEST(Faults, AFloodedReplayStaysWithinItsMemoryBounds) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("faults_flood");
+  const std::string run = testing::UniqueRunId("flood");
+  const std::string bin = MIXTURE_BIN;
+  const std::vector<std::string> address = {"--run-id", run, "--domain", std::to_string(kDomain)};
+  auto with_address = [&](std::vector<std::string> args) {
+    args.insert(args.begin() + 1, address.begin(), address.end());
+    return args;
+  };
+  testing::Process prepare(bin, with_address({"train", "--prepare", "--out", dir + "/run", "--preset", "pp_easy",
+                                              "--method", "mixture", "--iterations", "1000", "--quiet"}),
+                           dir + "/prepare.log");
+  ASSERT_EQ(prepare.Wait(120), 0) << prepare.log_text();
+  const std::string cfg = dir + "/run/config.pbtxt";
+  testing::Process replay(bin, with_address({"replay", "--config", cfg, "--demos", dir + "/run/demos.demo"}),
+                          dir + "/replay.log");
+  testing::Process learner(bin, with_address({"learner", "--dir", dir + "/run"}), dir + "/learner.log");
+  std::vector<std::unique_ptr<testing::Process>> actors;
+  for (int i = 0; i < 4; ++i) {
+    actors.push_back(std::make_unique<testing::Process>(
+        bin, with_address({"actor", "--config", cfg, "--id", std::to_string(i), "--envs", "4",
+                           "--steps-per-version", "1000000000"}),
+        dir + "/actor-" + std::to_string(i) + ".log"));
+  }
+  auto participant = *dds::Participant::Create(kDomain, dds::RunPartition(run));
+  testing::MetricsWatch metrics(*participant);
+  ASSERT_TRUE(metrics.WaitFor(120, [&] { return metrics.Get("learner/0", "iteration") >= 2; }))
+      << learner.log_text() << replay.log_text();
+  const int64_t warm = RssKib(replay.pid());
+  const double throttled = metrics.Get("replay/0", "throttled_steps");
+  int64_t most = warm;
+  const auto end = Clock::now() + seconds(20);
+  while (Clock::now() < end) {
+    most = std::max(most, RssKib(replay.pid()));
+    EXPECT_LE(metrics.Get("replay/0", "online_steps"), 4 * 4096) << "--capacity-steps, 4 x rollout_steps";
+    metrics.WaitFor(0.5, [] { return false; });
+  }
+  EXPECT_GT(metrics.Get("replay/0", "throttled_steps") - throttled, 500000) << "not a flood";
+  EXPECT_LT(most - warm, 32 * 1024) << "replay RSS grew from " << warm << " KiB to " << most << " KiB";
+  for (const auto& a : actors) EXPECT_EQ(a->Wait(0), -1) << "an actor exited: " << a->log_text();
+  EXPECT_EQ(replay.Wait(0), -1) << replay.log_text();
+  EXPECT_EQ(learner.Wait(0), -1) << learner.log_text();
   std::filesystem::remove_all(dir);
 }
 
