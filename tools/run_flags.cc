@@ -23,7 +23,8 @@ void AddSecureFlag(CLI::App* cmd, std::string* secure_dir, const std::string& ro
                    const std::string& scope) {
   cmd->add_option("--secure", *secure_dir,
                   "DDS Security: join with the " + role + " identity in DIR (made by "
-                  "deploy/secure-run.sh; docs/security.md)" + (scope.empty() ? "" : "; " + scope));
+                  "deploy/secure-run.sh; docs/security.md)" + (scope.empty() ? "" : "; " + scope))
+      ->type_name("DIR");
 }
 
 Status JoinSecurely(const std::string& secure_dir, const std::string& role,
