@@ -300,7 +300,13 @@ TEST(Faults, AFloodedReplayStaysWithinItsMemoryBounds) {
   for (const auto& a : actors) EXPECT_EQ(a->Wait(0), -1) << "an actor exited: " << a->log_text();
   EXPECT_EQ(replay.Wait(0), -1) << replay.log_text();
   EXPECT_EQ(learner.Wait(0), -1) << learner.log_text();
-  std::filesystem::remove_all(dir);
+  // Stop every process before the directory goes (the learner may be writing state.tmp/).
+  std::vector<testing::Process*> all = {&replay, &learner};
+  for (const auto& a : actors) all.push_back(a.get());
+  for (testing::Process* p : all) p->Kill(SIGKILL);
+  for (testing::Process* p : all) p->Wait(30);
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
 }
 
 }  // namespace
