@@ -34,23 +34,7 @@ mixture_msg_Control Command(mixture_msg_Command command, int64_t generation) {
   return c;
 }
 
-// A valid chunk of `shape` (one 4-step episode) tagged with `version`.
-core::TrajectoryChunk ValidChunk(const dds::ChunkShape& shape, int64_t version) {
-  const int N = shape.num_agents;
-  core::TrajectoryChunk c;
-  c.length = 4;
-  c.policy_version = version;
-  c.obs.assign(4 * shape.obs_size, 0.f);
-  c.actions.assign(4 * N, 0);
-  c.log_probs.assign(4 * N, -1.f);
-  c.env_rewards.assign(4 * N, 0.f);
-  c.terminals = {0, 0, 0, 1};
-  c.segment_starts = {0};
-  c.segment_hidden.assign(N * shape.hidden, 0.f);
-  c.episode_lengths = {4};
-  c.episode_won = {0};
-  return c;
-}
+using testing::ValidChunk;
 
 TEST(Defence, ForgedWeightsStopAndChunksAreRefusedAndARestartedLearnerIsFollowed) {
   testing::UseLoopbackProfile();

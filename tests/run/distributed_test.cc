@@ -209,18 +209,7 @@ TEST(Distributed, ForeignMalformedSamplesAreDroppedAndOtherRunsInvisible) {
   auto spec = *core::MakeEnvSpec("pp_easy");
   const auto layout = core::PolicyLayout(*spec, r.c.model);
   const dds::ChunkShape shape = dds::MakeChunkShape(*spec, 0, r.c.model.hidden, layout.layout_hash);
-  const int N = shape.num_agents;
-  core::TrajectoryChunk c;
-  c.length = 4;
-  c.obs.assign(4 * shape.obs_size, 0.f);
-  c.actions.assign(4 * N, 0);
-  c.log_probs.assign(4 * N, -1.f);
-  c.env_rewards.assign(4 * N, 0.f);
-  c.terminals = {0, 0, 0, 1};
-  c.segment_starts = {0};
-  c.segment_hidden.assign(N * shape.hidden, 0.f);
-  c.episode_lengths = {4};
-  c.episode_won = {0};
+  core::TrajectoryChunk c = testing::ValidChunk(shape, 0);
   mixture_msg_Trajectory good;
   dds::ToMessage(c, 9, 0, shape, &good);
   // As the actor does: a write that times out (the 64 MiB sample is still being acknowledged

@@ -5,8 +5,6 @@
 // flooded by unpaced actors whose memory stays bounded.
 #include <gtest/gtest.h>
 
-#include <dirent.h>
-
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +18,7 @@
 #include "common/text_proto.h"
 #include "run/restart_policy.h"
 #include "tests/common/dds/dds_test_util.h"
+#include "tests/common/proc_util.h"
 
 namespace mixture {
 namespace {
@@ -50,61 +49,11 @@ TEST(RestartPolicy, BoundedPerChildWithDoublingBackOffInAWindow) {
   EXPECT_FALSE(run::RestartPolicy(0).OnDeath("eval", t0).restart) << "0: no restarts";
 }
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-std::string CmdLine(pid_t pid) {
-  std::string cmdline = Slurp("/proc/" + std::to_string(pid) + "/cmdline");
-  for (char& c : cmdline) c = c == '\0' ? ' ' : c;
-  return cmdline;
-}
-
-// Every child of `parent` (a live, not zombie, process), with its command line.
-std::vector<std::pair<pid_t, std::string>> ChildrenOf(pid_t parent) {
-  std::vector<std::pair<pid_t, std::string>> out;
-  DIR* proc = opendir("/proc");
-  while (dirent* e = proc ? readdir(proc) : nullptr) {
-    const pid_t pid = static_cast<pid_t>(std::atoi(e->d_name));
-    if (pid <= 0) continue;
-    const std::string stat = Slurp("/proc/" + std::to_string(pid) + "/stat");
-    const size_t paren = stat.rfind(')');
-    if (paren == std::string::npos) continue;
-    std::istringstream rest(stat.substr(paren + 2));
-    char state;
-    pid_t ppid = 0;
-    rest >> state >> ppid;
-    if (ppid == parent && state != 'Z') out.emplace_back(pid, CmdLine(pid));
-  }
-  if (proc) closedir(proc);
-  return out;
-}
-
-// The child of `parent` running `mixture ROLE` (with `also` in its command line); -1 if none.
-pid_t RoleChild(pid_t parent, const std::string& role, const std::string& also = "") {
-  for (const auto& [pid, cmd] : ChildrenOf(parent)) {
-    if (cmd.find(" " + role + " --run-id ") != std::string::npos && cmd.find(also) != std::string::npos) return pid;
-  }
-  return -1;
-}
-
-bool Alive(pid_t pid) {
-  const std::string stat = Slurp("/proc/" + std::to_string(pid) + "/stat");
-  const size_t paren = stat.rfind(')');
-  return paren != std::string::npos && paren + 2 < stat.size() && stat[paren + 2] != 'Z';
-}
-
-bool WaitForLog(const testing::Process& p, const std::string& text, double seconds_left) {
-  const auto deadline = Clock::now() + std::chrono::duration<double>(seconds_left);
-  while (p.log_text().find(text) == std::string::npos) {
-    if (Clock::now() > deadline) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  }
-  return true;
-}
+using testing::Alive;
+using testing::ChildrenOf;
+using testing::RoleChild;
+using testing::Slurp;
+using testing::WaitForLog;
 
 // metrics.csv: a header and `iterations` rows of as many cells, iterations 1, 2, ... in order.
 void ExpectMetricsCsvIntact(const std::string& path, int iterations) {

@@ -56,45 +56,26 @@ std::vector<DocMetric> DocumentedMetrics() {
 // latest values.
 class Recorder {
  public:
-  explicit Recorder(const dds::Participant& p)
-      : reader_(std::move(*dds::Reader<mixture_msg_Metrics>::Create(p))) {}
-  void Poll() {
-    (void)reader_.Take(256, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
-      if (!info.valid_data) return;
-      const std::string source(m.source, strnlen(m.source, sizeof(m.source)));
-      const auto values = dds::MetricValues(m);
+  explicit Recorder(const dds::Participant& p) : watch_(p) {
+    watch_.OnSample([this](const std::string& source, const std::map<std::string, double>& values) {
       first_.emplace(source, values);
       for (const auto& [k, v] : values) names_[source].insert(k);
-      latest_[source] = values;
       if (on_sample_) on_sample_(source, values);
     });
   }
   template <typename Pred>
   bool WaitFor(double seconds, Pred pred) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    Poll();
-    while (!pred()) {
-      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(
-          deadline - std::chrono::steady_clock::now()).count();
-      bool ready = false;
-      if (left <= 0 || !reader_.Wait(left, &ready).ok()) return false;
-      Poll();
-    }
-    return true;
+    return watch_.WaitFor(seconds, pred);
   }
-  bool Has(const std::string& source) const { return latest_.count(source) > 0; }
-  double Latest(const std::string& source, const std::string& name) const {
-    auto s = latest_.find(source);
-    if (s == latest_.end() || !s->second.count(name)) return -12345;
-    return s->second.at(name);
-  }
+  bool Has(const std::string& source) const { return names_.count(source) > 0; }
+  double Latest(const std::string& source, const std::string& name) { return watch_.Get(source, name, -12345); }
   const std::map<std::string, double>& First(const std::string& source) { return first_[source]; }
   const std::set<std::string>& Names(const std::string& source) { return names_[source]; }
   std::function<void(const std::string&, const std::map<std::string, double>&)> on_sample_;
 
  private:
-  dds::Reader<mixture_msg_Metrics> reader_;
-  std::map<std::string, std::map<std::string, double>> first_, latest_;
+  testing::MetricsWatch watch_;
+  std::map<std::string, std::map<std::string, double>> first_;
   std::map<std::string, std::set<std::string>> names_;
 };
 

@@ -3,8 +3,6 @@
 // frozen with SIGSTOP and thawed with SIGCONT.
 #include <gtest/gtest.h>
 
-#include <dirent.h>
-
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +11,7 @@
 
 #include "run/stall_watch.h"
 #include "tests/common/dds/dds_test_util.h"
+#include "tests/common/proc_util.h"
 
 namespace mixture {
 namespace {
@@ -49,44 +48,7 @@ TEST(StallWatch, ReportsASilentSourceOnceAndItsReturn) {
   EXPECT_EQ(events[1].line, "replay has sent nothing for 89 s");
 }
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-// The child of `parent` whose command line is `mixture replay ...`; -1 when there is none.
-pid_t ReplayChildOf(pid_t parent) {
-  DIR* proc = opendir("/proc");
-  pid_t found = -1;
-  while (dirent* e = proc ? readdir(proc) : nullptr) {
-    const pid_t pid = static_cast<pid_t>(std::atoi(e->d_name));
-    if (pid <= 0) continue;
-    const std::string stat = Slurp("/proc/" + std::to_string(pid) + "/stat");
-    const size_t paren = stat.rfind(')');
-    if (paren == std::string::npos) continue;
-    std::istringstream rest(stat.substr(paren + 2));
-    char state;
-    pid_t ppid = 0;
-    rest >> state >> ppid;
-    std::string cmdline = Slurp("/proc/" + std::to_string(pid) + "/cmdline");
-    for (char& c : cmdline) c = c == '\0' ? ' ' : c;
-    if (ppid == parent && cmdline.find(" replay --run-id ") != std::string::npos) found = pid;
-  }
-  if (proc) closedir(proc);
-  return found;
-}
-
-// Waits up to `seconds_left` for `text` in the process's log.
-bool WaitForLog(const testing::Process& p, const std::string& text, double seconds_left) {
-  const auto deadline = Clock::now() + std::chrono::duration<double>(seconds_left);
-  while (p.log_text().find(text) == std::string::npos) {
-    if (Clock::now() > deadline) return false;
-    std::this_thread::sleep_for(milliseconds(200));
-  }
-  return true;
-}
+using testing::WaitForLog;
 
 TEST(Stall, TrainReportsAFrozenReplayWithinSeconds) {
   testing::UseLoopbackProfile();
@@ -102,7 +64,7 @@ TEST(Stall, TrainReportsAFrozenReplayWithinSeconds) {
     ASSERT_TRUE(metrics.WaitFor(60, [&] { return metrics.Get("learner/0", "iteration") >= 1; }))
         << train.log_text();
   }
-  const pid_t replay = ReplayChildOf(train.pid());
+  const pid_t replay = testing::RoleChild(train.pid(), "replay");
   ASSERT_GT(replay, 0) << train.log_text();
   ASSERT_EQ(kill(replay, SIGSTOP), 0);
   const auto frozen = Clock::now();

@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <sstream>
 #include <string>
@@ -115,17 +116,40 @@ class Process {
   std::string log_;
 };
 
+// A valid chunk of `shape` (one 4-step episode) tagged with `version`.
+inline core::TrajectoryChunk ValidChunk(const dds::ChunkShape& shape, int64_t version) {
+  const int N = shape.num_agents;
+  core::TrajectoryChunk c;
+  c.length = 4;
+  c.policy_version = version;
+  c.obs.assign(4 * shape.obs_size, 0.f);
+  c.actions.assign(4 * N, 0);
+  c.log_probs.assign(4 * N, -1.f);
+  c.env_rewards.assign(4 * N, 0.f);
+  c.terminals = {0, 0, 0, 1};
+  c.segment_starts = {0};
+  c.segment_hidden.assign(N * shape.hidden, 0.f);
+  c.episode_lengths = {4};
+  c.episode_won = {0};
+  return c;
+}
+
 // Latest metrics per source of one run. WaitFor blocks on the Metrics reader (Reader::Wait, a
 // waitset with a read condition) until a sample arrives, then re-evaluates its predicate.
 class MetricsWatch {
  public:
   explicit MetricsWatch(const dds::Participant& p)
       : reader_(std::move(*dds::Reader<mixture_msg_Metrics>::Create(p))) {}
+  using SampleFn = std::function<void(const std::string& source, const std::map<std::string, double>& values)>;
+  // Called by Poll with every sample, in arrival order (tests that need more than the latest).
+  void OnSample(SampleFn fn) { on_sample_ = std::move(fn); }
   // Takes every waiting sample; the newest values of each source win.
   void Poll() {
     (void)reader_.Take(256, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
       if (!info.valid_data) return;
-      latest_[std::string(m.source, strnlen(m.source, sizeof(m.source)))] = dds::MetricValues(m);
+      const std::string source(m.source, strnlen(m.source, sizeof(m.source)));
+      latest_[source] = dds::MetricValues(m);
+      if (on_sample_) on_sample_(source, latest_[source]);
     });
   }
   double Get(const std::string& source, const std::string& name, double fallback = -1) {
@@ -158,6 +182,7 @@ class MetricsWatch {
  private:
   dds::Reader<mixture_msg_Metrics> reader_;
   std::map<std::string, std::map<std::string, double>> latest_;
+  SampleFn on_sample_;
 };
 
 }  // namespace mixture::testing
