@@ -374,6 +374,8 @@ Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) 
     c.command = command;
     return control_writer.Write(c);
   };
+  // Children (and their restarts) take Control only from this writer (docs/security.md).
+  if (const std::string guid = control_writer.Guid(); !guid.empty()) setenv("MIXTURE_CONTROL_WRITER", guid.c_str(), 1);
   RETURN_IF_ERROR(send(mixture_msg_COMMAND_RUN));
   ChildProcesses children(plan.dir + "/logs");
   RETURN_IF_ERROR(StartRoles(options, d, plan, &children));

@@ -234,6 +234,32 @@ bool IsMatchedWriter(dds_entity_t reader, uint64_t publication) {
   return true;
 }
 
+namespace {
+std::string GuidText(const dds_guid_t& guid) {
+  static const char* const kHex = "0123456789abcdef";
+  std::string out;
+  for (const uint8_t b : guid.v) {
+    out += kHex[b >> 4];
+    out += kHex[b & 15];
+  }
+  return out;
+}
+}  // namespace
+
+std::string EntityGuid(dds_entity_t entity) {
+  dds_guid_t guid;
+  if (dds_get_guid(entity, &guid) != DDS_RETCODE_OK) return "";
+  return GuidText(guid);
+}
+
+std::string MatchedWriterGuid(dds_entity_t reader, uint64_t publication) {
+  dds_builtintopic_endpoint_t* data = dds_get_matched_publication_data(reader, publication);
+  if (data == nullptr) return "";
+  const std::string text = GuidText(data->key);
+  dds_builtintopic_free_endpoint(data);
+  return text;
+}
+
 // Blocks on the writer's publication-matched status condition (a waitset), re-reading the
 // count after each change; reading the status resets its trigger.
 Status WaitForReaders(dds_entity_t writer, int count, int64_t timeout_ns) {

@@ -111,6 +111,11 @@ StatusOr<int> TotalMatchedWriters(dds_entity_t reader);
 // Whether the writer with instance handle `publication` is matched with `reader` now (false
 // once it is gone: deleted, or its participant's lease expired).
 bool IsMatchedWriter(dds_entity_t reader, uint64_t publication);
+// The GUID of an entity (32 hex digits), or "" when DDS cannot give it.
+std::string EntityGuid(dds_entity_t entity);
+// The GUID of the writer with instance handle `publication` matched with `reader` ("" when it
+// is not matched).
+std::string MatchedWriterGuid(dds_entity_t reader, uint64_t publication);
 }  // namespace internal
 
 // A domain participant with one publisher and one subscriber in `partition`.
@@ -166,6 +171,8 @@ class Writer {
   StatusOr<int> MatchedReaders() const { return internal::MatchedReaders(w_.get()); }
   // Readers matched since creation (a restarted reader process counts again).
   StatusOr<int> TotalMatchedReaders() const { return internal::TotalMatchedReaders(w_.get()); }
+  // This writer's GUID (32 hex digits): what a reader's MatchedWriterGuid gives for its samples.
+  std::string Guid() const { return internal::EntityGuid(w_.get()); }
 
  private:
   explicit Writer(dds_entity_t w) : w_(w) {}
@@ -199,6 +206,10 @@ class Reader {
   // Whether the writer of SampleInfo::publication_handle `publication` is still matched.
   bool IsMatchedWriter(uint64_t publication) const {
     return internal::IsMatchedWriter(r_.get(), publication);
+  }
+  // The GUID of the matched writer of SampleInfo::publication_handle `publication` ("" if gone).
+  std::string MatchedWriterGuid(uint64_t publication) const {
+    return internal::MatchedWriterGuid(r_.get(), publication);
   }
   dds_entity_t handle() const { return r_.get(); }
 

@@ -1,6 +1,7 @@
 #include "common/dds/runtime.h"
 
 #include <csignal>
+#include <cstdlib>
 #include <optional>
 
 #include "common/logging.h"
@@ -34,13 +35,22 @@ void RequestStop() { g_stop.store(true); }
 StatusOr<std::unique_ptr<ControlWatcher>> ControlWatcher::Create(const Participant& p) {
   std::unique_ptr<ControlWatcher> w(new ControlWatcher());
   ASSIGN_OR_RETURN(w->reader_, Reader<mixture_msg_Control>::Create(p));
+  if (const char* expected = std::getenv("MIXTURE_CONTROL_WRITER")) w->expected_writer_ = expected;
   return w;
 }
 
 bool ControlWatcher::Stopped() {
   if (!error_.ok()) return true;
   auto taken = reader_.Take(16, [&](const mixture_msg_Control& c, const SampleInfo& info) {
-    if (info.valid_data) pin_.Offer(info, c.generation, [&] { return c; });
+    if (!info.valid_data) return;
+    if (!expected_writer_.empty() && reader_.MatchedWriterGuid(info.publication_handle) != expected_writer_) {
+      if (foreign_++ == 0) {
+        LOG_WARN("Control: refused a command of another writer than the orchestrator's {} (counted as "
+                 "refused_control)", expected_writer_);
+      }
+      return;
+    }
+    pin_.Offer(info, c.generation, [&] { return c; });
   });
   if (!taken.ok()) {
     error_ = Status(taken.status().code(), "Control topic: " + taken.status().message());

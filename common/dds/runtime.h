@@ -36,17 +36,22 @@ void RequestStop();
 // others are refused and counted (refused()). Not thread-safe (the role's one thread).
 class ControlWatcher {
  public:
+  // With the environment variable MIXTURE_CONTROL_WRITER (the GUID of the orchestrator's Control
+  // writer: `mixture train` gives it to its children) only that writer's commands are taken;
+  // without it the first writer that sends one is pinned.
   static StatusOr<std::unique_ptr<ControlWatcher>> Create(const Participant& p);
   bool Stopped();                  // polls the reader
   bool checkpoint_requested();     // a CHECKPOINT since the last call
   // OK, or why the Control topic could not be read ("Control topic: <dds error>").
   const Status& error() const { return error_; }
   // Control samples of other writers than the pinned one, refused.
-  int64_t refused() const { return pin_.refused(); }
+  int64_t refused() const { return pin_.refused() + foreign_; }
 
  private:
   Reader<mixture_msg_Control> reader_;
   WriterPin<mixture_msg_Control> pin_{-1};
+  std::string expected_writer_;  // MIXTURE_CONTROL_WRITER ("" = pin the first writer)
+  int64_t foreign_ = 0;           // commands of another writer than expected_writer_
   int64_t generation_ = -1;
   bool stop_ = false, checkpoint_ = false;
   Status error_;

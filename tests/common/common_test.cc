@@ -133,15 +133,15 @@ TEST(Json, KeysAreEscapedAndUniqueAndNonFiniteIsNull) {
 namespace mixture {
 namespace {
 
-// Every shipped config parses as the message its name says (train_* and human_* training runs,
-// demos_* demonstration generation, study_* user-study protocols).
+// Every shipped config parses as the message its name says (train_*, human_* and readme_*
+// training runs, demos_* demonstration generation, study_* user-study protocols; configs/README.md).
 TEST(Configs, ShippedConfigsParse) {
   int checked = 0;
   for (const auto& entry : std::filesystem::directory_iterator(MIXTURE_SOURCE_DIR "/configs")) {
     const std::string name = entry.path().filename().string();
     if (entry.path().extension() != ".pbtxt") continue;
     Status st;
-    if (name.rfind("train_", 0) == 0 || name.rfind("human_", 0) == 0) {
+    if (name.rfind("train_", 0) == 0 || name.rfind("human_", 0) == 0 || name.rfind("readme_", 0) == 0) {
       proto::TrainConfig config;
       st = LoadTextProto(entry.path().string(), &config);
       EXPECT_TRUE(config.has_preset()) << name;
@@ -153,7 +153,7 @@ TEST(Configs, ShippedConfigsParse) {
       st = LoadTextProto(entry.path().string(), &protocol);
       EXPECT_GE(protocol.levels_size(), 1) << name;
     } else {
-      ADD_FAILURE() << name << ": config names start with train_, human_, demos_ or study_";
+      ADD_FAILURE() << name << ": config names start with train_, human_, readme_, demos_ or study_";
     }
     EXPECT_TRUE(st.ok()) << st.ToString();
     ++checked;

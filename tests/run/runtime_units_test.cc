@@ -9,6 +9,7 @@
 #include <limits>
 #include <unistd.h>
 
+#include "common/dds/dds.h"
 #include "common/dds/messages.h"
 #include "common/dds/runtime.h"
 #include "envs/demos/demo_gen.h"
@@ -280,6 +281,43 @@ TEST(ControlWatcher, AFailedTakeStopsTheRoleWithTheError) {
       << watcher.error().ToString();
   EXPECT_TRUE(watcher.Stopped()) << "sticky";
   EXPECT_FALSE(watcher.checkpoint_requested());
+}
+
+// Under `mixture train` (MIXTURE_CONTROL_WRITER set to the orchestrator's writer) a role obeys
+// only that writer, even when an outsider's STOP arrives first (a role started or restarted
+// while a forged STOP is latched); the outsider's commands are counted as refused.
+TEST(ControlWatcher, UnderTrainOnlyTheOrchestratorsWriterIsObeyed) {
+  setenv("CYCLONEDDS_URI", "file://" MIXTURE_SOURCE_DIR "/deploy/cyclonedds.xml", 0);
+  const std::string partition = dds::RunPartition("control-writer-" + std::to_string(getpid()));
+  auto orchestrator = *dds::Participant::Create(-1, partition);
+  auto outsider = *dds::Participant::Create(-1, partition);
+  auto role = *dds::Participant::Create(-1, partition);
+  auto mine = *dds::Writer<mixture_msg_Control>::Create(*orchestrator);
+  auto forged = *dds::Writer<mixture_msg_Control>::Create(*outsider);
+  ASSERT_FALSE(mine.Guid().empty());
+  ASSERT_NE(mine.Guid(), forged.Guid());
+  setenv("MIXTURE_CONTROL_WRITER", mine.Guid().c_str(), 1);
+  auto w = dds::ControlWatcher::Create(*role);
+  unsetenv("MIXTURE_CONTROL_WRITER");
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  dds::ControlWatcher& watcher = **w;
+  ASSERT_TRUE(forged.WaitForReaders(1, DDS_SECS(10)).ok());
+  ASSERT_TRUE(mine.WaitForReaders(1, DDS_SECS(10)).ok());
+  auto command = [](mixture_msg_Command c, int64_t generation) {
+    mixture_msg_Control m{};
+    m.command = c;
+    m.generation = generation;
+    return m;
+  };
+  ASSERT_TRUE(forged.Write(command(mixture_msg_COMMAND_STOP, 1000000)).ok());
+  ASSERT_TRUE(forged.WaitForAcks(DDS_SECS(10)).ok());
+  ASSERT_TRUE(mine.Write(command(mixture_msg_COMMAND_RUN, 1)).ok());
+  ASSERT_TRUE(mine.WaitForAcks(DDS_SECS(10)).ok());
+  EXPECT_FALSE(watcher.Stopped()) << "the outsider's STOP was obeyed";
+  EXPECT_EQ(watcher.refused(), 1);
+  ASSERT_TRUE(mine.Write(command(mixture_msg_COMMAND_STOP, 2)).ok());
+  ASSERT_TRUE(mine.WaitForAcks(DDS_SECS(10)).ok());
+  EXPECT_TRUE(watcher.Stopped()) << "the orchestrator's STOP was not obeyed";
 }
 
 }  // namespace
