@@ -88,6 +88,10 @@ std::vector<torch::Tensor> NaivePredict(model::AttentionReverseModel& rm, const 
 }
 
 TEST(AttentionTest, OptimisedReverseAttentionEqualsNaive) {
+  // Fixed draws: with unseeded ones a float32 gradient near zero missed the tolerance about
+  // once in a hundred runs (CI, 2026-12-18); the absolute tolerance covers the summation-order
+  // rounding of gradients summed over 4 x 3 x N terms.
+  torch::manual_seed(20261218);
   for (const char* preset : {"pcp_medium", "fc_hard"}) {
     for (bool include_self : {true, false}) {
       core::ModelConfig config = core::ReferenceModelConfig(core::Method::kMixture, false);
@@ -114,7 +118,9 @@ TEST(AttentionTest, OptimisedReverseAttentionEqualsNaive) {
       for (size_t k = 0; k < params.size(); ++k) {
         ASSERT_EQ(g_fast[k].defined(), g_naive[k].defined());
         if (g_fast[k].defined()) {
-          EXPECT_TRUE(torch::allclose(g_fast[k], g_naive[k], 1e-4, 1e-6));
+          EXPECT_TRUE(torch::allclose(g_fast[k], g_naive[k], 1e-4, 1e-5))
+              << preset << include_self << " parameter " << k << ": largest difference "
+              << (g_fast[k] - g_naive[k]).abs().max().item<float>();
         }
       }
     }
