@@ -23,6 +23,28 @@ mixture_require_secure() {
   echo "$1: multi-host runs are secured by default: give --secure DIR (deploy/secure-run.sh, docs/scaling.md), or --insecure to let anyone on the network read and steer the run" >&2
   return 1
 }
+# The security mode of a launch script ($1, its name) from its --iface ($2), --peers ($3),
+# --secure ($4) and --insecure ($5 = 1): refuses both at once, takes $MIXTURE_SECURE_DIR when
+# neither is given, switches to the multi-host profile when an interface or peers are given
+# (deploy/multihost.sh), then mixture_require_secure. Sets mixture_secure_dir ("" = unsecured).
+mixture_launch_security() {
+  local name="$1" iface="$2" peers="$3" secure="$4" insecure="$5"
+  if [ -n "$secure" ] && [ "$insecure" = 1 ]; then
+    echo "$name: give --secure DIR or --insecure, not both" >&2
+    return 1
+  fi
+  [ -z "$secure" ] && [ "$insecure" = 0 ] && secure="${MIXTURE_SECURE_DIR:-}"
+  if [ -n "$iface$peers" ]; then
+    set --  # multihost.sh runs itself when sourced with arguments
+    source "$MIXTURE_ROOT/deploy/multihost.sh"
+    local mode=()
+    [ -n "$secure" ] && mode=(--secure "$secure")
+    [ "$insecure" = 1 ] && mode=(--insecure)
+    mixture_multihost "$iface" "$peers" "${mode[@]}" || return 1
+  fi
+  mixture_require_secure "$name" "$secure" "$insecure" || return 1
+  mixture_secure_dir="$secure"
+}
 # A field of DIR/run.txt (written by deploy/secure-run.sh), empty when absent:
 #   mixture_run_field DIR run_id|domain|partition
 mixture_run_field() { sed -n "s/^$2 //p" "$1/run.txt" 2>/dev/null | head -n 1; }

@@ -34,16 +34,8 @@ while [ $# -gt 0 ]; do
 done
 [ -n "$run_id" ] && [ -n "$config" ] || { echo "launch-actors: --run-id and --config are required" >&2; exit 2; }
 [ -f "$config" ] || { echo "launch-actors: no config file $config" >&2; exit 2; }
-[ -n "$secure" ] && [ "$insecure" = 1 ] && { echo "launch-actors: give --secure DIR or --insecure, not both" >&2; exit 2; }
-[ -z "$secure" ] && [ "$insecure" = 0 ] && secure="${MIXTURE_SECURE_DIR:-}"
-if [ -n "$iface$peers" ]; then
-  source "$here/multihost.sh"
-  mode=()
-  [ -n "$secure" ] && mode=(--secure "$secure")
-  [ "$insecure" = 1 ] && mode=(--insecure)
-  mixture_multihost "$iface" "$peers" "${mode[@]}" || exit 2
-fi
-mixture_require_secure launch-actors "$secure" "$insecure" || exit 2
+mixture_launch_security launch-actors "$iface" "$peers" "$secure" "$insecure" || exit 2
+secure="$mixture_secure_dir"
 secure_args=()
 if [ -n "$secure" ]; then
   secure_args=(--secure "$secure")

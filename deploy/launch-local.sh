@@ -36,16 +36,8 @@ while [ $# -gt 0 ]; do
 done
 [ -n "$out" ] || { echo "launch-local: --out DIR is required" >&2; exit 2; }
 [[ "$actors" =~ ^[0-9]+$ ]] || { echo "launch-local: --actors must be a number" >&2; exit 2; }
-[ -n "$secure" ] && [ "$insecure" = 1 ] && { echo "launch-local: give --secure SDIR or --insecure, not both" >&2; exit 2; }
-[ -z "$secure" ] && [ "$insecure" = 0 ] && secure="${MIXTURE_SECURE_DIR:-}"
-if [ -n "$iface$peers" ]; then
-  source "$(dirname "$0")/multihost.sh"
-  mode=()
-  [ -n "$secure" ] && mode=(--secure "$secure")
-  [ "$insecure" = 1 ] && mode=(--insecure)
-  mixture_multihost "$iface" "$peers" "${mode[@]}" || exit 2
-fi
-mixture_require_secure launch-local "$secure" "$insecure" || exit 2
+mixture_launch_security launch-local "$iface" "$peers" "$secure" "$insecure" || exit 2
+secure="$mixture_secure_dir"
 secure_args=()
 if [ -n "$secure" ]; then
   [ -f "$secure/run.txt" ] || { echo "launch-local: $secure/run.txt: missing (make SDIR with deploy/secure-run.sh)" >&2; exit 2; }
