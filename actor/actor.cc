@@ -1,6 +1,7 @@
 #include "actor/actor.h"
 
 #include <chrono>
+#include <map>
 #include <memory>
 #include <optional>
 #include <utility>
@@ -38,6 +39,10 @@ class Actor {
   // call: whatever was published to the old one is lost, so this version's share starts again
   // (docs/protocol.md, Faults and restarts).
   Status RenewShareOnNewPeer();
+  // The learner repeated an online SampleRequest (it waited request_timeout for its batch) while
+  // this version's share is published: what it needs was lost (throttled, evicted, or sent to a
+  // replay that died), and no new version will come until it has it, so the share starts again.
+  Status RenewShareOnRepeatedRequest();
   // This version's share is published: waits (up to 100 ms) for the learner's next weights.
   Status WaitForNextVersion();
   // Waits (up to 200 ms) for the first weights, saying so every 5 s.
@@ -56,6 +61,7 @@ class Actor {
   dds::ChunkShape shape_;
   std::unique_ptr<dds::Participant> participant_;
   dds::Reader<mixture_msg_PolicyWeights> weights_reader_;
+  dds::Reader<mixture_msg_SampleRequest> request_reader_;
   dds::Writer<mixture_msg_Trajectory> traj_writer_;
   dds::Writer<mixture_msg_Metrics> metrics_writer_;
   std::unique_ptr<dds::ControlWatcher> control_;
@@ -68,6 +74,9 @@ class Actor {
   int64_t budget_ = 0;  // team steps per policy version
   int64_t seq_ = 0, steps_ = 0, chunks_ = 0, steps_this_version_ = 0, paced_version_ = -1;
   int peers_ = 0;  // replays and learners matched since the start
+  std::map<int32_t, int64_t> seen_request_;  // the last online request id seen per learner
+  int64_t renewed_shares_ = 0;
+  bool reads_requests_ = false;
   double paced_ = 0;
   double blocked_ = 0;
   double first_weights_s_ = -1;  // seconds from start to the first weights (-1 before)
@@ -82,6 +91,15 @@ Status Actor::Setup() {
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));
+  // Permissions made before actors read SampleRequest refuse the reader: go on without renewals.
+  if (auto r = dds::Reader<mixture_msg_SampleRequest>::Create(*participant_); r.ok()) {
+    request_reader_ = std::move(*r);
+    reads_requests_ = true;
+  } else {
+    LOG_WARN("actor {}: cannot read SampleRequest ({}): a repeated request will not renew this actor's "
+             "share; make the run's certificates again with deploy/secure-run.sh", o_.actor_id,
+             r.status().message());
+  }
   ASSIGN_OR_RETURN(traj_writer_, dds::Writer<mixture_msg_Trajectory>::Create(*participant_));
   ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
@@ -144,6 +162,29 @@ Status Actor::RenewShareOnNewPeer() {
   return Status::Ok();
 }
 
+Status Actor::RenewShareOnRepeatedRequest() {
+  if (!reads_requests_) return Status::Ok();
+  bool repeated = false;
+  int64_t wanted = -1;
+  RETURN_IF_ERROR(request_reader_
+                      .Take(16, [&](const mixture_msg_SampleRequest& r, const dds::SampleInfo& info) {
+                        if (!info.valid_data || r.table != mixture_msg_TABLE_ONLINE) return;
+                        auto [it, fresh] = seen_request_.emplace(r.learner_id, r.request_id);
+                        if (!fresh && it->second == r.request_id) {
+                          repeated = true;
+                          wanted = r.current_version;
+                        }
+                        it->second = r.request_id;
+                      })
+                      .status());
+  if (!repeated || !SharePublished()) return Status::Ok();
+  ++renewed_shares_;
+  LOG_INFO("actor {}: the learner repeated its request for version {}: version {}'s share starts "
+           "again ({} team steps sent before)", o_.actor_id, wanted, version_, steps_this_version_);
+  steps_this_version_ = 0;
+  return Status::Ok();
+}
+
 Status Actor::WaitForNextVersion() {
   const auto t0 = Clock::now();
   bool ready = false;
@@ -194,6 +235,7 @@ void Actor::PublishMetrics() {
       .Set("refused_weights", static_cast<double>(pin_.refused()))
       .Set("refused_control", static_cast<double>(control_->refused()))
       .Set("first_weights_seconds", first_weights_s_)
+      .Set("renewed_shares", static_cast<double>(renewed_shares_))
       .Set("envs", o_.num_envs);
   (void)metrics_writer_.Write(metrics_.Build(chunks_));
 }
@@ -205,7 +247,7 @@ void Actor::LogStop() const {
 }  // namespace
 
 // Steps: (1) take the newest weights, and start a new share when a new replay or learner
-// matched, (2) wait while this version's share is published or before the first weights,
+// matched or the learner repeated its request, (2) wait while this version's share is published or before the first weights,
 // (3) collect and publish one chunk per env, (4) after STOP or max_chunks, publish the last
 // metrics.
 Status RunActor(const ActorOptions& o) {
@@ -216,6 +258,7 @@ Status RunActor(const ActorOptions& o) {
   while (!actor.Stopped()) {
     RETURN_IF_ERROR(actor.TakeWeights());
     RETURN_IF_ERROR(actor.RenewShareOnNewPeer());
+    RETURN_IF_ERROR(actor.RenewShareOnRepeatedRequest());
     if (actor.SharePublished()) {
       RETURN_IF_ERROR(actor.WaitForNextVersion());
       continue;

@@ -37,7 +37,7 @@
 #   mixture_Control        written by orchestrator (RUN, STOP)       read by learner, actor, replay, eval
 #   mixture_Trajectory     written by actor                          read by replay
 #   mixture_SampleBatch    written by replay                         read by learner
-#   mixture_SampleRequest  written by learner                        read by replay
+#   mixture_SampleRequest  written by learner                        read by replay, actor (a repeat renews its share)
 #   mixture_Demonstration  written by demos (live demonstrations)    read by replay
 #   mixture_Metrics        written by learner, actor, replay, eval   read by orchestrator, observer
 #                          (the heartbeats: liveliness itself is DDS's, protected by the governance)
@@ -65,7 +65,7 @@ role_publishes() {
 role_subscribes() {
   case "$1" in
     learner) echo "SampleBatch Control" ;;
-    actor) echo "PolicyWeights Control" ;;
+    actor) echo "PolicyWeights SampleRequest Control" ;;
     replay) echo "Trajectory Demonstration SampleRequest Control PolicyWeights" ;;
     eval) echo "PolicyWeights Control" ;;
     orchestrator|observer) echo "Metrics" ;;

@@ -236,7 +236,11 @@ void Replay::Ingest(const mixture_msg_Trajectory& m) {
     else LOG_INFO("replay: actor {} joined", m.actor_id);
   }
   last_seq_[m.actor_id] = m.seq;
-  if (!limiter_.CanInsert() && online_.size_steps() >= c_.rollout_steps) {
+  // Throttled only once the learner's next request can be answered: counting every stored step
+  // instead let the surplus of the previous version (dropped as stale at that request) crowd
+  // out the next version's chunks at lag 0, and the learner waited for them forever.
+  const int64_t next_min = std::max(current_version_, newest_weights_) - online_.max_policy_lag();
+  if (!limiter_.CanInsert() && online_.StepsAtLeast(next_min) >= c_.rollout_steps) {
     ++throttled_chunks_;  // the learner is not keeping up: bounded, counted
     throttled_steps_ += m.length;
     return;

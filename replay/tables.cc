@@ -34,6 +34,14 @@ void OnlineTable::DropStale(int64_t current_version) {
   }
 }
 
+int64_t OnlineTable::StepsAtLeast(int64_t min_version) const {
+  int64_t steps = 0;
+  for (const auto& c : chunks_) {
+    if (c.policy_version >= min_version) steps += c.length;
+  }
+  return steps;
+}
+
 std::vector<core::TrajectoryChunk> OnlineTable::Sample(int64_t team_steps, int64_t min_version) {
   int64_t have = 0;
   size_t n = 0;

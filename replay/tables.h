@@ -35,6 +35,8 @@ class OnlineTable {
   std::vector<core::TrajectoryChunk> Sample(int64_t team_steps, int64_t min_version);
 
   int64_t size_steps() const { return steps_; }
+  // Team steps in chunks of version >= min_version (what a request for that version can take).
+  int64_t StepsAtLeast(int64_t min_version) const;
   int64_t size_chunks() const { return static_cast<int64_t>(chunks_.size()); }
   int64_t capacity_steps() const { return capacity_; }
   int64_t max_policy_lag() const { return max_lag_; }
@@ -67,7 +69,8 @@ class ExpertTable {
 // Rate limiting between actors and the learner: sampling waits until the online table holds
 // `min_fill_steps`; once `max_inserts_per_sample` team steps were inserted since the last
 // sample, further chunks are refused (the replay counts them as throttled) until the learner
-// samples again. Memory stays bounded whatever the actors' speed. (Leaving samples in the
+// samples again — but only while the table already holds a whole batch of the versions the
+// learner's next request will accept (the replay's Ingest). Memory stays bounded whatever the actors' speed. (Leaving samples in the
 // keep-all DDS reader instead stalls every other topic of the replay's participant in
 // Cyclone 0.10 — measured, see docs/protocol.md — so the actors are paced at the source:
 // a bounded number of team steps per policy version.)
