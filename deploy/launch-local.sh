@@ -16,7 +16,7 @@ set -euo pipefail
 source "$(dirname "$0")/env.sh"
 bin="$MIXTURE_BUILD/bin/mixture"
 [ -x "$bin" ] || { echo "launch-local: build first (deploy/test.sh)" >&2; exit 1; }
-out="" actors=2 envs=0 run_id="" domain="" lag=1 train_args=() secure="" insecure=0 iface="" peers=""
+out="" actors=2 envs=0 run_id="" domain="" lag=0 train_args=() secure="" insecure=0 iface="" peers=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;

@@ -23,7 +23,7 @@ struct LearnerServiceOptions {
   std::string dir;               // run directory (state/ lives here)
   bool resume = false;
   int checkpoint_every = 1;       // iterations between checkpoints (written before publishing)
-  int64_t max_policy_lag = 1;
+  int64_t max_policy_lag = 0;  // 0: on-policy (docs/benchmarks.md "Main job")
   int learner_id = 0;
   int threads = 1, blas_threads = 0;
   int update_threads = 0;  // > 0: overrides the config's update_threads

@@ -19,7 +19,7 @@ struct ReplayOptions {
   core::TrainerConfig config;
   std::string demo_file;              // expert table at start ("" = none)
   int64_t capacity_steps = 0;         // 0 = 4 x rollout_steps
-  int64_t max_policy_lag = 1;
+  int64_t max_policy_lag = 0;  // 0: on-policy (docs/benchmarks.md "Main job")
   int64_t max_inserts_per_sample = 0; // 0 = 2 x rollout_steps
   double metrics_period = 1.0;
 };

@@ -24,7 +24,7 @@ struct DistributedOptions {
   int actors = 2;
   int envs_per_actor = 0;      // 0 = num_envs / actors
   int domain = -1;             // DDS domain (-1 = the configured default)
-  int64_t max_policy_lag = 1;
+  int64_t max_policy_lag = 0;  // 0: on-policy (docs/benchmarks.md "Main job")
   int eval_repeats = 1;        // the eval role's repeats per evaluation
   // Restarts of one child killed by a signal within 10 min (run/restart_policy.h); 0: a dead
   // child stops the run.

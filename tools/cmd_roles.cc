@@ -16,7 +16,7 @@ struct RoleFlags {
   RunFlags run;
   std::string config, preset, method, dir, demos;
   int id = 0, envs = 0, eval_repeats = 1, checkpoint_every = 1, threads = 1, blas_threads = 0, update_threads = 0;
-  int64_t collect_steps = 512, steps_per_version = 0, capacity = 0, max_lag = 1, max_inserts = 0, max_chunks = 0;
+  int64_t collect_steps = 512, steps_per_version = 0, capacity = 0, max_lag = 0, max_inserts = 0, max_chunks = 0;
   bool resume = false;
 };
 
