@@ -42,6 +42,7 @@ class Actor {
   // The learner repeated an online SampleRequest (it waited request_timeout for its batch) while
   // this version's share is published: what it needs was lost (throttled, evicted, or sent to a
   // replay that died), and no new version will come until it has it, so the share starts again.
+  // Requests that fail dds::ValidateSampleRequest are skipped.
   Status RenewShareOnRepeatedRequest();
   // This version's share is published: waits (up to 100 ms) for the learner's next weights.
   Status WaitForNextVersion();
@@ -168,7 +169,10 @@ Status Actor::RenewShareOnRepeatedRequest() {
   int64_t wanted = -1;
   RETURN_IF_ERROR(request_reader_
                       .Take(16, [&](const mixture_msg_SampleRequest& r, const dds::SampleInfo& info) {
-                        if (!info.valid_data || r.table != mixture_msg_TABLE_ONLINE) return;
+                        if (!info.valid_data || !dds::ValidateSampleRequest(r).ok() ||
+                            r.table != mixture_msg_TABLE_ONLINE) {
+                          return;  // an invalid request is the replay's to count
+                        }
                         auto [it, fresh] = seen_request_.emplace(r.learner_id, r.request_id);
                         if (!fresh && it->second == r.request_id) {
                           repeated = true;

@@ -48,7 +48,8 @@ class Replay {
   Status TakeWeightsVersion();
   // Trajectories into the online table while the rate limiter allows; true when any arrived.
   StatusOr<bool> TakeTrajectories();
-  // The learners' new requests (older ids than the last answered one are ignored).
+  // The learners' new requests (older ids than the last answered one are ignored; invalid ones
+  // dropped and counted in dropped_invalid).
   Status TakeRequests();
   // Answers every pending request that can be answered now; true when any batch went out.
   StatusOr<bool> AnswerRequests();
@@ -92,6 +93,7 @@ class Replay {
   std::unique_ptr<dds::ControlWatcher> control_;
 
   dds::DropCounter bad_chunks_{"Trajectory"}, bad_demos_{"Demonstration"}, bad_weights_{"PolicyWeights"};
+  dds::DropCounter bad_requests_{"SampleRequest"};
   dds::WriterPin<int64_t> weights_pin_{dds::kMaxWeightsVersionJump};
   int64_t newest_weights_ = -1;  // version of the pinned learner's newest weights (-1: none yet)
   int64_t refused_chunks_ = 0, refused_steps_ = 0;
@@ -260,6 +262,9 @@ Status Replay::TakeRequests() {
   return request_reader_
       .Take(16, [&](const mixture_msg_SampleRequest& r, const dds::SampleInfo& info) {
         if (!info.valid_data) return;
+        if (Status st = dds::ValidateSampleRequest(r); !st.ok()) {
+          return bad_requests_.Drop("learner " + std::to_string(r.learner_id), st);
+        }
         auto it = answered_.find(r.learner_id);
         if (it != answered_.end() && r.request_id < it->second) return;
         pending_[r.learner_id].request = r;
@@ -362,7 +367,8 @@ void Replay::PublishMetrics() {
       .Set("evicted_steps", s.evicted_steps)
       .Set("stale_steps", s.stale_steps)
       .Set("stale_chunks", s.stale_chunks)
-      .Set("dropped_invalid", static_cast<double>(bad_chunks_.total() + bad_demos_.total()))
+      .Set("dropped_invalid",
+           static_cast<double>(bad_chunks_.total() + bad_demos_.total() + bad_requests_.total()))
       .Set("refused_chunks", static_cast<double>(refused_chunks_))
       .Set("refused_steps", static_cast<double>(refused_steps_))
       .Set("refused_weights", static_cast<double>(weights_pin_.refused()))

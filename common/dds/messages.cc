@@ -30,6 +30,16 @@ Status CheckFinite(const dds_sequence_float& seq, const char* field) {
 
 std::string Bounded(const char* s, size_t n) { return std::string(s, strnlen(s, n)); }
 
+// An IDL enum field as the 32-bit value that arrived: a value outside the enumerators is no
+// valid value of the C++ type, so it is read through its bytes, never as the enum.
+template <typename E>
+int32_t RawEnum(const E& field) {
+  static_assert(sizeof(E) == sizeof(int32_t), "IDL enums are 32 bits");
+  int32_t v;
+  std::memcpy(&v, &field, sizeof(v));
+  return v;
+}
+
 }  // namespace
 
 ChunkShape MakeChunkShape(const core::EnvSpec& spec, int comm_size, int hidden,
@@ -164,6 +174,43 @@ Status ValidateWeights(const mixture_msg_PolicyWeights& m, uint64_t layout_hash,
   if (m.version < 0) return InvalidArgumentError("negative version");
   RETURN_IF_ERROR(CheckLength(m.values, static_cast<int64_t>(num_values), "values"));
   return CheckFinite(m.values, "values");
+}
+
+Status ValidateSampleRequest(const mixture_msg_SampleRequest& m) {
+  auto bad = [](const char* field, int64_t value, const std::string& want) {
+    return InvalidArgumentError(std::string(field) + " " + std::to_string(value) + ", expected " + want);
+  };
+  if (m.learner_id < 0) return bad("learner_id", m.learner_id, ">= 0");
+  if (m.request_id < 1) return bad("request_id", m.request_id, ">= 1");
+  const int32_t table = RawEnum(m.table);
+  if (table != mixture_msg_TABLE_ONLINE && table != mixture_msg_TABLE_EXPERT) {
+    return bad("table", table, "TABLE_ONLINE or TABLE_EXPERT");
+  }
+  if (m.team_steps < 0 || m.team_steps > kMaxRequestTeamSteps) {
+    return bad("team_steps", m.team_steps, "in [0, " + std::to_string(kMaxRequestTeamSteps) + "]");
+  }
+  if (m.current_version < 0) return bad("current_version", m.current_version, ">= 0");
+  if (m.min_policy_version < 0 || m.min_policy_version > m.current_version) {
+    return bad("min_policy_version", m.min_policy_version,
+               "in [0, current_version " + std::to_string(m.current_version) + "]");
+  }
+  if (table == mixture_msg_TABLE_EXPERT && m.first_episode < 0) {
+    return bad("first_episode", m.first_episode, ">= 0");
+  }
+  return Status::Ok();
+}
+
+Status ValidateControl(const mixture_msg_Control& m) {
+  const int32_t command = RawEnum(m.command);
+  if (command != mixture_msg_COMMAND_RUN && command != mixture_msg_COMMAND_STOP &&
+      command != mixture_msg_COMMAND_CHECKPOINT) {
+    return InvalidArgumentError("command " + std::to_string(command) +
+                                ", expected COMMAND_RUN, COMMAND_STOP or COMMAND_CHECKPOINT");
+  }
+  if (m.generation <= 0) {
+    return InvalidArgumentError("generation " + std::to_string(m.generation) + ", expected > 0");
+  }
+  return Status::Ok();
 }
 
 std::string DemoOrigin(int32_t source_id, int64_t episode) {

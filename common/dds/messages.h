@@ -46,6 +46,17 @@ void ToMessage(const core::FlatWeights& weights, int64_t version, int64_t iterat
 Status ValidateWeights(const mixture_msg_PolicyWeights& msg, uint64_t layout_hash,
                        size_t num_values);
 
+// SampleRequest: team_steps is at most this (core/trainer_config.cc's bound on rollout_steps,
+// what a learner asks for per iteration).
+inline constexpr int64_t kMaxRequestTeamSteps = int64_t{1} << 22;
+// What every request a learner sends satisfies (learner/learner_service.cc): learner_id >= 0,
+// request_id >= 1, table a Table value, team_steps in [0, kMaxRequestTeamSteps],
+// current_version >= 0, min_policy_version in [0, current_version], and for TABLE_EXPERT
+// first_episode >= 0 (TABLE_ONLINE ignores it). The error names the first field that is wrong.
+Status ValidateSampleRequest(const mixture_msg_SampleRequest& msg);
+// Control: command a Command value, generation > 0 (the orchestrator sends its wall clock in ns).
+Status ValidateControl(const mixture_msg_Control& msg);
+
 // Demonstration episodes (borrowed view / validated copy against the run's demo header).
 // A live sample is identified by its origin "<source_id>:<episode>" (DemoEpisode.origin).
 std::string DemoOrigin(int32_t source_id, int64_t episode);

@@ -4,6 +4,7 @@
 #include <cstdlib>
 #include <optional>
 
+#include "common/dds/messages.h"
 #include "common/logging.h"
 
 namespace mixture::dds {
@@ -47,6 +48,13 @@ bool ControlWatcher::Stopped() {
       if (foreign_++ == 0) {
         LOG_WARN("Control: refused a command of another writer than the orchestrator's {} (counted as "
                  "refused_control)", expected_writer_);
+      }
+      return;
+    }
+    // Before the pin: a malformed command neither counts nor pins its writer.
+    if (Status st = ValidateControl(c); !st.ok()) {
+      if (malformed_++ == 0) {
+        LOG_WARN("Control: refused a malformed command: {} (counted as refused_control)", st.message());
       }
       return;
     }

@@ -33,7 +33,8 @@ void RequestStop();
 // and a role returns it once it has stopped, so that the failure is its exit status. Commands
 // count only from one writer (WriterPin: the first whose sample arrived, for a child of
 // `mixture train` the orchestrator's latched RUN; re-pinned once that writer is gone); the
-// others are refused and counted (refused()). Not thread-safe (the role's one thread).
+// others are refused and counted (refused()), as are malformed commands (ValidateControl: no
+// Command value, generation <= 0). Not thread-safe (the role's one thread).
 class ControlWatcher {
  public:
   // With the environment variable MIXTURE_CONTROL_WRITER (the GUID of the orchestrator's Control
@@ -44,14 +45,15 @@ class ControlWatcher {
   bool checkpoint_requested();     // a CHECKPOINT since the last call
   // OK, or why the Control topic could not be read ("Control topic: <dds error>").
   const Status& error() const { return error_; }
-  // Control samples of other writers than the pinned one, refused.
-  int64_t refused() const { return pin_.refused() + foreign_; }
+  // Control samples of other writers than the pinned one, and malformed ones, refused.
+  int64_t refused() const { return pin_.refused() + foreign_ + malformed_; }
 
  private:
   Reader<mixture_msg_Control> reader_;
   WriterPin<mixture_msg_Control> pin_{-1};
   std::string expected_writer_;  // MIXTURE_CONTROL_WRITER ("" = pin the first writer)
   int64_t foreign_ = 0;           // commands of another writer than expected_writer_
+  int64_t malformed_ = 0;         // commands ValidateControl refused
   int64_t generation_ = -1;
   bool stop_ = false, checkpoint_ = false;
   Status error_;

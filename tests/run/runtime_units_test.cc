@@ -1,11 +1,13 @@
-// Replay tables, the rate limiter and sample validation, without DDS traffic; live
-// demonstrations: their identity (origin) through the messages, the replay's de-duplication,
-// and a Learner that adds episodes while it trains and resumes from a shorter checkpoint; a
-// Control topic that can no longer be read stops a role with that error.
+// Replay tables, the rate limiter and sample validation (Trajectory, PolicyWeights,
+// SampleRequest, Control), without DDS traffic; live demonstrations: their identity (origin)
+// through the messages, the replay's de-duplication, and a Learner that adds episodes while it
+// trains and resumes from a shorter checkpoint; a Control topic that can no longer be read stops
+// a role with that error, and a malformed Control is refused.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <unistd.h>
 
@@ -144,6 +146,97 @@ TEST(WeightsValidation, RejectsWrongHashSizeAndNonFinite) {
   w.values[1] = INFINITY;
   dds::ToMessage(w, 1, 1, 0, "pp_easy", &m);
   EXPECT_FALSE(dds::ValidateWeights(m, 5, 3).ok());
+}
+
+// An enum field set to a value no enumerator has, as a peer's bytes can carry it.
+template <typename E>
+void SetRawEnum(E* field, int32_t value) {
+  std::memcpy(field, &value, sizeof(value));
+}
+
+mixture_msg_SampleRequest Request(mixture_msg_Table table) {
+  mixture_msg_SampleRequest r{};
+  r.learner_id = 0;
+  r.request_id = dds::NowNs() / 1000 + 1;  // as learner/learner_service.cc numbers them
+  r.table = table;
+  r.team_steps = table == mixture_msg_TABLE_EXPERT ? 0 : 256;
+  r.current_version = 3;
+  r.min_policy_version = 2;
+  return r;
+}
+
+TEST(SampleRequestValidation, AcceptsWhatLearnersSend) {
+  EXPECT_TRUE(dds::ValidateSampleRequest(Request(mixture_msg_TABLE_EXPERT)).ok());
+  mixture_msg_SampleRequest r = Request(mixture_msg_TABLE_ONLINE);
+  EXPECT_TRUE(dds::ValidateSampleRequest(r).ok());
+  r.team_steps = dds::kMaxRequestTeamSteps;  // rollout_steps' bound
+  r.min_policy_version = r.current_version;  // lag 0
+  r.first_episode = -4;                      // ignored by TABLE_ONLINE
+  EXPECT_TRUE(dds::ValidateSampleRequest(r).ok()) << dds::ValidateSampleRequest(r).ToString();
+  r = Request(mixture_msg_TABLE_EXPERT);
+  r.current_version = r.min_policy_version = 0;  // a learner before its first version
+  r.first_episode = 12;
+  r.request_id = 1;
+  EXPECT_TRUE(dds::ValidateSampleRequest(r).ok()) << dds::ValidateSampleRequest(r).ToString();
+}
+
+TEST(SampleRequestValidation, RefusesEachBadFieldNamingIt) {
+  auto expect_bad = [](const mixture_msg_SampleRequest& r, const char* field) {
+    const Status st = dds::ValidateSampleRequest(r);
+    EXPECT_FALSE(st.ok()) << field;
+    EXPECT_EQ(st.message().rfind(field, 0), 0u) << field << ": " << st.message();
+  };
+  mixture_msg_SampleRequest r = Request(mixture_msg_TABLE_ONLINE);
+  r.learner_id = -1;
+  expect_bad(r, "learner_id");
+  r = Request(mixture_msg_TABLE_ONLINE);
+  r.request_id = 0;
+  expect_bad(r, "request_id");
+  r = Request(mixture_msg_TABLE_ONLINE);
+  SetRawEnum(&r.table, 2);
+  expect_bad(r, "table");
+  SetRawEnum(&r.table, -1);
+  expect_bad(r, "table");
+  r = Request(mixture_msg_TABLE_ONLINE);
+  r.team_steps = -1;
+  expect_bad(r, "team_steps");
+  r.team_steps = dds::kMaxRequestTeamSteps + 1;
+  expect_bad(r, "team_steps");
+  r = Request(mixture_msg_TABLE_ONLINE);
+  r.current_version = -1;
+  r.min_policy_version = -1;
+  expect_bad(r, "current_version");
+  r = Request(mixture_msg_TABLE_ONLINE);
+  r.min_policy_version = -1;
+  expect_bad(r, "min_policy_version");
+  r.min_policy_version = r.current_version + 1;
+  expect_bad(r, "min_policy_version");
+  r = Request(mixture_msg_TABLE_EXPERT);
+  r.first_episode = -1;
+  expect_bad(r, "first_episode");
+}
+
+TEST(ControlValidation, AcceptsEveryCommandAndRefusesOthersOrNoGeneration) {
+  mixture_msg_Control c{};
+  for (mixture_msg_Command command :
+       {mixture_msg_COMMAND_RUN, mixture_msg_COMMAND_STOP, mixture_msg_COMMAND_CHECKPOINT}) {
+    for (int64_t generation : {int64_t{1}, dds::NowNs(), std::numeric_limits<int64_t>::max()}) {
+      c.command = command;
+      c.generation = generation;
+      EXPECT_TRUE(dds::ValidateControl(c).ok()) << dds::ValidateControl(c).ToString();
+    }
+  }
+  for (int64_t generation : {int64_t{0}, int64_t{-1}, std::numeric_limits<int64_t>::min()}) {
+    c.generation = generation;
+    const Status st = dds::ValidateControl(c);
+    EXPECT_EQ(st.message().rfind("generation", 0), 0u) << generation << ": " << st.ToString();
+  }
+  c.generation = 1;
+  for (int32_t command : {3, -1, 1 << 30}) {
+    SetRawEnum(&c.command, command);
+    const Status st = dds::ValidateControl(c);
+    EXPECT_EQ(st.message().rfind("command", 0), 0u) << command << ": " << st.ToString();
+  }
 }
 
 TEST(DropCounter, CountsPerSource) {
@@ -318,6 +411,36 @@ TEST(ControlWatcher, UnderTrainOnlyTheOrchestratorsWriterIsObeyed) {
   ASSERT_TRUE(mine.Write(command(mixture_msg_COMMAND_STOP, 2)).ok());
   ASSERT_TRUE(mine.WaitForAcks(DDS_SECS(10)).ok());
   EXPECT_TRUE(watcher.Stopped()) << "the orchestrator's STOP was not obeyed";
+}
+
+// A malformed command of the role's own Control writer (no generation) is refused and counted,
+// never obeyed and never pinning its writer.
+TEST(ControlWatcher, AMalformedCommandIsRefusedAndCounted) {
+  setenv("CYCLONEDDS_URI", "file://" MIXTURE_SOURCE_DIR "/deploy/cyclonedds.xml", 0);
+  const std::string partition = dds::RunPartition("control-malformed-" + std::to_string(getpid()));
+  auto orchestrator = *dds::Participant::Create(-1, partition);
+  auto role = *dds::Participant::Create(-1, partition);
+  auto writer = *dds::Writer<mixture_msg_Control>::Create(*orchestrator);
+  auto w = dds::ControlWatcher::Create(*role);
+  ASSERT_TRUE(w.ok()) << w.status().ToString();
+  dds::ControlWatcher& watcher = **w;
+  ASSERT_TRUE(writer.WaitForReaders(1, DDS_SECS(10)).ok());
+  for (int64_t generation : {int64_t{0}, int64_t{-5}}) {
+    mixture_msg_Control stop{};
+    stop.command = mixture_msg_COMMAND_STOP;
+    stop.generation = generation;
+    ASSERT_TRUE(writer.Write(stop).ok());
+    ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(10)).ok());
+    EXPECT_FALSE(watcher.Stopped()) << "a STOP of generation " << generation << " was obeyed";
+  }
+  EXPECT_EQ(watcher.refused(), 2);
+  mixture_msg_Control stop{};
+  stop.command = mixture_msg_COMMAND_STOP;
+  stop.generation = 1;
+  ASSERT_TRUE(writer.Write(stop).ok());
+  ASSERT_TRUE(writer.WaitForAcks(DDS_SECS(10)).ok());
+  EXPECT_TRUE(watcher.Stopped()) << "a well-formed STOP was not obeyed";
+  EXPECT_EQ(watcher.refused(), 2);
 }
 
 }  // namespace
