@@ -7,12 +7,18 @@
 # replay's table and throttle counters (mixture top), and whether every process lived to the end.
 # The s/it figures skip the first two iterations; compute = iteration_seconds - rollout_seconds.
 #   deploy/flood.sh [--out DIR] [--actors 8] [--iterations 30] [--domain 162] [--preset pp_easy]
-# Prints one summary line per phase; the figures are recorded in docs/benchmarks.md.
+#                   [--pin] [--actor-nice N]
+# --pin: the learner alone on CPU 0 (taskset, --update-threads 1), the replay, the actors and
+# the busy loops on CPU 1 (as when actors run on cores or machines of their own: what is left
+# is the flood's DDS traffic and the replay's work, not CPU contention with the learner);
+# --actor-nice N runs the actors and busy loops at that niceness (default 0).
+# Prints one summary line per phase and the flood / baseline ratio; the figures are recorded in
+# docs/benchmarks.md.
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 bin="$MIXTURE_BUILD/bin/mixture"
 [ -x "$bin" ] || { echo "flood: build first (deploy/test.sh)" >&2; exit 1; }
-out=/tmp/mixture-flood actors=8 iterations=30 domain=162 preset=pp_easy
+out=/tmp/mixture-flood actors=8 iterations=30 domain=162 preset=pp_easy pin=0 actor_nice=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
@@ -20,10 +26,20 @@ while [ $# -gt 0 ]; do
     --iterations) iterations="$2"; shift 2 ;;
     --domain) domain="$2"; shift 2 ;;
     --preset) preset="$2"; shift 2 ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    --pin) pin=1; shift ;;
+    --actor-nice) actor_nice="$2"; shift 2 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "flood: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
+[ "$pin" = 0 ] || [ "$(nproc)" -ge 2 ] || { echo "flood: --pin needs 2 CPUs" >&2; exit 2; }
+[[ "$actor_nice" =~ ^-?[0-9]+$ ]] || { echo "flood: --actor-nice must be an integer" >&2; exit 2; }
+# Wrappers: where each kind of process runs.
+learner_cpu=() side_cpu=() learner_flags=()
+if [ "$pin" = 1 ]; then
+  learner_cpu=(taskset -c 0) side_cpu=(taskset -c 1) learner_flags=(--update-threads 1)
+fi
+actor_run=("${side_cpu[@]}" nice -n "$actor_nice")
 rm -rf "$out"
 mkdir -p "$out"
 
@@ -47,22 +63,22 @@ phase() {
   local demos
   demos=$(ls "$dir"/demos*.demo 2>/dev/null | head -1 || true)
   local addr=(--run-id "$run_id" --domain "$domain")
-  "$bin" replay "${addr[@]}" --config "$dir/config.pbtxt" ${demos:+--demos "$demos"} >"$dir/logs/replay.log" 2>&1 &
+  "${side_cpu[@]}" "$bin" replay "${addr[@]}" --config "$dir/config.pbtxt" ${demos:+--demos "$demos"} >"$dir/logs/replay.log" 2>&1 &
   local replay=$!
   pids+=($replay)
-  "$bin" learner "${addr[@]}" --dir "$dir" >"$dir/logs/learner.log" 2>&1 &
+  "${learner_cpu[@]}" "$bin" learner "${addr[@]}" --dir "$dir" "${learner_flags[@]}" >"$dir/logs/learner.log" 2>&1 &
   local learner=$!
   pids+=($learner)
   local envs
   envs=$(sed -n 's/^num_envs: //p' "$dir/config.pbtxt")
   envs=$(( ${envs:-8} / k > 0 ? ${envs:-8} / k : 1 ))
   for i in $(seq 0 $((k - 1))); do
-    "$bin" actor "${addr[@]}" --config "$dir/config.pbtxt" --id "$i" --envs "$envs" \
+    "${actor_run[@]}" "$bin" actor "${addr[@]}" --config "$dir/config.pbtxt" --id "$i" --envs "$envs" \
       --steps-per-version "$per_version" >"$dir/logs/actor-$i.log" 2>&1 &
     pids+=($!)
   done
   for _ in $(seq 1 "$hogs"); do
-    bash -c 'while :; do :; done' &
+    "${actor_run[@]}" bash -c 'while :; do :; done' &
     pids+=($!)
   done
   echo "seconds,iterations,replay_rss_kib" >"$dir/rss.csv"
@@ -95,6 +111,7 @@ keys = ["online_steps", "inserted_steps", "throttled_steps", "evicted_steps", "s
 print(" ".join(f"{k}={r.get(k, -1):.0f}" for k in keys))
 EOF
 )
+  echo "${it% *}" >"$dir/s_per_it"
   echo "$name: actors $k | s/it ${it% *} (compute ${it#* }) | replay RSS MiB at iteration 1/max/last $rss | $table | all alive: $alive"
 }
 
@@ -103,3 +120,5 @@ EOF
 phase baseline 1 0
 phase cpu 1 0 "$actors"
 phase flood "$actors" 1000000000
+awk -v b="$(cat "$out/baseline/s_per_it")" -v f="$(cat "$out/flood/s_per_it")" \
+  'BEGIN { printf "flood / baseline iteration time: %.2f\n", f / b }'
