@@ -1,11 +1,12 @@
 // Fuzzes the validation of every DDS sample a role takes from the network (common/dds/messages.h):
 // Trajectory (ValidateTrajectory, then FromMessage), PolicyWeights (ValidateWeights),
-// Demonstration (FromMessage against the run's demo header), Metrics (MetricValues) and the
-// demonstration origin (ParseDemoOrigin). The IDL structs are built from the fuzz bytes as Cyclone
-// DDS delivers them: fixed strings possibly without a terminator, each sequence with _length
-// elements behind _buffer (null when empty); lengths are mostly the ones the run expects, so the
-// checks behind the size checks are reached. SampleRequest and Control carry no variable-size data
-// and have no validator of their own (the replay and runtime read their scalar fields).
+// Demonstration (FromMessage against the run's demo header), Metrics (MetricValues), SampleRequest
+// (ValidateSampleRequest), Control (ValidateControl) and the demonstration origin
+// (ParseDemoOrigin). The IDL structs are built from the fuzz bytes as Cyclone DDS delivers them:
+// fixed strings possibly without a terminator, each sequence with _length elements behind _buffer
+// (null when empty), enum fields with any 32-bit value; lengths and scalars are mostly the ones
+// the run expects (or on the bounds), so the checks behind the first ones are reached. An
+// accepted SampleRequest or Control is checked against the rules once more here.
 #include <fuzzer/FuzzedDataProvider.h>
 
 #include <cstddef>
@@ -144,6 +145,60 @@ void FuzzMetrics(FuzzedDataProvider& in) {
   (void)mixture::dds::MetricValues(m);
 }
 
+// A valid-looking value, a bound or its neighbour, or any value.
+int64_t PickScalar(FuzzedDataProvider& in, int64_t likely, int64_t bound) {
+  switch (in.ConsumeIntegralInRange(0, 5)) {
+    case 0: return in.ConsumeIntegral<int64_t>();
+    case 1: {
+      int64_t v;  // saturates at the ends of int64
+      return __builtin_add_overflow(bound, in.ConsumeIntegralInRange<int64_t>(-1, 1), &v) ? bound : v;
+    }
+    case 2: return in.ConsumeIntegralInRange<int64_t>(-2, 2);
+    default: return likely;
+  }
+}
+
+// An enum field set to an enumerator most of the time, else to any 32-bit value.
+template <typename E>
+void FillEnum(E* field, FuzzedDataProvider& in, int32_t enumerators) {
+  const int32_t v = in.ConsumeBool() ? in.ConsumeIntegralInRange<int32_t>(0, enumerators - 1)
+                                     : in.ConsumeIntegral<int32_t>();
+  std::memcpy(field, &v, sizeof(v));
+}
+
+int32_t RawValue(const void* field) {
+  int32_t v;
+  std::memcpy(&v, field, sizeof(v));
+  return v;
+}
+
+void FuzzSampleRequest(FuzzedDataProvider& in) {
+  mixture_msg_SampleRequest m{};
+  m.learner_id = static_cast<int32_t>(PickScalar(in, 0, 0));
+  m.request_id = PickScalar(in, 1700000000000000, 1);
+  FillEnum(&m.table, in, 2);
+  m.team_steps = PickScalar(in, 256, mixture::dds::kMaxRequestTeamSteps);
+  m.current_version = PickScalar(in, 3, 0);
+  m.min_policy_version = PickScalar(in, m.current_version, m.current_version);
+  m.first_episode = PickScalar(in, 4, 0);
+  if (!mixture::dds::ValidateSampleRequest(m).ok()) return;
+  const int32_t table = RawValue(&m.table);
+  if (m.learner_id < 0 || m.request_id < 1 || (table != 0 && table != 1) || m.team_steps < 0 ||
+      m.team_steps > mixture::dds::kMaxRequestTeamSteps || m.min_policy_version < 0 ||
+      m.min_policy_version > m.current_version || (table == 1 && m.first_episode < 0)) {
+    __builtin_trap();  // accepted a request the rules refuse
+  }
+}
+
+void FuzzControl(FuzzedDataProvider& in) {
+  mixture_msg_Control m{};
+  m.generation = PickScalar(in, 1700000000000000000, 0);
+  FillEnum(&m.command, in, 3);
+  if (!mixture::dds::ValidateControl(m).ok()) return;
+  const int32_t command = RawValue(&m.command);
+  if (m.generation <= 0 || command < 0 || command > 2) __builtin_trap();
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* bytes, size_t size) {
@@ -153,11 +208,13 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* bytes, size_t size) {
   auto spec = mixture::core::MakeEnvSpec(preset);
   if (!spec.ok()) __builtin_trap();  // every listed preset must build
   Arena arena;
-  switch (in.ConsumeIntegralInRange(0, 4)) {
+  switch (in.ConsumeIntegralInRange(0, 6)) {
     case 0: FuzzTrajectory(in, **spec, arena); break;
     case 1: FuzzWeights(in, arena); break;
     case 2: FuzzDemonstration(in, **spec, arena); break;
     case 3: FuzzMetrics(in); break;
+    case 5: FuzzSampleRequest(in); break;
+    case 6: FuzzControl(in); break;
     default: {
       int32_t source = 0;
       int64_t episode = 0;
