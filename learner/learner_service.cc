@@ -210,16 +210,24 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
   r.current_version = learner_ ? learner_->version() : 0;
   r.min_policy_version = std::max<int64_t>(0, r.current_version - o_.max_policy_lag);
   Clock::time_point sent = Clock::now() - std::chrono::hours(1);
-  bool done = false;
+  bool done = false, replay_was_gone = false;
   while (!done) {
     if (control_->Stopped()) return Status(StatusCode::kUnavailable, "stop requested");
-    if (SecondsSince(sent) > o_.request_timeout) {
-      if (SecondsSince(sent) < 3600) {
+    // Sent only to a matched replay (the topic is volatile: a request written before the
+    // replay's reader matched is lost, and was repeated only after request_timeout, 5 s of
+    // every run's start); sent at once when a replay (again) matches.
+    ASSIGN_OR_RETURN(const int replays, request_writer_.MatchedReaders());
+    ASSIGN_OR_RETURN(const int answerers, batch_reader_.MatchedWriters());
+    if (replays == 0 || answerers == 0) {
+      replay_was_gone = true;
+    } else if (replay_was_gone || SecondsSince(sent) > o_.request_timeout) {
+      if (SecondsSince(sent) < 3600 && !replay_was_gone) {
         LOG_INFO("learner: still waiting for {} team steps from the replay (request {})",
                  team_steps, r.request_id);
       }
       RETURN_IF_ERROR(request_writer_.Write(r));
       sent = Clock::now();
+      replay_was_gone = false;
     }
     if (learner_ && metrics_due_.Due()) PublishMetrics();  // about once a second while waiting
     bool ready = false;
