@@ -12,11 +12,14 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <utility>
 
 namespace mixture {
 namespace {
 
 std::string ErrnoText() { return std::strerror(errno); }
+
+thread_local bool batched_sync = false;  // a BatchedSync is alive on this thread
 
 Status WriteAll(int fd, std::string_view data, const std::string& path) {
   size_t done = 0;
@@ -50,7 +53,7 @@ Status WriteFileAtomically(const std::string& path, std::string_view data) {
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return InternalError(tmp + ": cannot create: " + ErrnoText());
   Status st = WriteAll(fd, data, tmp);
-  if (st.ok() && ::fsync(fd) != 0) st = InternalError(tmp + ": fsync failed: " + ErrnoText());
+  if (st.ok() && !batched_sync && ::fsync(fd) != 0) st = InternalError(tmp + ": fsync failed: " + ErrnoText());
   ::close(fd);
   if (st.ok() && std::rename(tmp.c_str(), path.c_str()) != 0) {
     st = InternalError(path + ": rename failed: " + ErrnoText());
@@ -59,6 +62,7 @@ Status WriteFileAtomically(const std::string& path, std::string_view data) {
     ::unlink(tmp.c_str());
     return st;
   }
+  if (batched_sync) return Status::Ok();
   std::string dir = std::filesystem::path(path).parent_path().string();
   if (dir.empty()) dir = ".";
   int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
@@ -66,6 +70,24 @@ Status WriteFileAtomically(const std::string& path, std::string_view data) {
     ::fsync(dfd);
     ::close(dfd);
   }
+  return Status::Ok();
+}
+
+BatchedSync::BatchedSync(std::string dir) : dir_(std::move(dir)) { batched_sync = true; }
+
+BatchedSync::~BatchedSync() {
+  if (open_) batched_sync = false;
+}
+
+Status BatchedSync::Commit() {
+  open_ = false;
+  batched_sync = false;
+  int fd = ::open(dir_.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return InternalError(dir_ + ": cannot open to sync: " + ErrnoText());
+  const int rc = ::syncfs(fd);
+  const std::string why = rc != 0 ? ErrnoText() : "";
+  ::close(fd);
+  if (rc != 0) return InternalError(dir_ + ": syncfs failed: " + why);
   return Status::Ok();
 }
 

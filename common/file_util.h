@@ -14,7 +14,27 @@ StatusOr<std::string> ReadFile(const std::string& path);
 
 // Writes `data` to `path` so that readers see either the old file or the complete new one:
 // it writes `path.tmp.<pid>`, fsyncs it, renames it over `path` and fsyncs the directory.
+// Inside a BatchedSync on the same thread it does not fsync (the batch's Commit does).
 Status WriteFileAtomically(const std::string& path, std::string_view data);
+
+// Makes many files durable at once: while one is alive, WriteFileAtomically on this thread
+// writes and renames without its two fsyncs per file, and Commit() flushes everything written
+// so far with one syncfs(2) of the file system holding `dir` (one device flush for a whole
+// checkpoint instead of two per file; the checkpoint's files are still complete or absent
+// after a process crash, and durable after Commit). Not nestable; not copyable.
+class BatchedSync {
+ public:
+  explicit BatchedSync(std::string dir);
+  ~BatchedSync();
+  BatchedSync(const BatchedSync&) = delete;
+  BatchedSync& operator=(const BatchedSync&) = delete;
+  // Ends the batch: syncs the file system of `dir`; an error names `dir`.
+  Status Commit();
+
+ private:
+  std::string dir_;
+  bool open_ = true;
+};
 
 // Creates `path` and its parents if missing.
 Status MakeDirs(const std::string& path);

@@ -23,6 +23,7 @@ Status SaveCheckpoint(const Learner& learner, proto::CheckpointManifest manifest
   const std::string staged = run_dir + "/state.tmp";
   RETURN_IF_ERROR(RemoveTree(staged));
   std::vector<StateFile> files;
+  BatchedSync batch(staged);  // one syncfs for the whole checkpoint, before it is installed
   Status st = learner.Save(staged, &files);
   if (st.ok()) {
     manifest.set_format_version(2);
@@ -37,6 +38,7 @@ Status SaveCheckpoint(const Learner& learner, proto::CheckpointManifest manifest
     google::protobuf::TextFormat::PrintToString(manifest, &text);
     st = WriteFileAtomically(staged + "/manifest.pbtxt", text);
   }
+  if (st.ok()) st = batch.Commit();
   if (st.ok()) st = ReplaceDirectory(staged, run_dir + "/state");
   if (!st.ok()) {
     (void)RemoveTree(staged);  // best effort: a resume ignores state.tmp anyway

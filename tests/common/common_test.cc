@@ -61,6 +61,33 @@ TEST(Files, AtomicWriteReplacesWholeFileAndLeavesNoTemp) {
   EXPECT_EQ(ReadFile(TempDir() + "/nope").status().code(), StatusCode::kNotFound);
 }
 
+TEST(Files, ABatchedSyncWritesEveryFileWholeAndReportsAFailedSync) {
+  const std::string dir = TempDir() + "/batch";
+  ASSERT_TRUE(MakeDirs(dir).ok());
+  {
+    BatchedSync batch(dir);
+    for (int i = 0; i < 5; ++i) {
+      ASSERT_TRUE(WriteFileAtomically(dir + "/f" + std::to_string(i), std::string(1000 + i, 'a' + i)).ok());
+    }
+    ASSERT_TRUE(batch.Commit().ok());
+  }
+  for (int i = 0; i < 5; ++i) {
+    auto read = ReadFile(dir + "/f" + std::to_string(i));
+    ASSERT_TRUE(read.ok());
+    EXPECT_EQ(*read, std::string(1000 + i, 'a' + i));
+  }
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    EXPECT_EQ(entry.path().filename().string().find(".tmp."), std::string::npos);
+  }
+  BatchedSync gone(dir + "/missing");
+  const Status st = gone.Commit();
+  EXPECT_FALSE(st.ok());
+  EXPECT_NE(st.message().find(dir + "/missing"), std::string::npos) << st.message();
+  // After the batch, writes sync on their own again (and still replace whole files).
+  ASSERT_TRUE(WriteFileAtomically(dir + "/f0", "after").ok());
+  EXPECT_EQ(*ReadFile(dir + "/f0"), "after");
+}
+
 TEST(Files, Crc32MatchesTheStandardCheckValue) {
   EXPECT_EQ(Crc32("123456789", 9), 0xCBF43926u);
   EXPECT_EQ(Crc32("", 0), 0u);
