@@ -94,9 +94,11 @@ void GruGatesForward(int rows, int H, float* gi, float* gh, const float* b_ih, c
   for (int q = 0; q < rows; ++q) {
     float* __restrict gq = gi + static_cast<int64_t>(q) * 3 * H;
     float* __restrict hq = gh + static_cast<int64_t>(q) * 3 * H;
-    for (int j = 0; j < 3 * H; ++j) {
-      gq[j] += b_ih[j];
-      hq[j] += b_hh[j];
+    if (b_ih != nullptr) {
+      for (int j = 0; j < 3 * H; ++j) {
+        gq[j] += b_ih[j];
+        hq[j] += b_hh[j];
+      }
     }
     const int64_t e = static_cast<int64_t>(q) * H;
     if (r != nullptr) {

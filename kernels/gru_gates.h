@@ -7,7 +7,8 @@
 namespace mixture::kernels {
 
 // For `rows` rows of hidden size H: gi, gh [rows, 3H] hold x W_ih^T and h W_hh^T; the biases
-// b_ih, b_hh [3H] are added to them in place (the backward pass reads gh with its bias). Then
+// b_ih, b_hh [3H] are added to them in place (the backward pass reads gh with its bias), unless
+// both are null (the products already started from them). Then
 //   r = sigmoid(gi_r + gh_r), z = sigmoid(gi_z + gh_z), n = tanh(gi_n + r * gh_n),
 //   y = (1 - z) * n + z * hprev,
 // with r, z, n, y, hprev [rows, H]. r, z and n may be null (not kept).

@@ -1,5 +1,8 @@
 #include "kernels/vector_ops.h"
 
+#include <cstdint>
+#include <vector>
+
 #include "kernels/cpu_clones.h"
 
 namespace mixture::kernels {
@@ -57,6 +60,22 @@ void Axpy2(int d, float s, const float* __restrict k, const float* __restrict q,
     dq[x] += s * k[x];
     dk[x] += s * q[x];
   }
+}
+
+MIXTURE_AVX2_CLONES
+void ColumnSums(int rows, int cols, const float* __restrict d, int ldd, float* __restrict sums) {
+  for (int c = 0; c < cols; ++c) sums[c] = 0.0f;
+  for (int r = 0; r < rows; ++r) {
+    const float* __restrict row = d + static_cast<int64_t>(r) * ldd;
+    for (int c = 0; c < cols; ++c) sums[c] += row[c];
+  }
+}
+
+void AddColumnSums(int rows, int cols, const float* d, int ldd, float* out) {
+  thread_local std::vector<float> sums;
+  sums.resize(cols);
+  ColumnSums(rows, cols, d, ldd, sums.data());
+  for (int c = 0; c < cols; ++c) out[c] += sums[c];
 }
 
 }  // namespace mixture::kernels

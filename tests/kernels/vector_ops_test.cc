@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <random>
+#include <utility>
 #include <vector>
 
 namespace mixture::learner {
@@ -37,6 +38,27 @@ TEST(VectorOpsTest, MatchPlainLoops) {
     for (int x = 0; x < d; ++x) {
       ASSERT_FLOAT_EQ(dq1[x], dq[x] + 2.0f * a[x]) << "d " << d;
       ASSERT_FLOAT_EQ(dk1[x], dk[x] + 2.0f * b[x]) << "d " << d;
+    }
+  }
+}
+
+// The bias gradients' column sums: every row in order, a row stride wider than the columns.
+TEST(VectorOpsTest, ColumnSumsMatchPlainLoops) {
+  std::mt19937 gen(4);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (const auto& [rows, cols] : std::vector<std::pair<int, int>>{{0, 5}, {1, 1}, {7, 17}, {300, 768}}) {
+    const int ld = cols + 3;
+    std::vector<float> d(static_cast<size_t>(rows) * ld), sums(cols, 9.0f), out(cols);
+    for (float& x : d) x = u(gen);
+    for (float& x : out) x = u(gen);
+    const std::vector<float> before = out;
+    kernels::ColumnSums(rows, cols, d.data(), ld, sums.data());
+    kernels::AddColumnSums(rows, cols, d.data(), ld, out.data());
+    for (int c = 0; c < cols; ++c) {
+      float want = 0.0f;
+      for (int r = 0; r < rows; ++r) want += d[static_cast<size_t>(r) * ld + c];
+      ASSERT_EQ(sums[c], want) << rows << " x " << cols << " column " << c;  // the same order
+      ASSERT_EQ(out[c], before[c] + want);
     }
   }
 }
