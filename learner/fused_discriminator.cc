@@ -30,19 +30,31 @@ struct CriticChunk {
   const int64_t* actions;
   const int64_t* messages;
   std::vector<float> onehot, in, h1, h2, out;
+  kernels::SparseRows obs_nz, in_nz;
 
   void Run(int64_t r0, int R, float* values) {
     const int TL = layout.team_logits();
     onehot.assign(static_cast<size_t>(R) * TL, 0.0f);
     for (int v = 0; v < R; ++v) OneHotRow(layout, actions, messages, r0 + v, &onehot[static_cast<size_t>(v) * TL]);
+    ObservationNonzeros(layout, obs + r0 * layout.team_obs_size(), nullptr, R, &obs_nz);
     for (int c = 0; c < layout.num_classes(); ++c) ClassValues(c, r0, R, values);
   }
 
-  void ClassValues(int c, int64_t r0, int R, float* values) {
-    const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
+  // Class c's first layer -> h1: over the inputs' nonzeros, or dense where they are not sparse.
+  void FirstLayer(int c, int64_t r0, int R) {
+    const int F = layout.team_obs_size(), TL = layout.team_logits();
     const core::ClassLayout& cl = layout.cls(c);
-    const std::vector<Dense>& mlp = nets[c];
-    const int nc = cl.count, n_rows = R * nc, in_c = mlp[0].in, H = mlp[0].out;
+    const Dense& first = nets[c][0];
+    const int nc = cl.count, n_rows = R * nc, in_c = first.in;
+    in_nz.Clear(in_c);
+    for (int v = 0; v < R; ++v) {
+      for (int a = 0; a < nc; ++a) {
+        const int i = cl.first_agent + a;
+        AppendCriticInput(layout, others[i], i, obs_nz, v, actions, messages, r0 + v, &in_nz);
+        in_nz.EndRow();
+      }
+    }
+    if (in_nz.Density() <= kernels::kSparseMaxDensity) return first.ForwardSparse(in_nz, h1.data());
     in.resize(static_cast<size_t>(n_rows) * in_c);
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
@@ -51,10 +63,18 @@ struct CriticChunk {
                        &in[(static_cast<size_t>(v) * nc + a) * in_c]);
       }
     }
+    first.Forward(n_rows, in.data(), h1.data());
+  }
+
+  void ClassValues(int c, int64_t r0, int R, float* values) {
+    const int N = layout.num_agents();
+    const core::ClassLayout& cl = layout.cls(c);
+    const std::vector<Dense>& mlp = nets[c];
+    const int nc = cl.count, n_rows = R * nc, H = mlp[0].out;
     h1.resize(static_cast<size_t>(n_rows) * H);
     h2.resize(h1.size());
     out.resize(n_rows);
-    mlp[0].Forward(n_rows, in.data(), h1.data());
+    FirstLayer(c, r0, R);
     Relu(h1);
     mlp[1].Forward(n_rows, h1.data(), h2.data());
     Relu(h2);
@@ -82,7 +102,7 @@ void FusedCriticValues(model::Critic& critic, int64_t rows, const float* obs, co
   constexpr int64_t kChunk = 1024;  // team steps per pass (bounds the buffers)
   // Block b of kChunk rows goes to part b % parts.
   auto part_work = [&](int part, int parts) {
-    CriticChunk chunk{layout, nets, others, obs, actions, messages, {}, {}, {}, {}, {}};
+    CriticChunk chunk{layout, nets, others, obs, actions, messages, {}, {}, {}, {}, {}, {}, {}};
     for (int64_t r0 = static_cast<int64_t>(part) * kChunk; r0 < rows; r0 += static_cast<int64_t>(parts) * kChunk) {
       chunk.Run(r0, static_cast<int>(std::min(kChunk, rows - r0)), values);
     }
@@ -108,6 +128,9 @@ struct FusedDiscriminator::State {
   struct Pass {
     std::vector<std::vector<float>> in, h1, h2, out, d2, d1;
     std::vector<float> onehot, logits;
+    kernels::SparseRows obs_nz;               // every agent's observation per step
+    std::vector<kernels::SparseRows> in_nz;   // per class: its inputs as nonzeros
+    std::vector<char> sparse;                 // per class: in_nz used (else `in`)
   };
   Pass policy_pass, expert_pass;
   std::vector<Pass> reward_passes;  // one per thread of a split Rewards
@@ -119,6 +142,10 @@ struct FusedDiscriminator::State {
   void Forward(const Steps& steps, const std::vector<int>& order, Pass& pass);
   // Class c's part of Forward: its inputs, MLP and logits.
   void ClassLogits(int c, const Steps& steps, const std::vector<int>& order, Pass& pass);
+  // Class c's inputs as nonzeros into pass.in_nz[c]; whether they are sparse enough to use.
+  bool SparseInputs(int c, const Steps& steps, const std::vector<int>& order, Pass& pass) const;
+  // Class c's inputs as dense rows into pass.in[c].
+  void DenseInputs(int c, const Steps& steps, const std::vector<int>& order, Pass& pass) const;
   std::vector<int> DrawOrder() { return mixed ? d.permuter().Draw() : std::vector<int>(); }
   // Backward of d loss / d logits `dlogits` [count, N] through `pass`, accumulated into the
   // gradient buffers of `layers` (nets or expert_nets).
@@ -171,7 +198,10 @@ void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>&
     OneHotRow(layout, st.actions, st.messages, st.rows != nullptr ? st.rows[j] : j, &pass.onehot[static_cast<size_t>(j) * TL]);
   }
   const int C = layout.num_classes();
+  ObservationNonzeros(layout, st.obs, st.rows, count, &pass.obs_nz);
   pass.in.resize(C);
+  pass.in_nz.resize(C);
+  pass.sparse.resize(C);
   pass.h1.resize(C);
   pass.h2.resize(C);
   pass.out.resize(C);
@@ -179,17 +209,42 @@ void FusedDiscriminator::State::Forward(const Steps& st, const std::vector<int>&
   for (int c = 0; c < C; ++c) ClassLogits(c, st, order, pass);
 }
 
-void FusedDiscriminator::State::ClassLogits(int c, const Steps& st, const std::vector<int>& order, Pass& pass) {
-  const int N = layout.num_agents(), F = layout.team_obs_size(), TL = layout.team_logits();
+bool FusedDiscriminator::State::SparseInputs(int c, const Steps& st, const std::vector<int>& order, Pass& pass) const {
+  const int N = layout.num_agents(), k = layout.comm_size();
   const core::ClassLayout& cl = layout.cls(c);
-  const std::vector<Dense>& mlp = nets[c];
-  const int nc = cl.count, in_c = mlp[0].in, W = mlp[0].out;
-  const int64_t count = st.count, rows = count * nc;
+  kernels::SparseRows& in = pass.in_nz[c];
+  in.Clear(nets[c][0].in);
+  for (int64_t j = 0; j < st.count; ++j) {
+    const int64_t row = st.rows != nullptr ? st.rows[j] : j;
+    for (int a = 0; a < cl.count; ++a) {
+      const int i = cl.first_agent + a;
+      int at = 0;
+      if (mixed) {
+        for (int x : order) {
+          in.AppendRowOf(pass.obs_nz, static_cast<int>(j * N + x), at);
+          at += layout.obs_size(x);
+        }
+      } else {
+        in.AppendRowOf(pass.obs_nz, static_cast<int>(j * N + i), 0);
+        at = cl.obs_size;
+      }
+      if (k > 0) in.Append(at + static_cast<int>(st.messages[row * N + i]), 1.0f);
+      in.Append(at + k + static_cast<int>(st.actions[row * N + i]), 1.0f);
+      in.EndRow();
+    }
+  }
+  return in.Density() <= kernels::kSparseMaxDensity;
+}
+
+void FusedDiscriminator::State::DenseInputs(int c, const Steps& st, const std::vector<int>& order, Pass& pass) const {
+  const int F = layout.team_obs_size(), TL = layout.team_logits();
+  const core::ClassLayout& cl = layout.cls(c);
+  const int nc = cl.count, in_c = nets[c][0].in;
   // Inputs: every agent's observation in `order` (mixed) or the agent's own (local), then the
   // agent's one-hot action (and message).
   std::vector<float>& in = pass.in[c];
-  in.resize(static_cast<size_t>(rows) * in_c);
-  for (int64_t j = 0; j < count; ++j) {
+  in.resize(static_cast<size_t>(st.count) * nc * in_c);
+  for (int64_t j = 0; j < st.count; ++j) {
     const float* o = st.obs + (st.rows != nullptr ? st.rows[j] : j) * F;
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
@@ -206,10 +261,24 @@ void FusedDiscriminator::State::ClassLogits(int c, const Steps& st, const std::v
       std::memcpy(dst, &pass.onehot[static_cast<size_t>(j) * TL + layout.logit_offset(i)], sizeof(float) * cl.num_logits);
     }
   }
+}
+
+void FusedDiscriminator::State::ClassLogits(int c, const Steps& st, const std::vector<int>& order, Pass& pass) {
+  const int N = layout.num_agents();
+  const core::ClassLayout& cl = layout.cls(c);
+  const std::vector<Dense>& mlp = nets[c];
+  const int nc = cl.count, W = mlp[0].out;
+  const int64_t count = st.count, rows = count * nc;
   pass.h1[c].resize(static_cast<size_t>(rows) * W);
   pass.h2[c].resize(pass.h1[c].size());
   pass.out[c].resize(rows);
-  mlp[0].Forward(static_cast<int>(rows), in.data(), pass.h1[c].data());
+  pass.sparse[c] = SparseInputs(c, st, order, pass);
+  if (pass.sparse[c]) {
+    mlp[0].ForwardSparse(pass.in_nz[c], pass.h1[c].data());
+  } else {
+    DenseInputs(c, st, order, pass);
+    mlp[0].Forward(static_cast<int>(rows), pass.in[c].data(), pass.h1[c].data());
+  }
   Relu(pass.h1[c]);
   mlp[1].Forward(static_cast<int>(rows), pass.h1[c].data(), pass.h2[c].data());
   Relu(pass.h2[c]);
@@ -240,7 +309,11 @@ void FusedDiscriminator::State::Backward(int64_t count, Pass& pass, const std::v
     ReluBackward(pass.h2[c], pass.d2[c]);
     mlp[1].Backward(rows, pass.h1[c].data(), pass.d2[c].data(), pass.d1[c].data());
     ReluBackward(pass.h1[c], pass.d1[c]);
-    mlp[0].Backward(rows, pass.in[c].data(), pass.d1[c].data(), nullptr);
+    if (pass.sparse[c]) {
+      mlp[0].BackwardSparse(pass.in_nz[c], pass.d1[c].data());
+    } else {
+      mlp[0].Backward(rows, pass.in[c].data(), pass.d1[c].data(), nullptr);
+    }
   }
 }
 

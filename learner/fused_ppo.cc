@@ -170,23 +170,41 @@ void FusedPpo::State::Forward(const FusedBatch& b, int V, const Shared& sh, Fuse
 
 void FusedPpo::State::EncoderGruForward(const FusedBatch& b, int V) {
   const int N = n, F = f, H = h;
-  z.assign(static_cast<size_t>(V) * N * H, 0.0f);
+  z.resize(static_cast<size_t>(V) * N * H);  // every agent's rows written below
   // Encoder + GRU per class.
   for (int c = 0; c < layout.num_classes(); ++c) {
     const core::ClassLayout& cl = layout.cls(c);
     const ClassNets& net = nets[c];
     ClassBuffers& cb = buf[c];
     const int nc = cl.count, O = cl.obs_size, rows = V * nc;
-    cb.xin.resize(static_cast<size_t>(rows) * O);
+    // The observations as nonzeros (vision grids are mostly zero); dense when that does not pay.
+    cb.xin_nz.Clear(O);
     for (int v = 0; v < V; ++v) {
-      std::memcpy(&cb.xin[static_cast<size_t>(v) * nc * O], b.obs + static_cast<int64_t>(src[v]) * F + cl.obs_offset,
-                  sizeof(float) * nc * O);
+      const float* o = b.obs + static_cast<int64_t>(src[v]) * F + cl.obs_offset;
+      for (int a = 0; a < nc; ++a) {
+        cb.xin_nz.AppendDense(0, o + a * O, O);
+        cb.xin_nz.EndRow();
+      }
     }
     cb.enc.resize(static_cast<size_t>(rows) * H);
-    net.encoder.Forward(rows, cb.xin.data(), cb.enc.data());
+    cb.xin_sparse = cb.xin_nz.Density() <= kernels::kSparseMaxDensity;
+    if (cb.xin_sparse) {
+      net.encoder.ForwardSparse(cb.xin_nz, cb.enc.data());
+    } else {
+      cb.xin.resize(static_cast<size_t>(rows) * O);
+      for (int v = 0; v < V; ++v) {
+        std::memcpy(&cb.xin[static_cast<size_t>(v) * nc * O], b.obs + static_cast<int64_t>(src[v]) * F + cl.obs_offset,
+                    sizeof(float) * nc * O);
+      }
+      net.encoder.Forward(rows, cb.xin.data(), cb.enc.data());
+    }
     Relu(cb.enc);
+    // gi = b_ih + enc W_ih^T, the product added onto the bias (fused_kernels::BiasRows).
     cb.gi.resize(static_cast<size_t>(rows) * 3 * H);
-    Gemm(false, true, rows, 3 * H, H, 1.0f, cb.enc.data(), H, net.w_ih.w(), H, 0.0f, cb.gi.data(), 3 * H);
+    gru_bias_first = H <= kBiasFirstMaxIn;
+    if (gru_bias_first) BiasRows(rows, 3 * H, net.b_ih.w(), cb.gi.data());
+    Gemm(false, true, rows, 3 * H, H, 1.0f, cb.enc.data(), H, net.w_ih.w(), H, gru_bias_first ? 1.0f : 0.0f,
+         cb.gi.data(), 3 * H);
     GruStepsForward(b, c, rows);
     for (int v = 0; v < V; ++v) {
       std::memcpy(&z[(static_cast<size_t>(v) * N + cl.first_agent) * H], &cb.y[static_cast<size_t>(v) * nc * H],
@@ -222,7 +240,9 @@ void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
     } else {
       std::memcpy(hp, &cb.y[static_cast<size_t>(off[t - 1]) * nc * H], sizeof(float) * cnt * H);
     }
-    Gemm(false, false, cnt, 3 * H, H, 1.0f, hp, H, cb.w_hh_t.data(), 3 * H, 0.0f, &cb.gh[static_cast<size_t>(q0) * 3 * H], 3 * H);
+    float* gh = &cb.gh[static_cast<size_t>(q0) * 3 * H];
+    if (gru_bias_first) BiasRows(cnt, 3 * H, net.b_hh.w(), gh);
+    Gemm(false, false, cnt, 3 * H, H, 1.0f, hp, H, cb.w_hh_t.data(), 3 * H, gru_bias_first ? 1.0f : 0.0f, gh, 3 * H);
     GruGatesForward(cb, net, q0, cnt);
   }
 }
@@ -232,13 +252,14 @@ void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
 void FusedPpo::State::GruGatesForward(ClassBuffers& cb, const ClassNets& net, int q0, int cnt) {
   const int H = h;
   const size_t e0 = static_cast<size_t>(q0) * H, g0 = e0 * 3;
-  kernels::GruGatesForward(cnt, H, &cb.gi[g0], &cb.gh[g0], net.b_ih.w(), net.b_hh.w(), &cb.hprev[e0], &cb.r[e0],
-                           &cb.z[e0], &cb.n[e0], &cb.y[e0]);
+  kernels::GruGatesForward(cnt, H, &cb.gi[g0], &cb.gh[g0], gru_bias_first ? nullptr : net.b_ih.w(),
+                           gru_bias_first ? nullptr : net.b_hh.w(), &cb.hprev[e0], &cb.r[e0], &cb.z[e0], &cb.n[e0],
+                           &cb.y[e0]);
 }
 
 void FusedPpo::State::HeadsForward(int V, const Shared& sh) {
   const int N = n, H = h, TL = team_logits;
-  lg.assign(static_cast<size_t>(V) * TL, 0.0f);
+  lg.resize(static_cast<size_t>(V) * TL);  // every class's logits written below
   // Heads: fully-connected inputs [z_j of the other agents, permuted; z_i], z_i, or the
   // attention output y_i.
   const std::vector<float>& head_src = attention_comm ? comm.y : z;
@@ -379,6 +400,7 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
   // the critic.
   onehot.assign(static_cast<size_t>(V) * TL, 0.0f);
   for (int v = 0; v < V; ++v) OneHotRow(layout, b.actions, b.messages, src[v], &onehot[static_cast<size_t>(v) * TL]);
+  ObservationNonzeros(layout, b.obs, src.data(), V, &obs_nz);
   for (int c = 0; c < layout.num_classes(); ++c) {
     const core::ClassLayout& cl = layout.cls(c);
     ClassBuffers& cb = buf[c];
@@ -388,7 +410,11 @@ void FusedPpo::State::CriticForward(const FusedBatch& b, int V, const Shared& sh
     cb.c1.resize(static_cast<size_t>(rows) * H);
     cb.c2.resize(cb.c1.size());
     cb.val.resize(rows);
-    mlp[0].Forward(rows, cb.ci.data(), cb.c1.data());
+    if (cb.ci_sparse) {
+      mlp[0].ForwardSparse(cb.ci_nz, cb.c1.data());
+    } else {
+      mlp[0].Forward(rows, cb.ci.data(), cb.c1.data());
+    }
     Relu(cb.c1);
     mlp[1].Forward(rows, cb.c1.data(), cb.c2.data());
     Relu(cb.c2);
@@ -411,6 +437,17 @@ void FusedPpo::State::CriticInputs(const FusedBatch& b, int V, const Shared& sh,
   const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const int nc = cl.count, in_c = nets[c].critic[0].in;
+  // The rows as nonzeros (observations are mostly zero, the actions one-hot); dense only when
+  // that does not pay.
+  cb.ci_nz.Clear(in_c);
+  for (int v = 0; v < V; ++v) {
+    for (int a = 0; a < nc; ++a) {
+      AppendCriticInput(layout, sh.critic[c][a], cl.first_agent + a, obs_nz, v, b.actions, b.messages, src[v], &cb.ci_nz);
+      cb.ci_nz.EndRow();
+    }
+  }
+  cb.ci_sparse = cb.ci_nz.Density() <= kernels::kSparseMaxDensity;
+  if (cb.ci_sparse) return;
   cb.ci.resize(static_cast<size_t>(V) * nc * in_c);
   for (int a = 0; a < nc; ++a) {
     const int i = cl.first_agent + a;

@@ -17,6 +17,8 @@
 // Differences from the autograd path, none of which changes a result beyond float rounding:
 // padded steps after a segment's end are not computed at all (the losses mask them out, and
 // a step's outputs never depend on later steps); segments are processed longest first; the
+// first layers that read observations and one-hot actions (encoders, critic, discriminator)
+// sum only their inputs' nonzeros when those are sparse (kernels/sparse_rows.h); the
 // sampler draws by inverse CDF instead of torch::multinomial (same distribution, other draws).
 // Not thread-safe (a FusedPpo runs its own helper threads); the modules must outlive the passes.
 #pragma once

@@ -32,8 +32,7 @@ void FusedPpo::State::CommBackward(int V) {
   comm_out.Backward(R, comm.mix.data(), dco.data(), dmix.data());
   CommAttentionBackward(V);
   Gemm(true, false, 3 * H, H, R, 1.0f, dqkv.data(), 3 * H, z.data(), H, 1.0f, comm_in_w.g(), H);
-  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(comm_in_b.g(), 3 * H) +=
-      Eigen::Map<const RowArray>(dqkv.data(), R, 3 * H).colwise().sum();
+  kernels::AddColumnSums(R, 3 * H, dqkv.data(), 3 * H, comm_in_b.g());
   Gemm(false, false, R, H, 3 * H, 1.0f, dqkv.data(), 3 * H, comm_in_w.w(), H, 1.0f, dz.data(), H);
 }
 
@@ -158,21 +157,23 @@ void FusedPpo::State::MimProjectionsForward(int c, int V) {
   const int rows = V * layout.cls(c).count;
   const float* w_in = net.ra_in_w.w();
   const float* b_in = net.ra_in_b.w();
-  const auto bias = [](std::vector<float>& x, int rows_, int cols, const float* b) {
+  // x[rows_, cols] = in W^T + b for a block of in_proj (W [cols, H] at w, b at b).
+  const auto project = [H](int rows_, int cols, const float* in, const float* w, const float* b, std::vector<float>& x) {
+    x.resize(static_cast<size_t>(rows_) * cols);
+    if (H <= kBiasFirstMaxIn) {
+      BiasRows(rows_, cols, b, x.data());
+      Gemm(false, true, rows_, cols, H, 1.0f, in, H, w, H, 1.0f, x.data(), cols);
+      return;
+    }
+    Gemm(false, true, rows_, cols, H, 1.0f, in, H, w, H, 0.0f, x.data(), cols);
     Eigen::Map<RowArray>(x.data(), rows_, cols).rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b, cols);
   };
-  cb.kv.resize(static_cast<size_t>(V) * N * 2 * H);
-  Gemm(false, true, V * N, 2 * H, H, 1.0f, tokens.data(), H, w_in + H * H, H, 0.0f, cb.kv.data(), 2 * H);
-  bias(cb.kv, V * N, 2 * H, b_in + H);
+  project(V * N, 2 * H, tokens.data(), w_in + H * H, b_in + H, cb.kv);
   cb.qt.resize(static_cast<size_t>(rows) * H);
   net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
   Relu(cb.qt);
-  cb.qq.resize(static_cast<size_t>(rows) * H);
-  Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
-  bias(cb.qq, rows, H, b_in);
-  cb.own.resize(static_cast<size_t>(rows) * 2 * H);
-  Gemm(false, true, rows, 2 * H, H, 1.0f, cb.qt.data(), H, w_in + H * H, H, 0.0f, cb.own.data(), 2 * H);
-  bias(cb.own, rows, 2 * H, b_in + H);
+  project(rows, H, cb.qt.data(), w_in, b_in, cb.qq);
+  project(rows, 2 * H, cb.qt.data(), w_in + H * H, b_in + H, cb.own);
 }
 
 void FusedPpo::State::MimAttendForward(int c, int V) {
@@ -279,10 +280,9 @@ void FusedPpo::State::MimProjectionsBackward(int c, int V) {
   Gemm(true, false, H, H, rows, 1.0f, cb.dq.data(), H, cb.qt.data(), H, 1.0f, dw_in, H);
   Gemm(true, false, 2 * H, H, V * N, 1.0f, cb.dkv.data(), 2 * H, tokens.data(), H, 1.0f, dw_in + H * H, H);
   Gemm(true, false, 2 * H, H, rows, 1.0f, cb.down.data(), 2 * H, cb.qt.data(), H, 1.0f, dw_in + H * H, H);
-  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in, H) += Eigen::Map<const RowArray>(cb.dq.data(), rows, H).colwise().sum();
-  Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(db_in + H, 2 * H) +=
-      Eigen::Map<const RowArray>(cb.dkv.data(), V * N, 2 * H).colwise().sum() +
-      Eigen::Map<const RowArray>(cb.down.data(), rows, 2 * H).colwise().sum();
+  kernels::AddColumnSums(rows, H, cb.dq.data(), H, db_in);
+  kernels::AddColumnSums(V * N, 2 * H, cb.dkv.data(), 2 * H, db_in + H);
+  kernels::AddColumnSums(rows, 2 * H, cb.down.data(), 2 * H, db_in + H);
   cb.dqt.resize(static_cast<size_t>(rows) * H);
   Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 0.0f, cb.dqt.data(), H);
   Gemm(false, false, rows, H, 2 * H, 1.0f, cb.down.data(), 2 * H, w_in + H * H, H, 1.0f, cb.dqt.data(), H);

@@ -11,6 +11,7 @@
 #include "model/fused_layers.h"
 #include "learner/fused_ppo_state.h"
 #include "kernels/gru_gates.h"
+#include "kernels/vector_ops.h"
 
 namespace mixture::learner {
 using namespace model::fused_kernels;  // NOLINT(build/namespaces)
@@ -40,7 +41,11 @@ void FusedPpo::State::CriticBackward(int V) {
     ReluBackward(cb.c2, cb.dc2);
     mlp[1].Backward(rows, cb.c1.data(), cb.dc2.data(), cb.dc1.data());
     ReluBackward(cb.c1, cb.dc1);
-    mlp[0].Backward(rows, cb.ci.data(), cb.dc1.data(), nullptr);
+    if (cb.ci_sparse) {
+      mlp[0].BackwardSparse(cb.ci_nz, cb.dc1.data());
+    } else {
+      mlp[0].Backward(rows, cb.ci.data(), cb.dc1.data(), nullptr);
+    }
   }
 }
 
@@ -143,14 +148,23 @@ void FusedPpo::State::EncoderGruBackward(int V) {
     }
     Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgh.data(), 3 * H, cb.hprev.data(), H, 1.0f, net.w_hh.g(), H);
     Gemm(true, false, 3 * H, H, rows, 1.0f, cb.dgi.data(), 3 * H, cb.enc.data(), H, 1.0f, net.w_ih.g(), H);
-    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_ih.g(), 3 * H) +=
-        Eigen::Map<const RowArray>(cb.dgi.data(), rows, 3 * H).colwise().sum();
-    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(net.b_hh.g(), 3 * H) +=
-        Eigen::Map<const RowArray>(cb.dgh.data(), rows, 3 * H).colwise().sum();
+    // The bias gradients: dgi and dgh are equal in the r and z blocks (the gates' arguments
+    // add both products), so those sums are taken once.
+    cb.dbias.resize(static_cast<size_t>(3) * H);
+    kernels::ColumnSums(rows, 3 * H, cb.dgi.data(), 3 * H, cb.dbias.data());
+    float* db_ih = net.b_ih.g();
+    float* db_hh = net.b_hh.g();
+    for (int x = 0; x < 3 * H; ++x) db_ih[x] += cb.dbias[x];
+    for (int x = 0; x < 2 * H; ++x) db_hh[x] += cb.dbias[x];
+    kernels::AddColumnSums(rows, H, cb.dgh.data() + 2 * H, 3 * H, db_hh + 2 * H);
     cb.denc.resize(static_cast<size_t>(rows) * H);
     Gemm(false, false, rows, H, 3 * H, 1.0f, cb.dgi.data(), 3 * H, net.w_ih.w(), H, 0.0f, cb.denc.data(), H);
     ReluBackward(cb.enc, cb.denc);
-    net.encoder.Backward(rows, cb.xin.data(), cb.denc.data(), nullptr);
+    if (cb.xin_sparse) {
+      net.encoder.BackwardSparse(cb.xin_nz, cb.denc.data());
+    } else {
+      net.encoder.Backward(rows, cb.xin.data(), cb.denc.data(), nullptr);
+    }
   }
 }
 

@@ -20,11 +20,15 @@ namespace fused_ppo_detail {
 // Per-class working buffers, resized per minibatch (they keep their capacity).
 struct ClassBuffers {
   std::vector<float> xin, enc, gi, gh, hprev, r, z, n, y;  // encoder + GRU
+  kernels::SparseRows xin_nz;  // the encoder's input rows as nonzeros; xin only when !xin_sparse
+  bool xin_sparse = false;
   std::vector<float> w_hh_t;                               // W_hh^T [H, 3H] for the steps
   std::vector<float> hi, lg, prob, dlg, dhi;               // head
   std::vector<float> mi, m1, m2, zh, dzh, dm2, dm1, dmi;   // MIM reverse model
   std::vector<float> ci, c1, c2, val, dval, dc2, dc1;      // critic
-  std::vector<float> dy, dgi, dgh, denc, carry, next, dh;  // backward of GRU + encoder
+  kernels::SparseRows ci_nz;  // the critic's input rows as nonzeros; ci only when !ci_sparse
+  bool ci_sparse = false;
+  std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dbias;  // backward of GRU + encoder
   // Attention reverse model (medium / hard): tokens of this class's agents and, as target
   // class, its reverse attention over all tokens plus each agent's query token.
   std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;
@@ -44,6 +48,7 @@ struct FusedPpo::State {
   bool include_self = true;
   bool detach_target = false;
   bool layer_norm = true;              // the attention communication's LayerNorm
+  bool gru_bias_first = false;         // gi / gh start from b_ih / b_hh (BiasRows), H <= kBiasFirstMaxIn
   int comm_heads = 2, reverse_heads = 2;  // heads of the communication / reverse attention
   double lambda_mim = 0, clip = 0, value_coef = 0;
   int n = 0, f = 0, h = 0, k = 0, team_logits = 0;
@@ -71,6 +76,7 @@ struct FusedPpo::State {
   std::vector<int> len, order, nt, off;
   std::vector<int64_t> src;  // row in the batch arrays of each computed step
   std::vector<float> z, dz, lg, dlg, lp, onehot;
+  kernels::SparseRows obs_nz;  // every agent's observation at each computed step (the critic's)
 
   State(model::TeamPolicy& p, model::Critic& c) : policy(p), critic(c), layout(p.layout()) {}
 

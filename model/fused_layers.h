@@ -17,6 +17,7 @@
 #include "model/layers.h"
 #include "kernels/gemm.h"
 #include "kernels/small_gemm.h"
+#include "kernels/sparse_rows.h"
 #include "core/team_layout.h"
 #include "kernels/vector_ops.h"
 
@@ -25,6 +26,17 @@ namespace mixture::model::fused_kernels {
 using RowArray = Eigen::Array<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 using kernels::Gemm;
+
+// Products x W^T + b with at most this many inputs start from the bias (c = b, then the
+// product added with beta 1): no pass that zeroes c and no second pass that adds b. The same
+// floats as adding b after the product while the BLAS sums k in one block (OpenBLAS's Zen
+// and Haswell kernels: k <= 320), and always in SmallGemm.
+inline constexpr int kBiasFirstMaxIn = 256;
+
+// rows copies of b [cols] into c [rows, cols] (the start of a product that adds onto its bias).
+inline void BiasRows(int rows, int cols, const float* b, float* c) {
+  for (int r = 0; r < rows; ++r) std::memcpy(c + static_cast<int64_t>(r) * cols, b, sizeof(float) * cols);
+}
 
 // A parameter and the gradient buffer the fused pass owns for it.
 struct Param {
@@ -40,8 +52,13 @@ struct Dense {
 
   // y[rows, out] = x[rows, in] W^T + b.
   void Forward(int rows, const float* x, float* y) const {
-    Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 0.0f, y, out);
     const float* b = bias.w();
+    if (in <= kBiasFirstMaxIn) {  // y = b, then += x W^T (BiasRows)
+      BiasRows(rows, out, b, y);
+      Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 1.0f, y, out);
+      return;
+    }
+    Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 0.0f, y, out);
     for (int r = 0; r < rows; ++r) {
       float* yr = y + static_cast<int64_t>(r) * out;
       for (int j = 0; j < out; ++j) yr[j] += b[j];
@@ -50,9 +67,17 @@ struct Dense {
   // Accumulates dW += dy^T x, db += sum of dy rows; dx = dy W when dx is not null.
   void Backward(int rows, const float* x, const float* dy, float* dx) const {
     Gemm(true, false, out, in, rows, 1.0f, dy, out, x, in, 1.0f, weight.g(), in);
-    Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>>(bias.g(), out) +=
-        Eigen::Map<const RowArray>(dy, rows, out).colwise().sum();
+    kernels::AddColumnSums(rows, out, dy, out, bias.g());
     if (dx != nullptr) Gemm(false, false, rows, in, out, 1.0f, dy, out, weight.w(), in, 0.0f, dx, in);
+  }
+  // Forward and Backward (without dx) of a first layer whose input rows are given by their
+  // nonzeros (kernels/sparse_rows.h): the same values up to float rounding.
+  void ForwardSparse(const kernels::SparseRows& x, float* y) const {
+    kernels::SparseTimesTransposed(x, weight.w(), out, bias.w(), y, out);
+  }
+  void BackwardSparse(const kernels::SparseRows& x, const float* dy) const {
+    kernels::SparseWeightGradient(x, dy, out, out, weight.g());
+    kernels::AddColumnSums(x.rows(), out, dy, out, bias.g());
   }
 };
 
@@ -105,9 +130,14 @@ inline void CommAttend(const CommShape& s, const float* z, const float* in_w, co
   std::vector<float>& att = cm.att;
   std::vector<float>& mix = cm.mix;
   qkv.resize(static_cast<size_t>(R) * 3 * H);
-  Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 0.0f, qkv.data(), 3 * H);
-  Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
-      Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(in_b, 3 * H);
+  if (H <= kBiasFirstMaxIn) {
+    BiasRows(R, 3 * H, in_b, qkv.data());
+    Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 1.0f, qkv.data(), 3 * H);
+  } else {
+    Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 0.0f, qkv.data(), 3 * H);
+    Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
+        Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(in_b, 3 * H);
+  }
   att.resize(static_cast<size_t>(V) * heads * N * N);
   mix.assign(static_cast<size_t>(R) * H, 0.0f);
   for (int v = 0; v < V; ++v) {
@@ -196,6 +226,43 @@ inline void CriticInputRow(const core::TeamLayout& layout, const std::vector<int
     dst += O + A;
   }
   std::memcpy(dst, obs + layout.obs_offset(i), sizeof(float) * layout.obs_size(i));
+}
+
+// The nonzeros of every agent's observation in team steps rows[0 .. count) (rows null: 0, 1,
+// ...) of obs [.., F]: row s * N + j of `out` is agent j's at step s, columns from its
+// observation's start. What the sparse first layers (critic, discriminator) assemble their
+// input rows from.
+inline void ObservationNonzeros(const core::TeamLayout& layout, const float* obs, const int64_t* rows, int64_t count,
+                                kernels::SparseRows* out) {
+  const int N = layout.num_agents(), F = layout.team_obs_size();
+  int widest = 0;
+  for (int j = 0; j < N; ++j) widest = std::max(widest, layout.obs_size(j));
+  out->Clear(widest);
+  for (int64_t s = 0; s < count; ++s) {
+    const float* o = obs + (rows != nullptr ? rows[s] : s) * F;
+    for (int j = 0; j < N; ++j) {
+      out->AppendDense(0, o + layout.obs_offset(j), layout.obs_size(j));
+      out->EndRow();
+    }
+  }
+}
+
+// CriticInputRow as nonzeros, appended to the open row of `dst`: agent j's observation is row
+// step * N + j of `obs_nz` (ObservationNonzeros), its one-hot action and message those of team
+// step `row` of actions / messages [.., N] (messages null without comm).
+inline void AppendCriticInput(const core::TeamLayout& layout, const std::vector<int>& others, int i,
+                              const kernels::SparseRows& obs_nz, int64_t step, const int64_t* actions,
+                              const int64_t* messages, int64_t row, kernels::SparseRows* dst) {
+  const int N = layout.num_agents(), k = layout.comm_size();
+  int at = 0;
+  for (int j : others) {
+    const int O = layout.obs_size(j);
+    dst->AppendRowOf(obs_nz, static_cast<int>(step * N + j), at);
+    if (k > 0) dst->Append(at + O + static_cast<int>(messages[row * N + j]), 1.0f);
+    dst->Append(at + O + k + static_cast<int>(actions[row * N + j]), 1.0f);
+    at += O + layout.num_logits(j);
+  }
+  dst->AppendRowOf(obs_nz, static_cast<int>(step * N + i), at);
 }
 
 }  // namespace mixture::model::fused_kernels

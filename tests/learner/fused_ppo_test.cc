@@ -8,6 +8,7 @@
 
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "model/critic.h"
@@ -39,6 +40,10 @@ struct Case {
   int heads = 2;
   bool layer_norm = true;
   bool mlp_reverse = false;
+  // Observations mostly zero, as the environments' (binary vision grids): the first layers of
+  // the encoders, the critic and the discriminator then sum their nonzeros only
+  // (kernels/sparse_rows.h).
+  bool sparse_obs = false;
 };
 
 std::string Name(const testing::TestParamInfo<Case>& info) {
@@ -47,7 +52,15 @@ std::string Name(const testing::TestParamInfo<Case>& info) {
          (info.param.attention ? "_attention" : "") + (info.param.include_self ? "" : "_noself") +
          (info.param.threads == 2 ? "" : "_t" + std::to_string(info.param.threads)) +
          (info.param.heads == 2 ? "" : "_h" + std::to_string(info.param.heads)) +
-         (info.param.layer_norm ? "" : "_nonorm") + (info.param.mlp_reverse ? "_mlpreverse" : "");
+         (info.param.layer_norm ? "" : "_nonorm") + (info.param.mlp_reverse ? "_mlpreverse" : "") +
+         (info.param.sparse_obs ? "_sparseobs" : "");
+}
+
+// Observations with ~8 % nonzeros (most of them 1, some other values), as the environments'
+// vision grids; RandomObs's are dense.
+torch::Tensor SparseObs(const core::TeamLayout& layout, const std::vector<int64_t>& leading) {
+  const torch::Tensor u = RandomObs(layout, leading);
+  return torch::where(u < 0.06, torch::ones_like(u), torch::where(u < 0.08, u * 10.0, torch::zeros_like(u)));
 }
 
 class FusedPpoTest : public testing::TestWithParam<Case> {};
@@ -100,7 +113,10 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   // Segment lengths 8, 1, 5, 8, 3, 7, 2, 6: every step count, longest not first.
   const std::vector<int64_t> lengths = {8, 1, 5, 8, 3, 7, 2, 6};
   const torch::Tensor mask = PrefixMask(lengths, L);
-  const torch::Tensor obs = RandomObs(layout, {L, B});
+  const auto observations = [&tc, &layout](const std::vector<int64_t>& leading) {
+    return tc.sparse_obs ? SparseObs(layout, leading) : RandomObs(layout, leading);
+  };
+  const torch::Tensor obs = observations({L, B});
   const auto team = RandomActions(layout, {L, B});
   const torch::Tensor h0 = torch::randn({B, N, H}) * 0.5;
   const torch::Tensor adv = torch::randn({L, B, N});
@@ -128,7 +144,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   const bool with_bc = config.combined && config.bc_weight > 0;
   const std::vector<int64_t> bc_lengths = {8, 3, 8, 1, 6, 8, 2, 8};
   const torch::Tensor bc_mask = PrefixMask(bc_lengths, L);
-  const torch::Tensor bc_obs = RandomObs(layout, {L, B});
+  const torch::Tensor bc_obs = observations({L, B});
   const auto bc_team = RandomActions(layout, {L, B});
   const torch::Tensor bc_h0 = torch::randn({B, N, H}) * 0.5;
   torch::Tensor total = pl + config.value_coef * vl + mim, bl, bc_hidden;
@@ -206,7 +222,7 @@ TEST_P(FusedPpoTest, LossesAndGradientsMatchAutograd) {
   EXPECT_EQ(nonzero, static_cast<int>(params.size()));
 
   // Values over a whole rollout ([T, E] rows, more than one pass of the fused loop).
-  const torch::Tensor many_obs = RandomObs(layout, {300, 5});
+  const torch::Tensor many_obs = observations({300, 5});
   const auto many = RandomActions(layout, {300, 5});
   torch::Tensor want;
   {
@@ -249,22 +265,31 @@ INSTANTIATE_TEST_SUITE_P(
                     Case{"pp_easy", core::Method::kMixture, false, true, true, true, 2, 2, true, true},
                     Case{"pcp_easy", core::Method::kMaGail, false, true, true, true, 2, 4, false},
                     Case{"pp_medium", core::Method::kMixture, false, true, true, true, 3, 4, false},
-                    Case{"fc_medium", core::Method::kMixture, false, true, true, true, 2, 1, true, true}),
+                    Case{"fc_medium", core::Method::kMixture, false, true, true, true, 2, 1, true, true},
+                    // Sparse observations: the critic's, the encoders' (and the BC term's)
+                    // first layers over nonzeros; with messages (MA-GAIL's one-hot slots).
+                    Case{"pp_medium", core::Method::kMixture, false, true, false, true, 2, 2, true, false, true},
+                    Case{"fc_medium", core::Method::kMixture, false, true, false, true, 1, 2, true, false, true},
+                    Case{"pp_easy", core::Method::kMixture, false, true, false, true, 2, 2, true, false, true},
+                    Case{"pcp_easy", core::Method::kMaGail, false, true, false, true, 3, 2, true, false, true}),
     Name);
 
 // The discriminator without autograd: rewards log D and the gradient of DiscriminatorLoss of
 // a policy and an expert batch, both kinds, with and without messages.
 TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
-  for (const auto& [preset, method] : std::vector<std::pair<std::string, core::Method>>{
-           {"fc_easy", core::Method::kMixture}, {"pcp_easy", core::Method::kMaGail}, {"pp_medium", core::Method::kMixture}}) {
-    SCOPED_TRACE(preset + " " + core::MethodName(method));
+  // Dense and mostly-zero observations (the latter through the sparse first layer).
+  for (const auto& [preset, method, sparse] : std::vector<std::tuple<std::string, core::Method, bool>>{
+           {"fc_easy", core::Method::kMixture, false}, {"pcp_easy", core::Method::kMaGail, false},
+           {"pp_medium", core::Method::kMixture, false}, {"fc_easy", core::Method::kMixture, true},
+           {"pcp_easy", core::Method::kMaGail, true}, {"pp_medium", core::Method::kMixture, true}}) {
+    SCOPED_TRACE(preset + " " + core::MethodName(method) + (sparse ? " sparse" : ""));
     auto spec = Spec(preset);
     const core::TrainerConfig config = *core::ReferenceTrainerConfig(preset, method);
     torch::manual_seed(8);
     model::Discriminator disc(*spec, config.model, 9);
     FusedDiscriminator fused(disc);
     const core::TeamLayout& layout = disc.layout();
-    const torch::Tensor obs = RandomObs(layout, {40});
+    const torch::Tensor obs = sparse ? SparseObs(layout, {40}) : RandomObs(layout, {40});
     const auto team = RandomActions(layout, {40});
     const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
     const int64_t N = layout.num_agents();
@@ -349,13 +374,14 @@ TEST(FusedDiscriminatorTest, RewardsAndGradientsMatchAutograd) {
 
 // The critic values used for GAE, on the medium critic (hidden 256, attention models).
 TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
-  for (const std::string preset : {"pp_medium", "fc_medium"}) {
+  for (const auto& [preset, sparse] : std::vector<std::pair<std::string, bool>>{
+           {"pp_medium", false}, {"fc_medium", false}, {"pp_medium", true}, {"fc_medium", true}}) {
     auto spec = Spec(preset);
     const core::TrainerConfig config = *core::ReferenceTrainerConfig(preset, core::Method::kMixture);
     torch::manual_seed(12);
     model::Critic critic(*spec, config.model, 13);
     const core::TeamLayout& layout = critic.layout();
-    const torch::Tensor obs = RandomObs(layout, {70, 3});
+    const torch::Tensor obs = sparse ? SparseObs(layout, {70, 3}) : RandomObs(layout, {70, 3});
     const auto team = RandomActions(layout, {70, 3});
     const torch::Tensor msg = team.messages.defined() ? team.messages.contiguous() : torch::Tensor();
     torch::Tensor want;
@@ -368,7 +394,7 @@ TEST(FusedCriticValuesTest, MatchesCriticForwardAtMedium) {
     torch::Tensor got = torch::empty_like(want);
     FusedCriticValues(critic, 210, obs.data_ptr<float>(), team.actions.data_ptr<int64_t>(),
                       msg.defined() ? msg.data_ptr<int64_t>() : nullptr, got.data_ptr<float>());
-    EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6)) << preset;
+    EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-6)) << preset << (sparse ? " sparse" : "");
   }
 }
 
