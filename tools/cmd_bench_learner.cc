@@ -2,6 +2,8 @@
 // reference settings of a preset and method, where the time goes, an estimate of the learner's
 // achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison;
 // `mixture bench gemm`: the fused passes' product shapes in OpenBLAS, SmallGemm and libxsmm.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -108,9 +110,16 @@ ParameterUses CountParameterUses(const learner::Learner& learner, const core::En
   return u;
 }
 
+double ProcessCpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 // Seconds and counts summed over the timed iterations (the first is warm-up).
 struct BenchTotals {
   double total = 0, rollout = 0, ppo = 0, disc = 0, rewards = 0, fwd = 0, bwd = 0, opt = 0;
+  double cpu = 0;  // the process's CPU seconds (every thread): steadier than wall time on a shared machine
   int64_t steps = 0, updates = 0;
 };
 
@@ -119,12 +128,14 @@ StatusOr<BenchTotals> TimeIterations(int iterations, const core::TrainerConfig& 
   BenchTotals b;
   for (int it = 0; it < iterations; ++it) {
     const auto t = Clock::now();
+    const double cpu = ProcessCpuSeconds();
     const auto chunks = worker->Collect(config.rollout_steps);
     const double r = SecondsSince(t);
     const learner::IterationMetrics m = learner->RunIteration(chunks);
     RETURN_IF_ERROR(worker->SetWeights(learner->PolicyWeights(), learner->version()));
     if (it == 0) continue;  // warm-up
     b.total += SecondsSince(t);
+    b.cpu += ProcessCpuSeconds() - cpu;
     b.rollout += r;
     b.ppo += m.ppo_seconds;
     b.fwd += m.ppo_forward_seconds;
@@ -161,6 +172,7 @@ void PrintLearnerBench(const LearnerBenchFlags& f, const core::TrainerConfig& co
   o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
   o.Add("fused_update", learner::FusedPpo::Supports(config));
   o.Add("threads", f.threads).Add("blas_threads", blas).Add("update_threads", config.update_threads).Add("seconds_per_iteration", total / n);
+  o.Add("cpu_seconds_per_iteration", b.cpu / n);
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
   o.Add("reward_seconds", b.rewards / n).Add("discriminator_seconds", b.disc / n);
   o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
