@@ -1,5 +1,9 @@
 #include "learner/state_files.h"
 
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+#include <map>
 #include <sstream>
 
 #include "common/file_util.h"
@@ -14,6 +18,109 @@ StatusOr<std::string> ReadChecked(const std::string& path, const std::string& na
   ASSIGN_OR_RETURN(std::string bytes, ReadFile(path));
   RETURN_IF_ERROR(CheckStateFileBytes(path, name, bytes, expected));
   return bytes;
+}
+
+// Where LibTorch's zip reader put each read of the file (first byte of the buffer -> bytes):
+// a stored record is read in one piece into the buffer that becomes its tensors' storage.
+using ReadSizes = std::map<const void*, size_t>;
+
+uint32_t Le(const std::string& b, size_t at, int bytes) {
+  uint32_t v = 0;
+  for (int i = bytes - 1; i >= 0; --i) v = v << 8 | static_cast<uint8_t>(b[at + i]);
+  return v;
+}
+
+// Every entry of the zip's central directory that can hold a tensor storage (a name with
+// "data/" or "constants/" in it, in any case: LibTorch looks records up case-insensitively) is
+// stored uncompressed, as LibTorch writes them, so that each storage is filled by one read that
+// ReadSizes sees (LibTorch compresses only some code/ entries, TorchScript source).
+Status CheckStoredEntries(const std::string& b) {
+  const auto bad = [](const std::string& why) {
+    return DataLossError("no LibTorch archive of this program: " + why);
+  };
+  const size_t size = b.size();
+  if (size < 22) return bad("too short");
+  size_t end = size - 22;
+  while (Le(b, end, 4) != 0x06054b50) {
+    if (end == 0 || size - end >= 22 + 65535) return bad("no end of central directory");
+    --end;
+  }
+  size_t at = Le(b, end + 16, 4);
+  const uint32_t entries = Le(b, end + 10, 2);
+  for (uint32_t e = 0; e < entries; ++e) {
+    if (at > size || size - at < 46 || Le(b, at, 4) != 0x02014b50) return bad("a broken central directory");
+    const size_t name_size = Le(b, at + 28, 2);
+    if (size - at - 46 < name_size) return bad("a broken central directory");
+    std::string name = b.substr(at + 46, name_size);
+    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+    const bool storage = name.find("data/") != std::string::npos || name.find("constants/") != std::string::npos;
+    if (storage && (Le(b, at + 10, 2) != 0 || Le(b, at + 20, 4) != Le(b, at + 24, 4))) {
+      return bad("record " + name + " is compressed");
+    }
+    at += 46 + name_size + Le(b, at + 30, 2) + Le(b, at + 32, 2);
+  }
+  return Status::Ok();
+}
+
+// The elements `t` spans in its storage (offset + the last element's index + 1), or -1 when a
+// stride or the offset is negative or the sum overflows; 0 for an empty tensor.
+int64_t StorageExtent(const torch::Tensor& t) {
+  if (t.numel() == 0) return 0;
+  int64_t last = t.storage_offset();
+  if (last < 0) return -1;
+  for (int64_t d = 0; d < t.dim(); ++d) {
+    int64_t step = 0;
+    if (t.stride(d) < 0 || __builtin_mul_overflow(t.size(d) - 1, t.stride(d), &step) ||
+        __builtin_add_overflow(last, step, &last)) {
+      return -1;
+    }
+  }
+  return last + 1;
+}
+
+// `t` lies within its storage and its storage within the bytes the file holds for it.
+Status CheckTensor(const torch::Tensor& t, const std::string& name, const ReadSizes& reads) {
+  if (!t.defined() || t.numel() == 0) return Status::Ok();
+  if (t.layout() != torch::kStrided || !t.device().is_cpu() || !t.has_storage()) {
+    return DataLossError("tensor " + name + " is no dense CPU tensor");
+  }
+  const size_t nbytes = t.storage().nbytes();
+  const auto read = reads.find(t.storage().data());
+  if (read == reads.end() || read->second < nbytes) {
+    return DataLossError("tensor " + name + " claims a storage of " + std::to_string(nbytes) +
+                         " bytes, the file holds " +
+                         (read == reads.end() ? std::string("no record") : std::to_string(read->second) + " bytes") +
+                         " for it");
+  }
+  const int64_t extent = StorageExtent(t);
+  const int64_t capacity = static_cast<int64_t>(nbytes / t.element_size());
+  if (extent < 0 || extent > capacity) {
+    return DataLossError("tensor " + name + " (" + ShapeText(t) + ", storage offset " +
+                         std::to_string(t.storage_offset()) + ") reaches past its storage of " +
+                         std::to_string(capacity) + " elements");
+  }
+  return Status::Ok();
+}
+
+// Every tensor attribute of `ar` and of its submodules (nested at most 32 deep) is within the
+// bytes the file holds: LibTorch 1.13's unpickler takes a storage's size, a tensor's sizes,
+// strides and storage offset as the archive states them, so a crafted file can describe a
+// tensor larger than the bytes behind it, and reading it (our readers, Module::load's tensors in
+// the training passes, item()) would read past them.
+Status CheckTensorsInFile(torch::serialize::InputArchive& ar, const ReadSizes& reads,
+                          const std::string& prefix = "", int depth = 0) {
+  if (depth > 32) return DataLossError("modules nested deeper than 32 at " + prefix);
+  for (const std::string& key : ar.keys()) {
+    c10::IValue value;
+    if (!ar.try_read(key, value)) continue;
+    if (value.isTensor()) {
+      RETURN_IF_ERROR(CheckTensor(value.toTensor(), prefix + key, reads));
+    } else if (value.isObject()) {
+      torch::serialize::InputArchive sub;
+      if (ar.try_read(key, sub)) RETURN_IF_ERROR(CheckTensorsInFile(sub, reads, prefix + key + ".", depth + 1));
+    }
+  }
+  return Status::Ok();
 }
 
 }  // namespace
@@ -74,15 +181,38 @@ Status ReadArchive(const std::string& dir, const std::string& name,
                    const std::function<Status(torch::serialize::InputArchive&)>& use) {
   const std::string path = dir + "/" + name;
   ASSIGN_OR_RETURN(const std::string bytes, ReadChecked(path, name, expected));
+  return ParseArchive(path, bytes, use);
+}
+
+Status ParseArchive(const std::string& path, const std::string& bytes,
+                    const std::function<Status(torch::serialize::InputArchive&)>& use) {
+  // Some LibTorch errors carry no text (the TorchScript parser's, on a damaged code/ entry).
+  auto cannot_load = [&path](const std::string& why) {
+    return DataLossError(path + ": cannot load: " + (why.empty() ? "LibTorch gave no reason" : why));
+  };
   try {
+    Status st = CheckStoredEntries(bytes);
+    if (!st.ok()) return cannot_load(st.message());
+    ReadSizes reads;
+    const auto read = [&bytes, &reads](uint64_t pos, void* buf, size_t n) -> size_t {
+      if (pos >= bytes.size()) return 0;
+      n = std::min<size_t>(n, bytes.size() - pos);
+      std::memcpy(buf, bytes.data() + pos, n);
+      reads[buf] = n;
+      return n;
+    };
     torch::serialize::InputArchive ar;
-    ar.load_from(bytes.data(), bytes.size());
-    Status st = use(ar);
+    ar.load_from(read, [&bytes] { return bytes.size(); });
+    st = CheckTensorsInFile(ar, reads);
+    if (!st.ok()) return cannot_load(st.message());
+    st = use(ar);
     if (!st.ok()) return Status(st.code(), path + ": " + st.message());
   } catch (const c10::Error& e) {
-    return DataLossError(path + ": cannot load: " + e.what_without_backtrace());
+    return cannot_load(e.what_without_backtrace());
   } catch (const std::exception& e) {
-    return DataLossError(path + ": cannot load: " + e.what());
+    return cannot_load(e.what());
+  } catch (...) {
+    return cannot_load("an exception of unknown type");
   }
   return Status::Ok();
 }

@@ -30,6 +30,17 @@ Status ReadArchive(const std::string& dir, const std::string& name,
                    const std::vector<StateFile>* expected,
                    const std::function<Status(torch::serialize::InputArchive&)>& use);
 
+// ReadArchive's second half, for bytes already checked (tests/fuzz/state_file_fuzz.cc calls it
+// with unchecked ones): parses `bytes` as a LibTorch archive and hands it to `use`. DataLoss
+// before `use` for an archive with a compressed entry (LibTorch writes none) or a tensor, of it
+// or of its submodules, that reaches past the bytes the file holds for it (LibTorch 1.13 takes
+// storage sizes, tensor sizes, strides and offsets from the archive unchecked). An error of
+// `use` or any exception (LibTorch's, std::bad_alloc, anything thrown) comes back as a Status
+// prefixed with `path`. LibTorch itself can still crash on a crafted archive (its TorchScript
+// parser, tests/fuzz/findings-libtorch/).
+Status ParseArchive(const std::string& path, const std::string& bytes,
+                    const std::function<Status(torch::serialize::InputArchive&)>& use);
+
 // Whether `ar` holds every parameter and buffer of `m` (recursively) with m's shape and dtype.
 // Module::load would take any shape (it replaces the tensors), and the fused passes read the
 // tensors raw, so this runs before it.

@@ -1,13 +1,15 @@
 // Replay tables, the rate limiter and sample validation (Trajectory, PolicyWeights,
 // SampleRequest, Control), without DDS traffic; live demonstrations: their identity (origin)
 // through the messages, the replay's de-duplication, and a Learner that adds episodes while it
-// trains and resumes from a shorter checkpoint; a Control topic that can no longer be read stops
-// a role with that error, and a malformed Control is refused.
+// trains and resumes from a shorter checkpoint; a state file whose tensors reach past its bytes
+// is refused; a Control topic that can no longer be read stops a role with that error, and a
+// malformed Control is refused.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <unistd.h>
 
@@ -18,6 +20,7 @@
 #include "core/env_spec.h"
 #include "envs/heuristics/kmeans.h"
 #include "learner/learner.h"
+#include "learner/state_files.h"
 #include "actor/rollout_worker.h"
 #include "core/trainer_config.h"
 #include "replay/tables.h"
@@ -237,6 +240,56 @@ TEST(ControlValidation, AcceptsEveryCommandAndRefusesOthersOrNoGeneration) {
     const Status st = dds::ValidateControl(c);
     EXPECT_EQ(st.message().rfind("command", 0), 0u) << command << ": " << st.ToString();
   }
+}
+
+std::string ArchiveBytes(const std::function<void(torch::serialize::OutputArchive&)>& fill) {
+  std::string bytes;
+  torch::serialize::OutputArchive ar;
+  fill(ar);
+  ar.save_to([&bytes](const void* data, size_t size) -> size_t {
+    bytes.append(static_cast<const char*>(data), size);
+    return size;
+  });
+  return bytes;
+}
+
+// A crafted state file (with a manifest rewritten to match it) that LibTorch 1.13 parses into a
+// tensor reaching past the bytes behind it is refused before anything reads the tensor;
+// state_file_fuzz found both kinds, a storage record swapped for a smaller one (ASan: a heap
+// overflow in TensorValues) and a shape larger than the storage.
+TEST(StateFiles, ATensorBeyondTheBytesOfItsFileIsRefused) {
+  const std::string path = "RUN/state/state.pt";
+  auto read_a = [](torch::serialize::InputArchive& ar) {
+    torch::Tensor t;
+    ar.read("a", t);
+    return learner::TensorValues<double>(t, torch::kFloat64, "a").status();
+  };
+  const torch::Tensor a = torch::tensor({1.0, 2.0, 3.0}, torch::kFloat64);
+  const torch::Tensor b = torch::tensor({4.0}, torch::kFloat64);
+  const std::string good = ArchiveBytes([&](torch::serialize::OutputArchive& ar) {
+    ar.write("a", a);
+    ar.write("b", b);
+  });
+  ASSERT_TRUE(learner::ParseArchive(path, good, read_a).ok()) << learner::ParseArchive(path, good, read_a).ToString();
+  // a's storage key "0" (record data/0, 24 bytes) becomes b's "1" (data/1, 8 bytes): one byte of
+  // the stored data.pkl (LibTorch checks no zip CRC).
+  std::string swapped = good;
+  const size_t key = swapped.find(std::string("X\x01\x00\x00\x00" "0", 6), swapped.find("DoubleStorage"));
+  ASSERT_NE(key, std::string::npos);
+  swapped[key + 5] = '1';
+  Status st = learner::ParseArchive(path, swapped, read_a);
+  EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
+  EXPECT_EQ(st.message().rfind(path + ": cannot load: tensor a claims a storage of 24 bytes, the file holds 8 bytes", 0),
+            0u)
+      << st.ToString();
+  torch::Tensor big = a.clone();
+  big.unsafeGetTensorImpl()->set_sizes_contiguous({1000});  // 1000 elements over a storage of 3
+  st = learner::ParseArchive(path, ArchiveBytes([&](torch::serialize::OutputArchive& ar) { ar.write("a", big); }),
+                             read_a);
+  EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
+  EXPECT_NE(st.message().find("tensor a ([1000] Double, storage offset 0) reaches past its storage of 3 elements"),
+            std::string::npos)
+      << st.ToString();
 }
 
 TEST(DropCounter, CountsPerSource) {
