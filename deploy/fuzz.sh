@@ -1,26 +1,29 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (tests/fuzz: clang, ASan + UBSan, MIXTURE_FUZZ=ON in build-fuzz/)
 # and runs each for a bounded time, one at a time, at nice 10 (docs/security.md, "Fuzzing").
-#   deploy/fuzz.sh [--seconds N | --runs N] [--build-only | --no-build] [TARGET...]
+#   deploy/fuzz.sh [--seconds N | --runs N] [--keep-going] [--build-only | --no-build] [TARGET...]
 # Default: every target for 60 s. Each run starts from build-fuzz/corpus/TARGET (seeded by
 # fuzz_seeds and tests/fuzz/seeds/TARGET, grown by the runs) and keeps whatever it finds (crash-*,
-# leak-*, timeout-*, oom-*: the input) in build-fuzz/findings/TARGET/. Prints one line per
-# target (executions, seconds, executions/s, result); exits 1 when any target found something.
+# leak-*, timeout-*, oom-*: the input) in build-fuzz/findings/TARGET/; a run stops at its first
+# finding, with --keep-going (libFuzzer's fork mode, one job) it goes on to the limit. Prints one
+# line per target (executions, seconds, executions/s, result); exits 1 when any target found
+# something.
 # Needs clang and libfuzzer-14-dev (deploy/setup.sh --fuzz installs them).
 set -euo pipefail
 source "$(dirname "$0")/env.sh"
 FUZZ_BUILD="${MIXTURE_FUZZ_BUILD:-$MIXTURE_ROOT/build-fuzz}"
 TARGETS_ALL=(demo_file_fuzz weights_file_fuzz manifest_fuzz config_fuzz dds_messages_fuzz
-             record_http_fuzz study_http_fuzz)
-seconds=60 runs="" build_only=0 build=1 targets=()
+             record_http_fuzz study_http_fuzz state_file_fuzz)
+seconds=60 runs="" keep_going=0 build_only=0 build=1 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --seconds) seconds="$2"; shift 2 ;;
     --runs) runs="$2"; shift 2 ;;
     --build-only) build_only=1; shift ;;
     --no-build) build=0; shift ;;  # run the binaries build-fuzz/ holds
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
-    -*) echo "fuzz: unknown flag $1 (--seconds N, --runs N, --build-only, --no-build)" >&2; exit 2 ;;
+    --keep-going) keep_going=1; shift ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
+    -*) echo "fuzz: unknown flag $1 (--seconds N, --runs N, --keep-going, --build-only, --no-build)" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
 done
@@ -33,9 +36,18 @@ command -v clang++ >/dev/null || { echo "fuzz: clang++ not found (deploy/setup.s
 # Largest input per target: a few records / requests; bigger inputs only slow the search.
 max_len() {
   case "$1" in
-    demo_file_fuzz) echo 65536 ;;
+    demo_file_fuzz|state_file_fuzz) echo 65536 ;;
     weights_file_fuzz|record_http_fuzz|study_http_fuzz) echo 4096 ;;
     *) echo 16384 ;;
+  esac
+}
+# state_file_fuzz runs without LeakSanitizer: LibTorch 1.13 leaks its zip reader's state on
+# every archive it refuses after opening it (tests/fuzz/findings-libtorch/), which would stop the
+# run at once; ASan's memory errors still stop it.
+asan_options() {
+  case "$1" in
+    state_file_fuzz) echo "detect_leaks=0:allocator_may_return_null=0" ;;
+    *) echo "$ASAN_OPTIONS" ;;
   esac
 }
 
@@ -65,16 +77,22 @@ for t in "${targets[@]}"; do
   done
   limit=(-max_total_time="$seconds")
   [ -z "$runs" ] || limit=(-runs="$runs")
+  [ "$keep_going" -eq 0 ] || limit+=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1)
   start=$(date +%s.%N)
   set +e
-  nice -n 10 "$FUZZ_BUILD/bin/$t" "${limit[@]}" -max_len="$(max_len "$t")" -rss_limit_mb=2048 \
-    -malloc_limit_mb=512 -timeout=10 -print_final_stats=1 -artifact_prefix="$findings/" \
+  ASAN_OPTIONS="$(asan_options "$t")" nice -n 10 "$FUZZ_BUILD/bin/$t" "${limit[@]}" -max_len="$(max_len "$t")" \
+    -rss_limit_mb=2048 -malloc_limit_mb=512 -timeout=10 -print_final_stats=1 -artifact_prefix="$findings/" \
     "$corpus" >"$log" 2>&1
   rc=$?
   set -e
   wall=$(echo "$(date +%s.%N) - $start" | bc)
-  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
-  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+  if [ "$keep_going" -eq 0 ]; then
+    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+    rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+  else  # fork mode: the parent's last "#EXECS: cov: ..." line
+    execs=$(grep -oE '^#[0-9]+: cov:' "$log" | tail -1 | grep -oE '[0-9]+' || echo "?")
+    rate=$([ "$execs" = "?" ] && echo "?" || echo "$execs / $wall" | bc)
+  fi
   result="ok"
   if [ "$rc" -ne 0 ] || [ -n "$(ls -A "$findings")" ]; then
     found=1

@@ -1,7 +1,7 @@
 # One libFuzzer binary per parser of outside bytes (docs/security.md, "Fuzzing"), each linking only
 # what it parses with. Sources of rooms the fuzz build does not configure (model, learner, ui,
-# study: they link LibTorch through their libraries) are compiled in file by file; none of those
-# files includes LibTorch. Built only with MIXTURE_FUZZ=ON (tests/fuzz/fuzz.cmake).
+# study: they link LibTorch through their libraries) are compiled in file by file; only
+# state_file_fuzz's include LibTorch. Built only with MIXTURE_FUZZ=ON (tests/fuzz/fuzz.cmake).
 function(mixture_add_fuzzer name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${name}.cc ${ARG_SOURCES})
@@ -42,8 +42,29 @@ mixture_add_fuzzer(study_http_fuzz
   LIBS mixture_fuzz_ui Boost::headers)
 target_compile_definitions(study_http_fuzz PRIVATE MIXTURE_SOURCE_DIR="${SRC}")
 
-# The seed corpora's writer (a plain program, not a fuzzer): fuzz_seeds OUT.
+# The state files' LibTorch read (learner/state_files.cc) and the models and optimisers it loads
+# into (the model files and learner/adam_step.cc, no more of the learner): the one target that
+# links LibTorch, prebuilt and uninstrumented (only our code is). Without LibTorch it is left out.
+find_package(Torch QUIET)
+if(Torch_FOUND)
+  add_library(mixture_fuzz_state_files STATIC state_file_models.cc
+              ${SRC}/learner/state_files.cc ${SRC}/learner/state_check.cc ${SRC}/learner/adam_step.cc
+              ${SRC}/model/layers.cc ${SRC}/model/reverse_models.cc ${SRC}/model/team_policy.cc
+              ${SRC}/model/critic.cc ${SRC}/model/discriminator.cc)
+  mixture_target_defaults(mixture_fuzz_state_files)
+  target_link_libraries(mixture_fuzz_state_files PUBLIC mixture_demos Eigen3::Eigen ${TORCH_LIBRARIES})
+  mixture_add_fuzzer(state_file_fuzz LIBS mixture_fuzz_state_files)
+else()
+  message(STATUS "fuzz: LibTorch not found, state_file_fuzz is not built")
+endif()
+
+# The seed corpora's writer (a plain program, not a fuzzer): fuzz_seeds OUT. With LibTorch it
+# also writes state_file_fuzz's seeds.
 add_executable(fuzz_seeds fuzz_seeds.cc ${SRC}/model/weights_file.cc)
 mixture_target_defaults(fuzz_seeds)
 target_compile_definitions(fuzz_seeds PRIVATE MIXTURE_SOURCE_DIR="${SRC}")
 target_link_libraries(fuzz_seeds PRIVATE mixture_demos)
+if(Torch_FOUND)
+  target_compile_definitions(fuzz_seeds PRIVATE MIXTURE_FUZZ_STATE_FILES)
+  target_link_libraries(fuzz_seeds PRIVATE mixture_fuzz_state_files)
+endif()

@@ -1,6 +1,7 @@
 # The libFuzzer build (MIXTURE_FUZZ=ON, included by the top-level CMakeLists.txt in place of the
 # normal tree): clang only, every file under ASan + UBSan with libFuzzer's coverage, the rooms the
-# targets need (no LibTorch, no test suite), then the targets of tests/fuzz. deploy/fuzz.sh
+# targets need (no test suite; LibTorch only for state_file_fuzz, tests/fuzz/CMakeLists.txt),
+# then the targets of tests/fuzz. deploy/fuzz.sh
 # configures it in build-fuzz/ and runs each target for a bounded time (docs/security.md,
 # "Fuzzing").
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")

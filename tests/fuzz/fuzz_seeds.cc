@@ -2,7 +2,8 @@
 // per build): small valid inputs made by the project's own writers, so that no binary seed is
 // committed — a demo file (heuristic episodes of pp_easy and sfc_easy), weights files, a manifest
 // of a reference config with one state file, the train / study / demos configs of configs/, and a
-// few byte strings for the DDS messages. The HTTP targets' request scripts are text files in
+// few byte strings for the DDS messages, and (built with LibTorch) every state file of a
+// checkpoint of state_file_fuzz's models. The HTTP targets' request scripts are text files in
 // tests/fuzz/seeds/. Usage: fuzz_seeds OUT
 #include <cstdio>
 #include <string>
@@ -18,6 +19,11 @@
 #include "envs/demos/demo_gen.h"
 #include "envs/demos/demo_io.h"
 #include "model/weights_file.h"
+#ifdef MIXTURE_FUZZ_STATE_FILES
+#include <filesystem>
+
+#include "tests/fuzz/state_file_models.h"
+#endif
 
 namespace mixture {
 namespace {
@@ -94,6 +100,23 @@ Status DdsSeeds(const std::string& out) {
   return Write(out + "/dds_messages_fuzz", "origin", std::string("\x00\x04", 2) + "12:345");
 }
 
+#ifdef MIXTURE_FUZZ_STATE_FILES
+// Each file of a checkpoint written by the learner's writers, behind state_file_fuzz's first byte
+// (the file's index in kStateFileNames).
+Status StateFileSeeds(const std::string& out) {
+  const std::string raw = out + "/state_file_fuzz.raw";
+  auto models = fuzz::MakeStateFileModels();
+  RETURN_IF_ERROR(fuzz::WriteStateFileSeeds(*models, raw));
+  for (int i = 0; i < fuzz::kNumStateFiles; ++i) {
+    ASSIGN_OR_RETURN(const std::string bytes, ReadFile(raw + "/" + fuzz::kStateFileNames[i]));
+    RETURN_IF_ERROR(Write(out + "/state_file_fuzz", fuzz::kStateFileNames[i],
+                          std::string(1, static_cast<char>(i)) + bytes));
+  }
+  std::filesystem::remove_all(raw);
+  return Status::Ok();
+}
+#endif
+
 }  // namespace
 }  // namespace mixture
 
@@ -105,7 +128,11 @@ int main(int argc, char** argv) {
   const std::string out = argv[1];
   for (const mixture::Status& st :
        {mixture::DemoSeeds(out), mixture::WeightsSeeds(out), mixture::ManifestSeeds(out),
-        mixture::ConfigSeeds(out, MIXTURE_SOURCE_DIR), mixture::DdsSeeds(out)}) {
+        mixture::ConfigSeeds(out, MIXTURE_SOURCE_DIR), mixture::DdsSeeds(out),
+#ifdef MIXTURE_FUZZ_STATE_FILES
+        mixture::StateFileSeeds(out),
+#endif
+       }) {
     if (!st.ok()) {
       std::fprintf(stderr, "fuzz_seeds: %s\n", st.message().c_str());
       return 1;
