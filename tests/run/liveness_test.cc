@@ -155,6 +155,15 @@ TEST(Liveness, AtLagZeroThePreviousVersionsSurplusDoesNotCrowdOutTheNextVersion)
   EXPECT_EQ(got("throttled_steps"), kR);
   EXPECT_EQ(got("inserted_steps"), 5.5 * kR);
   EXPECT_EQ(got("online_steps"), 2 * kR);
+
+  // A malformed request (its oldest version above its current one) is dropped and counted,
+  // and answers nothing although the table could serve it.
+  mixture_msg_SampleRequest bad = OnlineRequest(3, 1, kR);
+  bad.min_policy_version = 5;
+  ASSERT_TRUE(requests.Write(bad).ok());
+  EXPECT_TRUE(metrics.WaitFor(10, [&] { return got("dropped_invalid") == 1; })) << got("dropped_invalid");
+  EXPECT_TRUE(WaitForBatch(batches, 3, 2).empty());
+  EXPECT_NE(replay.log_text().find("SampleRequest"), std::string::npos) << replay.log_text();
   ASSERT_TRUE(control.Write(StopCommand()).ok());
   EXPECT_EQ(replay.Wait(30), 0) << replay.log_text();
 }
