@@ -369,7 +369,9 @@ TEST(Distributed, LiveDemonstrationsJoinARunningTrainingAndSurviveAResume) {
   EXPECT_EQ(m2.Get("learner/0", "expert_episodes"), na + nb);
   EXPECT_EQ(m2.Get("learner/0", "expert_steps"), steps);
   EXPECT_EQ(m2.Get("learner/0", "live_episodes"), 0) << "fetched at start, not live";
-  EXPECT_EQ(m2.Get("replay/0", "expert_episodes"), na + nb);
+  // The replay's Metrics come once a second: the learner can be an iteration ahead of them.
+  EXPECT_TRUE(m2.WaitFor(10, [&] { return m2.Get("replay/0", "expert_episodes") == na + nb; }))
+      << m2.Get("replay/0", "expert_episodes");
   EXPECT_NE(Slurp(out + "/logs/replay.log").find("from " + out + "/expert.demo"), std::string::npos);
   // The same episodes published again (a live source that outlived a replay): dropped.
   ASSERT_EQ(publish(run2, dir + "/publish-2.log"), "");
