@@ -51,16 +51,13 @@ void FusedPpo::State::CommNormBackward(int V) {
   for (int r = 0; r < R; ++r) {
     const float* dy = &dyc[static_cast<size_t>(r) * H];
     const float* xh = &comm.xhat[static_cast<size_t>(r) * H];
-    double m1 = 0.0, m2 = 0.0;
     for (int x = 0; x < H; ++x) {
       dxh[x] = dy[x] * gamma[x];
       dgamma[x] += dy[x] * xh[x];
       dbeta[x] += dy[x];
-      m1 += dxh[x];
-      m2 += dxh[x] * xh[x];
     }
-    m1 /= H;
-    m2 /= H;
+    const double m1 = SumDouble(H, [&dxh](int x) { return static_cast<double>(dxh[x]); }) / H;
+    const double m2 = SumDouble(H, [&dxh, xh](int x) { return static_cast<double>(dxh[x] * xh[x]); }) / H;
     float* out = &dxr[static_cast<size_t>(r) * H];
     float* dzr = &dz[static_cast<size_t>(r) * H];
     for (int x = 0; x < H; ++x) {

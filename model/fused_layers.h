@@ -29,8 +29,9 @@ using kernels::Gemm;
 
 // Products x W^T + b with at most this many inputs start from the bias (c = b, then the
 // product added with beta 1): no pass that zeroes c and no second pass that adds b. The same
-// floats as adding b after the product while the BLAS sums k in one block (OpenBLAS's Zen
-// and Haswell kernels: k <= 320), and always in SmallGemm.
+// floats as adding b after the product whenever the BLAS sums k in one block (OpenBLAS 0.3.21's
+// Zen kernel does up to k = 320: checked bit for bit against beta 0 + bias at the passes'
+// shapes), and always in SmallGemm; above that only the rounding differs.
 inline constexpr int kBiasFirstMaxIn = 256;
 
 // rows copies of b [cols] into c [rows, cols] (the start of a product that adds onto its bias).
@@ -110,6 +111,21 @@ inline void ReluBackward(const std::vector<float>& x, std::vector<float>& dx) {
   ds = (xs > 0.0f).select(ds, 0.0f);
 }
 
+// sum of term(i) (a double) over i < n in 8 partial sums: independent chains the CPU overlaps
+// (one double sum is a chain of n dependent adds). The LayerNorm's moments.
+template <typename Term>
+inline double SumDouble(int n, Term term) {
+  double part[8] = {};
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    for (int l = 0; l < 8; ++l) part[l] += term(i + l);
+  }
+  double sum = 0.0;
+  for (; i < n; ++i) sum += term(i);
+  for (int l = 0; l < 8; ++l) sum += part[l];
+  return sum;
+}
+
 // Buffers of the attention communication's forward pass (what its backward needs).
 struct CommBuffers {
   std::vector<float> qkv, att, mix, co, xhat, rstd, y;
@@ -185,14 +201,9 @@ inline void CommForwardPass(const CommShape& s, const float* z, const float* in_
     const float* zr = z + static_cast<size_t>(r) * H;
     const float* cr = &cm.co[static_cast<size_t>(r) * H];
     float* xr = &cm.xhat[static_cast<size_t>(r) * H];
-    double mean = 0.0;
-    for (int x = 0; x < H; ++x) {
-      xr[x] = zr[x] + std::max(cr[x], 0.0f);
-      mean += xr[x];
-    }
-    mean /= H;
-    double var = 0.0;
-    for (int x = 0; x < H; ++x) var += (xr[x] - mean) * (xr[x] - mean);
+    for (int x = 0; x < H; ++x) xr[x] = zr[x] + std::max(cr[x], 0.0f);
+    const double mean = SumDouble(H, [xr](int x) { return static_cast<double>(xr[x]); }) / H;
+    const double var = SumDouble(H, [xr, mean](int x) { return (xr[x] - mean) * (xr[x] - mean); });
     const float rs = static_cast<float>(1.0 / std::sqrt(var / H + eps));
     cm.rstd[r] = rs;
     float* yr = &cm.y[static_cast<size_t>(r) * H];
