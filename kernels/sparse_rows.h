@@ -1,7 +1,7 @@
 // Products whose left operand is a batch of mostly-zero input rows: the first layers that read
 // observations (binary vision grids, positions) and one-hot actions, i.e. the encoders, the
 // critic and the discriminator. A dense product spends most of its multiply-adds on zeros
-// there (pp_hard's critic input, 815 floats per agent, is ~8 % nonzero); these sum only the
+// there (pp_hard's critic input, 815 floats per agent, is ~9 % nonzero); these sum only the
 // nonzero terms, in the order of each row's entries (so the result differs from the dense
 // product's only by float rounding). No LibTorch or Eigen here; a SparseRows is a plain value.
 #pragma once
