@@ -18,18 +18,13 @@ namespace {
 // accumulators, and a 64-column slab of W^T (or of the gradient) stays in L2.
 constexpr int kChunk = 64;
 
-struct Rows {
+// Entries in groups: group g's are start[g] .. start[g + 1], each a value and the index of the
+// 64-float row of a slab it scales. By row of A (index = column) for A W^T; by column of A
+// (index = row, rows ascending) for the weight gradient.
+struct Groups {
   int count;
   const int* start;
-  const int* col;
-  const float* val;
-};
-
-// The same entries by column: column k's are start[k] .. start[k + 1], rows ascending.
-struct Columns {
-  int count;
-  const int* start;
-  const int* row;
+  const int* index;
   const float* val;
 };
 
@@ -48,27 +43,16 @@ const float* PackTransposed(const float* w, int n, int K, std::vector<float>* p)
   return p->data();
 }
 
-// Rows r of `slab` [rows, 64] times the packed slab of W^T (K x 64) -> out [rows, 64].
-void TimesSlabPlain(const Rows& a, const float* slab, float* out) {
-  for (int r = 0; r < a.count; ++r) {
+// out[g, :] = sum over group g's entries (i, x) of x * src[i, :], rows of 64 floats (A W^T:
+// src the packed slab of W^T; the gradient: src a slab of d).
+void GroupSumsPlain(const Groups& e, const float* src, float* out) {
+  for (int g = 0; g < e.count; ++g) {
     float acc[kChunk] = {};
-    for (int q = a.start[r]; q < a.start[r + 1]; ++q) {
-      const float* b = slab + static_cast<int64_t>(a.col[q]) * kChunk;
-      for (int l = 0; l < kChunk; ++l) acc[l] += a.val[q] * b[l];
+    for (int q = e.start[g]; q < e.start[g + 1]; ++q) {
+      const float* b = src + static_cast<int64_t>(e.index[q]) * kChunk;
+      for (int l = 0; l < kChunk; ++l) acc[l] += e.val[q] * b[l];
     }
-    std::copy(acc, acc + kChunk, out + static_cast<int64_t>(r) * kChunk);
-  }
-}
-
-// g[k, :] = sum over column k's entries (r, x) of x * d[r, :], every slab [.., 64].
-void ColumnsSlabPlain(const Columns& t, const float* d, float* g) {
-  for (int k = 0; k < t.count; ++k) {
-    float acc[kChunk] = {};
-    for (int q = t.start[k]; q < t.start[k + 1]; ++q) {
-      const float* dr = d + static_cast<int64_t>(t.row[q]) * kChunk;
-      for (int l = 0; l < kChunk; ++l) acc[l] += t.val[q] * dr[l];
-    }
-    std::copy(acc, acc + kChunk, g + static_cast<int64_t>(k) * kChunk);
+    std::copy(acc, acc + kChunk, out + static_cast<int64_t>(g) * kChunk);
   }
 }
 
@@ -78,53 +62,31 @@ bool HasAvx2Fma() {
   return has;
 }
 
-// TimesSlabPlain with the 64 accumulators of a row in eight registers.
-MIXTURE_SPARSE_AVX2 void TimesSlabAvx2(const Rows& a, const float* slab, float* out) {
-  for (int r = 0; r < a.count; ++r) {
+// GroupSumsPlain with the 64 accumulators of a group in eight registers.
+MIXTURE_SPARSE_AVX2 void GroupSumsAvx2(const Groups& e, const float* src, float* out) {
+  for (int g = 0; g < e.count; ++g) {
     __m256 acc[8];
     for (int l = 0; l < 8; ++l) acc[l] = _mm256_setzero_ps();
-    for (int q = a.start[r]; q < a.start[r + 1]; ++q) {
-      const __m256 x = _mm256_set1_ps(a.val[q]);
-      const float* b = slab + static_cast<int64_t>(a.col[q]) * kChunk;
+    for (int q = e.start[g]; q < e.start[g + 1]; ++q) {
+      const __m256 x = _mm256_set1_ps(e.val[q]);
+      const float* b = src + static_cast<int64_t>(e.index[q]) * kChunk;
       for (int l = 0; l < 8; ++l) acc[l] = _mm256_fmadd_ps(x, _mm256_loadu_ps(b + 8 * l), acc[l]);
     }
     for (int l = 0; l < 8; ++l)
-      _mm256_storeu_ps(out + static_cast<int64_t>(r) * kChunk + 8 * l, acc[l]);
-  }
-}
-
-// ColumnsSlabPlain with the accumulators in registers.
-MIXTURE_SPARSE_AVX2 void ColumnsSlabAvx2(const Columns& t, const float* d, float* g) {
-  for (int k = 0; k < t.count; ++k) {
-    __m256 acc[8];
-    for (int l = 0; l < 8; ++l) acc[l] = _mm256_setzero_ps();
-    for (int q = t.start[k]; q < t.start[k + 1]; ++q) {
-      const __m256 x = _mm256_set1_ps(t.val[q]);
-      const float* dr = d + static_cast<int64_t>(t.row[q]) * kChunk;
-      for (int l = 0; l < 8; ++l) acc[l] = _mm256_fmadd_ps(x, _mm256_loadu_ps(dr + 8 * l), acc[l]);
-    }
-    for (int l = 0; l < 8; ++l)
-      _mm256_storeu_ps(g + static_cast<int64_t>(k) * kChunk + 8 * l, acc[l]);
+      _mm256_storeu_ps(out + static_cast<int64_t>(g) * kChunk + 8 * l, acc[l]);
   }
 }
 #endif
 
-void TimesSlab(const Rows& a, const float* slab, float* out) {
+void GroupSums(const Groups& e, const float* src, float* out) {
 #if MIXTURE_SPARSE_X86
-  if (HasAvx2Fma()) return TimesSlabAvx2(a, slab, out);
+  if (HasAvx2Fma()) return GroupSumsAvx2(e, src, out);
 #endif
-  TimesSlabPlain(a, slab, out);
-}
-
-void ColumnsSlab(const Columns& t, const float* d, float* g) {
-#if MIXTURE_SPARSE_X86
-  if (HasAvx2Fma()) return ColumnsSlabAvx2(t, d, g);
-#endif
-  ColumnsSlabPlain(t, d, g);
+  GroupSumsPlain(e, src, out);
 }
 
 // a's entries regrouped by column (a counting sort, so rows stay ascending within a column).
-Columns ByColumn(const SparseRows& a, std::vector<int>* start, std::vector<int>* row,
+Groups ByColumn(const SparseRows& a, std::vector<int>* start, std::vector<int>* row,
                  std::vector<float>* val) {
   thread_local std::vector<int> next;
   const int K = a.cols();
@@ -141,7 +103,7 @@ Columns ByColumn(const SparseRows& a, std::vector<int>* start, std::vector<int>*
       (*val)[at] = a.val()[q];
     }
   }
-  return Columns{K, start->data(), row->data(), val->data()};
+  return Groups{K, start->data(), row->data(), val->data()};
 }
 
 }  // namespace
@@ -175,10 +137,10 @@ void SparseTimesTransposed(const SparseRows& a, const float* w, int n, const flo
   const int K = a.cols(), R = a.rows();
   const float* p = PackTransposed(w, n, K, &packed);
   out.resize(static_cast<size_t>(R) * kChunk);
-  const Rows rows{R, a.starts(), a.col(), a.val()};
+  const Groups rows{R, a.starts(), a.col(), a.val()};
   for (int j0 = 0; j0 < n; j0 += kChunk) {
     const int width = std::min(kChunk, n - j0);
-    TimesSlab(rows, p + static_cast<size_t>(j0) * K, out.data());
+    GroupSums(rows, p + static_cast<size_t>(j0) * K, out.data());
     for (int r = 0; r < R; ++r) {
       const float* o = &out[static_cast<size_t>(r) * kChunk];
       float* cr = c + static_cast<int64_t>(r) * ldc + j0;
@@ -192,7 +154,7 @@ void SparseWeightGradient(const SparseRows& a, const float* d, int ldd, int n, f
   thread_local std::vector<float> val, slab_d, slab_g, back;
   const int K = a.cols(), R = a.rows();
   if (a.entries() == 0) return;
-  const Columns cols = ByColumn(a, &start, &row, &val);
+  const Groups cols = ByColumn(a, &start, &row, &val);
   slab_d.resize(static_cast<size_t>(R) * kChunk);
   slab_g.resize(static_cast<size_t>(K) * kChunk);
   back.resize(static_cast<size_t>(kChunk) * K);
@@ -204,7 +166,7 @@ void SparseWeightGradient(const SparseRows& a, const float* d, int ldd, int n, f
       std::copy(src, src + width, dst);
       std::fill(dst + width, dst + kChunk, 0.0f);
     }
-    ColumnsSlab(cols, slab_d.data(), slab_g.data());
+    GroupSums(cols, slab_d.data(), slab_g.data());
     Transpose(K, width, slab_g.data(), kChunk, back.data(), K);  // back [width, K]
     for (int l = 0; l < width; ++l) {
       float* dwr = dw + static_cast<int64_t>(j0 + l) * K;
