@@ -127,13 +127,17 @@ void Adam::Step(int part, int parts, float grad_scale) {
 void Adam::Save(torch::serialize::OutputArchive& ar) const {
   ar.write("adam_format", torch::tensor(int64_t{1}));
   ar.write("parameters", torch::tensor(static_cast<int64_t>(params_.size())));
+  // Every parameter, with zero moments at step 0 for one that has taken no step (the state its
+  // first step would start from): the archive's keys, and so the TorchScript source LibTorch
+  // stores with them, depend on the model alone (state_files.h ParseArchive compares it).
   for (size_t i = 0; i < params_.size(); ++i) {
     const ParamState& s = state_[i];
-    if (!s.exp_avg.defined()) continue;
     const std::string n = std::to_string(i);
-    ar.write("step/" + n, torch::tensor(s.step));
-    ar.write("exp_avg/" + n, s.exp_avg);
-    ar.write("exp_avg_sq/" + n, s.exp_avg_sq);
+    const bool stepped = s.exp_avg.defined();
+    ar.write("step/" + n, torch::tensor(stepped ? s.step : int64_t{0}));
+    ar.write("exp_avg/" + n, stepped ? s.exp_avg : torch::zeros_like(params_[i], torch::MemoryFormat::Contiguous));
+    ar.write("exp_avg_sq/" + n,
+             stepped ? s.exp_avg_sq : torch::zeros_like(params_[i], torch::MemoryFormat::Contiguous));
   }
 }
 
@@ -155,10 +159,12 @@ Status Adam::Load(torch::serialize::InputArchive& ar) {
   for (size_t i = 0; i < params_.size(); ++i) {
     const std::string n = std::to_string(i);
     torch::Tensor step;
-    if (!ar.try_read("step/" + n, step)) continue;  // no step taken yet
-    ASSIGN_OR_RETURN(loaded[i].step, ReadCount(ar, "step/" + n));
-    ASSIGN_OR_RETURN(loaded[i].exp_avg, ReadMoment(ar, "exp_avg/" + n, params_[i]));
-    ASSIGN_OR_RETURN(loaded[i].exp_avg_sq, ReadMoment(ar, "exp_avg_sq/" + n, params_[i]));
+    if (!ar.try_read("step/" + n, step)) continue;  // no step taken yet (archives before every parameter was saved)
+    ASSIGN_OR_RETURN(const int64_t steps, ReadCount(ar, "step/" + n));
+    ASSIGN_OR_RETURN(torch::Tensor exp_avg, ReadMoment(ar, "exp_avg/" + n, params_[i]));
+    ASSIGN_OR_RETURN(torch::Tensor exp_avg_sq, ReadMoment(ar, "exp_avg_sq/" + n, params_[i]));
+    if (steps == 0) continue;  // no step taken yet: no state, as before the save
+    loaded[i] = ParamState{steps, std::move(exp_avg), std::move(exp_avg_sq)};
   }
   state_ = std::move(loaded);
   return Status::Ok();

@@ -53,7 +53,8 @@ class Adam {
   void Step(int part = 0, int parts = 1, float grad_scale = 1.0f);
 
   // The state in the project's own archive layout: "adam_format" (1), "parameters" (count),
-  // and per parameter i with state "step/i", "exp_avg/i", "exp_avg_sq/i".
+  // and per parameter i "step/i", "exp_avg/i", "exp_avg_sq/i" (0 and zeros for a parameter that
+  // has taken no step; Load gives it no state again).
   void Save(torch::serialize::OutputArchive& ar) const;
   // Replaces the state from an archive Save wrote for the same parameter shapes; DataLoss naming
   // the parameter on another count, shape or dtype, a negative step, or LibTorch's own

@@ -215,10 +215,12 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
     if (control_->Stopped()) return Status(StatusCode::kUnavailable, "stop requested");
     // Sent only to a matched replay (the topic is volatile: a request written before the
     // replay's reader matched is lost, and was repeated only after request_timeout, 5 s of
-    // every run's start); sent at once when a replay (again) matches.
-    ASSIGN_OR_RETURN(const int replays, request_writer_.MatchedReaders());
-    ASSIGN_OR_RETURN(const int answerers, batch_reader_.MatchedWriters());
-    if (replays == 0 || answerers == 0) {
+    // every run's start); sent at once when a replay (again) matches. The request's readers
+    // are the replay and the actors (which renew their share on a repeated request), so the
+    // replay is told by the batch topic's writers; a request with no reader at all would be lost.
+    ASSIGN_OR_RETURN(const int request_readers, request_writer_.MatchedReaders());
+    ASSIGN_OR_RETURN(const int replays, batch_reader_.MatchedWriters());
+    if (request_readers == 0 || replays == 0) {
       replay_was_gone = true;
     } else if (replay_was_gone || SecondsSince(sent) > o_.request_timeout) {
       if (SecondsSince(sent) < 3600 && !replay_was_gone) {

@@ -38,7 +38,7 @@ StatusOr<std::vector<T>> ReadValues(InputArchive& ar, const char* key, torch::Dt
 
 Status LoadModule(torch::nn::Module& m, const std::string& dir, const char* name,
                   const std::vector<StateFile>* expected) {
-  return ReadArchive(dir, name, expected, [&m](InputArchive& ar) {
+  return ReadArchive(dir, name, expected, [&m](OutputArchive& ar) { m.save(ar); }, [&m](InputArchive& ar) {
     RETURN_IF_ERROR(CheckModuleArchive(m, ar));
     m.load(ar);
     return Status::Ok();
@@ -46,7 +46,8 @@ Status LoadModule(torch::nn::Module& m, const std::string& dir, const char* name
 }
 
 Status LoadAdam(Adam& opt, const std::string& dir, const char* name, const std::vector<StateFile>* expected) {
-  return ReadArchive(dir, name, expected, [&opt](InputArchive& ar) { return opt.Load(ar); });
+  return ReadArchive(dir, name, expected, [&opt](OutputArchive& ar) { opt.Save(ar); },
+                     [&opt](InputArchive& ar) { return opt.Load(ar); });
 }
 
 // The models and optimisers of `dir` (the optimisers' per-parameter states are replaced).
@@ -200,7 +201,8 @@ Status Learner::Save(const std::string& dir, std::vector<StateFile>* files) cons
 Status Learner::Load(const std::string& dir, const std::vector<StateFile>* expected) {
   Impl& s = *impl_;
   RETURN_IF_ERROR(LoadModels(s, dir, expected));
-  return ReadArchive(dir, "state.pt", expected, [&s](InputArchive& ar) { return LoadState(ar, s); });
+  return ReadArchive(dir, "state.pt", expected, [&s](OutputArchive& ar) { WriteState(s, ar); },
+                     [&s](InputArchive& ar) { return LoadState(ar, s); });
 }
 
 Status Learner::SavePolicy(const std::string& path) const {

@@ -30,11 +30,16 @@ uint32_t Le(const std::string& b, size_t at, int bytes) {
   return v;
 }
 
-// Every entry of the zip's central directory that can hold a tensor storage (a name with
-// "data/" or "constants/" in it, in any case: LibTorch looks records up case-insensitively) is
-// stored uncompressed, as LibTorch writes them, so that each storage is filled by one read that
-// ReadSizes sees (LibTorch compresses only some code/ entries, TorchScript source).
-Status CheckStoredEntries(const std::string& b) {
+// One entry of a zip archive's central directory, its data located through its local header.
+struct ZipEntry {
+  std::string name;
+  uint32_t method = 0;
+  size_t compressed = 0, uncompressed = 0;
+  size_t data = 0;  // offset of its (compressed) bytes in the archive
+};
+
+// The central directory of the zip archive `b`, every offset and size checked against b's size.
+StatusOr<std::vector<ZipEntry>> ZipEntries(const std::string& b) {
   const auto bad = [](const std::string& why) {
     return DataLossError("no LibTorch archive of this program: " + why);
   };
@@ -46,18 +51,94 @@ Status CheckStoredEntries(const std::string& b) {
     --end;
   }
   size_t at = Le(b, end + 16, 4);
-  const uint32_t entries = Le(b, end + 10, 2);
-  for (uint32_t e = 0; e < entries; ++e) {
+  const uint32_t count = Le(b, end + 10, 2);
+  std::vector<ZipEntry> entries;
+  for (uint32_t e = 0; e < count; ++e) {
     if (at > size || size - at < 46 || Le(b, at, 4) != 0x02014b50) return bad("a broken central directory");
     const size_t name_size = Le(b, at + 28, 2);
     if (size - at - 46 < name_size) return bad("a broken central directory");
-    std::string name = b.substr(at + 46, name_size);
-    std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
-    const bool storage = name.find("data/") != std::string::npos || name.find("constants/") != std::string::npos;
-    if (storage && (Le(b, at + 10, 2) != 0 || Le(b, at + 20, 4) != Le(b, at + 24, 4))) {
-      return bad("record " + name + " is compressed");
+    ZipEntry z;
+    z.name = b.substr(at + 46, name_size);
+    z.method = Le(b, at + 10, 2);
+    z.compressed = Le(b, at + 20, 4);
+    z.uncompressed = Le(b, at + 24, 4);
+    const size_t local = Le(b, at + 42, 4);
+    if (local > size || size - local < 30 || Le(b, local, 4) != 0x04034b50) {
+      return bad("record " + z.name + " has no local header");
     }
+    z.data = local + 30 + Le(b, local + 26, 2) + Le(b, local + 28, 2);
+    if (z.data > size || size - z.data < z.compressed) return bad("record " + z.name + " reaches past the file");
+    entries.push_back(std::move(z));
     at += 46 + name_size + Le(b, at + 30, 2) + Le(b, at + 32, 2);
+  }
+  return entries;
+}
+
+std::string Lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+// Every entry that can hold a tensor storage (a name with "data/" or "constants/" in it, in any
+// case: LibTorch looks records up case-insensitively) is stored uncompressed, as LibTorch writes
+// them, so that each storage is filled by one read that ReadSizes sees.
+Status CheckStoredEntries(const std::vector<ZipEntry>& entries) {
+  for (const ZipEntry& z : entries) {
+    const std::string name = Lower(z.name);
+    const bool storage = name.find("data/") != std::string::npos || name.find("constants/") != std::string::npos;
+    if (storage && (z.method != 0 || z.compressed != z.uncompressed)) {
+      return DataLossError("no LibTorch archive of this program: record " + name + " is compressed");
+    }
+  }
+  return Status::Ok();
+}
+
+// `name` is `prefix`data.pkl (the pickled attributes and tensor headers) or `prefix`data/<digits>
+// (a storage's raw bytes): the records whose contents depend on the values written.
+bool IsValueRecord(const std::string& name, const std::string& prefix) {
+  if (name.compare(0, prefix.size(), prefix) != 0) return false;
+  const std::string rest = name.substr(prefix.size());
+  if (rest == "data.pkl") return true;
+  if (rest.compare(0, 5, "data/") != 0 || rest.size() == 5) return false;
+  return std::all_of(rest.begin() + 5, rest.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
+}
+
+// Every record of `b` other than its value records is byte for byte the record of the same name in
+// `like` (an archive this build writes for the file), and no record of `like` is missing: the
+// TorchScript source LibTorch compiles on load (code/), its debug pickles, constants and version
+// records are then ours, whatever the file says, and LibTorch's parsers of them see no outside
+// bytes (tests/fuzz/findings-libtorch/: two crashes inside them). Names are compared exactly and,
+// as LibTorch looks records up case-insensitively, none may repeat in another case.
+Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries, const std::string& like,
+                     const std::vector<ZipEntry>& like_entries) {
+  const auto bad = [](const std::string& why) {
+    return DataLossError("not the archive this program writes for this file: " + why);
+  };
+  if (like_entries.empty()) return bad("(no records to compare with)");
+  const std::string& first = like_entries.front().name;
+  const std::string prefix = first.substr(0, first.find('/') + 1);
+  std::map<std::string, const ZipEntry*> ours;
+  for (const ZipEntry& z : like_entries) {
+    if (!IsValueRecord(z.name, prefix)) ours[z.name] = &z;
+  }
+  std::map<std::string, int> seen;  // lower-case names
+  size_t matched = 0;
+  for (const ZipEntry& z : entries) {
+    if (++seen[Lower(z.name)] > 1) return bad("record " + z.name + " appears twice");
+    if (IsValueRecord(z.name, prefix)) continue;
+    const auto it = ours.find(z.name);
+    if (it == ours.end()) return bad("record " + z.name + " is not one of ours");
+    const ZipEntry& o = *it->second;
+    if (z.method != o.method || z.compressed != o.compressed || z.uncompressed != o.uncompressed ||
+        b.compare(z.data, z.compressed, like, o.data, o.compressed) != 0) {
+      return bad("record " + z.name + " differs from ours (LibTorch compiles or unpickles it on load)");
+    }
+    ++matched;
+  }
+  if (matched != ours.size()) {
+    for (const auto& [name, entry] : ours) {
+      if (seen.count(Lower(name)) == 0) return bad("record " + name + " is missing");
+    }
   }
   return Status::Ok();
 }
@@ -151,10 +232,7 @@ StatusOr<int64_t> ReadCount(torch::serialize::InputArchive& ar, const std::strin
   return t.item<int64_t>();
 }
 
-Status WriteArchive(const std::string& dir, const std::string& name,
-                    const std::function<void(torch::serialize::OutputArchive&)>& fill,
-                    std::vector<StateFile>* files) {
-  const std::string path = dir + "/" + name;
+StatusOr<std::string> SerializeArchive(const std::string& path, const ArchiveFill& fill) {
   std::string bytes;
   try {
     torch::serialize::OutputArchive ar;
@@ -168,6 +246,13 @@ Status WriteArchive(const std::string& dir, const std::string& name,
   } catch (const std::exception& e) {  // std::bad_alloc
     return InternalError(path + ": cannot serialise: " + e.what());
   }
+  return bytes;
+}
+
+Status WriteArchive(const std::string& dir, const std::string& name, const ArchiveFill& fill,
+                    std::vector<StateFile>* files) {
+  const std::string path = dir + "/" + name;
+  ASSIGN_OR_RETURN(const std::string bytes, SerializeArchive(path, fill));
   Status written = WriteFileAtomically(path, bytes);
   if (!written.ok())
     return Status(written.code(), "cannot write " + path + ": " + written.message());
@@ -177,21 +262,28 @@ Status WriteArchive(const std::string& dir, const std::string& name,
 }
 
 Status ReadArchive(const std::string& dir, const std::string& name,
-                   const std::vector<StateFile>* expected,
+                   const std::vector<StateFile>* expected, const ArchiveFill& like,
                    const std::function<Status(torch::serialize::InputArchive&)>& use) {
   const std::string path = dir + "/" + name;
   ASSIGN_OR_RETURN(const std::string bytes, ReadChecked(path, name, expected));
-  return ParseArchive(path, bytes, use);
+  return ParseArchive(path, bytes, like, use);
 }
 
-Status ParseArchive(const std::string& path, const std::string& bytes,
+Status ParseArchive(const std::string& path, const std::string& bytes, const ArchiveFill& like,
                     const std::function<Status(torch::serialize::InputArchive&)>& use) {
   // Some LibTorch errors carry no text (the TorchScript parser's, on a damaged code/ entry).
   auto cannot_load = [&path](const std::string& why) {
     return DataLossError(path + ": cannot load: " + (why.empty() ? "LibTorch gave no reason" : why));
   };
   try {
-    Status st = CheckStoredEntries(bytes);
+    StatusOr<std::vector<ZipEntry>> entries = ZipEntries(bytes);
+    if (!entries.ok()) return cannot_load(entries.status().message());
+    Status st = CheckStoredEntries(*entries);
+    if (!st.ok()) return cannot_load(st.message());
+    ASSIGN_OR_RETURN(const std::string ours, SerializeArchive(path, like));
+    StatusOr<std::vector<ZipEntry>> our_entries = ZipEntries(ours);
+    if (!our_entries.ok()) return InternalError(path + ": our own archive: " + our_entries.status().message());
+    st = CheckLikeOurs(bytes, *entries, ours, *our_entries);
     if (!st.ok()) return cannot_load(st.message());
     ReadSizes reads;
     const auto read = [&bytes, &reads](uint64_t pos, void* buf, size_t n) -> size_t {

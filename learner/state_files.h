@@ -17,28 +17,42 @@
 
 namespace mixture::learner {
 
+// Writes the archive of one state file (Module::save, Adam::Save, the learner's state).
+using ArchiveFill = std::function<void(torch::serialize::OutputArchive&)>;
+
+// The bytes of the archive `fill` writes; InternalError naming `path` when LibTorch throws.
+StatusOr<std::string> SerializeArchive(const std::string& path, const ArchiveFill& fill);
+
 // Serialises the archive `fill` writes into dir/name; appends the file's size and CRC-32 to
 // *files (when not null).
-Status WriteArchive(const std::string& dir, const std::string& name,
-                    const std::function<void(torch::serialize::OutputArchive&)>& fill,
+Status WriteArchive(const std::string& dir, const std::string& name, const ArchiveFill& fill,
                     std::vector<StateFile>* files);
 
 // Reads dir/name (checked against `expected` when that lists files: a missing entry, another
-// size or CRC-32 is DataLoss naming the file) and hands the parsed archive to `use`; an error of
-// `use` or a LibTorch exception comes back prefixed with the file's path.
+// size or CRC-32 is DataLoss naming the file) and hands the parsed archive to `use`; `like`
+// writes the archive this program would write for the file (the writer applied to the objects
+// the file is read into), see ParseArchive. An error of `use` or a LibTorch exception comes back
+// prefixed with the file's path.
 Status ReadArchive(const std::string& dir, const std::string& name,
-                   const std::vector<StateFile>* expected,
+                   const std::vector<StateFile>* expected, const ArchiveFill& like,
                    const std::function<Status(torch::serialize::InputArchive&)>& use);
 
 // ReadArchive's second half, for bytes already checked (tests/fuzz/state_file_fuzz.cc calls it
-// with unchecked ones): parses `bytes` as a LibTorch archive and hands it to `use`. DataLoss
-// before `use` for an archive with a compressed entry (LibTorch writes none) or a tensor, of it
-// or of its submodules, that reaches past the bytes the file holds for it (LibTorch 1.13 takes
-// storage sizes, tensor sizes, strides and offsets from the archive unchecked). An error of
-// `use` or any exception (LibTorch's, std::bad_alloc, anything thrown) comes back as a Status
-// prefixed with `path`. LibTorch itself can still crash on a crafted archive (its TorchScript
-// parser, tests/fuzz/findings-libtorch/).
-Status ParseArchive(const std::string& path, const std::string& bytes,
+// with unchecked ones): parses `bytes` as a LibTorch archive and hands it to `use`. Before
+// LibTorch parses anything, DataLoss for an archive
+//  * whose records other than the value records (data.pkl, data/<n>) are not byte for byte those
+//    of the archive `like` writes, or that lacks one of them, or repeats a name (in any case):
+//    the TorchScript source (code/) that LibTorch compiles on load, its debug pickles and the
+//    version records are then this build's own, never the file's (LibTorch 1.13's TorchScript
+//    parser crashes on crafted source, tests/fuzz/findings-libtorch/);
+//  * with a compressed storage record (LibTorch writes none);
+// and, after the parse, before `use`, for a tensor, of the archive or of its submodules, that
+// reaches past the bytes the file holds for it (LibTorch 1.13 takes storage sizes, tensor sizes,
+// strides and offsets from data.pkl unchecked). An error of `use` or any exception (LibTorch's,
+// std::bad_alloc, anything thrown) comes back as a Status prefixed with `path`. What stays
+// outside bytes for LibTorch: data.pkl's pickle (LibTorch's unpickler; a crafted byte count there
+// can make it allocate up to 4 GiB, then fail) and the storages' raw values.
+Status ParseArchive(const std::string& path, const std::string& bytes, const ArchiveFill& like,
                     const std::function<Status(torch::serialize::InputArchive&)>& use);
 
 // Whether `ar` holds every parameter and buffer of `m` (recursively) with m's shape and dtype.

@@ -1,7 +1,9 @@
 // Fuzzes the read of a checkpoint's state files (RUN/state/*.pt) past the manifest's size and
 // CRC-32 check, the case of a crafted file whose CRC-32 the manifest matches: the bytes go
-// straight to learner::ParseArchive (ReadArchive's LibTorch read, InputArchive::load_from, with
-// every exception turned into a Status) and the archive to what the learner does with it:
+// straight to learner::ParseArchive (the comparison of every record but data.pkl and data/<n>
+// with the archive the learner writes for the file, then ReadArchive's LibTorch read,
+// InputArchive::load_from, with every exception turned into a Status) and the archive to what
+// the learner does with it:
 // CheckModuleArchive then Module::load for policy / critic / discriminator, Adam::Load for their
 // optimisers, and for state.pt the reads learner_state.cc's LoadState makes (each key with its
 // dtype; learner_state.cc itself needs the whole learner and is not linked). The first byte picks
@@ -91,7 +93,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* bytes, size_t size) {
   const std::string path = std::string("RUN/state/") + mixture::fuzz::kStateFileNames[file];
   StateFileModels& m = Models();
   const Status st =
-      mixture::learner::ParseArchive(path, data, [&](InputArchive& ar) { return Use(m, file, ar); });
+      mixture::learner::ParseArchive(path, data,
+                                     [&](torch::serialize::OutputArchive& ar) { mixture::fuzz::WriteStateFile(m, file, ar); },
+                                     [&](InputArchive& ar) { return Use(m, file, ar); });
   if (!st.ok() && st.message().rfind(path + ": ", 0) != 0) __builtin_trap();  // must name the file
   static const bool verbose = std::getenv("MIXTURE_FUZZ_VERBOSE") != nullptr;  // replaying inputs
   if (verbose) {

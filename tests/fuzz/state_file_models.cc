@@ -77,20 +77,27 @@ std::unique_ptr<StateFileModels> MakeStateFileModels() {
   return std::make_unique<StateFileModels>(*spec, model);
 }
 
+void WriteStateFile(const StateFileModels& m, int file, torch::serialize::OutputArchive& ar) {
+  switch (file) {
+    case 0: return m.policy.save(ar);
+    case 1: return m.critic.save(ar);
+    case 2: return m.discriminator.save(ar);
+    case 3: return m.policy_opt.Save(ar);
+    case 4: return m.critic_opt.Save(ar);
+    case 5: return m.discriminator_opt.Save(ar);
+    default: return WriteState(m, ar);
+  }
+}
+
 Status WriteStateFileSeeds(StateFileModels& m, const std::string& dir) {
   RETURN_IF_ERROR(MakeDirs(dir));
   for (learner::Adam* opt : {&m.policy_opt, &m.critic_opt, &m.discriminator_opt}) StepOnce(*opt);
-  const torch::nn::Module* modules[] = {&m.policy, &m.critic, &m.discriminator};
-  const learner::Adam* opts[] = {&m.policy_opt, &m.critic_opt, &m.discriminator_opt};
-  using torch::serialize::OutputArchive;
-  for (int i = 0; i < 3; ++i) {
+  for (int file = 0; file < kNumStateFiles; ++file) {
     RETURN_IF_ERROR(learner::WriteArchive(
-        dir, kStateFileNames[i], [&](OutputArchive& ar) { modules[i]->save(ar); }, nullptr));
-    RETURN_IF_ERROR(learner::WriteArchive(
-        dir, kStateFileNames[3 + i], [&](OutputArchive& ar) { opts[i]->Save(ar); }, nullptr));
+        dir, kStateFileNames[file], [&](torch::serialize::OutputArchive& ar) { WriteStateFile(m, file, ar); },
+        nullptr));
   }
-  return learner::WriteArchive(
-      dir, "state.pt", [&](OutputArchive& ar) { WriteState(m, ar); }, nullptr);
+  return Status::Ok();
 }
 
 }  // namespace mixture::fuzz

@@ -7,6 +7,8 @@
 // files of these shapes. Includes LibTorch: fuzz build only. Not thread-safe.
 #pragma once
 
+#include <torch/torch.h>
+
 #include <memory>
 #include <string>
 
@@ -38,6 +40,10 @@ struct StateFileModels {
 
 // The models of the header comment (CHECKs that pp_easy's reference config builds).
 std::unique_ptr<StateFileModels> MakeStateFileModels();
+
+// Writes state file `file` (an index of kStateFileNames) of `m` as the learner writes it (the
+// archive the fuzz target's reads compare with, state_files.h ParseArchive).
+void WriteStateFile(const StateFileModels& m, int file, torch::serialize::OutputArchive& ar);
 
 // Writes one file per name of kStateFileNames into `dir` with the learner's writers
 // (learner::WriteArchive, Module::save, Adam::Save after one step so that the optimiser files

@@ -7,13 +7,16 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <limits>
 #include <unistd.h>
 
 #include "common/dds/dds.h"
+#include "common/file_util.h"
 #include "common/dds/messages.h"
 #include "common/dds/runtime.h"
 #include "envs/demos/demo_gen.h"
@@ -21,6 +24,7 @@
 #include "envs/heuristics/kmeans.h"
 #include "learner/learner.h"
 #include "learner/state_files.h"
+#include "tests/fuzz/state_file_models.h"
 #include "actor/rollout_worker.h"
 #include "core/trainer_config.h"
 #include "replay/tables.h"
@@ -266,30 +270,113 @@ TEST(StateFiles, ATensorBeyondTheBytesOfItsFileIsRefused) {
   };
   const torch::Tensor a = torch::tensor({1.0, 2.0, 3.0}, torch::kFloat64);
   const torch::Tensor b = torch::tensor({4.0}, torch::kFloat64);
-  const std::string good = ArchiveBytes([&](torch::serialize::OutputArchive& ar) {
+  const learner::ArchiveFill a_and_b = [&](torch::serialize::OutputArchive& ar) {
     ar.write("a", a);
     ar.write("b", b);
-  });
-  ASSERT_TRUE(learner::ParseArchive(path, good, read_a).ok()) << learner::ParseArchive(path, good, read_a).ToString();
+  };
+  const std::string good = ArchiveBytes(a_and_b);
+  ASSERT_TRUE(learner::ParseArchive(path, good, a_and_b, read_a).ok())
+      << learner::ParseArchive(path, good, a_and_b, read_a).ToString();
   // a's storage key "0" (record data/0, 24 bytes) becomes b's "1" (data/1, 8 bytes): one byte of
   // the stored data.pkl (LibTorch checks no zip CRC).
   std::string swapped = good;
   const size_t key = swapped.find(std::string("X\x01\x00\x00\x00" "0", 6), swapped.find("DoubleStorage"));
   ASSERT_NE(key, std::string::npos);
   swapped[key + 5] = '1';
-  Status st = learner::ParseArchive(path, swapped, read_a);
+  Status st = learner::ParseArchive(path, swapped, a_and_b, read_a);
   EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
   EXPECT_EQ(st.message().rfind(path + ": cannot load: tensor a claims a storage of 24 bytes, the file holds 8 bytes", 0),
             0u)
       << st.ToString();
   torch::Tensor big = a.clone();
   big.unsafeGetTensorImpl()->set_sizes_contiguous({1000});  // 1000 elements over a storage of 3
+  const learner::ArchiveFill just_a = [&](torch::serialize::OutputArchive& ar) { ar.write("a", a); };
   st = learner::ParseArchive(path, ArchiveBytes([&](torch::serialize::OutputArchive& ar) { ar.write("a", big); }),
-                             read_a);
+                             just_a, read_a);
   EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
   EXPECT_NE(st.message().find("tensor a ([1000] Double, storage offset 0) reaches past its storage of 3 elements"),
             std::string::npos)
       << st.ToString();
+}
+
+// The records LibTorch compiles or unpickles on load other than the values (code/: TorchScript
+// source, its debug pickles; the version records) must be byte for byte what this build writes
+// for the file: one byte of source changed as state_file_fuzz did (LibTorch 1.13's TorchScript
+// type parser then dereferences a wild pointer: SIGSEGV), another key set, a record added or
+// repeated in another case, are refused before LibTorch parses the archive; values and shapes
+// may differ.
+TEST(StateFiles, AnArchiveWhoseSourceIsNotOursIsRefusedBeforeLibTorchReadsIt) {
+  const std::string path = "RUN/state/critic.pt";
+  torch::nn::Linear ours(3, 2), other(3, 2);
+  torch::nn::Linear wider(5, 4);
+  const learner::ArchiveFill like = [&](torch::serialize::OutputArchive& ar) { ours->save(ar); };
+  int loads = 0;
+  auto load = [&](torch::serialize::InputArchive& ar) {
+    ++loads;
+    RETURN_IF_ERROR(learner::CheckModuleArchive(*ours, ar));
+    ours->load(ar);
+    return Status::Ok();
+  };
+  // Other values, same structure: loaded.
+  other->weight.data().fill_(0.5f);
+  const std::string good = ArchiveBytes([&](torch::serialize::OutputArchive& ar) { other->save(ar); });
+  ASSERT_TRUE(learner::ParseArchive(path, good, like, load).ok()) << learner::ParseArchive(path, good, like, load).ToString();
+  EXPECT_EQ(ours->weight[0][0].item<float>(), 0.5f);
+  // Other shapes: code/ is the same (types only), CheckModuleArchive names the shape.
+  Status st = learner::ParseArchive(path, ArchiveBytes([&](torch::serialize::OutputArchive& ar) { wider->save(ar); }),
+                                    like, load);
+  EXPECT_NE(st.message().find("weight is [4, 5] Float, the model's is [2, 3] Float"), std::string::npos) << st.ToString();
+  loads = 0;
+  // state_file_fuzz's crash: an attribute declaration `__buffers__ = []` turned into `: []`.
+  std::string crafted = good;
+  const size_t at = crafted.find("__buffers__ = ");
+  ASSERT_NE(at, std::string::npos) << "no stored TorchScript source in the archive";
+  crafted[at + 12] = ':';
+  st = learner::ParseArchive(path, crafted, like, load);
+  EXPECT_EQ(st.code(), StatusCode::kDataLoss);
+  EXPECT_EQ(st.message().rfind(path + ": cannot load: not the archive this program writes for this file: record ", 0), 0u)
+      << st.ToString();
+  EXPECT_NE(st.message().find("/code/"), std::string::npos) << st.ToString();
+  EXPECT_NE(st.message().find("differs from ours"), std::string::npos) << st.ToString();
+  // Another key set (another module) is another source.
+  st = learner::ParseArchive(path, ArchiveBytes([&](torch::serialize::OutputArchive& ar) {
+                               ar.write("weight", other->weight);
+                               ar.write("extra", other->bias);
+                             }),
+                             like, load);
+  EXPECT_NE(st.message().find("not the archive this program writes for this file"), std::string::npos) << st.ToString();
+  // A record renamed into another case (LibTorch finds records case-insensitively).
+  std::string recased = good;
+  const size_t version = recased.rfind("/version");
+  ASSERT_NE(version, std::string::npos);
+  recased.replace(version, 8, "/VERSION");
+  st = learner::ParseArchive(path, recased, like, load);
+  EXPECT_NE(st.message().find("/VERSION is not one of ours"), std::string::npos) << st.ToString();
+  EXPECT_EQ(loads, 0) << "a refused archive reached the reader";
+}
+
+// The inputs of tests/fuzz/findings-libtorch/ (state_file_fuzz: SIGSEGV inside LibTorch's
+// TorchScript parser, a leak in its zip reader) are refused with a Status naming the file.
+TEST(StateFiles, TheFuzzersLibTorchFindingsAreRefused) {
+  auto models = fuzz::MakeStateFileModels();
+  int replayed = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::string(MIXTURE_SOURCE_DIR) +
+                                                               "/tests/fuzz/findings-libtorch")) {
+    if (entry.path().extension() == ".md") continue;
+    const std::string bytes = ReadFile(entry.path().string()).value();
+    ASSERT_FALSE(bytes.empty());
+    const int file = static_cast<uint8_t>(bytes[0]) % fuzz::kNumStateFiles;
+    const std::string path = std::string("RUN/state/") + fuzz::kStateFileNames[file];
+    const Status st = learner::ParseArchive(
+        path, bytes.substr(1),
+        [&](torch::serialize::OutputArchive& ar) { fuzz::WriteStateFile(*models, file, ar); },
+        [](torch::serialize::InputArchive&) { return Status::Ok(); });
+    EXPECT_EQ(st.code(), StatusCode::kDataLoss) << entry.path() << ": " << st.ToString();
+    EXPECT_EQ(st.message().rfind(path + ": cannot load: ", 0), 0u) << st.ToString();
+    std::printf("%s: %s\n", entry.path().filename().c_str(), st.message().c_str());
+    ++replayed;
+  }
+  EXPECT_EQ(replayed, 3);
 }
 
 TEST(DropCounter, CountsPerSource) {
@@ -305,7 +392,9 @@ envs::Demonstrations MakeDemos(std::shared_ptr<const core::EnvSpec> spec, int64_
                                int comm_size) {
   envs::Demonstrations d;
   d.episodes = *envs::GenerateDemos(spec, steps, seed);
-  if (comm_size > 0) EXPECT_TRUE(envs::AddHeuristicComm(*spec, &d.episodes, seed).ok());
+  if (comm_size > 0) {
+    EXPECT_TRUE(envs::AddHeuristicComm(*spec, &d.episodes, seed).ok());
+  }
   d.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", seed, comm_size);
   return d;
 }
