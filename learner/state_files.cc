@@ -5,6 +5,7 @@
 #include <cstring>
 #include <map>
 #include <sstream>
+#include <string_view>
 
 #include "common/file_util.h"
 #include "learner/state_check.h"
@@ -103,6 +104,141 @@ bool IsValueRecord(const std::string& name, const std::string& prefix) {
   return std::all_of(rest.begin() + 5, rest.end(), [](unsigned char c) { return std::isdigit(c) != 0; });
 }
 
+// One opcode of a pickle with its operand bytes. `number` is 'i' for the integer opcodes
+// (BININT1, BININT2, BININT, LONG1) and 'f' for BINFLOAT, whose values a state file may change;
+// `memo` 'p' for BINPUT / LONG_BINPUT and 'g' for BINGET / LONG_BINGET, with their index.
+struct PickleOp {
+  size_t at = 0, size = 0;  // the opcode byte and its operands
+  char number = 0;
+  char memo = 0;
+  uint64_t index = 0;
+};
+
+// The opcodes of `p` (a pickle as LibTorch 1.13's pickler writes data.pkl: protocol 2, the
+// opcodes its writer uses), each operand's length checked against p's size; DataLoss at an opcode
+// outside that set or an operand past the end. Tokenises only: nothing is built.
+StatusOr<std::vector<PickleOp>> PickleOps(std::string_view p) {
+  std::vector<PickleOp> ops;
+  size_t at = 0;
+  const auto le = [&p](size_t from, int bytes) {
+    uint64_t v = 0;
+    for (int i = bytes - 1; i >= 0; --i) v = v << 8 | static_cast<uint8_t>(p[from + i]);
+    return v;
+  };
+  while (at < p.size()) {
+    const auto op = static_cast<uint8_t>(p[at]);
+    PickleOp o;
+    o.at = at;
+    uint64_t operand = 0;  // fixed operand bytes
+    int length_bytes = 0;  // a length prefix of this many bytes, then that many bytes
+    switch (op) {
+      case '(': case '.': case '0': case '1': case '2': case 'N': case 'Q': case 'R': case 'a':
+      case 'b': case 'd': case '}': case 'e': case 'l': case ']': case 'o': case 's': case 't':
+      case ')': case 'u': case 0x81: case 0x85: case 0x86: case 0x87: case 0x88: case 0x89:
+        break;
+      case 'K': operand = 1; o.number = 'i'; break;  // BININT1
+      case 'M': operand = 2; o.number = 'i'; break;  // BININT2
+      case 'J': operand = 4; o.number = 'i'; break;  // BININT
+      case 'G': operand = 8; o.number = 'f'; break;  // BINFLOAT
+      case 0x8a: length_bytes = 1; o.number = 'i'; break;  // LONG1
+      case 0x80: operand = 1; break;                        // PROTO
+      case 'h': case 'q': operand = 1; o.memo = op == 'q' ? 'p' : 'g'; break;  // BINGET, BINPUT
+      case 'j': case 'r': operand = 4; o.memo = op == 'r' ? 'p' : 'g'; break;  // LONG_BINGET, LONG_BINPUT
+      case 'X': case 'B': length_bytes = 4; break;          // BINUNICODE, BINBYTES
+      case 'C': case 0x8c: length_bytes = 1; break;         // SHORT_BINBYTES, SHORT_BINUNICODE
+      case 0x8d: case 0x8e: length_bytes = 8; break;        // BINUNICODE8, BINBYTES8
+      case 'c': {                                           // GLOBAL: two lines
+        size_t end = at + 1;
+        for (int line = 0; line < 2; ++line) {
+          end = p.find('\n', end);
+          if (end == std::string_view::npos) return DataLossError("data.pkl: a GLOBAL past the end");
+          ++end;
+        }
+        operand = end - at - 1;
+        break;
+      }
+      default:
+        return DataLossError("data.pkl: opcode " + std::to_string(op) + " at byte " + std::to_string(at) +
+                             " is none LibTorch writes");
+    }
+    size_t size = 1 + operand;
+    if (length_bytes > 0) {
+      if (p.size() - at - 1 < static_cast<size_t>(length_bytes)) return DataLossError("data.pkl: a length past the end");
+      const uint64_t n = le(at + 1, length_bytes);
+      if (n > p.size()) return DataLossError("data.pkl: a length past the end");
+      size += length_bytes + n;
+    }
+    if (p.size() - at < size) return DataLossError("data.pkl: an operand past the end");
+    o.size = size;
+    if (o.memo != 0) o.index = le(at + 1, static_cast<int>(operand));
+    ops.push_back(o);
+    at += size;
+    if (op == '.') break;  // STOP
+  }
+  if (ops.empty() || p[ops.back().at] != '.' || at != p.size()) return DataLossError("data.pkl: no STOP at its end");
+  return ops;
+}
+
+// `ops` of pickle `p` as they can be compared with another pickle's: the memo stores (BINPUT)
+// that no later BINGET reads are left out (LibTorch's pickler memoises a tensor that something
+// else also holds, so their presence depends on who held the tensors when the file was written),
+// the others renumbered in order; each token is the opcode's bytes, or for a number only its kind.
+// DataLoss for a memo index out of order (LibTorch's pickler numbers them 0, 1, 2, ...; its
+// unpickler grows its memo to the largest index) or a read of an index not stored yet.
+StatusOr<std::vector<std::string>> PickleTokens(std::string_view p, const std::vector<PickleOp>& ops) {
+  std::vector<bool> read;
+  uint64_t puts = 0;
+  for (const PickleOp& o : ops) {
+    if (o.memo == 'p') {
+      if (o.index != puts) return DataLossError("data.pkl: memo index " + std::to_string(o.index) + " out of order");
+      ++puts;
+      read.push_back(false);
+    } else if (o.memo == 'g') {
+      if (o.index >= puts) return DataLossError("data.pkl: memo index " + std::to_string(o.index) + " read before it is stored");
+      read[o.index] = true;
+    }
+  }
+  std::vector<uint64_t> renumbered(puts, 0);
+  uint64_t kept = 0;
+  std::vector<std::string> tokens;
+  tokens.reserve(ops.size());
+  for (const PickleOp& o : ops) {
+    if (o.memo == 'p') {
+      if (!read[o.index]) continue;
+      renumbered[o.index] = kept++;
+      tokens.push_back("put " + std::to_string(renumbered[o.index]));
+    } else if (o.memo == 'g') {
+      tokens.push_back("get " + std::to_string(renumbered[o.index]));
+    } else if (o.number != 0) {
+      tokens.push_back(std::string("number ") + o.number);
+    } else {
+      tokens.emplace_back(p.substr(o.at, o.size));
+    }
+  }
+  return tokens;
+}
+
+// The pickle `in` is `ours` (data.pkl of the archive this build writes for the file) but for
+// its numbers and unread memo stores: the same opcodes with the same operands (strings, classes,
+// what each memo read refers to), where an integer or a float may hold another value (a tensor's
+// sizes, strides, offset, element count). LibTorch's unpickler then sees no memo index, length
+// or class of the file's own (a crafted LONG_BINPUT index made it allocate 32 GB for its memo).
+Status CheckPickleLikeOurs(std::string_view in, std::string_view ours) {
+  StatusOr<std::vector<PickleOp>> ours_ops = PickleOps(ours);
+  if (!ours_ops.ok()) return InternalError("our own " + ours_ops.status().message());
+  StatusOr<std::vector<std::string>> ours_tokens = PickleTokens(ours, *ours_ops);
+  if (!ours_tokens.ok()) return InternalError("our own " + ours_tokens.status().message());
+  ASSIGN_OR_RETURN(const std::vector<PickleOp> in_ops, PickleOps(in));
+  ASSIGN_OR_RETURN(const std::vector<std::string> in_tokens, PickleTokens(in, in_ops));
+  for (size_t i = 0; i < std::max(in_tokens.size(), ours_tokens->size()); ++i) {
+    if (i >= in_tokens.size() || i >= ours_tokens->size() || in_tokens[i] != (*ours_tokens)[i]) {
+      return DataLossError("data.pkl differs from ours at its opcode " + std::to_string(i) +
+                           " (memo stores nobody reads left out)");
+    }
+  }
+  return Status::Ok();
+}
+
 // Every record of `b` other than its value records is byte for byte the record of the same name in
 // `like` (an archive this build writes for the file), and no record of `like` is missing: the
 // TorchScript source LibTorch compiles on load (code/), its debug pickles, constants and version
@@ -123,8 +259,23 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
   }
   std::map<std::string, int> seen;  // lower-case names
   size_t matched = 0;
+  const std::string pickle = prefix + "data.pkl";
+  const ZipEntry* our_pickle = nullptr;
+  for (const ZipEntry& z : like_entries) {
+    if (z.name == pickle) our_pickle = &z;
+  }
+  if (our_pickle == nullptr) return InternalError("our own archive has no " + pickle);
   for (const ZipEntry& z : entries) {
     if (++seen[Lower(z.name)] > 1) return bad("record " + z.name + " appears twice");
+    if (IsValueRecord(z.name, prefix) && (z.method != 0 || z.compressed != z.uncompressed)) {
+      return bad("record " + z.name + " is compressed");
+    }
+    if (z.name == pickle) {
+      const Status st = CheckPickleLikeOurs(std::string_view(b).substr(z.data, z.compressed),
+                                            std::string_view(like).substr(our_pickle->data, our_pickle->compressed));
+      if (st.code() == StatusCode::kDataLoss) return bad(st.message());
+      RETURN_IF_ERROR(st);
+    }
     if (IsValueRecord(z.name, prefix)) continue;
     const auto it = ours.find(z.name);
     if (it == ours.end()) return bad("record " + z.name + " is not one of ours");
@@ -135,6 +286,7 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
     }
     ++matched;
   }
+  if (seen.count(Lower(pickle)) == 0) return bad("record " + pickle + " is missing");
   if (matched != ours.size()) {
     for (const auto& [name, entry] : ours) {
       if (seen.count(Lower(name)) == 0) return bad("record " + name + " is missing");

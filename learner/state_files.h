@@ -45,13 +45,16 @@ Status ReadArchive(const std::string& dir, const std::string& name,
 //    the TorchScript source (code/) that LibTorch compiles on load, its debug pickles and the
 //    version records are then this build's own, never the file's (LibTorch 1.13's TorchScript
 //    parser crashes on crafted source, tests/fuzz/findings-libtorch/);
-//  * with a compressed storage record (LibTorch writes none);
+//  * whose data.pkl (the pickled attributes and tensor headers, which LibTorch's unpickler reads)
+//    is not the pickle of `like` but for its numbers: the same opcodes, strings, memo indices and
+//    classes, only integers and floats (a tensor's sizes, strides, offset, element count) may
+//    differ (a crafted memo index made the unpickler allocate 32 GB);
+//  * with a compressed storage record or data.pkl (LibTorch writes none);
 // and, after the parse, before `use`, for a tensor, of the archive or of its submodules, that
 // reaches past the bytes the file holds for it (LibTorch 1.13 takes storage sizes, tensor sizes,
 // strides and offsets from data.pkl unchecked). An error of `use` or any exception (LibTorch's,
 // std::bad_alloc, anything thrown) comes back as a Status prefixed with `path`. What stays
-// outside bytes for LibTorch: data.pkl's pickle (LibTorch's unpickler; a crafted byte count there
-// can make it allocate up to 4 GiB, then fail) and the storages' raw values.
+// outside bytes for LibTorch: data.pkl's numbers and the storages' raw values.
 Status ParseArchive(const std::string& path, const std::string& bytes, const ArchiveFill& like,
                     const std::function<Status(torch::serialize::InputArchive&)>& use);
 

@@ -277,16 +277,27 @@ TEST(StateFiles, ATensorBeyondTheBytesOfItsFileIsRefused) {
   const std::string good = ArchiveBytes(a_and_b);
   ASSERT_TRUE(learner::ParseArchive(path, good, a_and_b, read_a).ok())
       << learner::ParseArchive(path, good, a_and_b, read_a).ToString();
-  // a's storage key "0" (record data/0, 24 bytes) becomes b's "1" (data/1, 8 bytes): one byte of
-  // the stored data.pkl (LibTorch checks no zip CRC).
+  // a's storage element count 3 (a number of data.pkl, which may differ from ours) becomes 200:
+  // one byte (LibTorch checks no zip CRC).
+  std::string grown = good;
+  const size_t count = grown.find("K\x03", grown.find("cpu", grown.find("DoubleStorage")));
+  ASSERT_NE(count, std::string::npos);
+  grown[count + 1] = static_cast<char>(200);
+  Status st = learner::ParseArchive(path, grown, a_and_b, read_a);
+  EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
+  EXPECT_EQ(st.message().rfind(path + ": cannot load: tensor a claims a storage of 1600 bytes, the file holds 24 bytes", 0),
+            0u)
+      << st.ToString();
+  // a's storage key "0" (record data/0) becomes b's "1": a string of data.pkl, refused before
+  // LibTorch's unpickler reads it (which would give tensor a the 8 bytes of b's record).
   std::string swapped = good;
   const size_t key = swapped.find(std::string("X\x01\x00\x00\x00" "0", 6), swapped.find("DoubleStorage"));
   ASSERT_NE(key, std::string::npos);
   swapped[key + 5] = '1';
-  Status st = learner::ParseArchive(path, swapped, a_and_b, read_a);
+  st = learner::ParseArchive(path, swapped, a_and_b, read_a);
   EXPECT_EQ(st.code(), StatusCode::kDataLoss) << st.ToString();
-  EXPECT_EQ(st.message().rfind(path + ": cannot load: tensor a claims a storage of 24 bytes, the file holds 8 bytes", 0),
-            0u)
+  EXPECT_NE(st.message().find("not the archive this program writes for this file: data.pkl differs from ours at its opcode"),
+            std::string::npos)
       << st.ToString();
   torch::Tensor big = a.clone();
   big.unsafeGetTensorImpl()->set_sizes_contiguous({1000});  // 1000 elements over a storage of 3
@@ -376,7 +387,7 @@ TEST(StateFiles, TheFuzzersLibTorchFindingsAreRefused) {
     std::printf("%s: %s\n", entry.path().filename().c_str(), st.message().c_str());
     ++replayed;
   }
-  EXPECT_EQ(replayed, 3);
+  EXPECT_EQ(replayed, 4);
 }
 
 TEST(DropCounter, CountsPerSource) {
