@@ -34,6 +34,10 @@ uint32_t Le(const std::string& b, size_t at, int bytes) {
 // One entry of a zip archive's central directory, its data located through its local header.
 struct ZipEntry {
   std::string name;
+  // The rest of its central directory record (versions, flags, method, time, attributes, extra
+  // field, comment; CRC-32, sizes, name length and local header offset zeroed): what else the zip
+  // reader goes by (miniz takes an entry with the DOS directory attribute for a directory).
+  std::string central;
   uint32_t method = 0;
   size_t compressed = 0, uncompressed = 0;
   size_t data = 0;  // offset of its (compressed) bytes in the archive
@@ -53,6 +57,18 @@ StatusOr<std::vector<ZipEntry>> ZipEntries(const std::string& b) {
   }
   size_t at = Le(b, end + 16, 4);
   const uint32_t count = Le(b, end + 10, 2);
+  if (Le(b, end + 4, 2) != 0 || Le(b, end + 6, 2) != 0 || Le(b, end + 8, 2) != count) return bad("a multi-disk archive");
+  // LibTorch writes a zip64 end of central directory too, and miniz goes by it when its locator
+  // precedes the end record: it must describe the same directory.
+  if (end >= 20 && Le(b, end - 20, 4) == 0x07064b50) {
+    const uint64_t z64 = static_cast<uint64_t>(Le(b, end - 20 + 12, 4)) << 32 | Le(b, end - 20 + 8, 4);
+    if (z64 > size || size - z64 < 56 || Le(b, z64, 4) != 0x06064b50) return bad("a broken zip64 directory end");
+    const auto le64 = [&b](size_t from) { return static_cast<uint64_t>(Le(b, from + 4, 4)) << 32 | Le(b, from, 4); };
+    if (le64(z64 + 24) != count || le64(z64 + 32) != count || le64(z64 + 40) != Le(b, end + 12, 4) ||
+        le64(z64 + 48) != at || Le(b, z64 + 16, 4) != 0 || Le(b, z64 + 20, 4) != 0) {
+      return bad("the zip64 directory end differs from the directory end");
+    }
+  }
   std::vector<ZipEntry> entries;
   for (uint32_t e = 0; e < count; ++e) {
     if (at > size || size - at < 46 || Le(b, at, 4) != 0x02014b50) return bad("a broken central directory");
@@ -60,6 +76,12 @@ StatusOr<std::vector<ZipEntry>> ZipEntries(const std::string& b) {
     if (size - at - 46 < name_size) return bad("a broken central directory");
     ZipEntry z;
     z.name = b.substr(at + 46, name_size);
+    const size_t extra_and_comment = Le(b, at + 30, 2) + Le(b, at + 32, 2);
+    if (size - at - 46 - name_size < extra_and_comment) return bad("a broken central directory");
+    z.central = b.substr(at, 46) + b.substr(at + 46 + name_size, extra_and_comment);
+    std::fill_n(z.central.begin() + 16, 12, '\0');  // CRC-32, compressed and uncompressed size
+    std::fill_n(z.central.begin() + 28, 2, '\0');   // name length
+    std::fill_n(z.central.begin() + 42, 4, '\0');   // local header offset
     z.method = Le(b, at + 10, 2);
     z.compressed = Le(b, at + 20, 4);
     z.uncompressed = Le(b, at + 24, 4);
@@ -270,6 +292,9 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
     if (IsValueRecord(z.name, prefix) && (z.method != 0 || z.compressed != z.uncompressed)) {
       return bad("record " + z.name + " is compressed");
     }
+    if (IsValueRecord(z.name, prefix) && z.central != our_pickle->central) {
+      return bad("the directory entry of " + z.name + " differs from ours (flags, attributes or extra fields)");
+    }
     if (z.name == pickle) {
       const Status st = CheckPickleLikeOurs(std::string_view(b).substr(z.data, z.compressed),
                                             std::string_view(like).substr(our_pickle->data, our_pickle->compressed));
@@ -280,7 +305,7 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
     const auto it = ours.find(z.name);
     if (it == ours.end()) return bad("record " + z.name + " is not one of ours");
     const ZipEntry& o = *it->second;
-    if (z.method != o.method || z.compressed != o.compressed || z.uncompressed != o.uncompressed ||
+    if (z.central != o.central || z.compressed != o.compressed || z.uncompressed != o.uncompressed ||
         b.compare(z.data, z.compressed, like, o.data, o.compressed) != 0) {
       return bad("record " + z.name + " differs from ours (LibTorch compiles or unpickles it on load)");
     }
