@@ -363,6 +363,27 @@ TEST(StateFiles, AnArchiveWhoseSourceIsNotOursIsRefusedBeforeLibTorchReadsIt) {
   recased.replace(version, 8, "/VERSION");
   st = learner::ParseArchive(path, recased, like, load);
   EXPECT_NE(st.message().find("/VERSION is not one of ours"), std::string::npos) << st.ToString();
+  // The DOS directory attribute on the code/ entry's directory record (state_file_fuzz: miniz
+  // then handed the TorchScript lexer bytes that were not the record's).
+  std::string directory = good;
+  const size_t central = directory.find(std::string("PK\x01\x02", 4));
+  size_t code = central;
+  while (code != std::string::npos && directory.compare(code + 46, 12, "archive/code") != 0) {
+    code = directory.find(std::string("PK\x01\x02", 4), code + 4);
+  }
+  ASSERT_NE(code, std::string::npos);
+  directory[code + 38] = 0x10;  // external attributes
+  st = learner::ParseArchive(path, directory, like, load);
+  EXPECT_NE(st.message().find("/code/"), std::string::npos) << st.ToString();
+  EXPECT_NE(st.message().find("differs from ours"), std::string::npos) << st.ToString();
+  // A zip64 directory end (which miniz goes by) pointing elsewhere than the 32-bit one.
+  std::string z64 = good;
+  const size_t z64_end = z64.rfind(std::string("PK\x06\x06", 4));
+  ASSERT_NE(z64_end, std::string::npos);
+  z64[z64_end + 48] = static_cast<char>(z64[z64_end + 48] + 1);  // central directory offset
+  st = learner::ParseArchive(path, z64, like, load);
+  EXPECT_NE(st.message().find("the zip64 directory end differs from the directory end"), std::string::npos)
+      << st.ToString();
   EXPECT_EQ(loads, 0) << "a refused archive reached the reader";
 }
 
