@@ -96,8 +96,9 @@ foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test stal
   endif()
 endforeach()
 
-# runtime_units_test replays tests/fuzz/findings-libtorch/ into the fuzz target's models.
-target_sources(runtime_units_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/fuzz/state_file_models.cc)
+# state_files_test replays tests/fuzz/findings-libtorch/ into the fuzz target's models.
+target_sources(state_files_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/fuzz/state_file_models.cc)
+target_compile_definitions(state_files_test PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The rules of the tree: includes between rooms, file and function lengths.
 mixture_add_test(architecture_test SOURCES architecture/architecture_test.cc LIBS)

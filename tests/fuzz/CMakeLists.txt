@@ -48,7 +48,8 @@ target_compile_definitions(study_http_fuzz PRIVATE MIXTURE_SOURCE_DIR="${SRC}")
 find_package(Torch QUIET)
 if(Torch_FOUND)
   add_library(mixture_fuzz_state_files STATIC state_file_models.cc
-              ${SRC}/learner/state_files.cc ${SRC}/learner/state_check.cc ${SRC}/learner/adam_step.cc
+              ${SRC}/learner/state_files.cc ${SRC}/learner/archive_check.cc ${SRC}/learner/state_check.cc
+              ${SRC}/learner/adam_step.cc
               ${SRC}/model/layers.cc ${SRC}/model/reverse_models.cc ${SRC}/model/team_policy.cc
               ${SRC}/model/critic.cc ${SRC}/model/discriminator.cc)
   mixture_target_defaults(mixture_fuzz_state_files)
