@@ -90,20 +90,6 @@ std::string Lower(std::string s) {
   return s;
 }
 
-// Every entry that can hold a tensor storage (a name with "data/" or "constants/" in it, in any
-// case: LibTorch looks records up case-insensitively) is stored uncompressed, as LibTorch writes
-// them, so that each storage is filled by one read that ReadSizes sees.
-Status CheckStoredEntries(const std::vector<ZipEntry>& entries) {
-  for (const ZipEntry& z : entries) {
-    const std::string name = Lower(z.name);
-    const bool storage = name.find("data/") != std::string::npos || name.find("constants/") != std::string::npos;
-    if (storage && (z.method != 0 || z.compressed != z.uncompressed)) {
-      return DataLossError("no LibTorch archive of this program: record " + name + " is compressed");
-    }
-  }
-  return Status::Ok();
-}
-
 // `name` is `prefix`data.pkl (the pickled attributes and tensor headers) or `prefix`data/<digits>
 // (a storage's raw bytes): the records whose contents depend on the values written.
 bool IsValueRecord(const std::string& name, const std::string& prefix) {
@@ -276,33 +262,28 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
   if (like_entries.empty()) return bad("(no records to compare with)");
   const std::string& first = like_entries.front().name;
   const std::string prefix = first.substr(0, first.find('/') + 1);
-  std::map<std::string, const ZipEntry*> ours;
-  for (const ZipEntry& z : like_entries) {
-    if (!IsValueRecord(z.name, prefix)) ours[z.name] = &z;
-  }
-  std::map<std::string, int> seen;  // lower-case names
-  size_t matched = 0;
   const std::string pickle = prefix + "data.pkl";
-  const ZipEntry* our_pickle = nullptr;
+  std::map<std::string, const ZipEntry*> ours;  // every record of `like` but data/<n>
   for (const ZipEntry& z : like_entries) {
-    if (z.name == pickle) our_pickle = &z;
+    if (z.name == pickle || !IsValueRecord(z.name, prefix)) ours[z.name] = &z;
   }
-  if (our_pickle == nullptr) return InternalError("our own archive has no " + pickle);
+  if (ours.count(pickle) == 0) return InternalError("our own archive has no " + pickle);
+  const ZipEntry& our_pickle = *ours[pickle];
+  std::map<std::string, int> seen;  // lower-case names
   for (const ZipEntry& z : entries) {
     if (++seen[Lower(z.name)] > 1) return bad("record " + z.name + " appears twice");
-    if (IsValueRecord(z.name, prefix) && (z.method != 0 || z.compressed != z.uncompressed)) {
-      return bad("record " + z.name + " is compressed");
-    }
-    if (IsValueRecord(z.name, prefix) && WithoutDescriptorFlag(z.central) != WithoutDescriptorFlag(our_pickle->central)) {
-      return bad("the directory entry of " + z.name + " differs from ours (flags, attributes or extra fields)");
-    }
-    if (z.name == pickle) {
+    if (IsValueRecord(z.name, prefix)) {  // stored, with our directory record but for the sizes
+      if (z.method != 0 || z.compressed != z.uncompressed) return bad("record " + z.name + " is compressed");
+      if (WithoutDescriptorFlag(z.central) != WithoutDescriptorFlag(our_pickle.central)) {
+        return bad("the directory entry of " + z.name + " differs from ours (flags, attributes or extra fields)");
+      }
+      if (z.name != pickle) continue;
       const Status st = CheckPickleLikeOurs(std::string_view(b).substr(z.data, z.compressed),
-                                            std::string_view(like).substr(our_pickle->data, our_pickle->compressed));
+                                            std::string_view(like).substr(our_pickle.data, our_pickle.compressed));
       if (st.code() == StatusCode::kDataLoss) return bad(st.message());
       RETURN_IF_ERROR(st);
+      continue;
     }
-    if (IsValueRecord(z.name, prefix)) continue;
     const auto it = ours.find(z.name);
     if (it == ours.end()) return bad("record " + z.name + " is not one of ours");
     const ZipEntry& o = *it->second;
@@ -310,13 +291,9 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
         b.compare(z.data, z.compressed, like, o.data, o.compressed) != 0) {
       return bad("record " + z.name + " differs from ours (LibTorch compiles or unpickles it on load)");
     }
-    ++matched;
   }
-  if (seen.count(Lower(pickle)) == 0) return bad("record " + pickle + " is missing");
-  if (matched != ours.size()) {
-    for (const auto& [name, entry] : ours) {
-      if (seen.count(Lower(name)) == 0) return bad("record " + name + " is missing");
-    }
+  for (const auto& [name, entry] : ours) {  // every other name was refused above
+    if (seen.count(Lower(name)) == 0) return bad("record " + name + " is missing");
   }
   return Status::Ok();
 }
@@ -325,7 +302,6 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
 
 Status CheckArchiveLikeOurs(const std::string& bytes, const std::string& ours) {
   ASSIGN_OR_RETURN(const std::vector<ZipEntry> entries, ZipEntries(bytes));
-  RETURN_IF_ERROR(CheckStoredEntries(entries));
   StatusOr<std::vector<ZipEntry>> our_entries = ZipEntries(ours);
   if (!our_entries.ok()) return InternalError("our own archive: " + our_entries.status().message());
   return CheckLikeOurs(bytes, entries, ours, *our_entries);
