@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Set-up if needed, build, and run the main job: MixTURE on pp_easy over DDS (replay, learner,
-# two actors and eval as child processes on loopback) with the reference README's configuration
-# (configs/readme_pp_easy.pbtxt: attention communication + attention reverse model, combined
-# BC + PPO), 60 iterations, strictly on-policy, then the paper's evaluation protocol; prints the
-# steps-to-win beside the paper's Table 1 value. About 1-2 minutes of training on 2 cores.
+# two actors and eval as child processes on loopback) with the fast configuration
+# (configs/fast_pp_easy.pbtxt: the reference README's attention communication + attention reverse
+# model and combined BC + PPO, with half the rollout, twice the lr and ten times the BC weight),
+# 60 iterations, strictly on-policy, then the paper's evaluation protocol; prints the
+# steps-to-win beside the paper's Table 1 value. About 15 s of training on 2 cores.
 #   deploy/quickstart.sh [RUN_DIR]   (default out/quickstart; a finished run there is reported,
 #                                     an interrupted one resumed)
 set -euo pipefail
-case "${1:-}" in -h|--help) sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
+case "${1:-}" in -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;; esac
 source "$(dirname "$0")/env.sh"
 "$MIXTURE_ROOT/deploy/setup.sh"
 mixture_build --target mixture
@@ -18,7 +19,7 @@ if [ -f "$out/summary.json" ]; then
 elif [ -d "$out/state" ]; then
   "$bin" train --resume "$out"
 else
-  "$bin" train --config "$MIXTURE_ROOT/configs/readme_pp_easy.pbtxt" --iterations 60 \
+  "$bin" train --config "$MIXTURE_ROOT/configs/fast_pp_easy.pbtxt" --iterations 60 \
     --max-policy-lag 0 --out "$out"
 fi
 # The run's final number beside the paper's (the table of `mixture results`, docs/results.md).

@@ -160,15 +160,16 @@ TEST(Json, KeysAreEscapedAndUniqueAndNonFiniteIsNull) {
 namespace mixture {
 namespace {
 
-// Every shipped config parses as the message its name says (train_*, human_* and readme_*
-// training runs, demos_* demonstration generation, study_* user-study protocols; configs/README.md).
+// Every shipped config parses as the message its name says (train_*, human_*, readme_* and
+// fast_* training runs, demos_* demonstration generation, study_* user-study protocols; configs/README.md).
 TEST(Configs, ShippedConfigsParse) {
   int checked = 0;
   for (const auto& entry : std::filesystem::directory_iterator(MIXTURE_SOURCE_DIR "/configs")) {
     const std::string name = entry.path().filename().string();
     if (entry.path().extension() != ".pbtxt") continue;
     Status st;
-    if (name.rfind("train_", 0) == 0 || name.rfind("human_", 0) == 0 || name.rfind("readme_", 0) == 0) {
+    if (name.rfind("train_", 0) == 0 || name.rfind("human_", 0) == 0 || name.rfind("readme_", 0) == 0 ||
+        name.rfind("fast_", 0) == 0) {
       proto::TrainConfig config;
       st = LoadTextProto(entry.path().string(), &config);
       EXPECT_TRUE(config.has_preset()) << name;

@@ -112,6 +112,47 @@ TEST(ArchitectureRun, ReadmeConfigsLoadAndTrain) {
   }
 }
 
+// The fast configuration (configs/fast_*_easy.pbtxt): the README configuration with half the
+// rollout, twice the lr and ten times the BC weight. Each file loads as the README file of its
+// preset but for those three fields; pp_easy's, in process, gets from the random policy's 19.9
+// steps to under 13 within 20 iterations (its 3 seeds over DDS reached <= 11.16 at iterations
+// 10-30, docs/benchmarks.md "Main job").
+TEST(ArchitectureRun, FastConfigsDifferFromTheReadmeOnesInThreeFieldsAndLearnQuickly) {
+  model::SetComputeThreads(1);
+  for (const char* preset : {"pp_easy", "pcp_easy", "fc_easy"}) {
+    SCOPED_TRACE(preset);
+    auto fast = run::LoadRunConfig(ConfigPath(std::string("fast_") + preset + ".pbtxt"));
+    auto readme = run::LoadRunConfig(ConfigPath(std::string("readme_") + preset + ".pbtxt"));
+    ASSERT_TRUE(fast.ok()) << fast.status().ToString();
+    ASSERT_TRUE(readme.ok()) << readme.status().ToString();
+    EXPECT_EQ(fast->rollout_steps, 2048);
+    EXPECT_DOUBLE_EQ(fast->lr, 2e-3);
+    EXPECT_DOUBLE_EQ(fast->bc_weight, 1.0);
+    core::TrainerConfig same = *fast;
+    same.rollout_steps = readme->rollout_steps;
+    same.lr = readme->lr;
+    same.critic_lr = readme->critic_lr;
+    same.bc_weight = readme->bc_weight;
+    same.iterations = readme->iterations;
+    proto::TrainConfig a, b;
+    core::ToProto(same, &a);
+    core::ToProto(*readme, &b);
+    EXPECT_EQ(a.DebugString(), b.DebugString());
+  }
+  run::TrainOptions options;
+  options.config = *run::LoadRunConfig(ConfigPath("fast_pp_easy.pbtxt"));
+  options.config.iterations = 20;
+  options.config.eval_every = 20;
+  options.config.final_repeats = 1;
+  options.out_dir = TempDir("fast");
+  options.progress = false;
+  auto summary = run::Train(options);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_LT(summary->best_eval, 13.0) << "random policy: 19.9 steps";
+  EXPECT_LT(summary->steps_to_win_mean, 13.0);
+  fs::remove_all(options.out_dir);
+}
+
 core::TrainerConfig UnusualArchitecture() {
   core::TrainerConfig c = *core::ReferenceTrainerConfig("pp_easy", core::Method::kMixture);
   c.model.comm = core::CommKind::kAttention;
