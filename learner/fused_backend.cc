@@ -98,31 +98,48 @@ class FusedBackend : public UpdateBackend {
     std::vector<BcSegment> bc_segs;
     if (s_.bc_in_ppo()) bc_segs = s_.bc->Next(s_.config.bc_minibatch);
     if (!bc_segs.empty()) {
-      const FusedLosses bl = BcPass(bc_segs);
+      const FusedLosses bl = BcPass(bc_segs, s_.config.bc_weight);
       m->bc_loss += bl.policy;
       const Clock::time_point t2 = Clock::now();
       m->ppo_forward_seconds += Seconds(t1, t2) - bl.backward_seconds;
       m->ppo_backward_seconds += bl.backward_seconds;
       t1 = t2;
     }
-    Step();
+    Step(/*bc_only=*/false);
     m->ppo_step_seconds += Seconds(t1, Clock::now());
-    const int64_t nh = static_cast<int64_t>(s_.n) * s_.h;
-    for (size_t b = 0; b < bc_segs.size(); ++b) {  // the BC hidden-state carry (§7.3)
-      if (bc_segs[b].next_segment >= 0) {
-        std::memcpy(s_.bc->hidden(bc_segs[b].next_segment), &bc_final_[b * nh], sizeof(float) * nh);
-      }
-    }
+    CarryBcHidden(bc_segs);
     m->policy_loss += fl.policy;
     m->value_loss += fl.value;
     m->mim_loss += fl.mim;
     ++m->updates;
   }
 
+  // BC+DC: the same BC pass with weight 1 on gradients that start from zero, then the
+  // policy's Adam step without the clip (the BC trainer's).
+  double BcMinibatch(int batch) override {
+    const std::vector<BcSegment> segs = s_.bc->Next(batch);
+    if (segs.empty()) return -1;
+    ppo_.ZeroGradients();
+    const FusedLosses bl = BcPass(segs, 1.0);
+    Step(/*bc_only=*/true);
+    CarryBcHidden(segs);
+    return bl.policy;
+  }
+
  private:
   bool split() const { return ppo_.threads() > 1; }
 
-  FusedLosses BcPass(const std::vector<BcSegment>& segs) {
+  // The BC hidden-state carry (§7.3): each segment's end state starts its successor.
+  void CarryBcHidden(const std::vector<BcSegment>& segs) {
+    const int64_t nh = static_cast<int64_t>(s_.n) * s_.h;
+    for (size_t b = 0; b < segs.size(); ++b) {
+      if (segs[b].next_segment >= 0) {
+        std::memcpy(s_.bc->hidden(segs[b].next_segment), &bc_final_[b * nh], sizeof(float) * nh);
+      }
+    }
+  }
+
+  FusedLosses BcPass(const std::vector<BcSegment>& segs, double weight) {
     BuildBcRows(segs, &bc_rows_);
     const size_t nh = static_cast<size_t>(s_.n) * s_.h;
     bc_h0_.resize(segs.size() * nh);
@@ -139,24 +156,27 @@ class FusedBackend : public UpdateBackend {
     demo.rows = bc_rows_.rows.data();
     demo.lengths = bc_rows_.lengths.data();
     demo.h0 = bc_h0_.data();
-    return ppo_.RunBc(demo, s_.config.bc_weight, bc_final_.data());
+    return ppo_.RunBc(demo, weight, bc_final_.data());
   }
 
   // With one thread, the clip and Adam as plain loops; with more, split by parameters: the
   // helpers' gradients summed into the .grad buffers together with the norm's partial sums
   // (the tracked parameters are exactly the clipped ones), then each thread steps its share
-  // with the clip coefficient applied as it reads the gradients.
-  void Step() {
+  // with the clip coefficient applied as it reads the gradients. `bc_only` (BC+DC): the
+  // policy's step alone, never clipped.
+  void Step(bool bc_only) {
     const auto& c = s_.config;
+    const bool clip = c.grad_clip > 0 && !bc_only;
+    Adam* critic_opt = bc_only ? nullptr : s_.critic_opt.get();
     if (!split()) {
-      if (c.grad_clip > 0) ClipGradNorm(s_.clipped, c.grad_clip);
+      if (clip) ClipGradNorm(s_.clipped, c.grad_clip);
       s_.policy_opt->Step();
-      if (s_.critic_opt) s_.critic_opt->Step();
+      if (critic_opt) critic_opt->Step();
       return;
     }
     const double sum = ppo_.SumGradients();
     float scale = 1.0f;
-    if (c.grad_clip > 0) {
+    if (clip) {
       const double coef = c.grad_clip / (std::sqrt(sum) + 1e-6);
       if (coef < 1.0) scale = static_cast<float>(coef);
     }
@@ -165,9 +185,9 @@ class FusedBackend : public UpdateBackend {
       if (s_.critic_opt) s_.critic_opt->EnsureState();
     }
     s_.adam_states_ready = true;
-    ppo_.RunOnThreads([this, scale](int part, int parts) {
+    ppo_.RunOnThreads([this, scale, critic_opt](int part, int parts) {
       s_.policy_opt->Step(part, parts, scale);
-      if (s_.critic_opt) s_.critic_opt->Step(part, parts, scale);
+      if (critic_opt) critic_opt->Step(part, parts, scale);
     });
   }
 

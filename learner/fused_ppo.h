@@ -70,8 +70,8 @@ struct FusedLosses {
 
 class FusedPpo {
  public:
-  // Whether `config` uses the fused pass: config.fused_update set, not BC+DC (no PPO), and not
-  // quirk Q3 with BC in the step (it needs the PPO forward's final hidden state).
+  // Whether `config` uses the fused passes: config.fused_update set, and not quirk Q3 with BC
+  // in the step (it needs the PPO forward's final hidden state). BC+DC uses RunBc alone.
   static bool Supports(const core::TrainerConfig& config);
 
   // With config.update_threads > 1, each minibatch's segments are split over that many threads
@@ -93,6 +93,8 @@ class FusedPpo {
   // Returns the unweighted BC loss in `policy`; writes each segment's GRU state after its last
   // step to final_hidden [B, N, H] (the state BcSampler carries to the next segment).
   FusedLosses RunBc(const FusedBatch& batch, double weight, float* final_hidden);
+  // Sets every tracked parameter's gradient to 0 (BC+DC: before a RunBc without a Run).
+  void ZeroGradients();
 
   // Critic::Forward without gradient over `rows` team steps: obs [rows, F], actions /
   // messages [rows, N] (messages nullptr without comm) -> values [rows, N]. Draws the same

@@ -22,11 +22,10 @@ using model::fused_kernels::Dense;
 using model::fused_kernels::Param;
 
 bool FusedPpo::Supports(const core::TrainerConfig& config) {
-  // Every model and the combined trainer's BC term (RunBc); left out are BC+DC (no PPO) and
-  // quirk Q3 (its BC segments start from the PPO forward's final hidden state).
-  const bool bc_in_step = config.combined && config.bc_weight > 0;
-  return config.fused_update && config.method != core::Method::kBcDc &&
-         !(bc_in_step && config.q3_bc_hidden_from_ppo);
+  // Every model, the combined trainer's BC term and BC+DC's epochs (RunBc); left out is quirk
+  // Q3 with BC in the PPO step (its BC segments start from the PPO forward's final state).
+  const bool bc_in_step = config.method != core::Method::kBcDc && config.combined && config.bc_weight > 0;
+  return config.fused_update && !(bc_in_step && config.q3_bc_hidden_from_ppo);
 }
 
 namespace {
@@ -313,6 +312,10 @@ void FusedPpo::Values(int64_t rows, const float* obs, const int64_t* actions,
 FusedLosses FusedPpo::Run(const FusedBatch& batch) {
   if (w_) return w_->Run(batch, false, 0.0, nullptr);
   return s_->Run(batch);
+}
+
+void FusedPpo::ZeroGradients() {
+  for (Param& p : s_->params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
 }
 
 FusedLosses FusedPpo::RunBc(const FusedBatch& batch, double weight, float* final_hidden) {

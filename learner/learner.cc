@@ -377,15 +377,9 @@ IterationMetrics Learner::RunBcEpoch() {
   const int batch = s.config.bc_offline_minibatch;
   s.bc->StartEpoch();
   while (!s.bc->EpochDone(batch)) {
-    std::vector<BcSegment> segs;
-    torch::Tensor final_hidden;
-    const torch::Tensor loss = s.BcLoss(batch, &segs, &final_hidden);
-    if (segs.empty()) break;
-    s.ZeroGrad();
-    loss.backward();
-    s.policy_opt->Step();  // the BC trainer does not clip
-    s.CarryBcHidden(segs, final_hidden);
-    m.bc_loss += loss.item<double>();
+    const double loss = s.backend->BcMinibatch(batch);
+    if (loss < 0) break;
+    m.bc_loss += loss;
     ++m.updates;
   }
   if (m.updates > 0) m.bc_loss /= m.updates;

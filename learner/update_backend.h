@@ -1,6 +1,7 @@
 // The update passes of a training iteration behind one interface, chosen once when the Learner
 // is created (MakeUpdateBackend): the fused backend (hand-written passes, learner/fused_ppo.h)
-// when FusedPpo::Supports(config), else the autograd backend (LibTorch modules and autograd).
+// when FusedPpo::Supports(config) (BC+DC included: its epochs through BcMinibatch), else the
+// autograd backend (LibTorch modules and autograd).
 // Both compute the same losses, gradients and optimiser steps up to float rounding, with the
 // same permutation draws (tests/learner/backend_equivalence_test.cc runs whole iterations with
 // each). Private to the learner's .cc files; includes torch.
@@ -39,7 +40,11 @@ class UpdateBackend {
   // One PPO minibatch of segments, with the combined trainer's BC term, and the optimiser step
   // (grad-norm clip, Adam); adds the losses and timings to `m`.
   virtual void PpoMinibatch(const PackedRollout& r, const SegmentRows& mb, const torch::Tensor& advantages,
-                            const torch::Tensor& targets, IterationMetrics* m) = 0;
+                            const torch::Tensor& targets, IterationMetrics* m) = 0;  // One BC+DC minibatch (Learner::RunBcEpoch): the next `batch` demonstration segments of the
+  // epoch, the gradient of their unweighted BcLoss, the policy's Adam step (no clip) and the
+  // hidden-state carry to each segment's successor. Returns the loss, or -1 when the epoch
+  // has no segments left.
+  virtual double BcMinibatch(int batch) = 0;
 };
 
 std::unique_ptr<UpdateBackend> MakeAutogradBackend(TrainingState& learner);

@@ -165,6 +165,52 @@ void RunCase(const Case& c) {
   EXPECT_LT(worst, 1e-3) << "largest log-probability difference";
 }
 
+// BC+DC: two epochs of offline BC (minibatches of bc_offline_minibatch segments, the hidden
+// state carried between a trajectory's segments) through each backend from the same start.
+void RunBcDcCase(const std::string& preset, int hidden, int update_threads) {
+  SCOPED_TRACE(preset + " bc_dc hidden " + std::to_string(hidden) + " update threads " + std::to_string(update_threads));
+  model::SetComputeThreads(1);
+  auto spec = *core::MakeEnvSpec(preset);
+  core::TrainerConfig fused_config = *core::ReferenceTrainerConfig(preset, core::Method::kBcDc);
+  fused_config.model.hidden = hidden;
+  fused_config.update_threads = update_threads;
+  core::TrainerConfig autograd_config = fused_config;
+  autograd_config.fused_update = false;
+  ASSERT_TRUE(FusedPpo::Supports(fused_config));
+  ASSERT_FALSE(FusedPpo::Supports(autograd_config));
+  envs::Demonstrations demos;
+  demos.header = envs::MakeDemoHeader(*spec, proto::DEMO_SOURCE_HEURISTIC, "heuristic", 1, 0);
+  demos.episodes = *envs::GenerateDemos(spec, 1500, 1);
+  auto fused = Learner::Create(fused_config, spec, &demos);
+  auto autograd = Learner::Create(autograd_config, spec, &demos);
+  ASSERT_TRUE(fused.ok()) << fused.status().ToString();
+  ASSERT_TRUE(autograd.ok()) << autograd.status().ToString();
+  const Values start = (*fused)->NamedParameterValues();
+  double moved = 0;
+  ASSERT_EQ(MaxAbsDiff(start, (*autograd)->NamedParameterValues(), &moved, nullptr), 0.0);
+  for (int epoch = 0; epoch < 2; ++epoch) {
+    const IterationMetrics a = (*fused)->RunBcEpoch(), b = (*autograd)->RunBcEpoch();
+    const std::string it = " (epoch " + std::to_string(epoch + 1) + ")";
+    EXPECT_EQ(a.updates, b.updates) << it;
+    EXPECT_GT(a.updates, 10) << it;
+    ExpectClose(a.bc_loss, b.bc_loss, "BC loss" + it);
+  }
+  EXPECT_EQ((*fused)->version(), 2);
+  const double diff = MaxAbsDiff((*fused)->NamedParameterValues(), (*autograd)->NamedParameterValues(), &moved, &start);
+  EXPECT_GT(moved, 1e-3);
+  // Rounding leaves ~3e-4 of the move (2e-5 of 0.06-0.08); a BC weight of 0.9 instead of 1
+  // (nearly undone by Adam's scaling) leaves 0.06.
+  EXPECT_LT(diff, 0.005 * moved) << "largest parameter difference " << diff << ", largest move " << moved;
+}
+
+// The reference BC+DC model (attention communication, trained: Q2 fixed) at easy and medium,
+// with one and two update threads.
+TEST(BackendEquivalence, BcDcEpochs) {
+  RunBcDcCase("pp_easy", 32, 1);
+  RunBcDcCase("fc_easy", 32, 2);
+  RunBcDcCase("pcp_medium", 48, 2);
+}
+
 TEST(BackendEquivalence, PpEasyMixtureAttentionAndMim) { RunCase({"pp_easy", core::Method::kMixture, 32}); }
 TEST(BackendEquivalence, FcEasyMixture) { RunCase({"fc_easy", core::Method::kMixture, 32}); }
 TEST(BackendEquivalence, PcpEasyMaGail) { RunCase({"pcp_easy", core::Method::kMaGail, 32}); }

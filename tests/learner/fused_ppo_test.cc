@@ -446,12 +446,17 @@ TEST(FusedSamplerTest, SamplesTheForwardPassDistribution) {
   }
 }
 
-TEST(FusedPpoSupport, BcDcQ3AndTheSwitchUseAutograd) {
+TEST(FusedPpoSupport, Q3AndTheSwitchUseAutograd) {
   EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("fc_easy", core::Method::kMixture)));
   EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pcp_easy", core::Method::kMaGail)));
-  // Medium / hard MixTURE (attention, BC inside the step: the BC term stays with LibTorch).
+  // Medium / hard MixTURE (attention, the combined trainer's BC term inside the step).
   EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pp_medium", core::Method::kMixture)));
-  EXPECT_FALSE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pp_easy", core::Method::kBcDc)));
+  // BC+DC's epochs (RunBc alone; tests/learner/backend_equivalence_test.cc), Q3 or not: it has
+  // no PPO forward to take a hidden state from.
+  EXPECT_TRUE(FusedPpo::Supports(*core::ReferenceTrainerConfig("pp_easy", core::Method::kBcDc)));
+  core::TrainerConfig bc_q3 = *core::ReferenceTrainerConfig("pp_medium", core::Method::kBcDc);
+  bc_q3.q3_bc_hidden_from_ppo = true;
+  EXPECT_TRUE(FusedPpo::Supports(bc_q3));
   core::TrainerConfig q3 = *core::ReferenceTrainerConfig("fc_medium", core::Method::kMixture);
   q3.q3_bc_hidden_from_ppo = true;  // needs the PPO forward's final hidden state
   EXPECT_FALSE(FusedPpo::Supports(q3));
