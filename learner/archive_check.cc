@@ -268,6 +268,12 @@ Status CheckLikeOurs(const std::string& b, const std::vector<ZipEntry>& entries,
     if (z.name == pickle || !IsValueRecord(z.name, prefix)) ours[z.name] = &z;
   }
   if (ours.count(pickle) == 0) return InternalError("our own archive has no " + pickle);
+  const std::string their_prefix = entries.empty() ? "" : entries.front().name.substr(0, entries.front().name.find('/') + 1);
+  if (their_prefix != prefix) {  // torch::save to a path names the records after the file
+    return bad("its records lie under " + their_prefix + ", ours under " + prefix +
+               " (state files of builds before 906dfe9, 2026-12-17, which saved them straight to their "
+               "paths: resume such a run with the build that wrote it)");
+  }
   const ZipEntry& our_pickle = *ours[pickle];
   std::map<std::string, int> seen;  // lower-case names
   for (const ZipEntry& z : entries) {

@@ -156,6 +156,15 @@ TEST(StateFiles, AnArchiveWhoseSourceIsNotOursIsRefusedBeforeLibTorchReadsIt) {
   st = learner::ParseArchive(path, z64, like, load);
   EXPECT_NE(st.message().find("the zip64 directory end differs from the directory end"), std::string::npos)
       << st.ToString();
+  // Saved straight to a path (as builds before 906dfe9 did): records under critic/, not archive/.
+  const std::string saved = (std::filesystem::temp_directory_path() / "critic.pt").string();
+  torch::save(other, saved);
+  StatusOr<std::string> old_build = ReadFile(saved);
+  ASSERT_TRUE(old_build.ok()) << old_build.status().ToString();
+  std::remove(saved.c_str());
+  st = learner::ParseArchive(path, *old_build, like, load);
+  EXPECT_NE(st.message().find("its records lie under critic/, ours under archive/"), std::string::npos) << st.ToString();
+  EXPECT_NE(st.message().find("resume such a run with the build that wrote it"), std::string::npos) << st.ToString();
   EXPECT_EQ(loads, 0) << "a refused archive reached the reader";
 }
 
