@@ -24,7 +24,6 @@ StatusOr<std::string> ReadChecked(const std::string& path, const std::string& na
 // a stored record is read in one piece into the buffer that becomes its tensors' storage.
 using ReadSizes = std::map<const void*, size_t>;
 
-
 // The elements `t` spans in its storage (offset + the last element's index + 1), or -1 when a
 // stride or the offset is negative or the sum overflows; 0 for an empty tensor.
 int64_t StorageExtent(const torch::Tensor& t) {
