@@ -13,6 +13,18 @@ mixture_build() {
   cmake --build "$MIXTURE_BUILD" -j "$MIXTURE_JOBS" "$@"
 }
 
+# The first periodic evaluation of run directory $1 at or below $2 (Table 1's number): prints
+# "ITERATION STEPS_TO_WIN WALL_SECONDS" (WALL_SECONDS: the learner's, from metrics.csv), or
+# nothing when no evaluation got there. evals.csv: version, iteration, env_steps, steps-to-win.
+mixture_first_eval_at_or_below() {
+  local it
+  it="$(awk -F, -v p="$2" 'NR > 1 && $4 + 0 <= p + 0 {print $2; exit}' "$1/evals.csv" 2>/dev/null)" || true
+  [ -n "$it" ] || return 0
+  printf '%s %s %s\n' "$it" \
+    "$(awk -F, -v i="$it" 'NR > 1 && $2 == i {print $4 + 0; exit}' "$1/evals.csv")" \
+    "$(awk -F, -v i="$it" 'NR > 1 && $1 == i {printf "%.1f", $3; exit}' "$1/metrics.csv")"
+}
+
 # Multi-host runs are secured by default (docs/security.md): a launch script ($1, its name)
 # refuses under the multi-host profile (CYCLONEDDS_URI names cyclonedds-multihost.xml, see
 # deploy/multihost.sh) without --secure DIR ($2) unless --insecure ($3 = 1, or

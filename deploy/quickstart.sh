@@ -29,11 +29,9 @@ ours="$(printf '%s' "$row" | awk -F'|' '{print $5}' | grep -o '\*\*[0-9.]*\*\*' 
 paper="$(printf '%s' "$row" | awk -F'|' '{print $6}' | tr -d ' ')"
 echo "quickstart: steps-to-win $ours on the evaluation protocol (10 x 100 episodes of the best" \
      "checkpoint); the paper's MixTURE on pp_easy: $paper (lower is better; random policy 19.9)."
-# When the periodic 100-episode evaluations first reached the paper's number (evals.csv: version,
-# iteration, env_steps, steps-to-win; metrics.csv: iteration, env_steps, wall seconds).
-first="$(awk -F, -v p="$paper" 'NR > 1 && $4 + 0 <= p + 0 {print $2; exit}' "$out/evals.csv" 2>/dev/null || true)"
-if [ -n "$first" ]; then
-  wall="$(awk -F, -v i="$first" 'NR > 1 && $1 == i {printf "%.1f", $3; exit}' "$out/metrics.csv")"
+# When the periodic 100-episode evaluations first reached the paper's number.
+read -r first _ wall <<< "$(mixture_first_eval_at_or_below "$out" "$paper")" || true
+if [ -n "${first:-}" ]; then
   echo "quickstart: the periodic evaluations first reached $paper or below at iteration $first," \
        "${wall:-?} s into training."
 fi

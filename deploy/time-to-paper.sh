@@ -54,11 +54,9 @@ for p in $presets; do
       echo "time-to-paper: $p seed $s failed (see $d.log)" >&2; exit 1
     fi
     whole=$((SECONDS - start))
-    it="$(awk -F, -v P="$paper" 'NR > 1 && $4 + 0 <= P + 0 {print $2; exit}' "$d/evals.csv")"
-    if [ -n "$it" ]; then
-      score="$(awk -F, -v I="$it" 'NR > 1 && $2 == I {print $4 + 0; exit}' "$d/evals.csv")"
-      wall="$(awk -F, -v I="$it" 'NR > 1 && $1 == I {printf "%.1f s", $3; exit}' "$d/metrics.csv")"
-      first="iteration $it ($score)"
+    read -r it score wall <<< "$(mixture_first_eval_at_or_below "$d" "$paper")" || true
+    if [ -n "${it:-}" ]; then
+      first="iteration $it ($score)"; wall="$wall s"
     else
       first="none"; wall="–"
     fi

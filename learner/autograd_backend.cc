@@ -100,11 +100,11 @@ class AutogradBackend : public UpdateBackend {
     ++m->updates;
   }
 
-  double BcMinibatch(int batch) override {
+  std::optional<double> BcMinibatch(int batch) override {
     std::vector<BcSegment> segs;
     torch::Tensor final_hidden;
     const torch::Tensor loss = s_.BcLoss(batch, &segs, &final_hidden);
-    if (segs.empty()) return -1;
+    if (segs.empty()) return std::nullopt;
     s_.ZeroGrad();
     loss.backward();
     s_.policy_opt->Step();  // the BC trainer does not clip

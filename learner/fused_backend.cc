@@ -116,9 +116,9 @@ class FusedBackend : public UpdateBackend {
 
   // BC+DC: the same BC pass with weight 1 on gradients that start from zero, then the
   // policy's Adam step without the clip (the BC trainer's).
-  double BcMinibatch(int batch) override {
+  std::optional<double> BcMinibatch(int batch) override {
     const std::vector<BcSegment> segs = s_.bc->Next(batch);
-    if (segs.empty()) return -1;
+    if (segs.empty()) return std::nullopt;
     ppo_.ZeroGradients();
     const FusedLosses bl = BcPass(segs, 1.0);
     Step(/*bc_only=*/true);

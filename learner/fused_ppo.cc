@@ -23,7 +23,7 @@ using namespace model::fused_kernels;  // NOLINT(build/namespaces)
 using fused_ppo_detail::ClassBuffers;
 
 FusedLosses FusedPpo::State::Run(const FusedBatch& b) {
-  for (Param& p : params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+  ZeroGradients();
   bc_mode = false;
   return Pass(b);
 }

@@ -113,6 +113,7 @@ struct FusedPpo::State {
   };
   FusedLosses Run(const FusedBatch& b);
   FusedLosses RunBc(const FusedBatch& b, double weight, float* final_hidden);
+  void ZeroGradients();  // every tracked parameter's gradient buffer to 0
   FusedLosses Pass(const FusedBatch& b);  // forward + backward, gradients accumulated
   // Segment lengths, longest-first order, running segments per step and the rows of the
   // computed steps; returns their count V.

@@ -223,9 +223,7 @@ FusedLosses FusedPpo::Workers::Run(const FusedBatch& b, bool bc, double weight, 
   const bool keep = bc && pending;
   auto work = [&](int w) {
     State& st = w == 0 ? lead : *states[w];
-    if (w == 0 ? !bc : !keep) {
-      for (Param& p : st.params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
-    }
+    if (w == 0 ? !bc : !keep) st.ZeroGradients();
     st.bc_mode = bc;
     st.bc_weight = weight;
     Part& part = parts[w];
@@ -314,9 +312,11 @@ FusedLosses FusedPpo::Run(const FusedBatch& batch) {
   return s_->Run(batch);
 }
 
-void FusedPpo::ZeroGradients() {
-  for (Param& p : s_->params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
+void FusedPpo::State::ZeroGradients() {
+  for (Param& p : params) std::memset(p.g(), 0, sizeof(float) * p.grad.numel());
 }
+
+void FusedPpo::ZeroGradients() { s_->ZeroGradients(); }
 
 FusedLosses FusedPpo::RunBc(const FusedBatch& batch, double weight, float* final_hidden) {
   if (w_) return w_->Run(batch, true, weight, final_hidden);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <optional>
 
 #include "common/clock.h"
 #include "common/logging.h"
@@ -377,9 +378,9 @@ IterationMetrics Learner::RunBcEpoch() {
   const int batch = s.config.bc_offline_minibatch;
   s.bc->StartEpoch();
   while (!s.bc->EpochDone(batch)) {
-    const double loss = s.backend->BcMinibatch(batch);
-    if (loss < 0) break;
-    m.bc_loss += loss;
+    const std::optional<double> loss = s.backend->BcMinibatch(batch);
+    if (!loss) break;
+    m.bc_loss += *loss;
     ++m.updates;
   }
   if (m.updates > 0) m.bc_loss /= m.updates;

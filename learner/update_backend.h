@@ -9,6 +9,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <torch/torch.h>
@@ -42,9 +43,9 @@ class UpdateBackend {
   virtual void PpoMinibatch(const PackedRollout& r, const SegmentRows& mb, const torch::Tensor& advantages,
                             const torch::Tensor& targets, IterationMetrics* m) = 0;  // One BC+DC minibatch (Learner::RunBcEpoch): the next `batch` demonstration segments of the
   // epoch, the gradient of their unweighted BcLoss, the policy's Adam step (no clip) and the
-  // hidden-state carry to each segment's successor. Returns the loss, or -1 when the epoch
-  // has no segments left.
-  virtual double BcMinibatch(int batch) = 0;
+  // hidden-state carry to each segment's successor. Returns the loss, or nothing when the
+  // epoch has no segments left.
+  virtual std::optional<double> BcMinibatch(int batch) = 0;
 };
 
 std::unique_ptr<UpdateBackend> MakeAutogradBackend(TrainingState& learner);
