@@ -147,30 +147,41 @@ void FusedPpo::State::MimTokensForward(int V) {
   }
 }
 
+// Class c's queries, and the keys folded into them. Every agent's tokens are the same for all
+// target agents, but RA_c attends from one query per target only, so the token keys and values are
+// never formed: q_h . (W_k,h t + b_k,h) = (W_k,h^T q_h) . t + q_h . b_k,h, whose second term is
+// the same for every token and drops out of the softmax; and sum_j w_j (W_v,h t_j + b_v,h) =
+// W_v,h (sum_j w_j t_j) + b_v,h (the weights sum to 1). Per target that is 2 H^2 multiply-adds
+// for keys and values instead of 2 H^2 for each of the N + 1 tokens, per class.
 void FusedPpo::State::MimProjectionsForward(int c, int V) {
-  const int N = n, H = h;
+  const int H = h, heads = reverse_heads, d = H / heads;
   ClassBuffers& cb = buf[c];
   const ClassNets& net = nets[c];
   const int rows = V * layout.cls(c).count;
   const float* w_in = net.ra_in_w.w();
   const float* b_in = net.ra_in_b.w();
-  // x[rows_, cols] = in W^T + b for a block of in_proj (W [cols, H] at w, b at b).
-  const auto project = [H](int rows_, int cols, const float* in, const float* w, const float* b, std::vector<float>& x) {
-    x.resize(static_cast<size_t>(rows_) * cols);
-    if (H <= kBiasFirstMaxIn) {
-      BiasRows(rows_, cols, b, x.data());
-      Gemm(false, true, rows_, cols, H, 1.0f, in, H, w, H, 1.0f, x.data(), cols);
-      return;
-    }
-    Gemm(false, true, rows_, cols, H, 1.0f, in, H, w, H, 0.0f, x.data(), cols);
-    Eigen::Map<RowArray>(x.data(), rows_, cols).rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b, cols);
-  };
-  project(V * N, 2 * H, tokens.data(), w_in + H * H, b_in + H, cb.kv);
   cb.qt.resize(static_cast<size_t>(rows) * H);
   net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
   Relu(cb.qt);
-  project(rows, H, cb.qt.data(), w_in, b_in, cb.qq);
-  project(rows, 2 * H, cb.qt.data(), w_in + H * H, b_in + H, cb.own);
+  cb.qq.resize(static_cast<size_t>(rows) * H);
+  if (H <= kBiasFirstMaxIn) {
+    BiasRows(rows, H, b_in, cb.qq.data());
+    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 1.0f, cb.qq.data(), H);
+  } else {
+    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
+    Eigen::Map<RowArray>(cb.qq.data(), rows, H).rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b_in, H);
+  }
+  cb.qk.resize(static_cast<size_t>(rows) * heads * H);  // [rows, heads, H]: W_k,h^T q_h
+  for (int hd = 0; hd < heads; ++hd) {
+    Gemm(false, false, rows, H, d, 1.0f, cb.qq.data() + hd * d, H, w_in + static_cast<size_t>(H + hd * d) * H, H, 0.0f,
+         cb.qk.data() + hd * H, heads * H);
+  }
+}
+
+// Token j of a target row at step v: every agent's token, then the row's own query token.
+static inline const float* MimToken(const std::vector<float>& tokens, const std::vector<float>& qt, int v, int N,
+                                    int H, size_t q, int j) {
+  return j < N ? &tokens[(static_cast<size_t>(v) * N + j) * H] : &qt[q * H];
 }
 
 void FusedPpo::State::MimAttendForward(int c, int V) {
@@ -180,13 +191,13 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
   ClassBuffers& cb = buf[c];
   const int nc = cl.count, rows = V * nc;
   cb.w.resize(static_cast<size_t>(rows) * heads * (N + 1));
-  cb.mixed.assign(static_cast<size_t>(rows) * H, 0.0f);
+  cb.tbar.assign(static_cast<size_t>(rows) * heads * H, 0.0f);  // [rows, heads, H]: sum_j w_j t_j
   for (int v = 0; v < V; ++v) {
     for (int a = 0; a < nc; ++a) {
       const int i = cl.first_agent + a;
       const size_t q = static_cast<size_t>(v) * nc + a;
       for (int hd = 0; hd < heads; ++hd) {
-        const float* qv = &cb.qq[q * H + hd * d];
+        const float* qk = &cb.qk[(q * heads + hd) * H];
         float* wts = &cb.w[(q * heads + hd) * (N + 1)];
         float mx = -std::numeric_limits<float>::infinity();
         for (int j = 0; j <= N; ++j) {
@@ -194,20 +205,25 @@ void FusedPpo::State::MimAttendForward(int c, int V) {
             wts[j] = -std::numeric_limits<float>::infinity();
             continue;
           }
-          const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-          wts[j] = kernels::Dot(d, qv, kk) * scale;
+          wts[j] = kernels::Dot(H, qk, MimToken(tokens, cb.qt, v, N, H, q, j)) * scale;
           mx = std::max(mx, wts[j]);
         }
         float sum = 0.0f;
         for (int j = 0; j <= N; ++j) sum += (wts[j] = std::exp(wts[j] - mx));
-        float* out = &cb.mixed[q * H + hd * d];
+        float* tb = &cb.tbar[(q * heads + hd) * H];
         for (int j = 0; j <= N; ++j) {
           wts[j] /= sum;
-          const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-          kernels::Axpy(d, wts[j], vv, out);
+          if (wts[j] != 0.0f) kernels::Axpy(H, wts[j], MimToken(tokens, cb.qt, v, N, H, q, j), tb);
         }
       }
     }
+  }
+  const float* w_in = nets[c].ra_in_w.w();
+  cb.mixed.resize(static_cast<size_t>(rows) * H);
+  BiasRows(rows, H, nets[c].ra_in_b.w() + 2 * H, cb.mixed.data());
+  for (int hd = 0; hd < heads; ++hd) {
+    Gemm(false, true, rows, d, H, 1.0f, cb.tbar.data() + hd * H, heads * H, w_in + static_cast<size_t>(2 * H + hd * d) * H,
+         H, 1.0f, cb.mixed.data() + hd * d, H);
   }
 }
 
@@ -228,62 +244,69 @@ void FusedPpo::State::AttentionMimBackward(int V) {
   MimTokensBackward(V);
 }
 
+// dmixed -> the value weights, the weighted token sums, the scores, the folded queries (dqk)
+// and the tokens (dtokens; the query token's own part into dqt).
 void FusedPpo::State::MimAttendBackward(int c, int V) {
   const int N = n, H = h, heads = reverse_heads, d = H / heads;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
   ClassBuffers& cb = buf[c];
   const int nc = layout.cls(c).count, rows = V * nc;
+  const float* w_in = nets[c].ra_in_w.w();
+  float* dw_in = nets[c].ra_in_w.g();
+  kernels::AddColumnSums(rows, H, cb.dmixed.data(), H, nets[c].ra_in_b.g() + 2 * H);
+  cb.dtbar.resize(static_cast<size_t>(rows) * heads * H);
+  for (int hd = 0; hd < heads; ++hd) {
+    const size_t wv = static_cast<size_t>(2 * H + hd * d) * H;
+    Gemm(true, false, d, H, rows, 1.0f, cb.dmixed.data() + hd * d, H, cb.tbar.data() + hd * H, heads * H, 1.0f, dw_in + wv, H);
+    Gemm(false, false, rows, H, d, 1.0f, cb.dmixed.data() + hd * d, H, w_in + wv, H, 0.0f, cb.dtbar.data() + hd * H, heads * H);
+  }
   std::vector<float> dw(N + 1);
-  cb.dq.assign(static_cast<size_t>(rows) * H, 0.0f);
-  cb.dkv.assign(static_cast<size_t>(V) * N * 2 * H, 0.0f);
-  cb.down.assign(static_cast<size_t>(rows) * 2 * H, 0.0f);
+  cb.dqk.assign(static_cast<size_t>(rows) * heads * H, 0.0f);
+  cb.dqt.assign(static_cast<size_t>(rows) * H, 0.0f);
   for (int v = 0; v < V; ++v) {
     for (int a = 0; a < nc; ++a) {
       const size_t q = static_cast<size_t>(v) * nc + a;
+      const auto dtoken = [&](int j) { return j < N ? &dtokens[(static_cast<size_t>(v) * N + j) * H] : &cb.dqt[q * H]; };
       for (int hd = 0; hd < heads; ++hd) {
         const float* wts = &cb.w[(q * heads + hd) * (N + 1)];
-        const float* dm = &cb.dmixed[q * H + hd * d];
+        const float* dtb = &cb.dtbar[(q * heads + hd) * H];
         float weighted = 0.0f;
         for (int j = 0; j <= N; ++j) {
-          const float* vv = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.own[q * 2 * H + H + hd * d];
-          float* dvv = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + H + hd * d] : &cb.down[q * 2 * H + H + hd * d];
-          const float dot = kernels::DotAxpy(d, dm, vv, wts[j], dvv);
-          dw[j] = dot;
-          weighted += wts[j] * dot;
+          dw[j] = kernels::DotAxpy(H, dtb, MimToken(tokens, cb.qt, v, N, H, q, j), wts[j], dtoken(j));
+          weighted += wts[j] * dw[j];
         }
-        const float* qv = &cb.qq[q * H + hd * d];
-        float* dqv = &cb.dq[q * H + hd * d];
+        const float* qk = &cb.qk[(q * heads + hd) * H];
+        float* dqk = &cb.dqk[(q * heads + hd) * H];
         for (int j = 0; j <= N; ++j) {
           if (wts[j] == 0.0f) continue;
           const float ds = wts[j] * (dw[j] - weighted) * scale;
-          const float* kk = j < N ? &cb.kv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.own[q * 2 * H + hd * d];
-          float* dk = j < N ? &cb.dkv[(static_cast<size_t>(v) * N + j) * 2 * H + hd * d] : &cb.down[q * 2 * H + hd * d];
-          kernels::Axpy2(d, ds, kk, qv, dqv, dk);
+          kernels::Axpy2(H, ds, MimToken(tokens, cb.qt, v, N, H, q, j), qk, dqk, dtoken(j));
         }
       }
     }
   }
 }
 
+// dqk -> the key weights and the queries; the queries -> the query weights and the query token
+// (onto its part as a token, dqt); then D_c. The key bias gets no gradient: it drops out of the
+// softmax (its gradient sum_j ds_j q_h is 0, the ds_j summing to 0).
 void FusedPpo::State::MimProjectionsBackward(int c, int V) {
-  const int N = n, H = h, TL = team_logits;
+  const int H = h, TL = team_logits, heads = reverse_heads, d = H / heads;
   const core::ClassLayout& cl = layout.cls(c);
   ClassBuffers& cb = buf[c];
   const ClassNets& net = nets[c];
   const int nc = cl.count, rows = V * nc, A = cl.num_logits;
   const float* w_in = net.ra_in_w.w();
   float* dw_in = net.ra_in_w.g();
-  float* db_in = net.ra_in_b.g();
+  cb.dq.resize(static_cast<size_t>(rows) * H);
+  for (int hd = 0; hd < heads; ++hd) {
+    const size_t wk = static_cast<size_t>(H + hd * d) * H;
+    Gemm(false, true, rows, d, H, 1.0f, cb.dqk.data() + hd * H, heads * H, w_in + wk, H, 0.0f, cb.dq.data() + hd * d, H);
+    Gemm(true, false, d, H, rows, 1.0f, cb.qq.data() + hd * d, H, cb.dqk.data() + hd * H, heads * H, 1.0f, dw_in + wk, H);
+  }
   Gemm(true, false, H, H, rows, 1.0f, cb.dq.data(), H, cb.qt.data(), H, 1.0f, dw_in, H);
-  Gemm(true, false, 2 * H, H, V * N, 1.0f, cb.dkv.data(), 2 * H, tokens.data(), H, 1.0f, dw_in + H * H, H);
-  Gemm(true, false, 2 * H, H, rows, 1.0f, cb.down.data(), 2 * H, cb.qt.data(), H, 1.0f, dw_in + H * H, H);
-  kernels::AddColumnSums(rows, H, cb.dq.data(), H, db_in);
-  kernels::AddColumnSums(V * N, 2 * H, cb.dkv.data(), 2 * H, db_in + H);
-  kernels::AddColumnSums(rows, 2 * H, cb.down.data(), 2 * H, db_in + H);
-  cb.dqt.resize(static_cast<size_t>(rows) * H);
-  Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 0.0f, cb.dqt.data(), H);
-  Gemm(false, false, rows, H, 2 * H, 1.0f, cb.down.data(), 2 * H, w_in + H * H, H, 1.0f, cb.dqt.data(), H);
-  Gemm(false, false, V * N, H, 2 * H, 1.0f, cb.dkv.data(), 2 * H, w_in + H * H, H, 1.0f, dtokens.data(), H);
+  kernels::AddColumnSums(rows, H, cb.dq.data(), H, net.ra_in_b.g());
+  Gemm(false, false, rows, H, H, 1.0f, cb.dq.data(), H, w_in, H, 1.0f, cb.dqt.data(), H);
   ReluBackward(cb.qt, cb.dqt);
   cb.dtin.resize(static_cast<size_t>(rows) * A);
   net.decode.Backward(rows, cb.lg.data(), cb.dqt.data(), cb.dtin.data());

@@ -31,7 +31,8 @@ struct ClassBuffers {
   std::vector<float> dy, dgi, dgh, denc, carry, next, dh, dbias;  // backward of GRU + encoder
   // Attention reverse model (medium / hard): tokens of this class's agents and, as target
   // class, its reverse attention over all tokens plus each agent's query token.
-  std::vector<float> tin, tok, kv, qt, qq, own, w, mixed, mo, dmo, dmixed, dq, dkv, down, dqt, dtok, dtin;
+  // qk: the queries with the keys folded in, tbar: the weighted token sums (fused_ppo_attention.cc).
+  std::vector<float> tin, tok, qt, qq, qk, w, tbar, mixed, dmixed, dtbar, dqk, dq, dqt, dtok, dtin;
   std::vector<std::vector<int>> head_others, mim_others, critic_others;  // per agent of class
 };
 
@@ -162,9 +163,9 @@ struct FusedPpo::State {
   void LogProbGrad(const FusedBatch& b, int v, int i, int64_t row, float g_lp);
   void AttentionMimForward(int V, double inv_v, FusedLosses* losses);
   void AttentionMimBackward(int V);
-  // Their stages: every agent's token (E_c), class c's projections (keys / values of the
-  // tokens, its query token's query, key and value), its attention from the query token, and
-  // the backward of each.
+  // Their stages: every agent's token (E_c), class c's projections (its query token's query
+  // and, folded into it, the keys), its attention from the query token (the weighted token sums
+  // and the values), and the backward of each.
   void MimTokensForward(int V);
   void MimProjectionsForward(int c, int V);
   void MimAttendForward(int c, int V);
