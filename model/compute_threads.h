@@ -10,4 +10,18 @@ namespace mixture::model {
 void SetComputeThreads(int threads, int blas_threads);
 void SetComputeThreads(int threads);  // same count for both
 
+// OpenBLAS's pool at `blas_threads` for the life of this object, then back to what it was (a
+// serial stretch between the update's threads: the in-process rollout and evaluation). 0 or
+// the current count changes nothing.
+class ScopedBlasThreads {
+ public:
+  explicit ScopedBlasThreads(int blas_threads);
+  ~ScopedBlasThreads();
+  ScopedBlasThreads(const ScopedBlasThreads&) = delete;
+  ScopedBlasThreads& operator=(const ScopedBlasThreads&) = delete;
+
+ private:
+  int previous_ = 0;
+};
+
 }  // namespace mixture::model

@@ -88,6 +88,7 @@ class Run {
   double best_ = 1e300;
   int64_t best_iteration_ = -1;
   double wall_before_ = 0;
+  int rollout_blas_ = 0;  // learner::RolloutBlasThreads
   Clock::time_point start_ = Clock::now();
 };
 
@@ -98,6 +99,7 @@ Status Run::Setup() {
   manifest_ = start.manifest;
   model::SetComputeThreads(options_.threads, options_.blas_threads > 0 ? options_.blas_threads
                                                                 : learner::DefaultBlasThreads(config_));
+  rollout_blas_ = learner::RolloutBlasThreads(config_, options_.blas_threads);
   ASSIGN_OR_RETURN(spec_, core::MakeEnvSpec(config_.preset));
   proto::TrainConfig resolved;
   ToProto(config_, &resolved);
@@ -205,7 +207,11 @@ StatusOr<learner::IterationMetrics> Run::Step() {
   if (config_.method == core::Method::kBcDc) {
     m = learner_->RunBcEpoch();
   } else {
-    const auto chunks = worker_->Collect(config_.rollout_steps);
+    std::vector<core::TrajectoryChunk> chunks;
+    {
+      const model::ScopedBlasThreads blas(rollout_blas_);
+      chunks = worker_->Collect(config_.rollout_steps);
+    }
     const double rollout = std::chrono::duration<double>(Clock::now() - t0).count();
     m = learner_->RunIteration(chunks);
     m.rollout_seconds = rollout;

@@ -123,13 +123,17 @@ struct BenchTotals {
   int64_t steps = 0, updates = 0;
 };
 
-StatusOr<BenchTotals> TimeIterations(int iterations, const core::TrainerConfig& config,
+StatusOr<BenchTotals> TimeIterations(int iterations, const core::TrainerConfig& config, int rollout_blas,
                                      learner::Learner* learner, actor::RolloutWorker* worker) {
   BenchTotals b;
   for (int it = 0; it < iterations; ++it) {
     const auto t = Clock::now();
     const double cpu = ProcessCpuSeconds();
-    const auto chunks = worker->Collect(config.rollout_steps);
+    std::vector<core::TrajectoryChunk> chunks;
+    {
+      const model::ScopedBlasThreads blas(rollout_blas);  // as train's in-process rollout
+      chunks = worker->Collect(config.rollout_steps);
+    }
     const double r = SecondsSince(t);
     const learner::IterationMetrics m = learner->RunIteration(chunks);
     RETURN_IF_ERROR(worker->SetWeights(learner->PolicyWeights(), learner->version()));
@@ -203,7 +207,8 @@ Status RunLearnerBench(const LearnerBenchFlags& f) {
   ASSIGN_OR_RETURN(auto learner, learner::Learner::Create(config, spec, &demos));
   actor::RolloutWorker worker(spec, config.model, config.num_envs, config.segment_length, 1);
   const ParameterUses uses = CountParameterUses(*learner, *spec);
-  ASSIGN_OR_RETURN(const BenchTotals totals, TimeIterations(f.iterations, config, learner.get(), &worker));
+  const int rollout_blas = learner::RolloutBlasThreads(config, f.blas_threads);
+  ASSIGN_OR_RETURN(const BenchTotals totals, TimeIterations(f.iterations, config, rollout_blas, learner.get(), &worker));
   PrintLearnerBench(f, config, *spec, blas, uses, totals);
   return Status::Ok();
 }
