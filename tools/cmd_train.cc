@@ -137,8 +137,7 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_flag("--quiet", f->quiet, "no per-iteration progress lines");
   train->add_option("--threads", f->threads, "LibTorch compute threads")->capture_default_str();
   train->add_option("--blas-threads", f->blas_threads,
-                    "OpenBLAS threads (0 = 1 with update threads > 1 or hidden < 128, else all cores; with 0 the "
-                    "in-process rollout of a 256-wide model uses the update threads' count)")
+                    "OpenBLAS threads (0 = 1 beside update threads or for hidden < 128, else all; docs/config.md)")
       ->capture_default_str();
   train->add_option("--update-threads", f->update_threads,
                     "threads per PPO minibatch (0 = the config's update_threads, default 2)")
