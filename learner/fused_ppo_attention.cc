@@ -165,13 +165,7 @@ void FusedPpo::State::MimProjectionsForward(int c, int V) {
   net.decode.Forward(rows, cb.lg.data(), cb.qt.data());
   Relu(cb.qt);
   cb.qq.resize(static_cast<size_t>(rows) * H);
-  if (H <= kBiasFirstMaxIn) {
-    BiasRows(rows, H, b_in, cb.qq.data());
-    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 1.0f, cb.qq.data(), H);
-  } else {
-    Gemm(false, true, rows, H, H, 1.0f, cb.qt.data(), H, w_in, H, 0.0f, cb.qq.data(), H);
-    Eigen::Map<RowArray>(cb.qq.data(), rows, H).rowwise() += Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(b_in, H);
-  }
+  LinearRows(rows, H, H, cb.qt.data(), w_in, b_in, cb.qq.data());  // the first H rows of in_proj
   cb.qk.resize(static_cast<size_t>(rows) * heads * H);  // [rows, heads, H]: W_k,h^T q_h
   for (int hd = 0; hd < heads; ++hd) {
     Gemm(false, false, rows, H, d, 1.0f, cb.qq.data() + hd * d, H, w_in + static_cast<size_t>(H + hd * d) * H, H, 0.0f,

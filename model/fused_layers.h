@@ -46,25 +46,28 @@ struct Param {
   float* g() const { return grad.data_ptr<float>(); }
 };
 
+// y[rows, out] = x[rows, in] W^T + b, W [out, in] (row stride in). With in <= kBiasFirstMaxIn
+// y starts from b and the product is added (no zeroing pass, no second pass for b).
+inline void LinearRows(int rows, int out, int in, const float* x, const float* w, const float* b, float* y) {
+  if (in <= kBiasFirstMaxIn) {
+    BiasRows(rows, out, b, y);
+    Gemm(false, true, rows, out, in, 1.0f, x, in, w, in, 1.0f, y, out);
+    return;
+  }
+  Gemm(false, true, rows, out, in, 1.0f, x, in, w, in, 0.0f, y, out);
+  for (int r = 0; r < rows; ++r) {
+    float* yr = y + static_cast<int64_t>(r) * out;
+    for (int j = 0; j < out; ++j) yr[j] += b[j];
+  }
+}
+
 // A Linear layer: weight [out, in], bias [out].
 struct Dense {
   Param weight, bias;
   int in = 0, out = 0;
 
   // y[rows, out] = x[rows, in] W^T + b.
-  void Forward(int rows, const float* x, float* y) const {
-    const float* b = bias.w();
-    if (in <= kBiasFirstMaxIn) {  // y = b, then += x W^T (BiasRows)
-      BiasRows(rows, out, b, y);
-      Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 1.0f, y, out);
-      return;
-    }
-    Gemm(false, true, rows, out, in, 1.0f, x, in, weight.w(), in, 0.0f, y, out);
-    for (int r = 0; r < rows; ++r) {
-      float* yr = y + static_cast<int64_t>(r) * out;
-      for (int j = 0; j < out; ++j) yr[j] += b[j];
-    }
-  }
+  void Forward(int rows, const float* x, float* y) const { LinearRows(rows, out, in, x, weight.w(), bias.w(), y); }
   // Accumulates dW += dy^T x, db += sum of dy rows; dx = dy W when dx is not null.
   void Backward(int rows, const float* x, const float* dy, float* dx) const {
     Gemm(true, false, out, in, rows, 1.0f, dy, out, x, in, 1.0f, weight.g(), in);
@@ -146,14 +149,7 @@ inline void CommAttend(const CommShape& s, const float* z, const float* in_w, co
   std::vector<float>& att = cm.att;
   std::vector<float>& mix = cm.mix;
   qkv.resize(static_cast<size_t>(R) * 3 * H);
-  if (H <= kBiasFirstMaxIn) {
-    BiasRows(R, 3 * H, in_b, qkv.data());
-    Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 1.0f, qkv.data(), 3 * H);
-  } else {
-    Gemm(false, true, R, 3 * H, H, 1.0f, z, H, in_w, H, 0.0f, qkv.data(), 3 * H);
-    Eigen::Map<RowArray>(qkv.data(), R, 3 * H).rowwise() +=
-        Eigen::Map<const Eigen::Array<float, 1, Eigen::Dynamic>>(in_b, 3 * H);
-  }
+  LinearRows(R, 3 * H, H, z, in_w, in_b, qkv.data());
   att.resize(static_cast<size_t>(V) * heads * N * N);
   mix.assign(static_cast<size_t>(R) * H, 0.0f);
   for (int v = 0; v < V; ++v) {
