@@ -4,6 +4,7 @@
 // `mixture bench gemm`: the fused passes' product shapes in OpenBLAS, SmallGemm and libxsmm.
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -20,6 +21,7 @@
 #include "learner/fused_ppo.h"
 #include "learner/learner.h"
 #include "actor/rollout_worker.h"
+#include "kernels/fma_peak.h"
 #include "kernels/small_gemm.h"
 #include "kernels/xsmm_gemm.h"
 #include "learner/threads.h"
@@ -235,59 +237,69 @@ double NanosPerCall(double seconds, Fn&& fn) {
   return best;
 }
 
-// The fused passes' product shapes at hidden size h and `rows` rows: OpenBLAS's cblas_sgemm
-// against SmallGemm and libxsmm (kernels/xsmm_gemm.h), one thread each.
+struct GemmShape {
+  const char* name;
+  bool ta, tb;
+  int m, n, k;
+};
+
+// One shape by OpenBLAS, SmallGemm and libxsmm (one thread each): a JSON row, printed too
+// unless `json`. `peak`: the core's FMA GFLOP/s (0 where unknown).
+JsonObject MeasureShape(const GemmShape& s, double seconds, double peak, bool json) {
+  std::vector<float> a(static_cast<size_t>(s.m) * s.k, 0.5f), b(static_cast<size_t>(s.n) * s.k, 0.25f);
+  std::vector<float> c(static_cast<size_t>(s.m) * s.n, 0.0f);
+  const int lda = s.ta ? s.m : s.k, ldb = s.tb ? s.k : s.n, ldc = s.n;
+  const double blas = NanosPerCall(seconds, [&] {
+    cblas_sgemm(CblasRowMajor, s.ta ? CblasTrans : CblasNoTrans, s.tb ? CblasTrans : CblasNoTrans, s.m, s.n,
+                s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+  });
+  const double small = NanosPerCall(seconds, [&] {
+    kernels::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+  });
+  const bool jit = kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f,
+                                     c.data(), ldc);
+  const double xsmm = !jit ? -1 : NanosPerCall(seconds, [&] {
+    kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
+  });
+  const double flops = 2.0 * s.m * s.n * s.k;
+  const double of_peak = peak > 0 ? flops / blas / peak : 0.0;
+  const bool used = kernels::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
+  JsonObject row;
+  row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small).Add("xsmm_ns", xsmm);
+  row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
+  row.Add("blas_of_peak", of_peak).Add("xsmm_over_small", jit ? xsmm / small : -1);
+  row.Add("fused_passes_use", used ? "small" : "blas");
+  if (!json) {
+    std::printf("%-18s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s, %3.0f %% of peak), small %8.0f ns "
+                "(%5.1f GFLOP/s), libxsmm %8.0f ns (%5.1f GFLOP/s); small %.2fx BLAS, libxsmm %.2fx small's time; "
+                "the passes use %s\n",
+                s.name, s.m, s.n, s.k, blas, flops / blas, 100 * of_peak, small, flops / small, xsmm,
+                jit ? flops / xsmm : 0.0, blas / small, jit ? xsmm / small : -1.0, used ? "small" : "BLAS");
+  }
+  return row;
+}
+
+// The fused passes' product shapes at hidden size h and `rows` rows, each against the core's
+// measured FMA peak (kernels/fma_peak.h): how far any kernel could still go.
 Status RunGemmBench(const GemmBenchFlags& f) {
   if (f.hidden <= 0 || f.rows <= 0) return InvalidArgumentError("--hidden and --rows must be > 0");
   if (f.seconds <= 0) return InvalidArgumentError("--seconds must be > 0");
   if (!kernels::SmallGemmEnabled()) return FailedPreconditionError("bench gemm: SmallGemm is off (no AVX2 + FMA, or MIXTURE_SMALL_GEMM=0)");
   model::SetComputeThreads(1, 1);  // both single-threaded, as in the update threads
   const int h = f.hidden, r = f.rows;
-  struct Shape {
-    const char* name;
-    bool ta, tb;
-    int m, n, k;
-  };
-  const Shape shapes[] = {
+  const GemmShape shapes[] = {
       {"encoder x W^T", false, true, r, h, 24},       {"gates x W^T", false, true, r, 3 * h, h},
       {"GRU step h W^T", false, true, 8, 3 * h, h},    {"GRU step h W^T", false, true, 4, 3 * h, h},
+      {"GRU rows/8 h W^T", false, true, std::max(1, r / 8), 3 * h, h},  // a step of 8-step segments
       {"GRU step dg W", false, false, 8, h, 3 * h},    {"dW = dy^T x", true, false, 3 * h, h, r},
       {"dx = dy W", false, false, r, h, 3 * h},        {"head x W^T", false, true, r, 10, h},
   };
+  const double peak = kernels::FmaPeakGflops(f.seconds);
   JsonObject out;
-  out.Add("hidden", h).Add("rows", r);
-  std::vector<float> a, b, c;
-  for (const Shape& s : shapes) {
-    a.assign(static_cast<size_t>(s.m) * s.k, 0.5f);
-    b.assign(static_cast<size_t>(s.n) * s.k, 0.25f);
-    c.assign(static_cast<size_t>(s.m) * s.n, 0.0f);
-    const int lda = s.ta ? s.m : s.k, ldb = s.tb ? s.k : s.n, ldc = s.n;
-    const double blas = NanosPerCall(f.seconds, [&] {
-      cblas_sgemm(CblasRowMajor, s.ta ? CblasTrans : CblasNoTrans, s.tb ? CblasTrans : CblasNoTrans,
-                  s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
-    });
-    const double small = NanosPerCall(f.seconds, [&] {
-      kernels::SmallGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
-    });
-    const bool jit = kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f,
-                                       c.data(), ldc);
-    const double xsmm = !jit ? -1 : NanosPerCall(f.seconds, [&] {
-      kernels::XsmmGemm(s.ta, s.tb, s.m, s.n, s.k, 1.0f, a.data(), lda, b.data(), ldb, 1.0f, c.data(), ldc);
-    });
-    const double flops = 2.0 * s.m * s.n * s.k;
-    JsonObject row;
-    row.Add("m", s.m).Add("n", s.n).Add("k", s.k).Add("blas_ns", blas).Add("small_ns", small).Add("xsmm_ns", xsmm);
-    row.Add("blas_gflops", flops / blas).Add("small_gflops", flops / small).Add("speedup", blas / small);
-    row.Add("xsmm_over_small", jit ? xsmm / small : -1);
-    const bool used = kernels::SmallGemmPreferred(s.ta, s.tb, s.m, s.n, s.k);
-    row.Add("fused_passes_use", used ? "small" : "blas");
-    out.Add(std::string(s.name) + " m" + std::to_string(s.m), row);
-    if (!f.json) {
-      std::printf("%-16s m %4d n %4d k %4d: BLAS %8.0f ns (%5.1f GFLOP/s), small %8.0f ns (%5.1f GFLOP/s), "
-                  "libxsmm %8.0f ns (%5.1f GFLOP/s); small %.2fx BLAS, libxsmm %.2fx small's time; the passes use %s\n",
-                  s.name, s.m, s.n, s.k, blas, flops / blas, small, flops / small, xsmm, jit ? flops / xsmm : 0.0,
-                  blas / small, jit ? xsmm / small : -1.0, used ? "small" : "BLAS");
-    }
+  out.Add("hidden", h).Add("rows", r).Add("fma_peak_gflops", peak);
+  if (!f.json) std::printf("one core's FMA peak (12 chains of AVX2 FMAs): %.1f GFLOP/s\n", peak);
+  for (const GemmShape& s : shapes) {
+    out.Add(std::string(s.name) + " m" + std::to_string(s.m), MeasureShape(s, f.seconds, peak, f.json));
   }
   if (f.json) std::printf("%s\n", out.ToString().c_str());
   return Status::Ok();

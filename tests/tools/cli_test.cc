@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cstdint>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -83,7 +84,7 @@ void ExpectOneLineError(const std::string& args, const std::vector<std::string>&
 TEST(Cli, EverySubcommandHasHelp) {
   for (const char* cmd : {"", "envs", "envs stats", "envs list", "demos", "demos generate",
                           "demos inspect", "demos validate", "bench", "bench envs",
-                          "bench learner", "bench ingest", "bench weights", "train", "eval",
+                          "bench learner", "bench gemm", "bench ingest", "bench weights", "train", "eval",
                           "actor", "replay", "learner", "top", "plot", "publish-demos",
                           "demos export", "demos augment", "record", "watch", "study",
                           "study serve", "study report", "study compare", "results"}) {
@@ -96,7 +97,7 @@ TEST(Cli, EverySubcommandHasHelp) {
 TEST(Cli, BadInputIsOneLineAndNonZero) {
   for (const char* args : {"envs stats --env nowhere", "envs stats --env pp_easy --policy smart",
                            "envs stats --env pp_easy --episodes 0", "demos inspect /no/such/file",
-                           "bench envs --env pp_easy --seconds -1", "frobnicate",
+                           "bench envs --env pp_easy --seconds -1", "bench gemm --rows 0", "frobnicate",
                            "envs stats --env pp_easy --n-fires 2", "--log-level loud envs list",
                            "actor --run-id 'bad id' --preset pp_easy --method mixture",
                            "actor --run-id r1 --preset nowhere --method mixture",
@@ -122,6 +123,26 @@ TEST(Cli, EnvStatsJsonHasTheDocumentedKeys) {
   }
   Result pp = RunCli("envs stats --env pp_easy --policy random --episodes 20 --json");
   EXPECT_EQ(pp.out.find("burning_cells"), std::string::npos);
+}
+
+// Every product of `bench gemm` is given against the core's measured FMA peak (a positive
+// measurement, in the JSON), as a share of it; the shape list includes a minibatch step (rows / 8).
+TEST(Cli, BenchGemmReadsEachProductAgainstTheFmaPeak) {
+  Result r = RunCli("bench gemm --hidden 32 --rows 64 --seconds 0.03 --json");
+  if (r.code != 0 && r.err.find("SmallGemm is off") != std::string::npos) GTEST_SKIP() << r.err;
+  ASSERT_EQ(r.code, 0) << r.err;
+  const size_t at = r.out.find("\"fma_peak_gflops\":");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const double peak = std::strtod(r.out.c_str() + at + std::strlen("\"fma_peak_gflops\":"), nullptr);
+  EXPECT_GT(peak, 1.0) << r.out;
+  int rows = 0;
+  for (size_t p = r.out.find("\"blas_of_peak\":"); p != std::string::npos;
+       p = r.out.find("\"blas_of_peak\":", p + 1), ++rows) {
+    const double share = std::strtod(r.out.c_str() + p + std::strlen("\"blas_of_peak\":"), nullptr);
+    EXPECT_GT(share, 0.0) << r.out;
+  }
+  EXPECT_EQ(rows, 9) << r.out;
+  EXPECT_NE(r.out.find("\"GRU rows/8 h W^T m8\""), std::string::npos) << r.out;
 }
 
 TEST(Cli, GenerateInspectValidate) {

@@ -1,0 +1,63 @@
+#include "kernels/fma_peak.h"
+
+#include <algorithm>
+#include <chrono>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define MIXTURE_FMA_PEAK_X86 1
+#endif
+
+namespace mixture::kernels {
+namespace {
+
+#ifdef MIXTURE_FMA_PEAK_X86
+// `rounds` x 12 FMAs on 12 registers; the empty asm keeps every chain live and in a register.
+__attribute__((target("avx2,fma"))) float FmaChains(long rounds) {
+  __m256 a0 = _mm256_set1_ps(1.0f), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0;
+  __m256 a6 = a0, a7 = a0, a8 = a0, a9 = a0, a10 = a0, a11 = a0;
+  const __m256 x = _mm256_set1_ps(0.999999f), y = _mm256_set1_ps(1e-7f);
+  for (long r = 0; r < rounds; ++r) {
+    a0 = _mm256_fmadd_ps(a0, x, y), a1 = _mm256_fmadd_ps(a1, x, y), a2 = _mm256_fmadd_ps(a2, x, y);
+    a3 = _mm256_fmadd_ps(a3, x, y), a4 = _mm256_fmadd_ps(a4, x, y), a5 = _mm256_fmadd_ps(a5, x, y);
+    a6 = _mm256_fmadd_ps(a6, x, y), a7 = _mm256_fmadd_ps(a7, x, y), a8 = _mm256_fmadd_ps(a8, x, y);
+    a9 = _mm256_fmadd_ps(a9, x, y), a10 = _mm256_fmadd_ps(a10, x, y), a11 = _mm256_fmadd_ps(a11, x, y);
+    asm volatile("" : "+x"(a0), "+x"(a1), "+x"(a2), "+x"(a3), "+x"(a4), "+x"(a5), "+x"(a6), "+x"(a7),
+                 "+x"(a8), "+x"(a9), "+x"(a10), "+x"(a11));
+  }
+  const __m256 s = _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(a0, a1), _mm256_add_ps(a2, a3)),
+                                 _mm256_add_ps(_mm256_add_ps(a4, a5), _mm256_add_ps(a6, a7)));
+  const __m256 t = _mm256_add_ps(s, _mm256_add_ps(_mm256_add_ps(a8, a9), _mm256_add_ps(a10, a11)));
+  return _mm256_cvtss_f32(t);
+}
+#endif
+
+}  // namespace
+
+double FmaPeakGflops(double seconds) {
+#ifdef MIXTURE_FMA_PEAK_X86
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0.0;
+  using Clock = std::chrono::steady_clock;
+  constexpr long kRounds = 1 << 20;  // 12.6 M FMAs, a few milliseconds
+  constexpr double kFlopsPerRound = 12.0 * 8 * 2;
+  double best = 0.0;
+  volatile float sink = 0.0f;
+  for (int round = 0; round < 3; ++round) {
+    long done = 0;
+    const auto start = Clock::now();
+    double elapsed = 0.0;
+    do {
+      sink = sink + FmaChains(kRounds);
+      done += kRounds;
+      elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    } while (elapsed < seconds / 3);
+    best = std::max(best, done * kFlopsPerRound / elapsed / 1e9);
+  }
+  return best;
+#else
+  (void)seconds;
+  return 0.0;
+#endif
+}
+
+}  // namespace mixture::kernels
