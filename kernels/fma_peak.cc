@@ -1,7 +1,8 @@
 #include "kernels/fma_peak.h"
 
 #include <algorithm>
-#include <chrono>
+
+#include "common/clock.h"
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -37,19 +38,18 @@ __attribute__((target("avx2,fma"))) float FmaChains(long rounds) {
 double FmaPeakGflops(double seconds) {
 #ifdef MIXTURE_FMA_PEAK_X86
   if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0.0;
-  using Clock = std::chrono::steady_clock;
   constexpr long kRounds = 1 << 20;  // 12.6 M FMAs, a few milliseconds
   constexpr double kFlopsPerRound = 12.0 * 8 * 2;
   double best = 0.0;
   volatile float sink = 0.0f;
   for (int round = 0; round < 3; ++round) {
     long done = 0;
-    const auto start = Clock::now();
+    const auto start = SteadyClock::now();
     double elapsed = 0.0;
     do {
       sink = sink + FmaChains(kRounds);
       done += kRounds;
-      elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+      elapsed = SecondsSince(start);
     } while (elapsed < seconds / 3);
     best = std::max(best, done * kFlopsPerRound / elapsed / 1e9);
   }

@@ -1,7 +1,8 @@
 // `mixture bench learner`: seconds per training iteration (rollout + learner update) with the
 // reference settings of a preset and method, where the time goes, an estimate of the learner's
 // achieved GFLOP/s, and LibTorch's own matrix-multiply rate on this machine for comparison;
-// `mixture bench gemm`: the fused passes' product shapes in OpenBLAS, SmallGemm and libxsmm.
+// `mixture bench gemm`: the fused passes' product shapes in OpenBLAS, SmallGemm and libxsmm,
+// against the core's measured FMA peak.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -325,7 +326,7 @@ void RegisterLearnerBench(CLI::App* bench, Status* result) {
   cmd->callback([f, result] { *result = RunLearnerBench(*f); });
 
   auto g = std::make_shared<GemmBenchFlags>();
-  auto* gemm = bench->add_subcommand("gemm", "the fused passes' matrix products: OpenBLAS, SmallGemm and libxsmm");
+  auto* gemm = bench->add_subcommand("gemm", "the fused passes' matrix products: OpenBLAS, SmallGemm and libxsmm, against the FMA peak");
   gemm->add_option("--hidden", g->hidden, "hidden size (64 easy, 256 medium)")->capture_default_str();
   gemm->add_option("--rows", g->rows, "rows of a minibatch's products")->capture_default_str();
   gemm->add_option("--seconds", g->seconds, "time per measurement")->capture_default_str();
