@@ -22,6 +22,7 @@
 #include "envs/demos/demo_gen.h"
 #include "envs/demos/demo_io.h"
 #include "envs/heuristics/kmeans.h"
+#include "kernels/blas_info.h"
 #include "actor/evaluator.h"
 #include "learner/checkpoint.h"
 #include "learner/learner.h"
@@ -348,6 +349,7 @@ std::string SummaryJson(const TrainSummary& s) {
   o.Add("steps_to_win_std", s.steps_to_win_std).Add("win_rate", s.win_rate);
   o.Add("best_eval", s.best_eval).Add("best_iteration", static_cast<long long>(s.best_iteration));
   o.Add("commit", BuildCommit());  // the build that ran the final protocol
+  o.Add("blas_core", kernels::BlasCoreName());  // the OpenBLAS kernels of this process
   return o.ToString();
 }
 

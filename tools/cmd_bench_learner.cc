@@ -15,6 +15,7 @@
 
 #include "common/clock.h"
 #include "common/json.h"
+#include "kernels/blas_info.h"
 #include "envs/demos/demo_gen.h"
 #include "envs/demos/demo_io.h"
 #include "envs/heuristics/kmeans.h"
@@ -179,7 +180,7 @@ void PrintLearnerBench(const LearnerBenchFlags& f, const core::TrainerConfig& co
   o.Add("preset", f.preset).Add("method", f.method).Add("num_envs", config.num_envs);
   o.Add("fused_update", learner::FusedPpo::Supports(config));
   o.Add("threads", f.threads).Add("blas_threads", blas).Add("update_threads", config.update_threads).Add("seconds_per_iteration", total / n);
-  o.Add("cpu_seconds_per_iteration", b.cpu / n);
+  o.Add("cpu_seconds_per_iteration", b.cpu / n).Add("blas_core", kernels::BlasCoreName());
   o.Add("env_steps_per_second", steps / total).Add("rollout_seconds", rollout / n);
   o.Add("reward_seconds", b.rewards / n).Add("discriminator_seconds", b.disc / n);
   o.Add("ppo_seconds", ppo / n).Add("updates_per_iteration", static_cast<double>(updates) / n);
@@ -295,10 +296,15 @@ Status RunGemmBench(const GemmBenchFlags& f) {
       {"GRU step dg W", false, false, 8, h, 3 * h},    {"dW = dy^T x", true, false, 3 * h, h, r},
       {"dx = dy W", false, false, r, h, 3 * h},        {"head x W^T", false, true, r, 10, h},
   };
-  const double peak = kernels::FmaPeakGflops(f.seconds);
+  const double peak256 = kernels::FmaPeakGflops(f.seconds), peak512 = kernels::FmaPeak512Gflops(f.seconds);
+  const double peak = std::max(peak256, peak512);  // shares against the widest FMAs the CPU has
   JsonObject out;
-  out.Add("hidden", h).Add("rows", r).Add("fma_peak_gflops", peak);
-  if (!f.json) std::printf("one core's FMA peak (12 chains of AVX2 FMAs): %.1f GFLOP/s\n", peak);
+  out.Add("hidden", h).Add("rows", r).Add("fma_peak_gflops", peak).Add("fma_peak_avx2_gflops", peak256);
+  out.Add("fma_peak_avx512_gflops", peak512).Add("blas_core", kernels::BlasCoreName());
+  if (!f.json) {
+    std::printf("one core's FMA peak (12 chains of FMAs): AVX2 %.1f GFLOP/s, AVX-512 %.1f GFLOP/s "
+                "(0: no AVX-512F); OpenBLAS kernels: %s\n", peak256, peak512, kernels::BlasCoreName().c_str());
+  }
   for (const GemmShape& s : shapes) {
     out.Add(std::string(s.name) + " m" + std::to_string(s.m), MeasureShape(s, f.seconds, peak, f.json));
   }

@@ -143,6 +143,8 @@ TEST(Cli, BenchGemmReadsEachProductAgainstTheFmaPeak) {
   }
   EXPECT_EQ(rows, 9) << r.out;
   EXPECT_NE(r.out.find("\"GRU rows/8 h W^T m8\""), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"fma_peak_avx512_gflops\":"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"blas_core\": \""), std::string::npos) << r.out;
 }
 
 TEST(Cli, GenerateInspectValidate) {
