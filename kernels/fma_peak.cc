@@ -13,43 +13,30 @@ namespace mixture::kernels {
 namespace {
 
 #ifdef MIXTURE_FMA_PEAK_X86
-// `rounds` x 12 FMAs on 12 registers; the empty asm keeps every chain live and in a register.
-__attribute__((target("avx2,fma"))) float FmaChains(long rounds) {
-  __m256 a0 = _mm256_set1_ps(1.0f), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0;
-  __m256 a6 = a0, a7 = a0, a8 = a0, a9 = a0, a10 = a0, a11 = a0;
-  const __m256 x = _mm256_set1_ps(0.999999f), y = _mm256_set1_ps(1e-7f);
-  for (long r = 0; r < rounds; ++r) {
-    a0 = _mm256_fmadd_ps(a0, x, y), a1 = _mm256_fmadd_ps(a1, x, y), a2 = _mm256_fmadd_ps(a2, x, y);
-    a3 = _mm256_fmadd_ps(a3, x, y), a4 = _mm256_fmadd_ps(a4, x, y), a5 = _mm256_fmadd_ps(a5, x, y);
-    a6 = _mm256_fmadd_ps(a6, x, y), a7 = _mm256_fmadd_ps(a7, x, y), a8 = _mm256_fmadd_ps(a8, x, y);
-    a9 = _mm256_fmadd_ps(a9, x, y), a10 = _mm256_fmadd_ps(a10, x, y), a11 = _mm256_fmadd_ps(a11, x, y);
-    asm volatile("" : "+x"(a0), "+x"(a1), "+x"(a2), "+x"(a3), "+x"(a4), "+x"(a5), "+x"(a6), "+x"(a7),
-                 "+x"(a8), "+x"(a9), "+x"(a10), "+x"(a11));
+// NAME(rounds): `rounds` x 12 FMAs on 12 registers of type V, for the instruction set TARGET; the
+// empty asm keeps every chain live and in a register. A macro because the intrinsics of a wider
+// set can only be called from a function built for it.
+#define MIXTURE_FMA_CHAINS(NAME, TARGET, V, SET1, FMADD, ADD, FIRST_LANE)                          \
+  __attribute__((target(TARGET))) float NAME(long rounds) {                                        \
+    V a0 = SET1(1.0f), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0;                                \
+    V a6 = a0, a7 = a0, a8 = a0, a9 = a0, a10 = a0, a11 = a0;                                      \
+    const V x = SET1(0.999999f), y = SET1(1e-7f);                                                  \
+    for (long r = 0; r < rounds; ++r) {                                                            \
+      a0 = FMADD(a0, x, y), a1 = FMADD(a1, x, y), a2 = FMADD(a2, x, y), a3 = FMADD(a3, x, y);      \
+      a4 = FMADD(a4, x, y), a5 = FMADD(a5, x, y), a6 = FMADD(a6, x, y), a7 = FMADD(a7, x, y);      \
+      a8 = FMADD(a8, x, y), a9 = FMADD(a9, x, y), a10 = FMADD(a10, x, y), a11 = FMADD(a11, x, y);  \
+      asm volatile("" : "+v"(a0), "+v"(a1), "+v"(a2), "+v"(a3), "+v"(a4), "+v"(a5), "+v"(a6),      \
+                   "+v"(a7), "+v"(a8), "+v"(a9), "+v"(a10), "+v"(a11));                            \
+    }                                                                                              \
+    const V s = ADD(ADD(ADD(a0, a1), ADD(a2, a3)), ADD(ADD(a4, a5), ADD(a6, a7)));                 \
+    return FIRST_LANE(ADD(s, ADD(ADD(a8, a9), ADD(a10, a11))));                                    \
   }
-  const __m256 s = _mm256_add_ps(_mm256_add_ps(_mm256_add_ps(a0, a1), _mm256_add_ps(a2, a3)),
-                                 _mm256_add_ps(_mm256_add_ps(a4, a5), _mm256_add_ps(a6, a7)));
-  const __m256 t = _mm256_add_ps(s, _mm256_add_ps(_mm256_add_ps(a8, a9), _mm256_add_ps(a10, a11)));
-  return _mm256_cvtss_f32(t);
-}
 
-// The same chains with 512-bit registers.
-__attribute__((target("avx512f"))) float FmaChains512(long rounds) {
-  __m512 a0 = _mm512_set1_ps(1.0f), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0;
-  __m512 a6 = a0, a7 = a0, a8 = a0, a9 = a0, a10 = a0, a11 = a0;
-  const __m512 x = _mm512_set1_ps(0.999999f), y = _mm512_set1_ps(1e-7f);
-  for (long r = 0; r < rounds; ++r) {
-    a0 = _mm512_fmadd_ps(a0, x, y), a1 = _mm512_fmadd_ps(a1, x, y), a2 = _mm512_fmadd_ps(a2, x, y);
-    a3 = _mm512_fmadd_ps(a3, x, y), a4 = _mm512_fmadd_ps(a4, x, y), a5 = _mm512_fmadd_ps(a5, x, y);
-    a6 = _mm512_fmadd_ps(a6, x, y), a7 = _mm512_fmadd_ps(a7, x, y), a8 = _mm512_fmadd_ps(a8, x, y);
-    a9 = _mm512_fmadd_ps(a9, x, y), a10 = _mm512_fmadd_ps(a10, x, y), a11 = _mm512_fmadd_ps(a11, x, y);
-    asm volatile("" : "+v"(a0), "+v"(a1), "+v"(a2), "+v"(a3), "+v"(a4), "+v"(a5), "+v"(a6), "+v"(a7),
-                 "+v"(a8), "+v"(a9), "+v"(a10), "+v"(a11));
-  }
-  const __m512 s = _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(a0, a1), _mm512_add_ps(a2, a3)),
-                                 _mm512_add_ps(_mm512_add_ps(a4, a5), _mm512_add_ps(a6, a7)));
-  const __m512 t = _mm512_add_ps(s, _mm512_add_ps(_mm512_add_ps(a8, a9), _mm512_add_ps(a10, a11)));
-  return _mm512_reduce_add_ps(t);
-}
+MIXTURE_FMA_CHAINS(FmaChains, "avx2,fma", __m256, _mm256_set1_ps, _mm256_fmadd_ps, _mm256_add_ps,
+                   _mm256_cvtss_f32)
+MIXTURE_FMA_CHAINS(FmaChains512, "avx512f", __m512, _mm512_set1_ps, _mm512_fmadd_ps, _mm512_add_ps,
+                   _mm512_cvtss_f32)
+#undef MIXTURE_FMA_CHAINS
 #endif
 
 // GFLOP/s of `chains(rounds)` (12 FMAs of `lanes` lanes per round), best of three rounds.
