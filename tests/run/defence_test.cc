@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <sstream>
+#include <string>
 
 #include "core/policy_layout.h"
 #include "run/trainer.h"
@@ -127,11 +127,19 @@ TEST(Defence, ForgedWeightsStopAndChunksAreRefusedAndARestartedLearnerIsFollowed
   EXPECT_LT(max_evaluated, near) << "eval evaluated forged weights";
   EXPECT_NE(actor.log_text().find("refused PolicyWeights"), std::string::npos) << actor.log_text();
   {
+    // No evaluated version (evals.csv's first column) is a forged one. Compared field by field:
+    // a forged version's digits may well end another column's number (env_steps 107502, say).
     std::ifstream in(dir + "/evals.csv");
-    std::stringstream s;
-    s << in.rdbuf();
-    EXPECT_EQ(s.str().find(std::to_string(near) + ","), std::string::npos) << s.str();
-    EXPECT_EQ(s.str().find(std::to_string(huge) + ","), std::string::npos) << s.str();
+    std::string line;
+    std::getline(in, line);  // the header
+    int rows = 0;
+    while (std::getline(in, line)) {
+      const long long version = std::stoll(line.substr(0, line.find(',')));
+      EXPECT_NE(version, near) << line;
+      EXPECT_NE(version, huge) << line;
+      ++rows;
+    }
+    EXPECT_GT(rows, 0) << "evals.csv has evaluations";
   }
 
   // The outsider leaves: its latched STOP goes with its writer. (While it lives, a role that
