@@ -153,7 +153,7 @@ void FusedPpo::State::MimTokensForward(int V) {
 // the same for every token and drops out of the softmax; and sum_j w_j (W_v,h t_j + b_v,h) =
 // W_v,h (sum_j w_j t_j) + b_v,h (the weights sum to 1). Keys and values then cost 2 H^2
 // multiply-adds per target instead of 2 H^2 per token and class plus 2 H^2 for each target's own
-// query token (docs/benchmarks.md, "folded into its queries").
+// query token (docs/benchmarks_hard.md, "folded into its queries").
 void FusedPpo::State::MimProjectionsForward(int c, int V) {
   const int H = h, heads = reverse_heads, d = H / heads;
   ClassBuffers& cb = buf[c];

@@ -298,12 +298,13 @@ Status RunGemmBench(const GemmBenchFlags& f) {
   };
   const double peak256 = kernels::FmaPeakGflops(f.seconds), peak512 = kernels::FmaPeak512Gflops(f.seconds);
   const double peak = std::max(peak256, peak512);  // shares against the widest FMAs the CPU has
+  const std::string blas_core = kernels::BlasCoreName();
   JsonObject out;
   out.Add("hidden", h).Add("rows", r).Add("fma_peak_gflops", peak).Add("fma_peak_avx2_gflops", peak256);
-  out.Add("fma_peak_avx512_gflops", peak512).Add("blas_core", kernels::BlasCoreName());
+  out.Add("fma_peak_avx512_gflops", peak512).Add("blas_core", blas_core);
   if (!f.json) {
     std::printf("one core's FMA peak (12 chains of FMAs): AVX2 %.1f GFLOP/s, AVX-512 %.1f GFLOP/s "
-                "(0: no AVX-512F); OpenBLAS kernels: %s\n", peak256, peak512, kernels::BlasCoreName().c_str());
+                "(0: no AVX-512F); OpenBLAS kernels: %s\n", peak256, peak512, blas_core.c_str());
   }
   for (const GemmShape& s : shapes) {
     out.Add(std::string(s.name) + " m" + std::to_string(s.m), MeasureShape(s, f.seconds, peak, f.json));
