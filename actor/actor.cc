@@ -102,7 +102,7 @@ Status Actor::Setup() {
              r.status().message());
   }
   ASSIGN_OR_RETURN(traj_writer_, dds::Writer<mixture_msg_Trajectory>::Create(*participant_));
-  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::CreateMetricsWriter(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
 
   worker_ = std::make_unique<RolloutWorker>(spec, c_.model, o_.num_envs, c_.segment_length,

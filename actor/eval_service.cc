@@ -131,7 +131,7 @@ Status EvalService::Setup() {
 
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));
-  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::CreateMetricsWriter(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
   evaluator_ = std::make_unique<actor::Evaluator>(spec, c_.model);
   return Status::Ok();

@@ -60,3 +60,33 @@ mixture_launch_security() {
 # A field of DIR/run.txt (written by deploy/secure-run.sh), empty when absent:
 #   mixture_run_field DIR run_id|domain|partition
 mixture_run_field() { sed -n "s/^$2 //p" "$1/run.txt" 2>/dev/null | head -n 1; }
+
+# Supervision of a hand-started role (launch-local.sh, launch-actors.sh), as `mixture train`
+# supervises its children: runs `CMD...` with its output appended to LOG and restarts it when a
+# signal killed it (kill -9, the OOM killer, a crash) — at most MAX times, back-off doubling from
+# 1 s — and returns its exit status otherwise (a status says why: bad input, a full disk).
+# When the file RESUME_IF exists at a restart, --resume is appended (the learner's RUN/state).
+# SIGTERM / SIGINT stop the role and the supervision.
+#   mixture_supervise NAME LOG MAX RESUME_IF CMD...     (RESUME_IF "" = never)
+mixture_supervise() {
+  local name="$1" log="$2" max="$3" resume_if="$4"; shift 4
+  local restarts=0 delay=1 rc=0 child=0 extra=()
+  trap '[ "$child" -gt 0 ] && kill -TERM "$child" 2>/dev/null; wait "$child" 2>/dev/null; exit 143' TERM INT
+  while true; do
+    "$@" "${extra[@]}" >>"$log" 2>&1 &
+    child=$!
+    wait "$child" && rc=0 || rc=$?
+    if [ "$rc" -le 128 ]; then return "$rc"; fi
+    if [ "$restarts" -ge "$max" ]; then
+      echo "$name: killed by signal $((rc - 128)); not restarted: $max restarts already" >&2
+      return "$rc"
+    fi
+    restarts=$((restarts + 1))
+    echo "$name: killed by signal $((rc - 128)); restart $restarts/$max in $delay s" >&2
+    sleep "$delay"
+    delay=$((delay * 2))
+    if [ -n "$resume_if" ] && [ -e "$resume_if" ]; then
+      case " $* ${extra[*]} " in *" --resume "*) ;; *) extra=(--resume) ;; esac
+    fi
+  done
+}

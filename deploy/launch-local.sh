@@ -4,7 +4,10 @@
 #   deploy/launch-local.sh --out DIR [--actors K] [--envs E] [--run-id ID] [--domain D]
 #                          [--max-policy-lag L] [train flags: --preset P --method M --config F
 #                          --iterations N --seed S] [--secure SDIR | --insecure]
-#                          [--iface IFACE --peers A,B,...]
+#                          [--iface IFACE --peers A,B,...] [--max-restarts N]
+# Every role is supervised (deploy/env.sh mixture_supervise): one killed by a signal (kill -9,
+# the OOM killer) is restarted up to N times (default 5), back-off doubling from 1 s; the
+# learner resumes from OUT/state. A role that exits with a status stops the run.
 # --actors 0 starts replay, learner and eval only (actors join from other hosts:
 # deploy/launch-actors.sh, docs/scaling.md). Unlike `mixture train`, nothing is evaluated
 # at the end: run `mixture eval --checkpoint OUT/best` for the final protocol.
@@ -17,6 +20,7 @@ source "$(dirname "$0")/env.sh"
 bin="$MIXTURE_BUILD/bin/mixture"
 [ -x "$bin" ] || { echo "launch-local: build first (deploy/test.sh)" >&2; exit 1; }
 out="" actors=2 envs=0 run_id="" domain="" lag=0 train_args=() secure="" insecure=0 iface="" peers=""
+max_restarts=5
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) out="$2"; shift 2 ;;
@@ -28,14 +32,16 @@ while [ $# -gt 0 ]; do
     --preset|--method|--config|--iterations|--seed) train_args+=("$1" "$2"); shift 2 ;;
     --secure) secure="$2"; shift 2 ;;
     --insecure) insecure=1; shift ;;
+    --max-restarts) max_restarts="$2"; shift 2 ;;
     --iface) iface="$2"; shift 2 ;;
     --peers) peers="$2"; shift 2 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,19p' "$0"; exit 0 ;;
     *) echo "launch-local: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 [ -n "$out" ] || { echo "launch-local: --out DIR is required" >&2; exit 2; }
 [[ "$actors" =~ ^[0-9]+$ ]] || { echo "launch-local: --actors must be a number" >&2; exit 2; }
+[[ "$max_restarts" =~ ^[0-9]+$ ]] || { echo "launch-local: --max-restarts must be a number" >&2; exit 2; }
 mixture_launch_security launch-local "$iface" "$peers" "$secure" "$insecure" || exit 2
 secure="$mixture_secure_dir"
 secure_args=()
@@ -54,9 +60,13 @@ cfg="$out/config.pbtxt"
 demos=$(ls "$out"/demos*.demo 2>/dev/null | head -1 || true)
 mkdir -p "$out/logs"
 pids=()
-start() {  # name, args...
+start() {  # name, args...: the role under mixture_supervise (restarted after kill -9)
   local name="$1"; shift
-  "$bin" "$@" --run-id "$run_id" --domain "$domain" "${secure_args[@]}" >"$out/logs/$name.log" 2>&1 &
+  local resume_if=""
+  [ "$name" = learner ] && resume_if="$out/state"
+  : > "$out/logs/$name.log"
+  mixture_supervise "$name" "$out/logs/$name.log" "$max_restarts" "$resume_if" \
+    "$bin" "$@" --run-id "$run_id" --domain "$domain" "${secure_args[@]}" &
   pids+=($!)
   echo "$name $!" >> "$out/pids"
 }

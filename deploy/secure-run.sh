@@ -5,11 +5,13 @@
 #   mixture learner --secure DIR ...   (the same as, by hand:
 #   CYCLONEDDS_URI="file://$PWD/deploy/cyclonedds.xml,file://DIR/learner.xml" mixture learner ...)
 #
-#   deploy/secure-run.sh DIR [--run-id ID] [--roles "learner actor replay eval orchestrator observer"]
-#                        [--domain D] [--days N] [--protection ENCRYPT|SIGN] [--force]
+#   deploy/secure-run.sh DIR --run-id ID|--any-run [--roles "learner actor replay eval orchestrator observer"]
+#                        [--domain D] [--days N] [--protection ENCRYPT|SIGN] [--ca-dir CADIR] [--force]
 #
-# --run-id     the permissions cover only the partition mixture.ID (default: every run,
-#              mixture.*)
+# --run-id     the permissions cover only the partition mixture.ID (required, or --any-run)
+# --any-run    the permissions cover every run (partition mixture.*): benchmarks, a lab's pool
+# --ca-dir     where the CA's private key goes (default DIR.ca, mode 0700): outside DIR, which
+#              is copied to the hosts that run roles
 # --roles      the identities to create (default: the six above); also known: demos
 #              (publish-demos, record --run-id), watch (watch --run-id) and all (every topic
 #              both ways: `mixture bench ingest/weights`)
@@ -20,9 +22,9 @@
 #              authenticates the messages); topic data and metadata are always ENCRYPT
 # --force      replace the material of an existing DIR
 #
-# Files (keys are mode 0600; only ca.pem, <role>.pem, <role>.key, governance.p7s,
-# permissions-<role>.p7s and <role>.xml go to the host that runs a role; ca.key never leaves):
-#   ca.key ca.pem                 the CA (ECDSA P-256): identity CA and permissions CA
+# Files (keys are mode 0600, made under umask 077; ca.pem, <role>.pem, <role>.key,
+# governance.p7s, permissions-<role>.p7s and <role>.xml go to the host that runs a role):
+#   CADIR/ca.key, ca.pem          the CA (ECDSA P-256): identity CA and permissions CA
 #   <role>.key <role>.pem         the role's identity (subject CN=<role>,O=mixture)
 #   governance.xml/.p7s           the domain rules, S/MIME signed by the CA
 #   permissions-<role>.xml/.p7s   what the role may publish / subscribe, signed by the CA
@@ -47,7 +49,7 @@ PLUGIN_DIR="${MIXTURE_DDS_SECURITY_PLUGINS:-/usr/lib/x86_64-linux-gnu/libddsc0de
 ALL_TOPICS="PolicyWeights Control Trajectory SampleBatch SampleRequest Demonstration Metrics"
 
 die() { echo "secure-run: $*" >&2; exit 2; }
-usage() { sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,33p' "$0" | sed 's/^# \{0,1\}//'; }
 
 # The topics a role publishes / subscribes (without the mixture_ prefix).
 role_publishes() {
@@ -80,11 +82,13 @@ known_role() {
 }
 
 dir="" run_id="" roles="learner actor replay eval orchestrator observer" domain=0 days=365
-protection=ENCRYPT force=0
+protection=ENCRYPT force=0 any_run=0 ca_dir=""
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
     --run-id) [ $# -ge 2 ] || die "--run-id needs a value"; run_id="$2"; shift 2 ;;
+    --any-run) any_run=1; shift ;;
+    --ca-dir) [ $# -ge 2 ] || die "--ca-dir needs a value"; ca_dir="$2"; shift 2 ;;
     --roles) [ $# -ge 2 ] || die "--roles needs a value"; roles="$2"; shift 2 ;;
     --domain) [ $# -ge 2 ] || die "--domain needs a value"; domain="$2"; shift 2 ;;
     --days) [ $# -ge 2 ] || die "--days needs a value"; days="$2"; shift 2 ;;
@@ -95,6 +99,9 @@ while [ $# -gt 0 ]; do
   esac
 done
 [ -n "$dir" ] || die "DIR is required (see --help)"
+[ -n "$run_id" ] || [ "$any_run" = 1 ] ||
+  die "--run-id ID is required: the permissions grant one run's partition (--any-run grants every run, mixture.*)"
+[ -z "$run_id" ] || [ "$any_run" = 0 ] || die "give --run-id ID or --any-run, not both"
 if [ -n "$run_id" ] && ! [[ "$run_id" =~ ^[A-Za-z0-9._-]{1,48}$ ]]; then
   die "--run-id '$run_id' must have 1-48 letters, digits, '-', '_', '.'"
 fi
@@ -109,15 +116,19 @@ for lib in auth ac crypto; do
     die "no $PLUGIN_DIR/libdds_security_$lib.so (install libddsc0debian, or set MIXTURE_DDS_SECURITY_PLUGINS)"
 done
 
+umask 077  # before anything exists: the keys and the directories are the owner's only
 mkdir -p "$dir"
 dir="$(cd "$dir" && pwd)"
+ca_dir="${ca_dir:-$dir.ca}"
+mkdir -p "$ca_dir"
+ca_dir="$(cd "$ca_dir" && pwd)"
+[ "$ca_dir" != "$dir" ] || die "--ca-dir must not be DIR itself (DIR goes to the hosts that run roles)"
 # The paths go into XML text and into CYCLONEDDS_URI's comma-separated list.
 [[ "$dir" != *[,\&\<\>\"\'\ ]* ]] || die "DIR '$dir' may not contain commas, spaces, quotes, '&', '<' or '>'"
 if [ -e "$dir/ca.pem" ] || [ -e "$dir/governance.p7s" ]; then
   [ "$force" = 1 ] || die "$dir already holds security material (--force replaces it)"
 fi
 partition="mixture.${run_id:-*}"
-umask 077
 work="$(mktemp -d "$dir/.secure-run.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
 
@@ -283,10 +294,11 @@ chmod 0600 "$work"/*.key
 chmod 0644 "$work"/*.pem "$work"/*.p7s "$work"/*.xml "$work"/run.txt
 rm -f "$work/identity.ext"
 if [ "$force" = 1 ]; then  # no identity of an earlier call stays behind
-  rm -f "$dir"/ca.key "$dir"/ca.pem "$dir"/governance.* "$dir"/permissions-*.xml "$dir"/permissions-*.p7s
+  rm -f "$dir"/ca.key "$ca_dir"/ca.key "$dir"/ca.pem "$dir"/governance.* "$dir"/permissions-*.xml "$dir"/permissions-*.p7s
   for r in learner actor replay eval orchestrator observer demos watch all; do
     rm -f "$dir/$r.key" "$dir/$r.pem" "$dir/$r.xml"
   done
 fi
+mv -f "$work/ca.key" "$ca_dir/ca.key"
 for f in "$work"/*; do mv -f "$f" "$dir/"; done
 echo "secure-run: $dir: CA, governance ($protection) and identities for: $roles (partition $partition, domain $domain)"

@@ -61,6 +61,10 @@ class Service {
   Status PersistDemos();
   // Metrics of the last iteration that ran (kept while no new one runs, -1 before the first).
   void PublishMetrics();
+  // Whether a batch comes from the replay's writer: the first writer that answered is pinned;
+  // another writer's batches are refused (counted) while the pinned one is matched, and the
+  // next one to answer is pinned once it is gone (a restarted replay).
+  bool FromPinnedReplay(const dds::SampleInfo& info);
 
   LearnerServiceOptions o_;
   core::TrainerConfig c_;
@@ -77,6 +81,8 @@ class Service {
   dds::ChunkShape shape_;
   dds::DropCounter bad_chunks_{"SampleBatch chunk"};
   dds::DropCounter bad_demos_{"SampleBatch demonstration"};
+  std::optional<uint64_t> replay_writer_;  // the pinned SampleBatch writer
+  int64_t refused_batches_ = 0;
   // Request ids increase across restarts of the learner (the replay ignores older ids).
   int64_t request_id_ = dds::NowNs() / 1000;
   int64_t env_steps_ = 0;
@@ -105,7 +111,7 @@ Status Service::Setup() {
   ASSIGN_OR_RETURN(participant_, dds::Participant::Create(o_.run.domain, dds::RunPartition(o_.run.run_id)));
   ASSIGN_OR_RETURN(request_writer_, dds::Writer<mixture_msg_SampleRequest>::Create(*participant_));
   ASSIGN_OR_RETURN(weights_writer_, dds::Writer<mixture_msg_PolicyWeights>::Create(*participant_));
-  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::CreateMetricsWriter(*participant_));
   ASSIGN_OR_RETURN(batch_reader_, dds::Reader<mixture_msg_SampleBatch>::Create(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
   metrics_ = std::make_unique<dds::MetricsMessage>("learner", std::to_string(o_.learner_id));
@@ -237,7 +243,7 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
     RETURN_IF_ERROR(batch_reader_
                         .Take(8, [&](const mixture_msg_SampleBatch& b, const dds::SampleInfo& info) {
                           if (!info.valid_data || b.learner_id != o_.learner_id ||
-                              b.request_id != r.request_id || done) {
+                              b.request_id != r.request_id || done || !FromPinnedReplay(info)) {
                             return;
                           }
                           on_batch(b);
@@ -246,6 +252,18 @@ Status Service::Request(mixture_msg_Table table, int64_t team_steps,
                         .status());
   }
   return Status::Ok();
+}
+
+bool Service::FromPinnedReplay(const dds::SampleInfo& info) {
+  if (replay_writer_ && *replay_writer_ != info.publication_handle &&
+      batch_reader_.IsMatchedWriter(*replay_writer_)) {
+    if (refused_batches_++ == 0) {
+      LOG_WARN("learner: refused a SampleBatch of another writer than the replay's (counted as refused_batches)");
+    }
+    return false;
+  }
+  replay_writer_ = info.publication_handle;
+  return true;
 }
 
 Status Service::PublishWeights() {
@@ -286,6 +304,7 @@ void Service::PublishMetrics() {
       .Set("policy_lag", lag)
       .Set("dropped_invalid", static_cast<double>(bad_chunks_.total()))
       .Set("refused_control", static_cast<double>(control_->refused()))
+      .Set("refused_batches", static_cast<double>(refused_batches_))
       .Set("expert_episodes", static_cast<double>(learner_->demo_episodes()))
       .Set("expert_steps", static_cast<double>(learner_->demo_steps()))
       .Set("live_episodes", static_cast<double>(live_episodes_))

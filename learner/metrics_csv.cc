@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 
@@ -52,6 +53,34 @@ StatusOr<std::vector<std::string>> MetricsCsvRowsUpTo(const std::string& path, i
     if (row_iteration <= iteration) rows.push_back(line);
   }
   return rows;
+}
+
+StatusOr<MetricsCsvTotals> LastMetricsCsvRow(const std::string& path) {
+  ASSIGN_OR_RETURN(std::string csv, ReadFile(path));
+  std::istringstream in(csv);
+  std::string line, last;
+  std::getline(in, line);  // header
+  int number = 1, last_number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (!line.empty()) last = line, last_number = number;
+  }
+  if (last.empty()) return DataLossError(path + ": no iteration row");
+  std::istringstream row(last);
+  std::string f[3];
+  for (auto& field : f) std::getline(row, field, ',');
+  MetricsCsvTotals t;
+  const auto bad = [&] { return DataLossError(path + ":" + std::to_string(last_number) + ": malformed row"); };
+  auto [e1, c1] = std::from_chars(f[0].data(), f[0].data() + f[0].size(), t.iteration);
+  auto [e2, c2] = std::from_chars(f[1].data(), f[1].data() + f[1].size(), t.env_steps);
+  if (c1 != std::errc() || e1 != f[0].data() + f[0].size() || c2 != std::errc() ||
+      e2 != f[1].data() + f[1].size() || f[2].empty()) {
+    return bad();
+  }
+  char* end = nullptr;
+  t.wall_seconds = std::strtod(f[2].c_str(), &end);
+  if (!end || *end != '\0') return bad();
+  return t;
 }
 
 std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,

@@ -22,4 +22,13 @@ std::string MetricsCsvRow(int64_t iteration, int64_t env_steps, double wall,
 // line, not a silent loss.
 StatusOr<std::vector<std::string>> MetricsCsvRowsUpTo(const std::string& path, int64_t iteration);
 
+// The last row's iteration, env steps and wall seconds (the learner's own account of a run:
+// `mixture train` writes summary.json from it). A missing file, no row or a malformed last row is
+// an error naming the file.
+struct MetricsCsvTotals {
+  int64_t iteration = 0, env_steps = 0;
+  double wall_seconds = 0;
+};
+StatusOr<MetricsCsvTotals> LastMetricsCsvRow(const std::string& path);
+
 }  // namespace mixture::learner

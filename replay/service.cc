@@ -131,7 +131,7 @@ Status Replay::Setup() {
   ASSIGN_OR_RETURN(request_reader_, dds::Reader<mixture_msg_SampleRequest>::Create(*participant_));
   ASSIGN_OR_RETURN(weights_reader_, dds::Reader<mixture_msg_PolicyWeights>::Create(*participant_));
   ASSIGN_OR_RETURN(batch_writer_, dds::Writer<mixture_msg_SampleBatch>::Create(*participant_));
-  ASSIGN_OR_RETURN(metrics_writer_, dds::Writer<mixture_msg_Metrics>::Create(*participant_));
+  ASSIGN_OR_RETURN(metrics_writer_, dds::CreateMetricsWriter(*participant_));
   ASSIGN_OR_RETURN(control_, dds::ControlWatcher::Create(*participant_));
   start_ = Clock::now();
   rate_start_ = Clock::now();
@@ -145,7 +145,13 @@ Status Replay::LoadDemoFile(const std::shared_ptr<const core::EnvSpec>& spec) {
   ASSIGN_OR_RETURN(envs::Demonstrations demos, envs::ReadDemoFile(o_.demo_file, spec.get()));
   header_ = demos.header;
   for (auto& e : demos.episodes) {
-    if (!expert_.Add(std::move(e))) ++file_duplicates;
+    const ExpertTable::Added added = expert_.Add(std::move(e));
+    if (added == ExpertTable::Added::kFull) {
+      return FailedPreconditionError(o_.demo_file + ": more than the expert table's bound (" +
+                                    std::to_string(ExpertTable::kMaxEpisodes) + " episodes, " +
+                                    std::to_string(ExpertTable::kMaxSteps) + " team steps)");
+    }
+    if (added == ExpertTable::Added::kDuplicate) ++file_duplicates;
   }
   if (file_duplicates > 0) LOG_WARN("replay: {} repeated episodes of {} left out", file_duplicates, o_.demo_file);
   LOG_INFO("replay: expert table holds {} episodes, {} steps from {}", expert_.episodes().size(),
@@ -173,9 +179,14 @@ void Replay::TakeDemonstration(const mixture_msg_Demonstration& m) {
     return bad_demos_.Drop(source, e.status());
   }
   const std::string origin = e->origin();
-  if (!expert_.Add(std::move(*e))) {
+  const ExpertTable::Added added = expert_.Add(std::move(*e));
+  if (added == ExpertTable::Added::kDuplicate) {
     ++live_duplicates_;  // delivered again (a transient-local replay)
     return;
+  }
+  if (added == ExpertTable::Added::kFull) {
+    ++live_rejected_;
+    return bad_demos_.Drop(source, FailedPreconditionError("the expert table is full for this source"));
   }
   if (live_episodes_++ == 0 || live_episodes_ % 100 == 0) {
     LOG_INFO("replay: live demonstration {} added (expert table: {} episodes, {} steps)",

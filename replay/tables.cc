@@ -66,11 +66,19 @@ std::vector<core::TrajectoryChunk> OnlineTable::Sample(int64_t team_steps, int64
   return out;
 }
 
-bool ExpertTable::Add(proto::DemoEpisode episode) {
-  if (!episode.origin().empty() && !origins_.insert(episode.origin()).second) return false;
+ExpertTable::Added ExpertTable::Add(proto::DemoEpisode episode) {
+  const std::string& origin = episode.origin();
+  if (!origin.empty() && origins_.count(origin)) return Added::kDuplicate;
+  if (episodes_.size() >= kMaxEpisodes || steps_ + episode.length() > kMaxSteps) return Added::kFull;
+  if (!origin.empty()) {
+    const std::string source = origin.substr(0, origin.find(':'));
+    if (per_source_[source] >= kMaxEpisodesPerSource) return Added::kFull;
+    ++per_source_[source];
+    origins_.insert(origin);
+  }
   steps_ += episode.length();
   episodes_.push_back(std::move(episode));
-  return true;
+  return Added::kYes;
 }
 
 RateLimiter::RateLimiter(int64_t min_fill_steps, int64_t max_inserts_per_sample)

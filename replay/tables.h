@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -53,9 +54,16 @@ class OnlineTable {
 // or reordered. An episode with an origin (a live sample, "<source_id>:<episode>") is added
 // only once: Add returns false, adding nothing, for an origin the table already holds (a
 // publisher's transient-local samples are delivered again after a replay restart).
+// Bounded: at most kMaxEpisodes episodes and kMaxSteps team steps (a demonstration file or a
+// live publisher cannot grow the replay without limit); and a live source (an origin
+// "<source_id>:<episode>") at most kMaxEpisodesPerSource episodes.
 class ExpertTable {
  public:
-  bool Add(proto::DemoEpisode episode);
+  static constexpr size_t kMaxEpisodes = 100000;
+  static constexpr int64_t kMaxSteps = 20000000;
+  static constexpr int64_t kMaxEpisodesPerSource = 10000;
+  enum class Added { kYes, kDuplicate, kFull };
+  Added Add(proto::DemoEpisode episode);
   bool Has(const std::string& origin) const { return origins_.count(origin) > 0; }
   const std::vector<proto::DemoEpisode>& episodes() const { return episodes_; }
   int64_t steps() const { return steps_; }
@@ -63,6 +71,7 @@ class ExpertTable {
  private:
   std::vector<proto::DemoEpisode> episodes_;
   std::set<std::string> origins_;
+  std::map<std::string, int64_t> per_source_;  // live episodes by source id (origin's first part)
   int64_t steps_ = 0;
 };
 

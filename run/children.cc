@@ -143,6 +143,12 @@ pid_t ChildProcesses::Pid(const std::string& name) const {
   return -1;
 }
 
+void ChildProcesses::Kill(const std::string& name) {
+  for (const Child& c : children_) {
+    if (c.name == name && !c.exited && c.pid > 0) kill(c.pid, SIGKILL);
+  }
+}
+
 std::string ChildProcesses::FirstExit() const {
   for (const Child& c : children_) {
     if (c.exited) return Describe(c);

@@ -48,6 +48,8 @@ class ChildProcesses {
   bool AllExited() const;
   // The arguments child `name` was (last) started with; empty when there is none.
   std::vector<std::string> Args(const std::string& name) const;
+  // SIGKILL to child `name` if it runs (a stalled one: Poll then reaps it as killed by signal 9).
+  void Kill(const std::string& name);
   // The process id of child `name`; -1 when there is none.
   pid_t Pid(const std::string& name) const;
 

@@ -22,14 +22,13 @@
 #include "envs/demos/demo_io.h"
 #include "learner/run_start.h"
 #include "run/children.h"
-#include "run/restart_policy.h"
-#include "run/stall_watch.h"
+#include "learner/metrics_csv.h"
+#include "run/supervisor.h"
 
 namespace mixture::run {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-using Metrics = std::map<std::string, std::map<std::string, double>>;  // source -> values
 
 std::string MakeRunId(const std::string& dir) {
   std::string base = std::filesystem::path(dir).filename().string();
@@ -102,9 +101,9 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
 
 // Replay, learner, actors, eval, each with the run's address and (secured) its identity.
 Status StartRoles(const TrainOptions& options, const DistributedOptions& d, const Plan& p,
-                  ChildProcesses* children) {
-  auto env = [&](const std::string& role) {
-    std::map<std::string, std::string> e;
+                  ChildProcesses* children, Supervisor* supervisor) {
+  auto env = [&](const std::string& role, const std::string& name) {
+    std::map<std::string, std::string> e = supervisor->Expect(name);
     if (!d.secure_dir.empty()) e["CYCLONEDDS_URI"] = security::SecureRoleUri(p.base_uri, d.secure_dir, role);
     return e;
   };
@@ -117,25 +116,26 @@ Status StartRoles(const TrainOptions& options, const DistributedOptions& d, cons
   const std::string cfg = p.dir + "/config.pbtxt", lag = std::to_string(d.max_policy_lag);
   std::vector<std::string> replay = {"--config", cfg, "--max-policy-lag", lag};
   if (!p.demos.empty()) replay.insert(replay.end(), {"--demos", p.demos});
-  RETURN_IF_ERROR(children->Spawn("replay", args({"replay"}, replay), env("replay")));
+  RETURN_IF_ERROR(children->Spawn("replay", args({"replay"}, replay), env("replay", "replay")));
   std::vector<std::string> learner = {"--dir", p.dir, "--max-policy-lag", lag,
                                       "--threads", std::to_string(options.threads),
                                       "--blas-threads", std::to_string(options.blas_threads),
                                       "--update-threads", std::to_string(options.update_threads)};
   if (options.resume) learner.push_back("--resume");
-  RETURN_IF_ERROR(children->Spawn("learner", args({"learner"}, learner), env("learner")));
+  RETURN_IF_ERROR(children->Spawn("learner", args({"learner"}, learner), env("learner", "learner")));
   // Every actor may produce a whole iteration's data per version, so that any single survivor
   // keeps the learner going when the others die; the surplus is used at lag 1 or throttled.
   const std::string per_version = std::to_string(p.config.rollout_steps);
   for (int i = 0; i < p.actors; ++i) {
+    const std::string name = "actor-" + std::to_string(i);
     RETURN_IF_ERROR(children->Spawn(
-        "actor-" + std::to_string(i),
+        name,
         args({"actor"}, {"--config", cfg, "--id", std::to_string(i), "--envs", std::to_string(p.envs),
                          "--steps-per-version", per_version}),
-        env("actor")));
+        env("actor", name)));
   }
   return children->Spawn("eval", args({"eval"}, {"--dir", p.dir, "--eval-repeats", std::to_string(d.eval_repeats)}),
-                         env("eval"));
+                         env("eval", "eval"));
 }
 
 std::string Score(const std::map<std::string, double>& v, const char* key) {
@@ -156,152 +156,18 @@ void PrintProgress(const core::TrainerConfig& config, Metrics& latest, double wa
                restarts.empty() ? "" : (" | " + restarts).c_str());
 }
 
-// How long a child may send no Metrics before train reports it: replay and actors publish once
-// a second; eval does not while it evaluates (minutes at hard presets with --eval-repeats 10);
-// the learner publishes once per iteration, however long that takes, and is not watched.
-constexpr double kSilentSeconds = 10;
-constexpr double kEvalSilentSeconds = 120;
-
-// The Metrics source of child `name` ("actor-3" -> "actor/3", "replay" -> "replay/0").
-std::string SourceOf(const std::string& name) {
-  const size_t dash = name.find('-');
-  return dash == std::string::npos ? name + "/0" : name.substr(0, dash) + "/" + name.substr(dash + 1);
-}
-
-// Starts watching child `name` (not the learner) from `now`.
-void WatchRole(StallWatch* watch, const std::string& name, Clock::time_point now) {
-  if (name == "learner") return;
-  watch->Watch(SourceOf(name), name, name == "eval" ? kEvalSilentSeconds : kSilentSeconds, now);
-}
-
-StallWatch WatchRoles(int actors) {
-  StallWatch watch;
-  const auto now = Clock::now();
-  WatchRole(&watch, "replay", now);
-  for (int i = 0; i < actors; ++i) WatchRole(&watch, "actor-" + std::to_string(i), now);
-  WatchRole(&watch, "eval", now);
-  return watch;
-}
-
-// Restarts the children that die by a signal, within the RestartPolicy's bound, with the
-// arguments a restart needs: the learner continues from RUN/state (--resume), the replay
-// starts with RUN/expert.demo when the learner wrote one. A child that exits with a status
-// said why (bad input, a full disk): that, or a spent bound, stops the run.
-class Supervisor {
- public:
-  Supervisor(const Plan& plan, int max_restarts, ChildProcesses* children, StallWatch* watch,
-             Metrics* latest)
-      : plan_(plan), policy_(max_restarts), children_(children), watch_(watch), latest_(latest) {}
-  // Takes the exits since the last call; returns the cause the run stops with, or "".
-  std::string OnExits();
-  // Starts every restart whose back-off has passed.
-  Status StartDue();
-  // "restarts 2 (last: replay died (signal 9), restarted (1/5))"; "" before the first.
-  std::string Summary() const;
-
- private:
-  struct Pending {
-    std::string name, line;  // line: "replay died (signal 9), restarted (1/5)"
-    Clock::time_point at;
-  };
-  std::vector<std::string> RestartArgs(const std::string& name) const;
-
-  const Plan& plan_;
-  RestartPolicy policy_;
-  ChildProcesses* children_;
-  StallWatch* watch_;
-  Metrics* latest_;
-  std::vector<Pending> pending_;
-  std::string last_;
-};
-
-std::string Supervisor::OnExits() {
-  for (const ChildProcesses::Exit& e : children_->TakeExits()) {
-    if (e.signal == 0) return e.description;
-    const auto now = Clock::now();
-    const RestartPolicy::Decision d = policy_.OnDeath(e.name, now);
-    if (!d.restart) {
-      return e.description + "; not restarted: " + std::to_string(d.max) + " restarts within " +
-             std::to_string(static_cast<int>(RestartPolicy::kWindowSeconds / 60)) + " min already";
-    }
-    watch_->Unwatch(SourceOf(e.name));
-    const std::string died = e.name + " died (signal " + std::to_string(e.signal) + ")";
-    const std::string count = std::to_string(d.count) + "/" + std::to_string(d.max);
-    LOG_WARN("train: {}; restart {} in {:.0f} s ({})", died, count, d.delay_seconds, e.description);
-    const std::string line = died + ", restarted (" + count + ")";
-    pending_.push_back({e.name, line,
-                        now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(d.delay_seconds))});
-  }
-  return "";
-}
-
-std::vector<std::string> Supervisor::RestartArgs(const std::string& name) const {
-  std::vector<std::string> args = children_->Args(name);
-  std::error_code ec;
-  if (name == "learner" && std::find(args.begin(), args.end(), "--resume") == args.end() &&
-      (std::filesystem::exists(plan_.dir + "/state", ec) || std::filesystem::exists(plan_.dir + "/state.old", ec))) {
-    args.push_back("--resume");  // from its last checkpoint; versions continue from it
-  }
-  const std::string expert = plan_.dir + "/expert.demo";
-  const auto demos = std::find(args.begin(), args.end(), "--demos");
-  if (name == "replay" && demos != args.end() && demos + 1 != args.end() && std::filesystem::exists(expert, ec)) {
-    *(demos + 1) = expert;  // the learner's whole expert set: table indices stay the learner's
-  }
-  return args;
-}
-
-Status Supervisor::StartDue() {
-  const auto now = Clock::now();
-  for (auto it = pending_.begin(); it != pending_.end();) {
-    if (it->at > now) {
-      ++it;
-      continue;
-    }
-    RETURN_IF_ERROR(children_->Restart(it->name, RestartArgs(it->name)));
-    latest_->erase(SourceOf(it->name));  // only the new process's values from here on
-    WatchRole(watch_, it->name, now);
-    LOG_WARN("train: {}", it->line);
-    last_ = it->line;
-    it = pending_.erase(it);
-  }
-  return Status::Ok();
-}
-
-std::string Supervisor::Summary() const {
-  if (policy_.total() == 0) return "";
-  return "restarts " + std::to_string(policy_.total()) + " (last: " + last_ + ")";
-}
-
-// " (process 1234 is stopped)" when /proc/PID/stat says so (SIGSTOP, a debugger), else "".
-std::string StoppedNote(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
-  const std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const size_t paren = stat.rfind(')');  // the state follows "(comm) "
-  if (pid <= 0 || paren == std::string::npos || paren + 2 >= stat.size()) return "";
-  const char state = stat[paren + 2];
-  return state == 'T' || state == 't' ? " (process " + std::to_string(pid) + " is stopped)" : "";
-}
-
-// Logs each child that went silent (or came back) since the last call.
-void ReportSilence(StallWatch* watch, const ChildProcesses& children) {
-  for (const StallWatch::Event& e : watch->Check(Clock::now())) {
-    if (e.silent) {
-      LOG_WARN("train: {}{}", e.line, StoppedNote(children.Pid(e.name)));
-    } else {
-      LOG_INFO("train: {}", e.line);
-    }
-  }
-}
-
 enum class Outcome { kFinished, kInterrupted, kChildExited };
 
 // Follows the run until the learner is done and eval has scored its last weights, a child
 // exits or dies past the restart bound (*cause says which and why), or a stop signal arrives.
 StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig& config,
                          dds::Reader<mixture_msg_Metrics>& reader, ChildProcesses* children,
-                         StallWatch* watch, Supervisor* supervisor, Metrics* latest, std::string* cause) {
+                         Supervisor* supervisor, std::string* cause) {
   const auto start = Clock::now();
   double last_iteration = -1;
+  Metrics& latest = supervisor->latest();
+  auto guid_of = [&reader](uint64_t handle) { return reader.MatchedWriterGuid(handle); };
+  auto matched = [&reader](uint64_t handle) { return reader.IsMatchedWriter(handle); };
   while (true) {
     children->Poll();
     *cause = supervisor->OnExits();
@@ -313,23 +179,35 @@ StatusOr<Outcome> Follow(const TrainOptions& options, const core::TrainerConfig&
     RETURN_IF_ERROR(reader.Take(64, [&](const mixture_msg_Metrics& m, const dds::SampleInfo& info) {
       if (!info.valid_data) return;
       const std::string source(m.source, strnlen(m.source, sizeof(m.source)));
-      (*latest)[source] = dds::MetricValues(m);
-      watch->Heard(source, Clock::now());
+      supervisor->OnMetrics(info.publication_handle, source, dds::MetricValues(m), guid_of);
     }).status());
-    ReportSilence(watch, *children);  // every watched child's process exists here
-    auto& lm = (*latest)["learner/0"];
-    auto& em = (*latest)["eval/0"];
+    supervisor->Watch(matched);  // every watched child's process exists here
+    auto& lm = latest["learner/0"];
+    auto& em = latest["eval/0"];
     if (!lm.empty() && lm["iteration"] != last_iteration) {
       last_iteration = lm["iteration"];
       const double wall = std::chrono::duration<double>(Clock::now() - start).count();
-      if (options.progress) {
-        PrintProgress(config, *latest, wall, watch->Silent(Clock::now()), supervisor->Summary());
-      }
+      if (options.progress) PrintProgress(config, latest, wall, supervisor->Silent(), supervisor->Summary());
     }
     if (!lm.empty() && lm["done"] == 1 && !em.empty() && em["evaluated_version"] >= lm["policy_version"]) {
       return Outcome::kFinished;
     }
   }
+}
+
+// The summary's iterations, env steps and wall time from the learner's own RUN/metrics.csv,
+// which must have reached the asked iterations (a Metrics sample is no proof of that).
+StatusOr<TrainSummary> LearnerTotals(const core::TrainerConfig& config, const std::string& dir) {
+  ASSIGN_OR_RETURN(const learner::MetricsCsvTotals t, learner::LastMetricsCsvRow(dir + "/metrics.csv"));
+  if (t.iteration < config.iterations) {
+    return FailedPreconditionError(dir + "/metrics.csv ends at iteration " + std::to_string(t.iteration) +
+                                   " of " + std::to_string(config.iterations) + ": no summary written");
+  }
+  TrainSummary s;
+  s.iterations = t.iteration;
+  s.env_steps = t.env_steps;
+  s.wall_seconds = t.wall_seconds;
+  return s;
 }
 
 }  // namespace
@@ -347,6 +225,9 @@ Status CheckDistributedOptions(const DistributedOptions& d) {
   }
   if (d.eval_repeats < 1 || d.eval_repeats > 1000) return InvalidArgumentError("--eval-repeats must be in [1, 1000]");
   if (d.max_restarts < 0 || d.max_restarts > 1000) return InvalidArgumentError("--max-restarts must be in [0, 1000]");
+  if (!(d.silence_seconds >= 1 && d.silence_seconds <= 3600)) {
+    return InvalidArgumentError("--silence-seconds must be in [1, 3600]");
+  }
   if (!d.run_id.empty()) RETURN_IF_ERROR(dds::ValidateRunId(d.run_id));
   return Status::Ok();
 }
@@ -378,30 +259,27 @@ Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) 
   if (const std::string guid = control_writer.Guid(); !guid.empty()) setenv("MIXTURE_CONTROL_WRITER", guid.c_str(), 1);
   RETURN_IF_ERROR(send(mixture_msg_COMMAND_RUN));
   ChildProcesses children(plan.dir + "/logs");
-  RETURN_IF_ERROR(StartRoles(options, d, plan, &children));
+  Supervisor supervisor({plan.dir, plan.dir + "/logs"}, d.max_restarts, d.silence_seconds, &children);
+  RETURN_IF_ERROR(StartRoles(options, d, plan, &children, &supervisor));
   if (options.progress) {
     std::fprintf(stderr, "train: run %s: replay, learner, %d actor(s) x %d envs, eval%s; logs in %s/logs\n",
                  plan.run_id.c_str(), plan.actors, plan.envs, d.secure_dir.empty() ? "" : " (DDS Security)",
                  plan.dir.c_str());
   }
-  Metrics latest;
-  StallWatch watch = WatchRoles(plan.actors);
-  Supervisor supervisor(plan, d.max_restarts, &children, &watch, &latest);
   std::string first_exit;
-  const StatusOr<Outcome> outcome =
-      Follow(options, plan.config, metrics_reader, &children, &watch, &supervisor, &latest, &first_exit);
+  const StatusOr<Outcome> outcome = Follow(options, plan.config, metrics_reader, &children, &supervisor, &first_exit);
   (void)send(mixture_msg_COMMAND_STOP);
   children.Stop(60, 10);
+  if (supervisor.refused_metrics() > 0) {
+    LOG_WARN("train: refused {} Metrics samples of writers that are not this run's children", supervisor.refused_metrics());
+  }
   if (!outcome.ok()) return outcome.status();
   if (*outcome == Outcome::kChildExited) return InternalError(first_exit);
   if (const std::string failed = children.FirstFailure(); !failed.empty()) return InternalError(failed);
   if (*outcome == Outcome::kInterrupted) {
     return UnavailableError("interrupted; the learner saved its state: continue with --resume " + plan.dir);
   }
-  TrainSummary s;
-  s.iterations = static_cast<int64_t>(latest["learner/0"]["iteration"]);
-  s.env_steps = static_cast<int64_t>(latest["learner/0"]["env_steps"]);
-  s.wall_seconds = latest["learner/0"]["wall_seconds"];
+  ASSIGN_OR_RETURN(TrainSummary s, LearnerTotals(plan.config, plan.dir));
   ASSIGN_OR_RETURN(s, FinishRun(plan.config, plan.dir, s));
   std::printf("%s\n%s\n", SummaryJson(s).c_str(), SummaryLine(s).c_str());
   return Status::Ok();

@@ -29,6 +29,9 @@ struct DistributedOptions {
   // Restarts of one child killed by a signal within 10 min (run/restart_policy.h); 0: a dead
   // child stops the run.
   int max_restarts = 5;
+  // A child silent this long while its DDS lease has expired is killed and restarted (a
+  // restart as any other); run/supervisor.h gives every role's limits.
+  double silence_seconds = 10;
   bool prepare_only = false;   // write config.pbtxt, demos and run_id, start nothing
   std::string run_id;          // empty: derived from the run directory's name
   std::string secure_dir;      // empty: no DDS Security
@@ -39,7 +42,7 @@ inline constexpr int kMaxActors = 256;
 
 // Every option is checked before anything is written or started; errors name the flag.
 // Bounds: --actors [0, 256], --envs-per-actor [0, 4096] (num_envs' bound), --max-policy-lag
-// [0, 10^6], --eval-repeats [1, 1000], --domain [-1, 232], --max-restarts [0, 1000]. A
+// [0, 10^6], --eval-repeats [1, 1000], --domain [-1, 232], --max-restarts [0, 1000], --silence-seconds [1, 3600]. A
 // config's demo_file is read and checked against the preset (envs::ReadDemoFile) before the run
 // directory is written, with or without --prepare.
 Status CheckDistributedOptions(const DistributedOptions& d);

@@ -1,5 +1,6 @@
 #include "study/serve.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <random>
 
@@ -8,6 +9,7 @@
 
 #include "common/file_util.h"
 #include "common/text_proto.h"
+#include "study/codes.h"
 #include "study/protocol.h"
 #include "study/serve_live.h"
 #include "study/stats.h"
@@ -51,7 +53,7 @@ double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).coun
 }  // namespace
 
 StatusOr<std::unique_ptr<StudySite>> StudySite::Create(proto::StudyProtocol protocol,
-                                                       std::string study_dir) {
+                                                       std::string study_dir, bool open_join) {
   RETURN_IF_ERROR(ValidateProtocol(protocol, "protocol"));
   RETURN_IF_ERROR(MakeDirs(study_dir + "/participants"));
   const std::string copy = study_dir + "/protocol.pbtxt";
@@ -67,11 +69,20 @@ StatusOr<std::unique_ptr<StudySite>> StudySite::Create(proto::StudyProtocol prot
     google::protobuf::TextFormat::PrintToString(protocol, &text);
     RETURN_IF_ERROR(WriteFileAtomically(copy, text));
   }
-  return std::unique_ptr<StudySite>(new StudySite(std::move(protocol), std::move(study_dir)));
+  if (!open_join) {
+    const auto codes = ReadCodes(study_dir);
+    if (!codes.ok() && codes.status().code() == StatusCode::kNotFound) {
+      return FailedPreconditionError(study_dir + " has no participant codes: issue them first with `mixture study "
+                                     "codes --dir " + study_dir + " --count N` (docs/user-study.md), or give "
+                                     "--open-join for a pilot on this machine");
+    }
+    RETURN_IF_ERROR(codes.status());
+  }
+  return std::unique_ptr<StudySite>(new StudySite(std::move(protocol), std::move(study_dir), open_join));
 }
 
-StudySite::StudySite(proto::StudyProtocol protocol, std::string study_dir)
-    : protocol_(std::move(protocol)), dir_(std::move(study_dir)) {}
+StudySite::StudySite(proto::StudyProtocol protocol, std::string study_dir, bool open_join)
+    : protocol_(std::move(protocol)), dir_(std::move(study_dir)), open_join_(open_join) {}
 
 StudySite::~StudySite() {
   std::vector<std::shared_ptr<ui::RecordSession>> sessions;
@@ -110,7 +121,8 @@ Reply StudySite::Route(const std::string& method, const std::string& path, const
     return Join(body);
   }
   if (method == "GET" && parts.size() == 2 && parts[0] == "api" && parts[1] == "study") {
-    return Reply::Ok({{"study", protocol_.name()}, {"welcome", protocol_.welcome()}});
+    return Reply::Ok({{"study", protocol_.name()}, {"welcome", protocol_.welcome()},
+                      {"join", open_join_ ? "id" : "code"}});
   }
   // /api/p/<id>/<token>/<verb> and /study/p/<id>/<token>/play/<key>/api/<verb>
   if (parts.size() >= 5 && parts[1] == "p" && (parts[0] == "api" || parts[0] == "study")) {
@@ -130,18 +142,54 @@ std::string StudySite::NextId() const {
   }
 }
 
+std::string StudySite::IdOfCode(const std::string& code) {
+  auto it = codes_.find(code);
+  if (it == codes_.end() && Clock::now() - codes_read_ > std::chrono::seconds(1)) {
+    codes_read_ = Clock::now();
+    if (auto codes = ReadCodes(dir_); codes.ok()) {
+      codes_.clear();
+      for (const auto& c : *codes) codes_[c.code] = c.id;
+    }
+    it = codes_.find(code);
+  }
+  return it == codes_.end() ? "" : it->second;
+}
+
+StatusOr<std::string> StudySite::JoiningId(const json& body) {
+  if (open_join_) {
+    if (!body.contains("id") || (body["id"].is_string() && body["id"].get<std::string>().empty())) return NextId();
+    if (!body["id"].is_string()) return InvalidArgumentError("field \"id\" must be a string");
+    const std::string id = body["id"].get<std::string>();
+    if (!IsValidName(id)) return InvalidArgumentError("participant id: 1 to 32 characters of A-Z a-z 0-9 _ -");
+    return id;
+  }
+  if (!body.contains("code") || !body["code"].is_string()) {
+    return InvalidArgumentError("join with the code the experimenter gave you (field \"code\")");
+  }
+  const auto now = Clock::now();
+  failed_joins_.erase(std::remove_if(failed_joins_.begin(), failed_joins_.end(),
+                                     [&](Clock::time_point t) { return now - t > std::chrono::minutes(1); }),
+                      failed_joins_.end());
+  if (failed_joins_.size() >= kMaxFailedJoinsPerMinute) {
+    return UnavailableError( "too many unknown codes in the last minute; wait a minute");
+  }
+  const std::string id = IdOfCode(CanonicalCode(body["code"].get<std::string>()));
+  if (id.empty()) {
+    failed_joins_.push_back(now);
+    return NotFoundError("unknown code: check the code on your slip (letters and digits, e.g. abcd-efgh)");
+  }
+  return id;
+}
+
 Reply StudySite::Join(const json& body) {
   std::unique_lock<std::mutex> lock(mu_);
-  std::string id;
-  if (body.contains("id") && !(body["id"].is_string() && body["id"].get<std::string>().empty())) {
-    if (!body["id"].is_string()) return Reply::Error(400, "field \"id\" must be a string");
-    id = body["id"].get<std::string>();
-    if (!IsValidName(id)) {
-      return Reply::Error(400, "participant id: 1 to 32 characters of A-Z a-z 0-9 _ -");
-    }
-  } else {
-    id = NextId();
+  auto joining = JoiningId(body);
+  if (!joining.ok()) {
+    const StatusCode c = joining.status().code();
+    return Reply::Error(c == StatusCode::kUnavailable ? 429 : c == StatusCode::kNotFound ? 403 : 400,
+                        joining.status().message());
   }
+  const std::string id = *joining;
   if (!participants_.count(id) && participants_.size() >= static_cast<size_t>(kMaxParticipants)) {
     return Reply::Error(429, "the study already holds " + std::to_string(kMaxParticipants) + " participants");
   }

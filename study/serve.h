@@ -4,8 +4,11 @@
 // mounted per participant and round), the NASA-TLX and SUS forms; then a closing screen.
 // Everything is stored under STUDY/participants/<id>/ as it happens (participant.json rewritten
 // atomically, one demo file per round), so a closed browser resumes where it stopped.
-// A joined participant holds a random token; every request names it in its path, so one
-// participant cannot read or change another's data, and a second tab of an id in use is refused.
+// Participants join with the code the experimenter issued them (study/codes.h); a joined
+// participant holds a random token that every request names in its path, so one participant
+// cannot read or change another's data, nobody takes over a session by naming an id, and a second
+// tab of a code in use is refused. Open join (typed or assigned ids, no codes) is for a pilot on
+// this machine only (`study serve --open-join`, loopback).
 // Thread-safe: one mutex guards the participants; each round's RecordSession has its own lock.
 #pragma once
 
@@ -26,13 +29,16 @@ namespace mixture::study {
 // Seconds after a tab's last request before its participant may join again (resume).
 inline constexpr double kTabTimeoutSeconds = 8;
 inline constexpr int kMaxParticipants = 10000;
+// Unknown codes tried within a minute before join answers 429 for the rest of it.
+inline constexpr size_t kMaxFailedJoinsPerMinute = 20;
 
 class StudySite : public ui::HttpApp {
  public:
   // Creates STUDY (and STUDY/protocol.pbtxt, a copy of the protocol; an existing study must have
   // been served with the same protocol).
+  // open_join: participants join with an id (typed or assigned) instead of a code.
   static StatusOr<std::unique_ptr<StudySite>> Create(proto::StudyProtocol protocol,
-                                                     std::string study_dir);
+                                                     std::string study_dir, bool open_join = false);
   ~StudySite() override;
 
   std::string Page(const std::string& path) override;
@@ -42,7 +48,13 @@ class StudySite : public ui::HttpApp {
   struct Live;  // one joined participant (study/serve_live.h)
 
  private:
-  StudySite(proto::StudyProtocol protocol, std::string study_dir);
+  StudySite(proto::StudyProtocol protocol, std::string study_dir, bool open_join);
+  // The participant id of a code (STUDY/codes.tsv, re-read for an unknown code at most once a
+  // second, so that codes issued while serving work); "" when it is none. Under mu_.
+  std::string IdOfCode(const std::string& code);
+  // Join's id from the body: a code's participant, or (open join) the id given or assigned; or
+  // the refusal.
+  StatusOr<std::string> JoiningId(const nlohmann::json& body);
 
   ui::Reply Route(const std::string& method, const std::string& path, const nlohmann::json& body);
   ui::Reply Join(const nlohmann::json& body);
@@ -67,6 +79,10 @@ class StudySite : public ui::HttpApp {
 
   const proto::StudyProtocol protocol_;
   const std::string dir_;
+  const bool open_join_;
+  std::map<std::string, std::string> codes_;  // code -> participant id (under mu_)
+  std::chrono::steady_clock::time_point codes_read_{};
+  std::vector<std::chrono::steady_clock::time_point> failed_joins_;  // the last minute's (under mu_)
   // Guards participants_ (the map and every field of every Live in it, the session and
   // finished pointers included) and graveyard_. Not protocol_ or dir_ (const), nor the
   // RecordSessions themselves (each has its own lock). Lock order: mu_, then a session's lock;

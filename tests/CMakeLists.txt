@@ -24,6 +24,7 @@ mixture_add_folder_tests(envs/demos mixture_demos)
 mixture_add_folder_tests(kernels mixture_kernels)
 mixture_add_folder_tests(model mixture_model)
 mixture_add_folder_tests(actor mixture_actor)
+mixture_add_folder_tests(replay mixture_replay)
 mixture_add_folder_tests(learner mixture_learner mixture_run)
 # The fused passes' gradients once more with every product in the BLAS (the path CPUs
 # without AVX2 + FMA take; MIXTURE_SMALL_GEMM=0).
@@ -49,6 +50,11 @@ add_test(NAME ui_browser_study
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/study_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/study)
 set_tests_properties(ui_browser_study PROPERTIES LABELS browser TIMEOUT 600)
+add_test(NAME ui_browser_cross_origin
+         COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/cross_origin_test.mjs $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/ui_browser_out/cross_origin)
+set_tests_properties(ui_browser_cross_origin PROPERTIES LABELS browser TIMEOUT 300
+                     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 add_test(NAME ui_live_record
          COMMAND node ${PROJECT_SOURCE_DIR}/tests/ui/live_record_test.mjs $<TARGET_FILE:mixture>
                  ${CMAKE_BINARY_DIR}/ui_browser_out/live)
@@ -86,7 +92,7 @@ target_compile_definitions(metrics_wait PRIVATE MIXTURE_SOURCE_DIR="${PROJECT_SO
 target_link_libraries(metrics_wait PRIVATE mixture_dds)
 mixture_add_folder_tests(common/dds mixture_replay mixture_dds)
 mixture_add_folder_tests(run mixture_run mixture_replay)
-foreach(t dds_roundtrip_test distributed_test netns_test runtime_units_test stall_test training_test
+foreach(t dds_roundtrip_test profile_test supervision_units_test distributed_test netns_test runtime_units_test stall_test training_test
           protocol_contract_test defence_test faults_test liveness_test)
   if(TARGET ${t})
     target_compile_definitions(${t} PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"

@@ -244,7 +244,7 @@ void RegisterDdsBench(CLI::App* bench, Status* result) {
   ingest->add_option("--seconds", i->seconds, "publishing time")->capture_default_str();
   ingest->add_option("--chunk-steps", i->chunk_steps, "team steps per chunk (whole episodes)")->capture_default_str();
   ingest->add_option("--domain", i->domain, "DDS domain id (-1 = the configured default)")->capture_default_str();
-  AddSecureFlag(ingest, &i->secure_dir, "all", "the replay it starts inherits it; DIR made without --run-id");
+  AddSecureFlag(ingest, &i->secure_dir, "all", "the replay it starts inherits it; DIR made with --any-run");
   ingest->callback([i, result] {
     if (i->seconds <= 0 || i->chunk_steps <= 0) { *result = InvalidArgumentError("--seconds and --chunk-steps must be > 0"); return; }
     *result = RunIngest(*i);
@@ -256,7 +256,7 @@ void RegisterDdsBench(CLI::App* bench, Status* result) {
   weights->add_option("--receivers", w->receivers, "receiver processes")->capture_default_str();
   weights->add_option("--repeats", w->repeats, "broadcasts")->capture_default_str();
   weights->add_option("--domain", w->domain, "DDS domain id (-1 = the configured default)")->capture_default_str();
-  AddSecureFlag(weights, &w->secure_dir, "all", "the receivers it starts inherit it; DIR made without --run-id");
+  AddSecureFlag(weights, &w->secure_dir, "all", "the receivers it starts inherit it; DIR made with --any-run");
   weights->add_flag("--receiver", w->receiver, "internal: run as a receiver");
   weights->add_option("--run", w->run, "internal: run id of the receiver");
   weights->add_option("--id", w->id, "internal: receiver id");

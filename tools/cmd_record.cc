@@ -107,6 +107,7 @@ Status RunRecord(const RecordFlags& f) {
   serve.bind = f.bind;
   serve.port = f.port;
   serve.banner = "record";
+  serve.launch_secret = true;
   serve.detail = "(" + spec->preset + (f.with_comm ? ", with comm" : "") + " -> " + f.out +
                  ", " + std::to_string(session->rounds_recorded()) + " rounds in the file)";
   RETURN_IF_ERROR(ui::ServePage(*session, serve));

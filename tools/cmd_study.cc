@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "study/codes.h"
 #include "study/compare.h"
 #include "study/protocol.h"
 #include "study/serve.h"
@@ -18,19 +19,42 @@ struct ServeFlags {
   std::string dir;
   std::string bind = "127.0.0.1";
   int port = 8080;
+  bool open_join = false;
 };
+
+bool IsLoopback(const std::string& bind) {
+  return bind == "127.0.0.1" || bind == "localhost" || bind == "::1" || bind.rfind("127.", 0) == 0;
+}
 
 Status RunStudyServe(const ServeFlags& f) {
   ui::InstallTerminationHandlers();
   ASSIGN_OR_RETURN(auto protocol, study::LoadProtocol(f.protocol));
   if (f.port < 0 || f.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
-  ASSIGN_OR_RETURN(auto site, study::StudySite::Create(protocol, f.dir));
+  if (f.open_join && !IsLoopback(f.bind)) {
+    return InvalidArgumentError("--open-join is for a pilot on this machine (--bind 127.0.0.1): participants at "
+                                "other machines join with codes (mixture study codes)");
+  }
+  ASSIGN_OR_RETURN(auto site, study::StudySite::Create(protocol, f.dir, f.open_join));
   ui::ServeOptions serve;
   serve.bind = f.bind;
   serve.port = f.port;
   serve.banner = "study";
+  serve.frame_ancestors = "'self'";  // the study page frames its rounds
   serve.detail = "(" + protocol.name() + " -> " + f.dir + ")";
   return ui::ServeApp(*site, serve);
+}
+
+struct CodesFlags {
+  std::string dir, url;
+  int count = 0;
+};
+
+Status RunStudyCodes(const CodesFlags& f) {
+  ASSIGN_OR_RETURN(const auto added, study::IssueCodes(f.dir, f.count, f.url));
+  for (const auto& c : added) std::printf("%s\t%s\n", c.id.c_str(), c.code.c_str());
+  std::fprintf(stderr, "study codes: %zu new codes in %s/codes.tsv; print %s/codes-sheet.txt\n", added.size(),
+               f.dir.c_str(), f.dir.c_str());
+  return Status::Ok();
 }
 
 }  // namespace
@@ -46,7 +70,17 @@ void RegisterStudyCommands(CLI::App& app, Status* result) {
   serve->add_option("--dir", f->dir, "study directory (created; resumed when it exists)")->required();
   serve->add_option("--bind", f->bind, "address to listen on")->capture_default_str();
   serve->add_option("--port", f->port, "port (0 = any free port)")->capture_default_str();
+  serve->add_flag("--open-join", f->open_join,
+                  "participants join with a typed or assigned id instead of a code (a pilot on this "
+                  "machine only: refused with another --bind)");
   serve->callback([f, result] { *result = RunStudyServe(*f); });
+  auto codes = std::make_shared<CodesFlags>();
+  auto* issue = study->add_subcommand(
+      "codes", "issue participant codes: appends N to STUDY/codes.tsv and writes STUDY/codes-sheet.txt to print");
+  issue->add_option("--dir", codes->dir, "study directory (created if needed)")->required();
+  issue->add_option("--count", codes->count, "how many new codes")->required();
+  issue->add_option("--url", codes->url, "the study page's address, printed on each slip");
+  issue->callback([codes, result] { *result = RunStudyCodes(*codes); });
   auto runs = std::make_shared<std::vector<std::string>>();
   auto out = std::make_shared<std::string>();
   auto* compare = study->add_subcommand(

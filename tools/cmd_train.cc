@@ -160,9 +160,14 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
   train->add_option("--max-restarts", f->dist.max_restarts,
                     "distributed: restarts of one child killed by a signal within 10 min, back-off "
                     "doubling from 1 s (0 = a dead child stops the run)")->capture_default_str();
-  train->add_option("--secure", f->dist.secure_dir,
-                    "DDS Security: every process joins with its role's identity from this "
-                    "directory (made by deploy/secure-run.sh; docs/security.md)");
+  train->add_option("--silence-seconds", f->dist.silence_seconds,
+                    "distributed: a child silent this long whose DDS lease expired (stopped, frozen) "
+                    "is killed and restarted; replay and actors also after 3x this, the learner after "
+                    "max(6x this, 3x its longest iteration)")->capture_default_str();
+  auto* secure = train->add_option("--secure", f->dist.secure_dir,
+                                   "DDS Security: every process joins with its role's identity from this "
+                                   "directory (made by deploy/secure-run.sh; docs/security.md)");
+  AddInsecureFlag(train)->excludes(secure);
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 
   auto e = std::make_shared<EvalFlags>();

@@ -162,6 +162,7 @@ Status RunWatch(const CLI::App& cmd, const WatchFlags& f) {
   serve.bind = f.bind;
   serve.port = f.port;
   serve.banner = "watch";
+  serve.launch_secret = true;
   serve.detail = detail;
   Status served = ui::ServePage(*session, serve);
   session.reset();  // stops the playback thread before the follower goes

@@ -1,5 +1,6 @@
 #include "tools/run_flags.h"
 
+#include "common/dds/profile.h"
 #include "common/security.h"
 #include "config.pb.h"
 #include "run/trainer.h"
@@ -21,10 +22,17 @@ StatusOr<dds::RunAddress> Address(const RunFlags& f) {
 
 void AddSecureFlag(CLI::App* cmd, std::string* secure_dir, const std::string& role,
                    const std::string& scope) {
-  cmd->add_option("--secure", *secure_dir,
-                  "DDS Security: join with the " + role + " identity in DIR (made by "
-                  "deploy/secure-run.sh; docs/security.md)" + (scope.empty() ? "" : "; " + scope))
-      ->type_name("DIR");
+  auto* secure = cmd->add_option("--secure", *secure_dir,
+                                 "DDS Security: join with the " + role + " identity in DIR (made by "
+                                 "deploy/secure-run.sh; docs/security.md)" + (scope.empty() ? "" : "; " + scope))
+                     ->type_name("DIR");
+  AddInsecureFlag(cmd)->excludes(secure);
+}
+
+CLI::Option* AddInsecureFlag(CLI::App* cmd) {
+  return cmd->add_flag_callback("--insecure", [] { dds::AllowInsecureProfile(); },
+                                "join a DDS profile that is not loopback-only without DDS Security "
+                                "(anyone on that network can read and steer the run; docs/security.md)");
 }
 
 Status JoinSecurely(const std::string& secure_dir, const std::string& role,

@@ -26,6 +26,8 @@ StatusOr<dds::RunAddress> Address(const RunFlags& f);
 // (deploy/secure-run.sh; docs/security.md). `scope` ends the help text (e.g. "--run-id only").
 void AddSecureFlag(CLI::App* cmd, std::string* secure_dir, const std::string& role,
                    const std::string& scope = "");
+// --insecure: dds::AllowInsecureProfile (AddSecureFlag adds it, excluding --secure).
+CLI::Option* AddInsecureFlag(CLI::App* cmd);
 // With a --secure DIR: security::UseRoleIdentity (DIR holds `role`'s identity and grants
 // `run_id` (empty: not checked) on `domain`; this process's CYCLONEDDS_URI gets DIR/<role>.xml).
 // Call after the flags are checked, before the first DDS participant. Without: nothing.

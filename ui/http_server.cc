@@ -8,6 +8,7 @@
 #include <httplib.h>
 
 #include "common/logging.h"
+#include "ui/request_guard.h"
 
 namespace mixture::ui {
 namespace {
@@ -60,12 +61,47 @@ class SessionApp : public HttpApp {
   PageSession& session_;
 };
 
-void ConfigureServer(httplib::Server& server) {
+// Host, Origin, Content-Type and the launch secret, before any route (ui/request_guard.h).
+void AddGuard(httplib::Server& server, const GuardOptions* guard) {
+  server.set_pre_routing_handler([guard](const httplib::Request& req, httplib::Response& res) {
+    GuardRequest g;
+    g.method = req.method;
+    g.path = req.path;
+    g.host = req.get_header_value("Host");
+    g.origin = req.get_header_value("Origin");
+    g.content_type = req.get_header_value("Content-Type");
+    g.cookie = req.get_header_value("Cookie");
+    g.header_secret = req.get_header_value("X-Mixture-Secret");
+    g.has_query_secret = req.has_param("secret");
+    g.query_secret = req.get_param_value("secret");
+    const std::string last = LastSegment(req.path);
+    const bool asset = req.method == "GET" && !last.empty() && FindAsset(last) != nullptr;
+    const GuardVerdict v = CheckRequest(*guard, g, asset);
+    if (v.status == 0) return httplib::Server::HandlerResponse::Unhandled;
+    if (v.status == 303) {
+      res.set_header("Set-Cookie", v.set_cookie);
+      res.set_redirect(v.location, 303);
+    } else {
+      SendError(res, v.status, v.reason);
+    }
+    return httplib::Server::HandlerResponse::Handled;
+  });
+}
+
+void ConfigureServer(httplib::Server& server, const std::string& frame_ancestors) {
   server.set_payload_max_length(kMaxBodyBytes);
+  server.new_task_queue = [] { return new httplib::ThreadPool(kServerThreads); };
+  server.set_read_timeout(kReadTimeoutSeconds, 0);
+  server.set_write_timeout(kReadTimeoutSeconds, 0);
+  server.set_keep_alive_timeout(3);
+  server.set_keep_alive_max_count(100);
   server.set_default_headers({{"X-Content-Type-Options", "nosniff"},
                               {"Cache-Control", "no-store"},
+                              {"X-Frame-Options", frame_ancestors == "'self'" ? "SAMEORIGIN" : "DENY"},
+                              {"Referrer-Policy", "no-referrer"},
                               {"Content-Security-Policy",
-                               "default-src 'self'; img-src 'self' data:; style-src 'self'"}});
+                               "default-src 'self'; img-src 'self' data:; style-src 'self'; frame-ancestors " +
+                                   frame_ancestors}});
   // Errors without a body of their own (404 of unknown paths, 413, 400 of a bad request line).
   server.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;
@@ -76,6 +112,7 @@ void ConfigureServer(httplib::Server& server) {
     }
     if (res.status == 405) reason = "method not allowed on " + req.path;
     if (res.status == 400) reason = "malformed HTTP request (a POST needs a Content-Length)";
+    if (res.status == 303) return;  // the launch secret's redirect: no body
     SendError(res, res.status, reason);
   });
   server.set_exception_handler([](const httplib::Request&, httplib::Response& res,
@@ -140,8 +177,9 @@ Status ServePage(PageSession& session, const ServeOptions& o, const std::functio
 Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>& stop) {
   if (o.port < 0 || o.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
   httplib::Server server;
-  ConfigureServer(server);
+  ConfigureServer(server, o.frame_ancestors);
   AddRoutes(server, app);
+  GuardOptions guard{o.bind, o.port, o.launch_secret ? NewSecret() : "", false};
   int port = o.port;
   if (port == 0) {
     port = server.bind_to_any_port(o.bind.c_str());
@@ -150,7 +188,10 @@ Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>
     return UnavailableError("cannot listen on " + o.bind + ":" + std::to_string(port) +
                             " (--bind / --port: in use or not an address of this host)");
   }
-  const std::string url = "http://" + o.bind + ":" + std::to_string(port) + "/";
+  guard.port = port;
+  AddGuard(server, &guard);
+  const std::string url = "http://" + o.bind + ":" + std::to_string(port) + "/" +
+                          (guard.secret.empty() ? "" : "?secret=" + guard.secret);
   std::printf("%s: serving %s %s\n", o.banner.c_str(), url.c_str(), o.detail.c_str());
   std::fflush(stdout);
   if (o.on_listening) o.on_listening(url);

@@ -1,7 +1,9 @@
 // The page's HTTP server (cpp-httplib): GET / and the page's assets (compiled into the binary),
 // GET /api/state, POST /api/<verb> with a JSON object body (docs/human-demos.md, "HTTP API").
-// Every request is checked before the session sees it: bodies over kMaxBodyBytes get 413, a body
-// that is not a JSON object 400, unknown paths 404, each with {"error": "<one line>"}.
+// Every request is checked before the session sees it: Host, Origin, Content-Type and the launch
+// secret (ui/request_guard.h) get 403, bodies over kMaxBodyBytes 413, a body that is not a JSON
+// object 400, unknown paths 404, each with {"error": "<one line>"}. Connections are bounded:
+// kServerThreads workers, kReadTimeoutSeconds to send a request, keep-alive for a few seconds.
 #pragma once
 
 #include <functional>
@@ -13,6 +15,8 @@
 namespace mixture::ui {
 
 inline constexpr size_t kMaxBodyBytes = 4096;
+inline constexpr int kServerThreads = 32;
+inline constexpr int kReadTimeoutSeconds = 5;
 
 struct ServeOptions {
   std::string bind = "127.0.0.1";
@@ -21,6 +25,12 @@ struct ServeOptions {
   std::string detail;    // printed after the URL, e.g. "pp_easy -> out.demo"
   // Called once the server listens, with its URL (tests, study server).
   std::function<void(const std::string& url)> on_listening;
+  // record and watch: a per-launch secret, printed in the URL (?secret=...), that every request
+  // but the compiled-in scripts and style sheets must carry (ui/request_guard.h).
+  bool launch_secret = false;
+  // Who may frame the pages: "'none'" (record, watch) or "'self'" (the study page frames its
+  // rounds).
+  std::string frame_ancestors = "'none'";
 };
 
 // One embedded asset: its bytes and content type; null when `path` is not an asset.

@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include "common/dds/profile.h"
+
 namespace mixture::dds {
 namespace {
 
@@ -104,6 +106,7 @@ int64_t NowNs() {
 StatusOr<std::unique_ptr<Participant>> Participant::Create(int domain,
                                                            const std::string& partition) {
   if (partition.empty()) return InvalidArgumentError("DDS partition must not be empty");
+  RETURN_IF_ERROR(CheckProfile());
   std::unique_ptr<Participant> p(new Participant());
   const dds_entity_t pp =
       dds_create_participant(domain < 0 ? DDS_DOMAIN_DEFAULT : static_cast<dds_domainid_t>(domain),
@@ -148,6 +151,15 @@ StatusOr<dds_entity_t> CreateReader(const Participant& p, dds_entity_t topic, To
     // sample of another writer cannot replace the pinned writer's newest before the role takes
     // it (WriterPin, docs/security.md); writers keep 1 for late joiners.
     dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 4);
+  }
+  // Bounded readers of the topics a stranger could flood with new keys or samples (issue 30):
+  // Metrics (keyed by source, keep-last 16: at most kMaxMetricsSources sources) and
+  // Demonstration (keep-all: at most kMaxDemonstrationSamples waiting; the replay drains it).
+  if (kind == Topic::kMetrics) {
+    dds_qset_resource_limits(q.get(), 16 * kMaxMetricsSources, kMaxMetricsSources, 16);
+  }
+  if (kind == Topic::kDemonstration) {
+    dds_qset_resource_limits(q.get(), kMaxDemonstrationSamples, 1024, kMaxDemonstrationSamples);
   }
   const dds_entity_t r = dds_create_reader(p.subscriber(), topic, q.get(), nullptr);
   RETURN_IF_ERROR(DdsStatus(r, std::string("creating a reader on ") + TopicName(kind)));

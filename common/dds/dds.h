@@ -56,6 +56,12 @@ template <> struct TopicOf<mixture_msg_Control> {
   static const dds_topic_descriptor_t* Descriptor() { return &mixture_msg_Control_desc; }
 };
 
+// The bounds of the Metrics and Demonstration readers (resource limits, docs/protocol.md): a
+// Metrics reader keeps at most this many sources (a run has at most 256 actors), a
+// Demonstration reader at most this many samples not yet taken.
+inline constexpr int32_t kMaxMetricsSources = 1024;
+inline constexpr int32_t kMaxDemonstrationSamples = 4096;
+
 // A Status from a dds_* return code (Ok when >= 0).
 Status DdsStatus(dds_return_t rc, const std::string& what);
 

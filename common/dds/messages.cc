@@ -289,7 +289,10 @@ StatusOr<proto::DemoEpisode> FromMessage(const mixture_msg_Demonstration& m,
 
 void DropCounter::Drop(const std::string& source, const Status& why) {
   ++total_;
-  if (by_source_[source]++ == 0) {
+  // Bounded: a stranger naming a new source in every sample does not grow the map.
+  const std::string key =
+      by_source_.count(source) || by_source_.size() < kMaxSources ? source : std::string(kOtherSources);
+  if (by_source_[key]++ == 0) {
     LOG_WARN("dropped a {} sample from {}: {} (further drops from this source are only counted)",
              what_, source, why.message());
   }

@@ -77,6 +77,9 @@ StatusOr<proto::DemoEpisode> FromMessage(const mixture_msg_Demonstration& msg,
 // Counts rejected samples per source and logs the first rejection of each source once.
 class DropCounter {
  public:
+  // At most this many sources are counted apart; drops of further sources count under "others".
+  static constexpr size_t kMaxSources = 256;
+  static constexpr const char* kOtherSources = "others";
   explicit DropCounter(std::string what) : what_(std::move(what)) {}
   void Drop(const std::string& source, const Status& why);
   int64_t total() const { return total_; }

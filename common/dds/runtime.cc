@@ -5,6 +5,7 @@
 #include <optional>
 
 #include "common/dds/messages.h"
+#include "common/file_util.h"
 #include "common/logging.h"
 
 namespace mixture::dds {
@@ -30,6 +31,18 @@ void InstallStopSignals() {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 }
+StatusOr<Writer<mixture_msg_Metrics>> CreateMetricsWriter(const Participant& p) {
+  ASSIGN_OR_RETURN(auto writer, Writer<mixture_msg_Metrics>::Create(p));
+  const char* file = std::getenv(kMetricsGuidFileEnv);
+  if (file && *file) {
+    const std::string guid = writer.Guid();
+    if (guid.empty()) return InternalError("the Metrics writer has no GUID to give to " + std::string(file));
+    Status st = WriteFileAtomically(file, guid + "\n");
+    if (!st.ok()) return Status(st.code(), std::string(kMetricsGuidFileEnv) + ": " + st.message());
+  }
+  return writer;
+}
+
 bool StopRequested() { return g_stop.load(); }
 void RequestStop() { g_stop.store(true); }
 

@@ -59,6 +59,16 @@ class ControlWatcher {
   Status error_;
 };
 
+// The environment variable through which `mixture train` asks a child role for its Metrics
+// writer's GUID: the file it names (RUN/logs/<child>.guid) is written, atomically, once the
+// writer exists and before its first sample. The orchestrator believes a Metrics sample only
+// from the writer its own child announced there, and only for that child's source
+// (run/metrics_gate.h, docs/security.md).
+inline constexpr char kMetricsGuidFileEnv[] = "MIXTURE_METRICS_GUID_FILE";
+
+// A role's Metrics writer, its GUID written to $MIXTURE_METRICS_GUID_FILE when that is set.
+StatusOr<Writer<mixture_msg_Metrics>> CreateMetricsWriter(const Participant& p);
+
 class Every {
  public:
   explicit Every(double seconds) : period_(seconds) {}

@@ -42,8 +42,10 @@ class WriterPin {
   explicit WriterPin(int64_t max_jump) : max_jump_(max_jump) {}
 
   // `make()` builds the value; it is called only for a sample that is kept.
+  using Clock = std::chrono::steady_clock;
+
   template <typename Make>
-  void Offer(const SampleInfo& info, int64_t version, Make make) {
+  void Offer(const SampleInfo& info, int64_t version, Make make, Clock::time_point now = Clock::now()) {
     const uint64_t writer = info.publication_handle;
     if (!pinned_ || writer == *pinned_) {
       if (!WithinJump(version)) return Refuse();
@@ -53,14 +55,15 @@ class WriterPin {
       return;
     }
     if (held_) Refuse();  // a newer sample of another writer replaces it
-    held_ = Held{writer, version, make(), std::chrono::steady_clock::now()};
+    held_ = Held{writer, version, make(), now};
   }
 
   // The newest value accepted since the last call, if any: a held sample is accepted (its
-  // writer pinned) when the pinned writer is no longer matched on `reader` and the version rule
-  // holds, and refused after kPinHoldSeconds otherwise.
-  template <typename T>
-  std::optional<V> Resolve(const Reader<T>& reader) {
+  // writer pinned) when the pinned writer is no longer matched on `reader` (a dds::Reader, or
+  // anything with IsMatchedWriter(uint64_t)) and the version rule holds, and refused after
+  // kPinHoldSeconds otherwise.
+  template <typename R>
+  std::optional<V> Resolve(const R& reader, Clock::time_point now = Clock::now()) {
     if (held_) {
       if (!reader.IsMatchedWriter(*pinned_)) {
         Held h = std::move(*held_);
@@ -71,8 +74,7 @@ class WriterPin {
         } else {
           Refuse();
         }
-      } else if (std::chrono::duration<double>(std::chrono::steady_clock::now() - held_->since).count() >
-                 kPinHoldSeconds) {
+      } else if (std::chrono::duration<double>(now - held_->since).count() > kPinHoldSeconds) {
         held_.reset();
         Refuse();
       }
@@ -93,7 +95,7 @@ class WriterPin {
     uint64_t writer;
     int64_t version;
     V value;
-    std::chrono::steady_clock::time_point since;
+    Clock::time_point since;
   };
   bool WithinJump(int64_t version) const {
     return max_jump_ < 0 || last_ < 0 || version <= last_ + max_jump_;

@@ -38,7 +38,7 @@ const mixture::proto::StudyProtocol& Protocol() {
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* bytes, size_t size) {
   static const std::string dir = mixture::fuzz::ScratchDir("study") + "/study";
   std::filesystem::remove_all(dir);
-  auto site = mixture::study::StudySite::Create(Protocol(), dir);
+  auto site = mixture::study::StudySite::Create(Protocol(), dir, /*open_join=*/true);
   if (!site.ok()) __builtin_trap();
   std::string id = "p001", token = "0", key = "k";
   const std::string script(reinterpret_cast<const char*>(bytes), size);

@@ -7,12 +7,15 @@
 // the roles follow it; the stopper's STOP stops every role.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
+#include <thread>
 #include <string>
 
 #include "core/policy_layout.h"
 #include "run/trainer.h"
 #include "tests/common/dds/dds_test_util.h"
+#include "tests/common/proc_util.h"
 
 namespace mixture {
 namespace {
@@ -170,6 +173,51 @@ TEST(Defence, ForgedWeightsStopAndChunksAreRefusedAndARestartedLearnerIsFollowed
   EXPECT_EQ(replay.Wait(30), 0) << replay.log_text();
   EXPECT_EQ(actor.Wait(30), 0) << actor.log_text();
   EXPECT_EQ(eval.Wait(60), 0) << eval.log_text();
+}
+
+
+// Forged Metrics (issue 30 §1): an outsider in the run's partition claims the learner is done
+// at iteration 999 and eval scored it, and names a new source with every sample. `train`
+// refuses them all (they are not its children's writers), counts them, and the run goes on to
+// its last iteration; summary.json is the learner's own.
+TEST(Defence, ForgedMetricsNeitherEndTheRunNorFakeItsSummary) {
+  testing::UseLoopbackProfile();
+  const std::string dir = testing::TempDir("forged-metrics");
+  const std::string run = testing::UniqueRunId("forged");
+  const int iterations = 40;
+  Process train(MIXTURE_BIN,
+                {"train", "--config", MIXTURE_SOURCE_DIR "/configs/fast_pp_easy.pbtxt", "--iterations",
+                 std::to_string(iterations), "--actors", "1", "--out", dir + "/run", "--run-id", run},
+                dir + "/train.log");
+  auto outsider = *dds::Participant::Create(-1, dds::RunPartition(run));
+  MetricsWatch metrics(*outsider);
+  auto writer = *dds::Writer<mixture_msg_Metrics>::Create(*outsider);
+  ASSERT_TRUE(writer.WaitForReaders(1, DDS_SECS(60)).ok()) << "train's Metrics reader" << train.log_text();
+  dds::MetricsMessage learner("learner", "0"), eval("eval", "0");
+  learner.Set("iteration", 999).Set("iterations", iterations).Set("done", 1).Set("policy_version", 0)
+      .Set("env_steps", 1).Set("wall_seconds", 1);
+  eval.Set("evaluated_version", 999).Set("eval_steps_to_win", 1).Set("best_steps_to_win", 1);
+  int sent = 0, rc = -1;
+  while (rc == -1 && sent < 3000) {
+    ASSERT_TRUE(writer.Write(learner.Build(999)).ok());
+    ASSERT_TRUE(writer.Write(eval.Build(999)).ok());
+    dds::MetricsMessage stranger("actor", std::to_string(1000 + sent));  // a new source each time
+    stranger.Set("chunks", 1);
+    ASSERT_TRUE(writer.Write(stranger.Build(1)).ok());
+    ++sent;
+    rc = train.Wait(0.05);  // -1 while it runs
+  }
+  ASSERT_EQ(rc, 0) << train.log_text();
+  ASSERT_GT(sent, 20) << "the run ended before the forgery could act";
+  const std::string summary = testing::Slurp(dir + "/run/summary.json");
+  EXPECT_NE(summary.find("\"iterations\": " + std::to_string(iterations) + ","), std::string::npos) << summary;
+  EXPECT_EQ(summary.find("999"), std::string::npos) << summary;
+  const std::string log = train.log_text();
+  EXPECT_NE(log.find("refused a Metrics sample for '"), std::string::npos) << log;
+  EXPECT_NE(log.find("Metrics samples of writers that are not this run's children"), std::string::npos) << log;
+  EXPECT_NE(log.find("it   40/40"), std::string::npos) << "the progress reached the last iteration\n" << log;
+  EXPECT_EQ(log.find("it  999"), std::string::npos) << log;
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -290,10 +290,11 @@ TEST(LiveDemonstrations, OriginTravelsThroughTheMessagesAndTheTableKeepsEachOnce
   EXPECT_EQ(episode, 12);
 
   replay::ExpertTable t;
-  EXPECT_TRUE(t.Add(d.episodes[0]));
-  EXPECT_TRUE(t.Add(d.episodes[0])) << "episodes without origin (from a file) are all kept";
-  EXPECT_TRUE(t.Add(*live));
-  EXPECT_FALSE(t.Add(*live)) << "a live episode delivered again";
+  using Added = replay::ExpertTable::Added;
+  EXPECT_EQ(t.Add(d.episodes[0]), Added::kYes);
+  EXPECT_EQ(t.Add(d.episodes[0]), Added::kYes) << "episodes without origin (from a file) are all kept";
+  EXPECT_EQ(t.Add(*live), Added::kYes);
+  EXPECT_EQ(t.Add(*live), Added::kDuplicate) << "a live episode delivered again";
   EXPECT_TRUE(t.Has("5:3"));
   EXPECT_EQ(t.episodes().size(), 3u);
   EXPECT_EQ(t.steps(), 2 * d.episodes[0].length() + live->length());

@@ -1,6 +1,6 @@
 // A child of `mixture train` that stops making progress while its process exists is reported
-// (issue 15 §3): StallWatch on its own with a made-up clock, then a real run whose replay is
-// frozen with SIGSTOP and thawed with SIGCONT.
+// and, once frozen, killed and restarted (issue 30 §4): StallWatch on its own with a made-up
+// clock, then a real run whose learner, replay and actor are frozen with SIGSTOP in turn.
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -50,35 +50,51 @@ TEST(StallWatch, ReportsASilentSourceOnceAndItsReturn) {
 
 using testing::WaitForLog;
 
-TEST(Stall, TrainReportsAFrozenReplayWithinSeconds) {
+// A run of `mixture train` (fast pp_easy, one actor) with a short silence limit (2 s: a frozen
+// child is killed ~2 s after its 2 s DDS lease expired).
+testing::Process StartTrain(const std::string& dir, const std::string& run, int iterations) {
+  return testing::Process(MIXTURE_BIN,
+                          {"train", "--config", MIXTURE_SOURCE_DIR "/configs/fast_pp_easy.pbtxt", "--iterations",
+                           std::to_string(iterations), "--actors", "1", "--silence-seconds", "2", "--out",
+                           dir + "/run", "--run-id", run},
+                          dir + "/train.log");
+}
+
+// Freezes child `role` of `train` with SIGSTOP and waits until train killed and restarted it.
+void FreezeAndExpectRestart(testing::Process& train, const std::string& role, const std::string& name, int nth) {
+  SCOPED_TRACE(name);
+  const pid_t pid = testing::RoleChild(train.pid(), role);
+  ASSERT_GT(pid, 0) << train.log_text();
+  ASSERT_EQ(kill(pid, SIGSTOP), 0);
+  const auto frozen = Clock::now();
+  ASSERT_TRUE(WaitForLog(train, name + " stalled and was killed (signal 9), restarted (" + std::to_string(nth), 60))
+      << train.log_text();
+  const double after = std::chrono::duration<double>(Clock::now() - frozen).count();
+  EXPECT_LT(after, 30) << name << " restarted " << after << " s after the freeze";
+  EXPECT_NE(train.log_text().find(name + " has sent nothing for"), std::string::npos) << train.log_text();
+  EXPECT_FALSE(testing::Alive(pid)) << "the frozen process was not killed";
+}
+
+TEST(Stall, AFrozenLearnerReplayAndActorAreEachKilledAndRestartedAndTheRunFinishes) {
   testing::UseLoopbackProfile();
   const std::string dir = testing::TempDir("stall");
   const std::string run = testing::UniqueRunId("stall");
-  testing::Process train(MIXTURE_BIN,
-                         {"train", "--preset", "pp_easy", "--method", "mixture", "--iterations",
-                          "1000", "--actors", "1", "--out", dir + "/run", "--run-id", run},
-                         dir + "/train.log");
-  {
-    auto participant = *dds::Participant::Create(-1, dds::RunPartition(run));
-    testing::MetricsWatch metrics(*participant);
-    ASSERT_TRUE(metrics.WaitFor(60, [&] { return metrics.Get("learner/0", "iteration") >= 1; }))
-        << train.log_text();
-  }
-  const pid_t replay = testing::RoleChild(train.pid(), "replay");
-  ASSERT_GT(replay, 0) << train.log_text();
-  ASSERT_EQ(kill(replay, SIGSTOP), 0);
-  const auto frozen = Clock::now();
-  const bool reported = WaitForLog(train, "replay has sent nothing for 1", 25);
-  const double after = std::chrono::duration<double>(Clock::now() - frozen).count();
-  kill(replay, SIGCONT);
-  ASSERT_TRUE(reported) << train.log_text();
-  EXPECT_LT(after, 15) << "reported " << after << " s after the freeze";
-  EXPECT_NE(train.log_text().find("(process " + std::to_string(replay) + " is stopped)"),
-            std::string::npos)
-      << train.log_text();
-  EXPECT_TRUE(WaitForLog(train, "replay is sending again after", 15)) << train.log_text();
-  kill(train.pid(), SIGINT);
-  EXPECT_NE(train.Wait(90), -1) << "train did not stop";
+  const int iterations = 400;
+  testing::Process train = StartTrain(dir, run, iterations);
+  auto participant = *dds::Participant::Create(-1, dds::RunPartition(run));
+  testing::MetricsWatch metrics(*participant);
+  auto iteration = [&] { return metrics.Get("learner/0", "iteration"); };
+  ASSERT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= 12; })) << train.log_text();
+  FreezeAndExpectRestart(train, "learner", "learner", 1);
+  metrics.Forget("learner/0");
+  ASSERT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= 14; })) << "the resumed learner" << train.log_text();
+  FreezeAndExpectRestart(train, "replay", "replay", 1);
+  const double at = iteration();
+  ASSERT_TRUE(metrics.WaitFor(90, [&] { return iteration() >= at + 3; })) << train.log_text();
+  FreezeAndExpectRestart(train, "actor", "actor-0", 1);
+  ASSERT_EQ(train.Wait(600), 0) << train.log_text();
+  const std::string summary = testing::Slurp(dir + "/run/summary.json");
+  EXPECT_NE(summary.find("\"iterations\": " + std::to_string(iterations)), std::string::npos) << summary;
   std::filesystem::remove_all(dir);
 }
 

@@ -3,12 +3,14 @@
 #include "study/serve.h"
 
 #include <filesystem>
+#include <thread>
 
 #include <gtest/gtest.h>
 
 #include "common/file_util.h"
 #include "common/text_proto.h"
 #include "envs/demos/demo_io.h"
+#include "study/codes.h"
 #include "study/participant.h"
 #include "study/protocol.h"
 
@@ -82,8 +84,9 @@ class Client {
   std::string id_, token_;
 };
 
+// Open join (ids): the flow's tests; StudySite.ParticipantsJoinOnlyWithTheirCodes the codes.
 std::unique_ptr<StudySite> Site(const std::string& dir) {
-  auto site = StudySite::Create(Protocol(), dir);
+  auto site = StudySite::Create(Protocol(), dir, /*open_join=*/true);
   EXPECT_TRUE(site.ok()) << site.status().message();
   return site.ok() ? std::move(*site) : nullptr;
 }
@@ -213,7 +216,52 @@ TEST(StudySite, AClosedTabResumesAtTheSameRound) {
   // Another protocol on the same directory is refused.
   proto::StudyProtocol other = Protocol();
   other.set_rounds_per_cell(2);
-  EXPECT_FALSE(StudySite::Create(other, dir).ok());
+  EXPECT_FALSE(StudySite::Create(other, dir, true).ok());
+}
+
+// Codes (issue 30 §2): a study without codes is not served (unless open join); a participant
+// joins with their code only, rejoins with it after a closed tab, and nobody takes a session over
+// by naming an id or creates participants; unknown codes are throttled.
+TEST(StudySite, ParticipantsJoinOnlyWithTheirCodes) {
+  const std::string dir = FreshDir("codes");
+  auto none = StudySite::Create(Protocol(), dir);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.status().message().find("mixture study codes"), std::string::npos) << none.status().message();
+  auto issued = IssueCodes(dir, 2, "http://127.0.0.1:8080/");
+  ASSERT_TRUE(issued.ok()) << issued.status().message();
+  ASSERT_EQ(issued->size(), 2u);
+  EXPECT_EQ((*issued)[0].id, "p001");
+  EXPECT_EQ((*issued)[1].id, "p002");
+  EXPECT_NE((*issued)[0].code, (*issued)[1].code);
+  EXPECT_EQ(std::filesystem::status(dir + "/codes.tsv").permissions() & std::filesystem::perms::others_read,
+            std::filesystem::perms::none) << "codes.tsv is the participants' keys";
+  const std::string sheet = *ReadFile(dir + "/codes-sheet.txt");
+  EXPECT_NE(sheet.find((*issued)[1].code), std::string::npos);
+  auto site = StudySite::Create(Protocol(), dir);
+  ASSERT_TRUE(site.ok()) << site.status().message();
+  const ui::Reply about = (*site)->Handle("GET", "/api/study", json::object());
+  EXPECT_EQ(about.body["join"], "code");
+  Join(**site, {{"id", "p001"}}, 400);          // a bare id is no way in
+  Join(**site, json::object(), 400);             // nor is "assign me one"
+  Join(**site, {{"code", "zzzz-zzzz"}}, 403);   // an unknown code
+  // The code as a person might type it: upper case, a space instead of the dash.
+  std::string typed = (*issued)[0].code;
+  for (char& ch : typed) ch = ch == '-' ? ' ' : static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  const json a = Join(**site, {{"code", typed}});
+  EXPECT_EQ(a["id"], "p001");
+  Join(**site, {{"code", (*issued)[0].code}}, 409);  // a second tab while the first is active
+  EXPECT_FALSE(std::filesystem::exists(dir + "/participants/p002"));
+  // Codes issued while the study is served work at once.
+  auto later = IssueCodes(dir, 1, "");
+  ASSERT_TRUE(later.ok());
+  EXPECT_EQ((*later)[0].id, "p003");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // the codes file is re-read at most once a second
+  EXPECT_EQ(Join(**site, {{"code", (*later)[0].code}})["id"], "p003");
+  // Guessing: after kMaxFailedJoinsPerMinute unknown codes (zzzz-zzzz was the first), 429 even
+  // for a right one.
+  for (size_t i = 1; i < kMaxFailedJoinsPerMinute; ++i) Join(**site, {{"code", "zzzz-zzz" + std::string(1, 'a' + i % 20)}}, 403);
+  Join(**site, {{"code", (*issued)[1].code}}, 429);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/participants/p002"));
 }
 
 TEST(StudyProtocol, ErrorsNameTheField) {

@@ -98,6 +98,13 @@ export async function exportJson(file, extra = []) {
   return null;
 }
 
+// The launch secret of each server origin spawnServer saw (record, watch; '' for study).
+const secrets = new Map();
+// Headers for a script's own request to a server at `url`: JSON, and its launch secret.
+export function apiHeaders(url) {
+  return {'Content-Type': 'application/json', 'X-Mixture-Secret': secrets.get(new URL(url).origin) || ''};
+}
+
 // Starts `mixture <args>` (a server given --port 0) with its stdout and stderr in `logPath`;
 // resolves {url, serverUrl, proc, logPath} once it prints "serving http://...": serverUrl is the
 // server's own URL, url the one to open (the MIXTURE_UI_ASSETS proxy's when `assets` is set).
@@ -127,10 +134,17 @@ export function spawnServer(args, logPath, {assets = ASSETS, rootPage = 'index.h
       if (!m) return;
       found = true;
       clearTimeout(timer);
-      let url = m[1];
-      if (!url.endsWith('/')) url += '/';
-      const done = (u) => resolve({url: u, serverUrl: url, proc, logPath});
-      if (assets) startAssetProxy(url, assets, rootPage).then(done); else done(url);
+      // record and watch print their launch secret in the URL (?secret=...): kept per origin,
+      // openTab adds it to the first page load and apiHeaders() to a script's requests.
+      const printed = new URL(m[1]);
+      const url = `${printed.origin}/`;
+      const secret = printed.searchParams.get('secret') || '';
+      secrets.set(printed.origin, secret);
+      const done = (u) => {
+        if (u !== url) secrets.set(new URL(u).origin, secret);
+        resolve({url: u, serverUrl: url, secret, proc, logPath});
+      };
+      if (assets) startAssetProxy(url, assets, rootPage, secret).then(done); else done(url);
     });
     proc.on('exit', (code) => {
       if (!found) {
@@ -145,7 +159,7 @@ export function spawnServer(args, logPath, {assets = ASSETS, rootPage = 'index.h
 // MIXTURE_UI_ASSETS: a proxy serving the pages from `assets` (by last path segment; "/" ->
 // rootPage, another path ending in "/" -> index.html) and every path with /api/ from the server
 // at `url`.
-function startAssetProxy(url, assets, rootPage) {
+function startAssetProxy(url, assets, rootPage, secret) {
   const target = new URL(url);
   const types = {html: 'text/html; charset=utf-8', js: 'text/javascript; charset=utf-8', css: 'text/css; charset=utf-8'};
   const server = http.createServer((req, res) => {
@@ -160,8 +174,12 @@ function startAssetProxy(url, assets, rootPage) {
       res.end(fs.readFileSync(file));
       return;
     }
+    // As the page's own origin would send them: the server checks Host and Origin.
+    const headers = {...req.headers, host: target.host};
+    if (headers.origin) headers.origin = target.origin;
+    if (secret) headers['x-mixture-secret'] = secret;
     const fwd = http.request({host: target.hostname, port: target.port, path: req.url, method: req.method,
-      headers: req.headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
+      headers}, (up) => { res.writeHead(up.statusCode, up.headers); up.pipe(res); });
     fwd.on('error', (e) => { res.writeHead(502); res.end(JSON.stringify({error: `proxy: ${e.message}`})); });
     req.pipe(fwd);
   });
@@ -211,7 +229,9 @@ export async function openTab(url, viewport) {
   page.on('console', (m) => {
     if (m.type() === 'error' && !/^Failed to load resource/.test(m.text())) page.pageErrors.push(`console: ${m.text()}`);
   });
-  const resp = await page.goto(url, {waitUntil: 'load'});
+  const u = new URL(url);
+  if (secrets.get(u.origin) && !u.search) u.search = `?secret=${secrets.get(u.origin)}`;
+  const resp = await page.goto(u.href, {waitUntil: 'load'});
   if (!resp || resp.status() !== 200) fail(`GET ${url} answered ${resp && resp.status()}`);
   return page;
 }

@@ -80,8 +80,11 @@ async function waitFor(what, pred, seconds) {
   await fail(`${what} within ${seconds} s (last learner metrics: ${JSON.stringify(last)})`);
 }
 
+// record's per-launch secret (from the URL it printed) goes with every request.
+let secret = '';
 async function post(url, verb, body) {
-  const r = await fetch(`${url}api/${verb}`, {method: 'POST', body: JSON.stringify(body)});
+  const r = await fetch(`${url}api/${verb}`, {method: 'POST', body: JSON.stringify(body),
+    headers: {'Content-Type': 'application/json', 'X-Mixture-Secret': secret}});
   const j = await r.json();
   if (r.status !== 200) await fail(`POST ${verb} ${JSON.stringify(body)}: ${r.status} ${j.error}`);
   return j;
@@ -113,8 +116,8 @@ async function main() {
                      '--port', '0', '--run-id', RUN_ID], 'record');
   let url = null;
   for (let i = 0; i < 200 && !url; ++i) {
-    const m = srv.output().match(/http:\/\/[0-9.:]+\//);
-    if (m) url = m[0];
+    const m = srv.output().match(/(http:\/\/[0-9.:]+\/)\?secret=([0-9a-f]{32})/);
+    if (m) [url, secret] = [m[1], m[2]];
     else await sleep(50);
   }
   if (!url) await fail('record printed no URL');
@@ -124,7 +127,7 @@ async function main() {
     for (const step of expert[k].actions) {
       for (const [robot, action] of step.entries()) await post(url, 'action', {robot, action});
     }
-    const s = await (await fetch(`${url}api/state`)).json();
+    const s = await (await fetch(`${url}api/state`, {headers: {'X-Mixture-Secret': secret}})).json();
     if (s.status !== 'round_over') await fail(`round ${k}: status ${s.status} after the expert's actions`);
     if (k === 0) await post(url, 'next', {});
   }

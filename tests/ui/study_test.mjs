@@ -60,7 +60,7 @@ installCleanup();
 
 // Starts `mixture study serve`; resolves {url, serverUrl, proc, logPath} once the URL is printed
 // (through the MIXTURE_UI_ASSETS proxy, "/" is study.html).
-const startServer = () => spawnServer(['study', 'serve', '--protocol', PROTOCOL, '--dir', STUDY, '--port', '0'],
+const startServer = () => spawnServer(['study', 'serve', '--protocol', PROTOCOL, '--dir', STUDY, '--port', '0', '--open-join'],
   path.join(OUT, 'server.log'), {rootPage: 'study.html'});
 
 // ------------------------------------------------------------------ HTTP from the test

@@ -14,6 +14,9 @@
   const NET_RETRY_MS = 1500;      // after a failed request
   const STORE_KEY = 'mixture-study';
   const ID_RE = /^[A-Za-z0-9_-]{1,32}$/;
+  const CODE_RE = /^[A-Za-z0-9 -]{8,16}$/;
+  // How participants join (GET /api/study): 'code' (the experimenter's codes) or 'id' (a pilot).
+  let joinMode = 'code';
 
   // Raw NASA-TLX (Hart & Staveland 1988): the six subscales' standard questions and anchors.
   const TLX = {
@@ -145,17 +148,22 @@
     joinTimer = null;
   }
 
-  // id: a participant id, or '' for "assign me one".
+  // id: the participant's code (or, in a pilot, an id; '' for "assign me one").
   async function join(id) {
     cancelJoinRetry();
-    if (id !== '' && !ID_RE.test(id)) {
+    if (joinMode === 'code' && !CODE_RE.test(id)) {
+      showError('A code has 8 letters and digits, as on your slip (e.g. abcd-efgh).');
+      return;
+    }
+    if (joinMode === 'id' && id !== '' && !ID_RE.test(id)) {
       showError('A participant id is 1 to 32 letters, digits, "_" or "-".');
       return;
     }
     setJoinButtons(false);
-    const r = await request('POST', '/api/join', id === '' ? {} : {id});
+    const body = joinMode === 'code' ? {code: id} : (id === '' ? {} : {id});
+    const r = await request('POST', '/api/join', body);
     if (r.ok && r.body && typeof r.body.token === 'string') {
-      session = {id: r.body.id, token: r.body.token, accepted: ''};
+      session = {id: r.body.id, token: r.body.token, accepted: '', code: joinMode === 'code' ? id : ''};
       saveSession();
       showError('');
       $('join-screen').hidden = true;
@@ -177,7 +185,8 @@
   $('join-btn').addEventListener('click', () => {
     const id = $('join-id').value.trim();
     if (id === '') {
-      showError('Please enter your participant id, or press "Assign me an id".');
+      showError(joinMode === 'code' ? 'Please enter the code on your slip.'
+        : 'Please enter your participant id, or press "Assign me an id".');
       return;
     }
     join(id);
@@ -229,10 +238,10 @@
       next = NET_RETRY_MS;
     } else if (r.status === 404) {
       // the server does not know this id any more (restarted): join again with it
-      join(session.id);
+      join(session.code || session.id);
     } else if (r.status === 403) {
       // another tab took this participant over
-      const id = session.id;
+      const id = session.code || session.id;
       session = null;
       saveSession();
       showJoin(id);
@@ -504,10 +513,26 @@
 
   // ------------------------------------------------------------------ start
 
-  if (session) {
-    $('join-screen').hidden = true;
-    schedulePoll(0);
-  } else {
-    showJoin();
+  // The study's name, welcome and join mode, shown on the first screen.
+  async function loadStudy() {
+    const r = await request('GET', '/api/study');
+    if (!r.ok || !r.body) return;
+    joinMode = r.body.join === 'id' ? 'id' : 'code';
+    if (typeof r.body.study === 'string' && r.body.study) $('join-title').textContent = r.body.study;
+    if (typeof r.body.welcome === 'string' && r.body.welcome) $('join-text').textContent = r.body.welcome;
+    $('join-label').textContent = joinMode === 'code' ? 'Participant code' : 'Participant id';
+    $('join-id').placeholder = joinMode === 'code' ? 'e.g. abcd-efgh' : 'e.g. p07';
+    $('join-hint').textContent = joinMode === 'code' ? 'Enter the code on the slip the experimenter gave you.'
+      : 'Enter the participant id the experimenter gave you, or ask for a new one.';
+    $('assign-btn').hidden = joinMode === 'code';
   }
+
+  loadStudy().then(() => {
+    if (session) {
+      $('join-screen').hidden = true;
+      schedulePoll(0);
+    } else {
+      showJoin();
+    }
+  });
 })();
