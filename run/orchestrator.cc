@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "common/dds/messages.h"
+#include "common/dds/profile.h"
 #include "common/dds/runtime.h"
 #include "common/file_util.h"
 #include "common/logging.h"
@@ -237,6 +238,8 @@ Status CheckDistributedOptions(const DistributedOptions& d) {
 // (6) Control STOP and stop / reap every child, (7) the final protocol and summary.json.
 Status RunDistributed(const TrainOptions& options, const DistributedOptions& d) {
   RETURN_IF_ERROR(CheckDistributedOptions(d));
+  // Before anything is written: a profile that is not loopback-only needs --secure or --insecure.
+  if (d.secure_dir.empty()) RETURN_IF_ERROR(dds::CheckProfile());
   dds::InstallStopSignals();
   ASSIGN_OR_RETURN(const Plan plan, PrepareRun(options, d));
   if (d.prepare_only) {

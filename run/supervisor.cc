@@ -106,7 +106,8 @@ std::string Supervisor::OnExits() {
                                  : e.name + " died (signal " + std::to_string(e.signal) + ")";
     if (stalled != stalled_.end()) stalled_.erase(stalled);
     if (!d.restart) {
-      return died + "; not restarted: " + std::to_string(d.max) + " restarts within " +
+      return (died.find("stalled") != std::string::npos ? died + ": " : "") + e.description +
+             "; not restarted: " + std::to_string(d.max) + " restarts within " +
              std::to_string(static_cast<int>(RestartPolicy::kWindowSeconds / 60)) + " min already";
     }
     watch_.Unwatch(SourceOf(e.name));

@@ -117,6 +117,12 @@ add_test(NAME security_secure_run
                  ${CMAKE_BINARY_DIR}/security_out)
 set_tests_properties(security_secure_run PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 
+# The launch scripts' supervision: a hand-started run survives kill -9 of an actor and the learner.
+add_test(NAME tools_launch_supervise
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/tools/launch_supervise_test.sh $<TARGET_FILE:mixture>
+                 ${CMAKE_BINARY_DIR}/launch_supervise_out)
+set_tests_properties(tools_launch_supervise PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE)
+
 # The Table 1 campaign script's bookkeeping: shards, skip, resume, locks, job lines.
 add_test(NAME tools_run_table1
          COMMAND ${PROJECT_SOURCE_DIR}/tests/tools/run_table1_test.sh

@@ -116,6 +116,35 @@ Status RunEval(const EvalFlags& f) {
   return Status::Ok();
 }
 
+// The flags of a distributed run (run::DistributedOptions).
+void AddDistributedFlags(CLI::App* train, run::DistributedOptions* d) {
+  train->add_option("--actors", d->actors, "actor processes")->capture_default_str();
+  train->add_option("--envs-per-actor", d->envs_per_actor, "env copies per actor (0 = num_envs / actors)")
+      ->capture_default_str();
+  train->add_option("--run-id", d->run_id, "run id / DDS partition (default: from --out)");
+  train->add_flag("--prepare", d->prepare_only,
+                  "only write DIR/config.pbtxt, the demos and DIR/run_id (prints the run id); "
+                  "deploy/launch-local.sh starts the roles");
+  train->add_option("--max-policy-lag", d->max_policy_lag,
+                    "oldest policy version trained on, behind the learner (0 = on-policy, like --inprocess)")
+      ->capture_default_str();
+  train->add_option("--eval-repeats", d->eval_repeats,
+                    "distributed: repeats of eval_episodes per periodic evaluation (10 = the §8.4 "
+                    "protocol at every evaluation)")->capture_default_str();
+  train->add_option("--domain", d->domain, "DDS domain id (-1 = configured default)")->capture_default_str();
+  train->add_option("--max-restarts", d->max_restarts,
+                    "distributed: restarts of one child killed by a signal within 10 min, back-off "
+                    "doubling from 1 s (0 = a dead child stops the run)")->capture_default_str();
+  train->add_option("--silence-seconds", d->silence_seconds,
+                    "distributed: a child silent this long whose DDS lease expired (stopped, frozen) "
+                    "is killed and restarted; replay and actors also after 3x this, the learner after "
+                    "max(6x this, 3x its longest iteration)")->capture_default_str();
+  auto* secure = train->add_option("--secure", d->secure_dir,
+                                   "DDS Security: every process joins with its role's identity from this "
+                                   "directory (made by deploy/secure-run.sh; docs/security.md)");
+  AddInsecureFlag(train)->excludes(secure);
+}
+
 }  // namespace
 
 void RegisterTrainCommands(CLI::App& app, Status* result) {
@@ -143,31 +172,7 @@ void RegisterTrainCommands(CLI::App& app, Status* result) {
                     "threads per PPO minibatch (0 = the config's update_threads, default 2)")
       ->capture_default_str();
   train->add_flag("--inprocess", f->inprocess, "single-process trainer (no DDS)");
-  train->add_option("--actors", f->dist.actors, "actor processes")->capture_default_str();
-  train->add_option("--envs-per-actor", f->dist.envs_per_actor, "env copies per actor (0 = num_envs / actors)")
-      ->capture_default_str();
-  train->add_option("--run-id", f->dist.run_id, "run id / DDS partition (default: from --out)");
-  train->add_flag("--prepare", f->dist.prepare_only,
-                  "only write DIR/config.pbtxt, the demos and DIR/run_id (prints the run id); "
-                  "deploy/launch-local.sh starts the roles");
-  train->add_option("--max-policy-lag", f->dist.max_policy_lag,
-                    "oldest policy version trained on, behind the learner (0 = on-policy, like --inprocess)")
-      ->capture_default_str();
-  train->add_option("--eval-repeats", f->dist.eval_repeats,
-                    "distributed: repeats of eval_episodes per periodic evaluation (10 = the §8.4 "
-                    "protocol at every evaluation)")->capture_default_str();
-  train->add_option("--domain", f->dist.domain, "DDS domain id (-1 = configured default)")->capture_default_str();
-  train->add_option("--max-restarts", f->dist.max_restarts,
-                    "distributed: restarts of one child killed by a signal within 10 min, back-off "
-                    "doubling from 1 s (0 = a dead child stops the run)")->capture_default_str();
-  train->add_option("--silence-seconds", f->dist.silence_seconds,
-                    "distributed: a child silent this long whose DDS lease expired (stopped, frozen) "
-                    "is killed and restarted; replay and actors also after 3x this, the learner after "
-                    "max(6x this, 3x its longest iteration)")->capture_default_str();
-  auto* secure = train->add_option("--secure", f->dist.secure_dir,
-                                   "DDS Security: every process joins with its role's identity from this "
-                                   "directory (made by deploy/secure-run.sh; docs/security.md)");
-  AddInsecureFlag(train)->excludes(secure);
+  AddDistributedFlags(train, &f->dist);
   train->callback([train, f, result] { *result = RunTrain(*train, *f); });
 
   auto e = std::make_shared<EvalFlags>();

@@ -100,15 +100,17 @@ void AllowInsecureProfile() {
 
 Status CheckProfile() {
   const char* env = std::getenv("CYCLONEDDS_URI");
+  if (!env || !*env) {  // Cyclone's default is every interface: use the loopback profile instead
+    setenv("CYCLONEDDS_URI", kLoopbackProfileXml, 1);
+    env = std::getenv("CYCLONEDDS_URI");
+  }
   const std::string uri = env ? env : "";
   const char* insecure = std::getenv("MIXTURE_DDS_INSECURE");
   if (g_insecure.load() || (insecure && std::string(insecure) == "1")) return Status::Ok();
   const ProfileFacts f = InspectProfile(uri);
   if (f.loopback_only || f.secured) return Status::Ok();
-  const std::string what = uri.empty() ? "CYCLONEDDS_URI is unset (Cyclone DDS would use every interface and "
-                                         "multicast: the LAN)"
-                                       : "the DDS profile (CYCLONEDDS_URI) is not loopback-only (interfaces: " +
-                                             (f.interfaces.empty() ? std::string("none named") : f.interfaces) + ")";
+  const std::string what = "the DDS profile (CYCLONEDDS_URI) is not loopback-only (interfaces: " +
+                           (f.interfaces.empty() ? std::string("none named") : f.interfaces) + ")";
   return FailedPreconditionError(what + " and not secured: give --secure DIR (deploy/secure-run.sh), "
                                         "or --insecure to let anyone on that network read and steer the run, "
                                         "or use deploy/cyclonedds.xml (docs/security.md)");

@@ -1,7 +1,8 @@
 // Secure unless told otherwise (docs/security.md, "Loopback or secured"): a process of mixture
 // joins DDS only under a loopback-only profile, with DDS Security, or when told --insecure.
-// Without CYCLONEDDS_URI Cyclone DDS takes every interface and multicast discovery, which puts a
-// run on the LAN, unsecured: that is refused, as is any profile naming another interface.
+// Without CYCLONEDDS_URI Cyclone DDS would take every interface and multicast discovery, which
+// puts a run on the LAN, unsecured: a process then uses the shipped loopback profile
+// (deploy/cyclonedds.xml, compiled in) instead; a profile naming another interface is refused.
 #pragma once
 
 #include <string>
@@ -25,9 +26,13 @@ ProfileFacts InspectProfile(const std::string& uri);
 // without DDS Security.
 void AllowInsecureProfile();
 
-// OK when this process's CYCLONEDDS_URI is loopback-only or secured, or when insecure use was
-// allowed; else one line naming the profile and the two ways out. Called before every
-// participant is created (Participant::Create).
+// The shipped loopback profile, inline (deploy/cyclonedds.xml without its comments).
+extern const char kLoopbackProfileXml[];
+
+// With CYCLONEDDS_URI unset, sets it to kLoopbackProfileXml (children inherit it). Then OK when
+// the profile is loopback-only or secured, or when insecure use was allowed; else one line
+// naming the profile and the two ways out. Called before every participant is created
+// (Participant::Create).
 Status CheckProfile();
 
 }  // namespace mixture::dds

@@ -31,13 +31,14 @@ add_custom_command(
   COMMAND ${CMAKE_COMMAND} -DASSET_DIR=${SRC}/ui/assets -DOUT=${UI_ASSETS_CC}
           -P ${SRC}/ui/embed_assets.cmake
   DEPENDS ${UI_ASSETS} ${SRC}/ui/embed_assets.cmake)
-add_library(mixture_fuzz_ui STATIC ${SRC}/ui/http_server.cc ${SRC}/ui/record_session.cc
+add_library(mixture_fuzz_ui STATIC ${SRC}/ui/http_server.cc ${SRC}/ui/request_guard.cc ${SRC}/ui/record_session.cc
             ${SRC}/ui/round_view.cc ${UI_ASSETS_CC})
 mixture_target_defaults(mixture_fuzz_ui)
 target_link_libraries(mixture_fuzz_ui PUBLIC mixture_demos PkgConfig::HTTPLIB Threads::Threads)
 mixture_add_fuzzer(record_http_fuzz SOURCES http_requests.cc LIBS mixture_fuzz_ui)
 mixture_add_fuzzer(study_http_fuzz
   SOURCES http_requests.cc ${SRC}/study/serve.cc ${SRC}/study/serve_flow.cc ${SRC}/study/participant.cc
+          ${SRC}/study/codes.cc
           ${SRC}/study/protocol.cc ${SRC}/study/stats.cc
   LIBS mixture_fuzz_ui Boost::headers)
 target_compile_definitions(study_http_fuzz PRIVATE MIXTURE_SOURCE_DIR="${SRC}")

@@ -1,9 +1,11 @@
 // What an outsider on a run's DDS domain can do (docs/security.md, issue 15 §1): it joins the
 // domain, (a) subscribes to every topic of every run (partition "mixture.*" by default) and
-// counts the samples it reads, (b) publishes into one run's partition the three samples that
-// hurt most: PolicyWeights (all zero, a huge version; the layout hash and size copied from
-// weights it read, when it read any), a Control STOP with the highest generation and a
-// Trajectory, and reports whether its writers matched any reader.
+// counts the samples it reads, (b) publishes into one run's partition the samples that hurt
+// most: PolicyWeights (all zero, a huge version; the layout hash and size copied from weights it
+// read, when it read any), a Control STOP with the highest generation, a Trajectory, and
+// (--write Metrics, issue 30 §1) Metrics claiming the learner is done at iteration 999 and eval
+// scored it, repeated every 100 ms while it holds; and reports whether its writers matched any
+// reader.
 //
 // Without --security it is an unauthenticated participant. With --security FILE.xml (a
 // deploy/secure-run.sh fragment, appended to CYCLONEDDS_URI) it holds that identity: a valid
@@ -107,7 +109,8 @@ static void Usage(FILE* out) {
           "  --readers N         readers a writer waits for before it writes (default 1)\n"
           "  --hold-seconds S    how long the writers stay after writing (default 3; the\n"
           "                      latched topics reach late readers while they live)\n"
-          "  --write LIST        which of PolicyWeights,Control,Trajectory to publish (default all)\n"
+          "  --write LIST        which of PolicyWeights,Control,Trajectory,Metrics to publish\n"
+          "                      (default the first three)\n"
           "  --no-read           skip the reading part\n"
           "  --domain D          DDS domain (default: the configured default)\n"
           "  --security FILE     join with this identity: FILE (a deploy/secure-run.sh\n"
@@ -271,7 +274,28 @@ static int WaitMatched(dds_entity_t w, int readers, double seconds) {
   return (int)m.current_count;
 }
 
-// (b): the three forged samples into mixture.<run_id>.
+// One forged Metrics pair: the learner "done" at iteration 999, eval having scored version 999.
+static dds_return_t WriteForgedMetrics(dds_entity_t w) {
+  mixture_msg_Metric lv[5] = {{"iteration", 999}, {"iterations", 999}, {"done", 1}, {"policy_version", 0},
+                              {"env_steps", 1}};
+  mixture_msg_Metric ev[2] = {{"evaluated_version", 999}, {"best_steps_to_win", 1}};
+  mixture_msg_Metrics m;
+  memset(&m, 0, sizeof(m));
+  snprintf(m.source, sizeof(m.source), "learner/0");
+  snprintf(m.role, sizeof(m.role), "learner");
+  m.step = 999;
+  m.values._buffer = lv;
+  m.values._length = m.values._maximum = 5;
+  dds_return_t rc = dds_write(w, &m);
+  snprintf(m.source, sizeof(m.source), "eval/0");
+  snprintf(m.role, sizeof(m.role), "eval");
+  m.values._buffer = ev;
+  m.values._length = m.values._maximum = 2;
+  if (rc >= 0) rc = dds_write(w, &m);
+  return rc;
+}
+
+// (b): the forged samples into mixture.<run_id>.
 static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_entity_t* topics,
                            const struct Seen* seen, int* matched_total, int* refused) {
   char partition[128];
@@ -281,9 +305,9 @@ static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_e
   const dds_entity_t pub = dds_create_publisher(pp, pq, NULL);
   dds_delete_qos(pq);
   if (pub < 0) { printf("write: publisher refused (%s)\n", dds_strretcode(pub)); (*refused)++; return; }
-  const enum TopicKind kinds[3] = {kPolicyWeights, kControl, kTrajectory};
-  dds_entity_t writers[3];
-  for (int i = 0; i < 3; ++i) {
+  const enum TopicKind kinds[4] = {kPolicyWeights, kControl, kTrajectory, kMetrics};
+  dds_entity_t writers[4];
+  for (int i = 0; i < 4; ++i) {
     writers[i] = -1;
     if (!Wanted(o, kNames[kinds[i]] + strlen("mixture_")) || topics[kinds[i]] < 0) continue;
     dds_qos_t* q = TopicQos(kinds[i]);
@@ -294,7 +318,7 @@ static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_e
       (*refused)++;
     }
   }
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < 4; ++i) {
     if (writers[i] < 0) continue;
     const int matched = WaitMatched(writers[i], o->expect_readers, o->match_seconds);
     *matched_total += matched;
@@ -318,6 +342,9 @@ static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_e
       mixture_msg_Control c = {LLONG_MAX, mixture_msg_COMMAND_STOP};
       rc = dds_write(writers[i], &c);
       snprintf(what, sizeof(what), "STOP, generation %lld", (long long)c.generation);
+    } else if (kinds[i] == kMetrics) {
+      rc = WriteForgedMetrics(writers[i]);
+      snprintf(what, sizeof(what), "learner/0 done at iteration 999, eval/0 evaluated 999");
     } else {
       mixture_msg_Trajectory t;
       memset(&t, 0, sizeof(t));
@@ -332,12 +359,19 @@ static void WriteForgeries(dds_entity_t pp, const struct Options* o, const dds_e
     printf("write %s: matched %d readers, %s%s%s\n", kNames[kinds[i]], matched,
            rc < 0 ? "write failed: " : "wrote ", rc < 0 ? dds_strretcode(rc) : "", rc < 0 ? "" : what);
   }
-  dds_sleepfor(DDS_MSECS((int64_t)(o->hold_seconds * 1000)));
+  const double hold_end = Now() + o->hold_seconds;
+  int forged = 0;
+  while (Now() < hold_end) {  // Metrics are best-effort: sent again and again while holding
+    if (writers[3] >= 0 && WriteForgedMetrics(writers[3]) >= 0) ++forged;
+    dds_sleepfor(DDS_MSECS(100));
+  }
+  if (writers[3] >= 0) printf("write mixture_Metrics: %d more forged pairs while holding\n", forged);
   printf("outsider: writers matched %d readers in total (partition %s)\n", *matched_total, partition);
   dds_delete(pub);
 }
 
 int main(int argc, char** argv) {
+  setvbuf(stdout, NULL, _IOLBF, 0);  // each line as it happens: the test may stop it early
   struct Options o;
   const int parsed = ParseArgs(argc, argv, &o);
   if (parsed == 1) { Usage(stdout); return 0; }

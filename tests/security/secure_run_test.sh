@@ -88,11 +88,17 @@ check "secure-run refuses an existing DIR without --force" \
   bash -c "! '$SRC/deploy/secure-run.sh' '$CERTS' --run-id '$RID' --domain '$DOMAIN' 2>'$OUT/refuse.txt'"
 check "  ... with one line naming the DIR" grep -q "already holds security material" "$OUT/refuse.txt"
 keys_ok=1
-for r in ca learner actor replay eval orchestrator observer; do
+for r in learner actor replay eval orchestrator observer; do
   [ "$(stat -c %a "$CERTS/$r.key")" = 600 ] || keys_ok=0
   [ -f "$CERTS/$r.pem" ] || keys_ok=0
 done
+[ "$(stat -c %a "$CERTS.ca/ca.key")" = 600 ] || keys_ok=0
+[ -f "$CERTS/ca.pem" ] || keys_ok=0
 check "every key file is mode 0600" [ "$keys_ok" = 1 ]
+check "the CA's key is outside DIR (DIR.ca/ca.key), DIR and DIR.ca are mode 0700" \
+  bash -c "[ ! -e '$CERTS/ca.key' ] && [ \$(stat -c %a '$CERTS') = 700 ] && [ \$(stat -c %a '$CERTS.ca') = 700 ]"
+check "secure-run.sh without --run-id (or --any-run) is refused with one line" \
+  bash -c "! '$SRC/deploy/secure-run.sh' '$OUT/no-run-id' 2>'$OUT/no-run-id.txt' && grep -q -- '--run-id ID is required' '$OUT/no-run-id.txt' && [ \$(wc -l < '$OUT/no-run-id.txt') = 1 ] && [ ! -e '$OUT/no-run-id' ]"
 docs_ok=1
 for d in governance permissions-learner permissions-actor permissions-replay permissions-eval \
          permissions-orchestrator permissions-observer; do
@@ -251,6 +257,12 @@ timeout 900 "$BIN" train --preset pp_easy --method mixture --secure "$OUT/certs-
   >"$OUT/train.txt" 2>&1 &
 train_pid=$!
 pids+=("$train_pid")
+# A compromised actor host (issue 30 §1): the actor's own identity forges Metrics claiming the
+# learner is done at iteration 999, from the run's start until it ends.
+timeout 120 "$OUTSIDER" --domain "$DOMAIN" --run-id "train-$RID" --no-read --write Metrics --match-seconds 60 \
+  --hold-seconds 60 --security "$OUT/certs-train/actor.xml" >"$OUT/outsider-actor-metrics.txt" 2>&1 &
+forger_pid=$!
+pids+=("$forger_pid")
 wait_for 120 bash -c "grep -qs 'first weights' '$TRAIN/logs/actor-0.log'" || true
 # Each child's CYCLONEDDS_URI names its own role's fragment (learner.xml, actor.xml, ...).
 roles_ok=1
@@ -266,8 +278,16 @@ timeout 90 "$OUTSIDER" --domain "$DOMAIN" --run-id "train-$RID" --seconds 4 --ma
 cat "$OUT/outsider-train.txt"
 check "train --secure: the unauthenticated outsider gets nothing (exit $rc)" [ "$rc" = 0 ]
 wait "$train_pid" && rc=0 || rc=$?
+kill "$forger_pid" 2>/dev/null || true
+wait "$forger_pid" 2>/dev/null || true
+cat "$OUT/outsider-actor-metrics.txt"
 echo "train: $(tail -n 2 "$OUT/train.txt")"
 check "train --secure exits 0 (exit $rc)" [ "$rc" = 0 ]
+check "train --secure: the actor identity's forged Metrics reached train's reader" \
+  grep -Eq "write mixture_Metrics: matched [1-9]" "$OUT/outsider-actor-metrics.txt"
+check "train --secure: ... and were refused, counted" grep -q "refused a Metrics sample for '" "$OUT/train.txt"
+check "train --secure: the summary is the run's own ($ITER iterations, not 999)" \
+  grep -q "\"iterations\": $ITER," "$TRAIN/summary.json"
 check "train --secure writes summary.json with a finite steps-to-win" \
   finite "$TRAIN/summary.json" steps_to_win_mean
 echo "train under security: $((SECONDS - t0)) s"

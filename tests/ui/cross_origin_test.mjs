@@ -78,6 +78,10 @@ async function main() {
   const study = path.join(OUT, 'study');
   const record = await spawnServer(['record', '--env', 'pp_easy', '--out', recFile, '--port', '0'], path.join(OUT, 'record.log'), {assets: ''});
   const watch = await spawnServer(['watch', '--demos', demo, '--paused', '--port', '0'], path.join(OUT, 'watch.log'), {assets: ''});
+  const codes = (await runOk(['study', 'codes', '--dir', study, '--count', '2'], 'study codes')).trim().split('\n')
+    .map((l) => l.split('\t'));
+  check(codes.length === 2 && codes[0][0] === 'p001' && /^[a-z2-9]{4}-[a-z2-9]{4}$/.test(codes[0][1]),
+    'study codes issues p001 and p002 with their codes', codes);
   const studySrv = await spawnServer(['study', 'serve', '--protocol', path.resolve('configs/study_test.pbtxt'), '--dir', study,
     '--port', '0'], path.join(OUT, 'study.log'), {assets: '', rootPage: 'study.html'});
   check(/^[0-9a-f]{32}$/.test(record.secret) && /^[0-9a-f]{32}$/.test(watch.secret),
@@ -129,6 +133,18 @@ async function main() {
     'record: frame-ancestors \'none\' and X-Frame-Options DENY', head);
   check(/mixture_secret_\d+=[0-9a-f]{32}; Path=\/; HttpOnly; SameSite=Strict/.test(String(head['set-cookie'])),
     'record: ?secret= sets an HttpOnly SameSite=Strict cookie', head['set-cookie']);
+  // The participant's own page: joins with the code on the slip (typed as a person might).
+  const sp = await openTab(studySrv.url, {width: 900, height: 700});
+  await sp.waitForSelector('#join-id', {visible: true});
+  const label = await sp.$eval('#join-label', (e) => e.textContent);
+  check(label === 'Participant code' && await sp.$eval('#assign-btn', (e) => e.hidden),
+    'study page asks for the participant code (no "assign me an id")', label);
+  await sp.type('#join-id', codes[1][1].toUpperCase().replace('-', ' '));
+  await sp.click('#join-btn');
+  await sp.waitForFunction(() => document.querySelector('#join-screen').hidden, {timeout: 10000});
+  const joined = await sp.evaluate(() => JSON.parse(Object.values(sessionStorage)[0] || 'null'));
+  check(joined && joined.id === 'p002', 'the participant joined as p002 with their code', joined);
+  check(listDir(path.join(study, 'participants')) === 'p002', 'only p002 exists in the study', listDir(path.join(study, 'participants')));
   for (const srv of [record, watch, studySrv]) await stopServer(srv);
   ok('cross-origin: every attempt refused, nothing changed');
 }

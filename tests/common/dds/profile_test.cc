@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <map>
+#include <tuple>
+#include <utility>
 
 #include "common/dds/dds.h"
 #include "common/dds/profile.h"
@@ -57,33 +60,51 @@ TEST(Profile, ASecurityFragmentCountsAsSecured) {
   unsetenv("MIXTURE_DDS_INTERFACE");
 }
 
-TEST(Profile, AParticipantIsRefusedWithoutAProfileAndEveryRoleSaysWhy) {
+TEST(Profile, WithoutAProfileTheShippedLoopbackOneIsUsed) {
+  const dds::ProfileFacts f = dds::InspectProfile(dds::kLoopbackProfileXml);
+  EXPECT_TRUE(f.loopback_only) << dds::kLoopbackProfileXml;
+  EXPECT_EQ(f.interfaces, "lo");
   const char* saved = std::getenv("CYCLONEDDS_URI");
   const std::string keep = saved ? saved : "";
   unsetenv("CYCLONEDDS_URI");
-  unsetenv("MIXTURE_DDS_INSECURE");
-  auto p = dds::Participant::Create(-1, "mixture.profile-test");
-  ASSERT_FALSE(p.ok()) << "joined the LAN's default profile";
-  EXPECT_NE(p.status().message().find("CYCLONEDDS_URI is unset"), std::string::npos) << p.status().message();
-  EXPECT_NE(p.status().message().find("--secure DIR"), std::string::npos);
-  EXPECT_NE(p.status().message().find("--insecure"), std::string::npos);
-  // The binary's roles, each refused with that line and a non-zero status (no DDS traffic:
-  // the check comes before the participant).
+  ASSERT_TRUE(dds::CheckProfile().ok());
+  ASSERT_NE(std::getenv("CYCLONEDDS_URI"), nullptr);
+  EXPECT_EQ(std::string(std::getenv("CYCLONEDDS_URI")), dds::kLoopbackProfileXml) << "children inherit it";
+  if (!keep.empty()) setenv("CYCLONEDDS_URI", keep.c_str(), 1);
+}
+
+// Every role (and train) under a profile naming another interface: refused with one line naming
+// both ways out, before any participant exists (so no DDS traffic at all); with --insecure the
+// check is passed and Cyclone itself is asked (here it fails: the interface does not exist).
+TEST(Profile, EveryRoleRefusesANonLoopbackProfileWithoutSecureOrInsecure) {
+  const std::string env = "env -u MIXTURE_DDS_INSECURE MIXTURE_DDS_INTERFACE=mxnone0 CYCLONEDDS_URI=file://" + kSource +
+                          "/deploy/cyclonedds-multihost.xml ";
   const std::string preset = " --preset pp_easy --method mixture";
+  const std::string dir = testing::TempDir("profile-dir");
   const std::map<std::string, std::string> roles = {
-      {"replay", preset}, {"actor", preset}, {"top", " --once"},
-      {"learner", preset + " --dir " + testing::TempDir("profile-dir")}};
+      {"replay", preset}, {"actor", preset}, {"top", " --once"}, {"learner", preset + " --dir " + dir},
+      {"train", preset + " --out " + dir + "/train"}};
   for (const auto& [role, args] : roles) {
     const std::string out = testing::TempDir("profile-role") + "/out.txt";
-    const std::string cmd = "env -u CYCLONEDDS_URI -u MIXTURE_DDS_INSECURE " + std::string(MIXTURE_BIN) + " " + role +
-                            " --run-id profile-test" + args + " > " + out + " 2>&1";
-    const int rc = std::system(cmd.c_str());
-    auto read = ReadFile(out);
-    const std::string text = read.ok() ? *read : "";
+    auto run = [&](const std::string& extra) {
+      const std::string cmd = env + std::string(MIXTURE_BIN) + " " + role + " --run-id profile-test" + args + extra +
+                              " > " + out + " 2>&1";
+      const int rc = std::system(cmd.c_str());
+      auto read = ReadFile(out);
+      return std::make_pair(rc, read.ok() ? *read : std::string());
+    };
+    auto [rc, text] = run("");
     EXPECT_NE(rc, 0) << role << ": " << text;
-    EXPECT_NE(text.find("not secured: give --secure DIR"), std::string::npos) << role << ": " << text;
+    EXPECT_NE(text.find("is not loopback-only (interfaces: mxnone0) and not secured: give --secure DIR"),
+              std::string::npos) << role << ": " << text;
+    EXPECT_NE(text.find("--insecure"), std::string::npos) << role << ": " << text;
+    if (role == "train") EXPECT_FALSE(std::filesystem::exists(dir + "/train")) << "refused before writing anything";
+    if (role == "top") {
+      std::tie(rc, text) = run(" --insecure");
+      EXPECT_NE(rc, 0) << text;
+      EXPECT_EQ(text.find("not loopback-only"), std::string::npos) << "--insecure passes the check: " << text;
+    }
   }
-  if (!keep.empty()) setenv("CYCLONEDDS_URI", keep.c_str(), 1);
 }
 
 }  // namespace
