@@ -85,6 +85,7 @@ StatusOr<Plan> PrepareRun(const TrainOptions& options, const DistributedOptions&
   }
   RETURN_IF_ERROR(MakeDirs(p.dir + "/logs"));
   RETURN_IF_ERROR(WriteRunConfig(p.config, p.dir));
+  RETURN_IF_ERROR(RecordCommand(p.dir, options.resume));
   if (core::NeedsDemos(p.config)) {
     ASSIGN_OR_RETURN(p.demos, PrepareDemoFile(p.config, spec, p.dir));
     // The learner's whole expert set, live demonstrations included: a resumed run starts its

@@ -31,6 +31,12 @@ struct TrainSummary {
   double best_eval = 0;
   int64_t best_iteration = 0;
   double initial_eval = 0;  // the untrained policy's evaluation (iteration 0)
+  std::vector<double> repeat_means;  // the final protocol's per-repeat means
+  // What it takes to rerun the cell (issue 31 §1), filled by FinishRun: RUN/command.txt's
+  // first command, the CPU, and the demonstration file (path, CRC-32, size, where it came from).
+  std::string command, cpu;
+  std::string demo_file, demo_crc32, demo_origin;
+  int64_t demo_bytes = 0;
 };
 
 struct TrainOptions {
@@ -57,6 +63,10 @@ Status WriteRunConfig(const core::TrainerConfig& config, const std::string& dir)
 // Loads a run's resolved config (dir/config.pbtxt), or a TrainConfig file.
 StatusOr<core::TrainerConfig> LoadRunConfig(const std::string& path);
 // The §8.4 protocol on dir/best and dir/summary.json; `summary` carries the run's counters.
+// RUN/command.txt: the command that started the run (first line, written once), then one
+// "resumed: <command>" line per --resume.
+Status RecordCommand(const std::string& dir, bool resume);
+
 StatusOr<TrainSummary> FinishRun(const core::TrainerConfig& config, const std::string& dir,
                                  TrainSummary summary);
 

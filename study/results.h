@@ -47,6 +47,7 @@ struct ResultCell {
   double steps_to_win_mean = 0, steps_to_win_std = 0, win_rate = 0;
   std::string commit = "unknown";  // the build that wrote summary.json
   nlohmann::ordered_json summary;  // summary.json as read (finished cells)
+  std::string config_text;         // RUN/config.pbtxt, the resolved TrainConfig (archived too)
   std::vector<CurvePoint> curve;   // by iteration
 };
 
@@ -59,11 +60,14 @@ StatusOr<ResultCell> LoadRunDirectory(const std::string& dir);
 StatusOr<ResultCell> LoadArchivedCell(const std::string& file);
 
 // The archive file of a finished cell: one JSON object, {"format", "commit", "summary", "curve":
-// {"iteration": [...], "env_steps": [...], "eval_steps_to_win": [...], "eval_win_rate": [...]}}.
+// {"iteration": [...], "env_steps": [...], "eval_steps_to_win": [...], "eval_win_rate": [...]},
+// "config": the resolved config.pbtxt (when known)}. The summary of a run since issue 31 holds
+// its command, CPU, BLAS kernels, demonstration file (CRC-32, size, origin) and repeat means.
 std::string ArchiveJson(const ResultCell& cell);
 // Writes DIR/<preset>_<method>_s<seed>.json for every finished cell (atomically); `commit`
-// replaces an unknown commit (runs whose summary.json predates the field). Appends the written
-// paths to *written.
+// replaces an unknown commit (runs whose summary.json predates the field). A run directory built
+// from a modified tree (commit "...-dirty") is refused: an archived cell must name a commit that
+// reruns it. Appends the written paths to *written.
 Status ArchiveCells(const std::vector<ResultCell>& cells, const std::string& dir,
                     const std::string& commit, std::vector<std::string>* written);
 

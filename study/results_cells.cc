@@ -228,6 +228,9 @@ StatusOr<ResultCell> LoadRunDirectory(const std::string& dir) {
   } else {
     RETURN_IF_ERROR(ReadConfig((d / "config.pbtxt").string(), &c));
   }
+  if (IsFile(d / "config.pbtxt")) {
+    ASSIGN_OR_RETURN(c.config_text, ReadFile((d / "config.pbtxt").string()));
+  }
   if (IsFile(d / "metrics.csv")) {
     RETURN_IF_ERROR(ReadMetrics((d / "metrics.csv").string(), &c));
   } else if (!c.finished) {
@@ -250,6 +253,10 @@ StatusOr<ResultCell> LoadArchivedCell(const std::string& file) {
   }
   RETURN_IF_ERROR(ReadSummary(*summary, file + ": summary", &c));
   RETURN_IF_ERROR(StringField(j, file, "commit", &c.commit));
+  if (auto config = j.find("config"); config != j.end()) {
+    if (!config->is_string()) return InvalidArgumentError(file + ": field 'config' is not a string");
+    c.config_text = config->get<std::string>();
+  }
   auto curve = j.find("curve");
   if (curve == j.end() || !curve->is_object()) {
     return InvalidArgumentError(file + ": field 'curve' missing or not an object");
@@ -311,7 +318,9 @@ std::string ArchiveJson(const ResultCell& c) {
     out += "  \"" + std::string(columns[i].first) + "\": " + columns[i].second.dump() +
            (i < 3 ? ",\n" : "\n");
   }
-  return out + " }\n}\n";
+  out += " }";
+  if (!c.config_text.empty()) out += ",\n \"config\": " + Json(c.config_text).dump();
+  return out + "\n}\n";
 }
 
 Status ArchiveCells(const std::vector<ResultCell>& cells, const std::string& dir,
@@ -320,6 +329,13 @@ Status ArchiveCells(const std::vector<ResultCell>& cells, const std::string& dir
   for (ResultCell c : cells) {
     if (!c.finished) continue;
     if (c.commit == "unknown" && !commit.empty()) c.commit = commit;
+    const bool from_run = fs::path(c.source).extension() != ".json";
+    const std::string dirty = "-dirty";
+    if (from_run && c.commit.size() > dirty.size() &&
+        c.commit.compare(c.commit.size() - dirty.size(), dirty.size(), dirty) == 0) {
+      return FailedPreconditionError(c.source + ": built from a modified tree (commit " + c.commit +
+                                     "): archive only runs of a committed build, which a rerun can check out");
+    }
     const std::string path = (fs::path(dir) / (c.preset + "_" + c.method + "_s" +
                                                std::to_string(c.seed) + ".json")).string();
     RETURN_IF_ERROR(WriteFileAtomically(path, ArchiveJson(c)));

@@ -5,6 +5,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "common/build_info.h"
 #include "common/logging.h"
 #include "tools/commands.h"
 
@@ -30,6 +31,7 @@ std::string FirstLine(const char* what) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  mixture::SetCommandLine(argc, argv);  // summary.json records the command that made a run
   mixture::InitLogging();
   CLI::App app{"mixture: mixed-initiative multi-agent apprenticeship learning (MixTURE)"};
   app.require_subcommand(1);

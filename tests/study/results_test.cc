@@ -218,6 +218,31 @@ TEST_F(ResultsTest, ArchiveRoundTrip) {
             std::string::npos);
 }
 
+// Issue 31 §1: an archive keeps the run's resolved config; a run built from a modified tree is
+// not archived (its commit could not rerun it).
+TEST_F(ResultsTest, ArchiveKeepsTheConfigAndRefusesADirtyBuild) {
+  Write(runs_ / "pp_easy_mixture_s1" / "config.pbtxt", "preset: \"pp_easy\"\nseed: 1\n");
+  std::vector<std::string> written;
+  auto cells = LoadCells({(runs_ / "pp_easy_mixture_s1").string()});
+  ASSERT_TRUE(cells.ok());
+  ASSERT_TRUE(ArchiveCells(*cells, (root_ / "cells").string(), "", &written).ok());
+  auto back = LoadCells({(root_ / "cells").string()});
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(back->size(), 1u);
+  EXPECT_EQ((*back)[0].config_text, "preset: \"pp_easy\"\nseed: 1\n");
+  FinishedRun(runs_ / "pp_easy_marl_s0", 0, 15.0, "0,0,0,,20,0\n");
+  Write(runs_ / "pp_easy_marl_s0" / "summary.json",
+        "{\"preset\": \"pp_easy\", \"method\": \"marl\", \"seed\": 0, \"iterations\": 20, \"env_steps\": 1, "
+        "\"wall_seconds\": 1, \"steps_to_win_mean\": 15, \"steps_to_win_std\": 0, \"win_rate\": 0.5, "
+        "\"best_eval\": 15, \"best_iteration\": 20, \"commit\": \"abc1234-dirty\"}\n");
+  auto dirty = LoadCells({(runs_ / "pp_easy_marl_s0").string()});
+  ASSERT_TRUE(dirty.ok()) << dirty.status().ToString();
+  const Status st = ArchiveCells(*dirty, (root_ / "cells").string(), "", &written);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("modified tree (commit abc1234-dirty)"), std::string::npos) << st.message();
+  EXPECT_FALSE(fs::exists(root_ / "cells" / "pp_easy_marl_s0.json"));
+}
+
 TEST_F(ResultsTest, CurvesPng) {
   auto cells = LoadCells({runs_.string()});
   ASSERT_TRUE(cells.ok());
