@@ -13,7 +13,7 @@ set -euo pipefail
 source "$(dirname "$0")/env.sh"
 FUZZ_BUILD="${MIXTURE_FUZZ_BUILD:-$MIXTURE_ROOT/build-fuzz}"
 TARGETS_ALL=(demo_file_fuzz weights_file_fuzz manifest_fuzz config_fuzz dds_messages_fuzz
-             record_http_fuzz study_http_fuzz state_file_fuzz)
+             record_http_fuzz study_http_fuzz study_files_fuzz state_file_fuzz)
 seconds=60 runs="" keep_going=0 build_only=0 build=1 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in

@@ -21,25 +21,9 @@ StatusOr<std::set<std::string>> RatedParticipants(const ReportOptions& o,
     return keep;
   }
   ASSIGN_OR_RETURN(std::string text, ReadFile(o.ratings_file));
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    return InvalidArgumentError(o.ratings_file + ": not JSON (" + e.what() + ")");
-  }
-  if (!j.is_object()) {
-    return InvalidArgumentError(o.ratings_file + ": expected an object {\"<id>\": rating}");
-  }
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    if (!IsValidName(it.key())) {
-      return InvalidArgumentError(o.ratings_file + ": " + nlohmann::json(it.key()).dump() +
-                                  " is not a participant id");
-    }
-    if (!it->is_number() || !std::isfinite(it->get<double>())) {
-      return InvalidArgumentError(o.ratings_file + ": " + it.key() + ": expected a number, got " +
-                                  it->type_name());
-    }
-    if (it->get<double>() >= *o.min_rating) keep.insert(it.key());
+  ASSIGN_OR_RETURN(const auto ratings, ParseRatings(text, o.ratings_file));
+  for (const auto& [id, rating] : ratings) {
+    if (rating >= *o.min_rating) keep.insert(id);
   }
   return keep;
 }
@@ -122,5 +106,23 @@ StatusOr<std::vector<TrainingSet>> BuildTrainingSets(const ReportOptions& o,
   return sets;
 }
 
+
+StatusOr<std::map<std::string, double>> ParseRatings(const std::string& text, const std::string& file) {
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return InvalidArgumentError(file + ": not JSON");
+  if (!j.is_object()) return InvalidArgumentError(file + ": expected an object {\"<id>\": rating}");
+  std::map<std::string, double> ratings;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!IsValidName(it.key())) {
+      return InvalidArgumentError(file + ": " + nlohmann::json(it.key()).dump(-1, ' ', false,
+                                  nlohmann::json::error_handler_t::replace) + " is not a participant id");
+    }
+    if (!it->is_number() || !std::isfinite(it->get<double>())) {
+      return InvalidArgumentError(file + ": " + it.key() + ": expected a number, got " + it->type_name());
+    }
+    ratings[it.key()] = it->get<double>();
+  }
+  return ratings;
+}
 
 }  // namespace mixture::study

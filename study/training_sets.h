@@ -4,6 +4,7 @@
 // level participant.json names, one setting per set) before anything is written.
 #pragma once
 
+#include <map>
 #include <set>
 #include <string>
 #include <vector>
@@ -29,5 +30,9 @@ struct TrainingSet {
 StatusOr<std::vector<TrainingSet>> BuildTrainingSets(const ReportOptions& o,
                                                      const std::vector<Participant>& participants,
                                                      const std::vector<std::string>& levels);
+
+// A ratings file's text ({"<participant id>": rating, ...}, --ratings): every key a valid id,
+// every value a finite number; errors name `file`.
+StatusOr<std::map<std::string, double>> ParseRatings(const std::string& text, const std::string& file);
 
 }  // namespace mixture::study

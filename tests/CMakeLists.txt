@@ -128,3 +128,11 @@ add_test(NAME tools_run_table1
          COMMAND ${PROJECT_SOURCE_DIR}/tests/tools/run_table1_test.sh
                  ${CMAKE_BINARY_DIR}/run_table1_out)
 set_tests_properties(tools_run_table1 PROPERTIES TIMEOUT 120)
+
+# A short run of every fuzz target (issue 30 §5, docs/security.md "Fuzzing"): deploy/fuzz.sh
+# builds build-fuzz/ (clang, ASan + UBSan; ccache) and runs each target on its seed corpus plus
+# 30 s; a finding fails the test. Skipped (77) where clang++ is missing (deploy/setup.sh --fuzz
+# installs it; .ci/run does).
+add_test(NAME fuzz_short
+         COMMAND sh -c "command -v clang++ >/dev/null 2>&1 || { echo 'fuzz_short: no clang++ (deploy/setup.sh --fuzz): skipped'; exit 77; }; exec ${PROJECT_SOURCE_DIR}/deploy/fuzz.sh --seconds 30")
+set_tests_properties(fuzz_short PROPERTIES LABELS fuzz SKIP_RETURN_CODE 77 TIMEOUT 2400 RUN_SERIAL TRUE)

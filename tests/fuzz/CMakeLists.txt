@@ -42,6 +42,14 @@ mixture_add_fuzzer(study_http_fuzz
           ${SRC}/study/protocol.cc ${SRC}/study/stats.cc
   LIBS mixture_fuzz_ui Boost::headers)
 target_compile_definitions(study_http_fuzz PRIVATE MIXTURE_SOURCE_DIR="${SRC}")
+find_package(nlohmann_json REQUIRED)
+# The study's and the runs' own files: participant.json, ratings, codes.tsv, metrics.csv, a run
+# directory for `mixture results`.
+mixture_add_fuzzer(study_files_fuzz
+  SOURCES http_requests.cc ${SRC}/study/participant.cc ${SRC}/study/stats.cc ${SRC}/study/codes.cc
+          ${SRC}/study/training_sets.cc ${SRC}/study/results_cells.cc ${SRC}/study/results_table.cc
+          ${SRC}/learner/metrics_csv.cc
+  LIBS mixture_demos Boost::headers nlohmann_json::nlohmann_json)
 
 # The state files' LibTorch read (learner/state_files.cc) and the models and optimisers it loads
 # into (the model files and learner/adam_step.cc, no more of the learner): the one target that

@@ -8,6 +8,7 @@
 //   node tests/ui/cross_origin_test.mjs MIXTURE_BIN OUT_DIR
 import fs from 'node:fs';
 import http from 'node:http';
+import net from 'node:net';
 import path from 'node:path';
 import {
   apiHeaders, check, fail, installCleanup, launchBrowser, ok, openTab, run, runMain, runOk, setBin, sleep,
@@ -133,6 +134,23 @@ async function main() {
     'record: frame-ancestors \'none\' and X-Frame-Options DENY', head);
   check(/mixture_secret_\d+=[0-9a-f]{32}; Path=\/; HttpOnly; SameSite=Strict/.test(String(head['set-cookie'])),
     'record: ?secret= sets an HttpOnly SameSite=Strict cookie', head['set-cookie']);
+  // Slow clients (issue 30 §2): 16 connections that send half a request line and wait hold no
+  // participant up: the study's own request is answered at once.
+  const slow = [];
+  const su = new URL(studySrv.url);
+  for (let i = 0; i < 16; ++i) {
+    const sock = net.connect(Number(su.port), su.hostname);
+    sock.on('error', () => {});
+    sock.write('GET /api/study HTTP/1.1\r\nHost: ');
+    slow.push(sock);
+  }
+  await sleep(300);
+  const t0 = Date.now();
+  r = await raw(`${studySrv.url}api/study`);
+  const waited = Date.now() - t0;
+  check(r.status === 200 && waited < 2000, `study: 16 slow connections do not stall a participant (answered in ${waited} ms)`, r);
+  for (const sock of slow) sock.destroy();
+
   // The participant's own page: joins with the code on the slip (typed as a person might).
   const sp = await openTab(studySrv.url, {width: 900, height: 700});
   await sp.waitForSelector('#join-id', {visible: true});
