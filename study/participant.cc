@@ -236,7 +236,7 @@ StatusOr<Participant> ParseParticipant(const std::string& text, const std::strin
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number past a double
     return w.Error(std::string("not JSON (") + e.what() + ")");
   }
   RETURN_IF_ERROR(ExpectType(root, json::value_t::object, "an object", w));

@@ -48,14 +48,23 @@ struct ResultCell {
   std::string commit = "unknown";  // the build that wrote summary.json
   nlohmann::ordered_json summary;  // summary.json as read (finished cells)
   std::string config_text;         // RUN/config.pbtxt, the resolved TrainConfig (archived too)
+  // The protocol the cell belongs to: "table1" (docs/results/cells), "readme" (the README
+  // configurations, docs/results/readme), "check" (runs that test an explanation,
+  // docs/results/checks), or another name. An archive names it; an older one without the field
+  // takes it from its folder's name; a run directory has the set it is archived into.
+  std::string set = "table1";
   std::vector<CurvePoint> curve;   // by iteration
 };
 
 // Reads every cell under each root: a root is a run directory, a directory of run directories
 // (a campaign root) or an archive directory (*.json cells), or a mix. Subdirectories with neither
 // summary.json nor config.pbtxt are skipped. The same (preset, method, seed) from two sources is
-// kept once when their summaries agree and is an error naming both otherwise.
-StatusOr<std::vector<ResultCell>> LoadCells(const std::vector<std::string>& roots);
+// kept once when their summaries agree and is an error naming both otherwise. Cells of two sets
+// (a README-configuration cell beside Table 1 cells) are an error naming both: one table holds
+// one protocol.
+// `run_set`: the set of the run directories among the roots.
+StatusOr<std::vector<ResultCell>> LoadCells(const std::vector<std::string>& roots,
+                                            const std::string& run_set = "table1");
 StatusOr<ResultCell> LoadRunDirectory(const std::string& dir);
 StatusOr<ResultCell> LoadArchivedCell(const std::string& file);
 
@@ -70,6 +79,8 @@ std::string ArchiveJson(const ResultCell& cell);
 // reruns it. Appends the written paths to *written.
 Status ArchiveCells(const std::vector<ResultCell>& cells, const std::string& dir,
                     const std::string& commit, std::vector<std::string>* written);
+// The set an archive without a "set" field belongs to, from its folder's name.
+std::string SetOfFolder(const std::string& folder);
 
 // The paper's Table 1 (steps to win, lower is better; the seeds file's Table 1, as in
 // docs/results.md's "paper" column); nullopt for a preset or method it does not have.
@@ -118,6 +129,7 @@ struct ResultsOptions {
   std::string curves_dir;    // curves_<preset>.png (optional)
   std::string archive_dir;   // archive every finished cell here (optional)
   std::string commit;        // for --archive: the commit of runs that do not record one
+  std::string set = "table1";  // the set run directories belong to (archived with it)
   std::string gnuplot = "gnuplot";
 };
 struct ResultsReport {

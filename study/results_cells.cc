@@ -168,6 +168,12 @@ bool SameResult(const ResultCell& a, const ResultCell& b) {
 
 Status AddCell(ResultCell cell, std::vector<ResultCell>* cells) {
   for (const ResultCell& c : *cells) {
+    if (c.set != cell.set) {
+      return InvalidArgumentError("cells of two sets cannot be mixed in one table: " + c.source + " (set " + c.set +
+                                  ") and " + cell.source + " (set " + cell.set + "); give one set's folder");
+    }
+  }
+  for (const ResultCell& c : *cells) {
     if (c.preset != cell.preset || c.method != cell.method || c.seed != cell.seed) continue;
     if (SameResult(c, cell)) return Status::Ok();
     return InvalidArgumentError(cell.preset + " " + cell.method + " seed " +
@@ -178,7 +184,7 @@ Status AddCell(ResultCell cell, std::vector<ResultCell>* cells) {
   return Status::Ok();
 }
 
-Status LoadRoot(const std::string& root, std::vector<ResultCell>* cells) {
+Status LoadRoot(const std::string& root, const std::string& run_set, std::vector<ResultCell>* cells) {
   std::error_code ec;
   if (IsFile(root) && fs::path(root).extension() == ".json") {
     ASSIGN_OR_RETURN(ResultCell c, LoadArchivedCell(root));
@@ -187,6 +193,7 @@ Status LoadRoot(const std::string& root, std::vector<ResultCell>* cells) {
   if (!fs::is_directory(root, ec)) return NotFoundError(root + ": no such directory");
   if (IsRunDirectory(root)) {
     ASSIGN_OR_RETURN(ResultCell c, LoadRunDirectory(root));
+    c.set = run_set;
     return AddCell(std::move(c), cells);
   }
   std::vector<fs::path> entries;
@@ -197,6 +204,7 @@ Status LoadRoot(const std::string& root, std::vector<ResultCell>* cells) {
     StatusOr<ResultCell> c = InvalidArgumentError("");
     if (fs::is_directory(p, ec) && IsRunDirectory(p)) {
       c = LoadRunDirectory(p.string());
+      if (c.ok()) c->set = run_set;
     } else if (IsFile(p) && p.extension() == ".json") {
       c = LoadArchivedCell(p.string());
     } else {
@@ -253,6 +261,13 @@ StatusOr<ResultCell> LoadArchivedCell(const std::string& file) {
   }
   RETURN_IF_ERROR(ReadSummary(*summary, file + ": summary", &c));
   RETURN_IF_ERROR(StringField(j, file, "commit", &c.commit));
+  c.set = SetOfFolder(fs::path(file).parent_path().filename().string());
+  if (auto set = j.find("set"); set != j.end()) {
+    if (!set->is_string() || set->get<std::string>().empty()) {
+      return InvalidArgumentError(file + ": field 'set' is not a name");
+    }
+    c.set = set->get<std::string>();
+  }
   if (auto config = j.find("config"); config != j.end()) {
     if (!config->is_string()) return InvalidArgumentError(file + ": field 'config' is not a string");
     c.config_text = config->get<std::string>();
@@ -290,9 +305,9 @@ StatusOr<ResultCell> LoadArchivedCell(const std::string& file) {
   return c;
 }
 
-StatusOr<std::vector<ResultCell>> LoadCells(const std::vector<std::string>& roots) {
+StatusOr<std::vector<ResultCell>> LoadCells(const std::vector<std::string>& roots, const std::string& run_set) {
   std::vector<ResultCell> cells;
-  for (const std::string& root : roots) RETURN_IF_ERROR(LoadRoot(root, &cells));
+  for (const std::string& root : roots) RETURN_IF_ERROR(LoadRoot(root, run_set, &cells));
   std::sort(cells.begin(), cells.end(), [](const ResultCell& a, const ResultCell& b) {
     return std::tuple(PresetRank(a.preset), a.preset, MethodRank(a.method), a.method, a.seed) <
            std::tuple(PresetRank(b.preset), b.preset, MethodRank(b.method), b.method, b.seed);
@@ -305,8 +320,8 @@ std::string ArchiveJson(const ResultCell& c) {
   Json head = Json::object();
   head["format"] = kArchiveFormat;
   head["commit"] = c.commit;
-  std::string out = "{\n \"format\": " + head["format"].dump() + ",\n \"commit\": " +
-                    head["commit"].dump() + ",\n \"summary\": " + c.summary.dump() +
+  std::string out = "{\n \"format\": " + head["format"].dump() + ",\n \"set\": " + Json(c.set).dump() +
+                    ",\n \"commit\": " + head["commit"].dump() + ",\n \"summary\": " + c.summary.dump() +
                     ",\n \"curve\": {\n";
   const std::pair<const char*, Json> columns[] = {
       {"iteration", Column<int64_t>(c.curve, [](const CurvePoint& p) { return p.iteration; })},
@@ -321,6 +336,12 @@ std::string ArchiveJson(const ResultCell& c) {
   out += " }";
   if (!c.config_text.empty()) out += ",\n \"config\": " + Json(c.config_text).dump();
   return out + "\n}\n";
+}
+
+std::string SetOfFolder(const std::string& folder) {
+  if (folder == "readme") return "readme";
+  if (folder == "checks") return "check";
+  return "table1";
 }
 
 Status ArchiveCells(const std::vector<ResultCell>& cells, const std::string& dir,

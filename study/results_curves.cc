@@ -156,7 +156,7 @@ StatusOr<ResultsReport> WriteResults(const ResultsOptions& o) {
   if (o.out.empty() && o.update.empty() && o.curves_dir.empty() && o.archive_dir.empty()) {
     return InvalidArgumentError("nothing to do: give --out, --update, --curves or --archive");
   }
-  ASSIGN_OR_RETURN(std::vector<ResultCell> cells, LoadCells(o.runs));
+  ASSIGN_OR_RETURN(std::vector<ResultCell> cells, LoadCells(o.runs, o.set));
   if (cells.empty()) return NotFoundError(JoinRoots(o.runs) + ": no run directories or archived cells");
   ResultsReport report;
   for (const ResultCell& c : cells) ++(c.finished ? report.finished : report.running);

@@ -38,6 +38,10 @@ void RegisterResultsCommand(CLI::App& app, Status* result) {
   r->add_option("--archive", o->archive_dir,
                 "copy every finished cell as <preset>_<method>_s<seed>.json (summary, commit, "
                 "evaluation curve) into this directory");
+  r->add_option("--set", o->set,
+                "the set the run directories belong to (table1, readme, check, ...): archived with "
+                "them; cells of two sets are never mixed in one table")
+      ->capture_default_str();
   r->add_option("--commit", o->commit,
                 "with --archive: the commit to record for runs whose summary.json has none");
   r->add_option("--gnuplot", o->gnuplot, "gnuplot program (run without a shell)")

@@ -20,6 +20,7 @@
 #include "envs/heuristics/kmeans.h"
 #include "study/participant.h"
 #include "study/plot.h"
+#include "study/training_sets.h"
 
 namespace mixture::study {
 namespace {
@@ -395,6 +396,34 @@ TEST(StudyPlotTest, RunProgramReportsAMissingProgram) {
   auto cat = RunProgram({"cat"}, std::string(200000, 'x'));  // more than a pipe's buffer
   ASSERT_TRUE(cat.ok()) << cat.status().ToString();
   EXPECT_EQ(cat->size(), 200000u);
+}
+
+}  // namespace
+}  // namespace mixture::study
+
+namespace mixture::study {
+namespace {
+
+// The fuzzer's finding (tests/fuzz/findings-study/): a number past a double's range made the JSON
+// parser throw out_of_range, which ParseParticipant did not catch (std::terminate in
+// `study report`). Every such input is one refusal naming the file, and so is a ratings file.
+TEST(StudyFiles, TheFuzzersFindingsAreRefusedNotFatal) {
+  const std::string dir = std::string(MIXTURE_SOURCE_DIR) + "/tests/fuzz/findings-study";
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    auto bytes = ReadFile(e.path().string());
+    ASSERT_TRUE(bytes.ok());
+    const std::string text = bytes->substr(1);  // the fuzz target's first byte picks the file
+    auto p = ParseParticipant(text, "p/participant.json");
+    EXPECT_FALSE(p.ok()) << e.path();
+    EXPECT_NE(p.status().message().find("p/participant.json"), std::string::npos) << p.status().message();
+    EXPECT_FALSE(ParseRatings(text, "r.json").ok());
+    ++files;
+  }
+  EXPECT_GT(files, 0);
+  auto big = ParseParticipant("{\"id\": 1e999999}", "q.json");
+  ASSERT_FALSE(big.ok());
+  EXPECT_NE(big.status().message().find("q.json"), std::string::npos);
 }
 
 }  // namespace

@@ -243,6 +243,31 @@ TEST_F(ResultsTest, ArchiveKeepsTheConfigAndRefusesADirtyBuild) {
   EXPECT_FALSE(fs::exists(root_ / "cells" / "pp_easy_marl_s0.json"));
 }
 
+// Issue 31 §1: a README-configuration cell never lands in a Table 1 row.
+TEST_F(ResultsTest, SetsAreNeverMixed) {
+  auto runs = LoadCells({(runs_ / "pp_easy_mixture_s0").string()});
+  ASSERT_TRUE(runs.ok());
+  std::vector<std::string> written;
+  ASSERT_TRUE(ArchiveCells(*runs, (root_ / "cells").string(), "", &written).ok());
+  auto readme = LoadCells({(runs_ / "pp_easy_mixture_s1").string()}, "readme");
+  ASSERT_TRUE(readme.ok());
+  EXPECT_EQ((*readme)[0].set, "readme");
+  ASSERT_TRUE(ArchiveCells(*readme, (root_ / "readme").string(), "", &written).ok());
+  EXPECT_NE(ReadFile((root_ / "readme" / "pp_easy_mixture_s1.json").string())->find("\"set\": \"readme\""),
+            std::string::npos);
+  auto table = LoadCells({(root_ / "cells").string()});
+  ASSERT_TRUE(table.ok());
+  EXPECT_EQ((*table)[0].set, "table1");
+  auto mixed = LoadCells({(root_ / "cells").string(), (root_ / "readme").string()});
+  ASSERT_FALSE(mixed.ok());
+  EXPECT_NE(mixed.status().message().find("cells of two sets cannot be mixed"), std::string::npos)
+      << mixed.status().message();
+  // An archive without the field (from before it) takes its folder's set.
+  EXPECT_EQ(SetOfFolder("readme"), "readme");
+  EXPECT_EQ(SetOfFolder("checks"), "check");
+  EXPECT_EQ(SetOfFolder("cells"), "table1");
+}
+
 TEST_F(ResultsTest, CurvesPng) {
   auto cells = LoadCells({runs_.string()});
   ASSERT_TRUE(cells.ok());
