@@ -10,7 +10,7 @@ PACKAGES=(
   libtorch-dev libopenblas0-pthread libopenblas-dev libxsmm-dev
   libeigen3-dev libprotobuf-dev protobuf-compiler
   libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev
-  iproute2 gnuplot-nox openssl
+  iproute2 gnuplot-nox openssl curl
   libcpp-httplib-dev nlohmann-json3-dev libboost-math-dev zlib1g-dev
   chromium nodejs
 )

@@ -98,7 +98,21 @@ struct SeedInterval {
 };
 SeedInterval MeanInterval95(const std::vector<double>& values);
 
-// The generated markdown: the table, the running seeds and, when `curve_files` (by preset) is not
+// The difference mean(b) - mean(a) of two sets of seeds and the half-width of its two-sided 95 %
+// Welch interval (Welch-Satterthwaite degrees of freedom); half-width and df NaN when a set has
+// fewer than 2.
+struct WelchDifference {
+  int n_a = 0, n_b = 0;
+  double difference = 0, half_width = 0, df = 0;
+};
+WelchDifference WelchInterval95(const std::vector<double>& a, const std::vector<double>& b);
+
+// The comparison table: per preset, MixTURE against each baseline with at least two seeds each
+// (the Welch interval of the baseline's minus MixTURE's steps-to-win, our verdict and the
+// paper's); "" when no preset has such a pair.
+std::string ComparisonMarkdown(const std::vector<ResultCell>& cells);
+
+// The generated markdown: the table, the comparison table, the running seeds and, when `curve_files` (by preset) is not
 // empty, the curves' image links, relative to `markdown_dir` (the directory of the .md file).
 struct CurveFile {
   std::string preset, path;

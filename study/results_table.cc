@@ -170,6 +170,7 @@ std::string ResultsMarkdown(const std::vector<ResultCell>& cells,
       "§8.4 number) | paper | win rate | iterations | env steps (mean) | wall time per seed | "
       "commit |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& row : rows) md += TableRow(row);
+  if (const std::string comparison = ComparisonMarkdown(cells); !comparison.empty()) md += "\n" + comparison;
   std::set<std::string> offline;
   for (const ResultCell& c : cells) if (c.finished && c.env_steps == 0) offline.insert(c.method);
   if (!curve_files.empty()) {

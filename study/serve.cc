@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <random>
 
 #include <google/protobuf/text_format.h>
 #include <google/protobuf/util/message_differencer.h>
@@ -13,6 +12,7 @@
 #include "study/protocol.h"
 #include "study/serve_live.h"
 #include "study/stats.h"
+#include "ui/request_guard.h"
 
 namespace mixture::study {
 
@@ -34,14 +34,6 @@ std::vector<std::string> Split(const std::string& path) {
     at = slash + 1;
   }
   return parts;
-}
-
-std::string NewToken() {
-  std::random_device rd;
-  static const char kHex[] = "0123456789abcdef";
-  std::string t;
-  for (int i = 0; i < 32; ++i) t += kHex[rd() % 16];
-  return t;
 }
 
 bool IsToken(const std::string& t) {
@@ -202,7 +194,7 @@ Reply StudySite::Join(const json& body) {
                                  std::to_string(static_cast<int>(kTabTimeoutSeconds - idle) + 1) +
                                  " s) to continue here");
   }
-  l.token = NewToken();
+  l.token = ui::NewSecret();  // 32 hex digits from std::random_device
   l.last_seen = Clock::now();
   // A resumed round: the time the participant was away is not demonstration time.
   if (l.session) l.session->RestartStepClock();

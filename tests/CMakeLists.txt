@@ -75,6 +75,12 @@ foreach(t serve_test report_test)
   endif()
 endforeach()
 
+# A participant at another machine joins over TLS (network namespaces; skipped without root).
+add_test(NAME study_tls_netns
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/study/tls_netns_test.sh $<TARGET_FILE:mixture>
+                 ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/study_tls_out)
+set_tests_properties(study_tls_netns PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+
 mixture_add_test(cli_test SOURCES tools/cli_test.cc LIBS)
 target_compile_definitions(cli_test PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>")
 add_dependencies(cli_test mixture)

@@ -20,6 +20,7 @@ struct ServeFlags {
   std::string bind = "127.0.0.1";
   int port = 8080;
   bool open_join = false;
+  std::string tls_cert, tls_key;
 };
 
 bool IsLoopback(const std::string& bind) {
@@ -40,6 +41,8 @@ Status RunStudyServe(const ServeFlags& f) {
   serve.port = f.port;
   serve.banner = "study";
   serve.frame_ancestors = "'self'";  // the study page frames its rounds
+  serve.tls_cert = f.tls_cert;
+  serve.tls_key = f.tls_key;
   serve.detail = "(" + protocol.name() + " -> " + f.dir + ")";
   return ui::ServeApp(*site, serve);
 }
@@ -73,6 +76,10 @@ void RegisterStudyCommands(CLI::App& app, Status* result) {
   serve->add_flag("--open-join", f->open_join,
                   "participants join with a typed or assigned id instead of a code (a pilot on this "
                   "machine only: refused with another --bind)");
+  serve->add_option("--tls-cert", f->tls_cert,
+                    "HTTPS with this PEM certificate (with --tls-key; deploy/tls-cert.sh makes a pair): "
+                    "for participants at other machines");
+  serve->add_option("--tls-key", f->tls_key, "the certificate's private key (PEM)");
   serve->callback([f, result] { *result = RunStudyServe(*f); });
   auto codes = std::make_shared<CodesFlags>();
   auto* issue = study->add_subcommand(

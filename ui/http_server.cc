@@ -3,10 +3,12 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 #include <thread>
 
 #include <httplib.h>
 
+#include "common/file_util.h"
 #include "common/logging.h"
 #include "ui/request_guard.h"
 
@@ -174,12 +176,35 @@ Status ServePage(PageSession& session, const ServeOptions& o, const std::functio
   return ServeApp(app, o, stop);
 }
 
+namespace {
+
+// A plain or a TLS server (both or neither of the certificate and key).
+StatusOr<std::unique_ptr<httplib::Server>> MakeServer(const ServeOptions& o) {
+  if (o.tls_cert.empty() != o.tls_key.empty()) {
+    return InvalidArgumentError("--tls-cert and --tls-key go together");
+  }
+  if (o.tls_cert.empty()) return std::make_unique<httplib::Server>();
+  for (const std::string& f : {o.tls_cert, o.tls_key}) {
+    if (!ReadFile(f).ok()) return NotFoundError(f + ": cannot read (--tls-cert / --tls-key)");
+  }
+  auto server = std::make_unique<httplib::SSLServer>(o.tls_cert.c_str(), o.tls_key.c_str());
+  if (!server->is_valid()) {
+    return InvalidArgumentError(o.tls_cert + " / " + o.tls_key +
+                                ": not a PEM certificate and its private key (deploy/tls-cert.sh makes a pair)");
+  }
+  return std::unique_ptr<httplib::Server>(std::move(server));
+}
+
+}  // namespace
+
 Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>& stop) {
   if (o.port < 0 || o.port > 65535) return InvalidArgumentError("--port must be in [0, 65535]");
-  httplib::Server server;
+  ASSIGN_OR_RETURN(std::unique_ptr<httplib::Server> owned, MakeServer(o));
+  httplib::Server& server = *owned;
+  const bool tls = !o.tls_cert.empty();
   ConfigureServer(server, o.frame_ancestors);
   AddRoutes(server, app);
-  GuardOptions guard{o.bind, o.port, o.launch_secret ? NewSecret() : "", false};
+  GuardOptions guard{o.bind, o.port, o.launch_secret ? NewSecret() : "", tls};
   int port = o.port;
   if (port == 0) {
     port = server.bind_to_any_port(o.bind.c_str());
@@ -190,7 +215,7 @@ Status ServeApp(HttpApp& app, const ServeOptions& o, const std::function<bool()>
   }
   guard.port = port;
   AddGuard(server, &guard);
-  const std::string url = "http://" + o.bind + ":" + std::to_string(port) + "/" +
+  const std::string url = std::string(tls ? "https://" : "http://") + o.bind + ":" + std::to_string(port) + "/" +
                           (guard.secret.empty() ? "" : "?secret=" + guard.secret);
   std::printf("%s: serving %s %s\n", o.banner.c_str(), url.c_str(), o.detail.c_str());
   std::fflush(stdout);

@@ -31,6 +31,9 @@ struct ServeOptions {
   // Who may frame the pages: "'none'" (record, watch) or "'self'" (the study page frames its
   // rounds).
   std::string frame_ancestors = "'none'";
+  // HTTPS (cpp-httplib with OpenSSL) with this certificate and key (PEM files; both or
+  // neither; deploy/tls-cert.sh makes a pair): for participants at other machines.
+  std::string tls_cert, tls_key;
 };
 
 // One embedded asset: its bytes and content type; null when `path` is not an asset.

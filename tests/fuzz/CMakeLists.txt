@@ -48,6 +48,7 @@ find_package(nlohmann_json REQUIRED)
 mixture_add_fuzzer(study_files_fuzz
   SOURCES http_requests.cc ${SRC}/study/participant.cc ${SRC}/study/stats.cc ${SRC}/study/codes.cc
           ${SRC}/study/training_sets.cc ${SRC}/study/results_cells.cc ${SRC}/study/results_table.cc
+          ${SRC}/study/results_compare.cc
           ${SRC}/learner/metrics_csv.cc
   LIBS mixture_demos Boost::headers nlohmann_json::nlohmann_json)
 

@@ -10,26 +10,11 @@
 #   tests/run/netns_two_hosts.sh MIXTURE_BIN SOURCE_DIR WORK_DIR METRICS_WAIT_BIN
 set -uo pipefail
 bin="$1" src="$2" work="$3" metrics_wait="$4"
-[ "$(id -u)" -eq 0 ] || { echo "netns: not root: skipped"; exit 77; }
-command -v ip >/dev/null || { echo "netns: no iproute2: skipped"; exit 77; }
+source "$src/tests/common/netns.sh"
 tag=$$
 a="mxa$tag" b="mxb$tag" va="mva$tag" vb="mvb$tag"
-ip netns add "$a" 2>/dev/null || { echo "netns: cannot create network namespaces: skipped"; exit 77; }
-cleanup() {
-  for p in $(ip netns pids "$a" 2>/dev/null) $(ip netns pids "$b" 2>/dev/null); do kill -9 "$p" 2>/dev/null; done
-  ip netns del "$a" 2>/dev/null; ip netns del "$b" 2>/dev/null
-}
-trap cleanup EXIT
+mixture_netns_pair "$a" "$b" "$va" "$vb" 10.231.7
 set -e
-ip netns add "$b"
-ip link add "$va" type veth peer name "$vb"
-ip link set "$va" netns "$a"
-ip link set "$vb" netns "$b"
-ip -n "$a" addr add 10.231.7.1/24 dev "$va"
-ip -n "$b" addr add 10.231.7.2/24 dev "$vb"
-for ns in "$a" "$b"; do ip -n "$ns" link set lo up; done
-ip -n "$a" link set "$va" up
-ip -n "$b" link set "$vb" up
 rm -rf "$work" && mkdir -p "$work/logs"
 run=$("$bin" train --prepare --preset pp_easy --method mixture --iterations 1000 --out "$work/run" --quiet --run-id "netns-$tag")
 cfg="$work/run/config.pbtxt"

@@ -79,7 +79,7 @@ TEST(Stall, AFrozenLearnerReplayAndActorAreEachKilledAndRestartedAndTheRunFinish
   testing::UseLoopbackProfile();
   const std::string dir = testing::TempDir("stall");
   const std::string run = testing::UniqueRunId("stall");
-  const int iterations = 400;
+  const int iterations = 120;  // the three freezes are over by iteration ~40, also under load
   testing::Process train = StartTrain(dir, run, iterations);
   auto participant = *dds::Participant::Create(-1, dds::RunPartition(run));
   testing::MetricsWatch metrics(*participant);

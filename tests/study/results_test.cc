@@ -268,6 +268,45 @@ TEST_F(ResultsTest, SetsAreNeverMixed) {
   EXPECT_EQ(SetOfFolder("cells"), "table1");
 }
 
+// Welch by hand: equal sizes and variances give df = 2 (n - 1); t(0.975, 2) = 4.302653.
+TEST(ResultsStats, WelchIntervalByHand) {
+  const WelchDifference w = WelchInterval95({1, 3}, {5, 7});
+  EXPECT_DOUBLE_EQ(w.difference, 4);
+  EXPECT_NEAR(w.df, 2, 1e-12);
+  EXPECT_NEAR(w.half_width, 4.302652729911275 * std::sqrt(2.0), 1e-9);
+  // Unequal: se^2 = 2/2 + 4/3, df = se^4 / (1^2 / 1 + (4/3)^2 / 2).
+  const WelchDifference u = WelchInterval95({10, 12}, {14, 16, 18});
+  EXPECT_DOUBLE_EQ(u.difference, 5);
+  EXPECT_NEAR(u.df, (7.0 / 3) * (7.0 / 3) / (1 + 16.0 / 9 / 2), 1e-12);
+  EXPECT_TRUE(std::isnan(WelchInterval95({1}, {2, 3}).half_width));
+}
+
+TEST_F(ResultsTest, ComparisonTableSaysWhichIsBetterAndWhatThePaperSays) {
+  FinishedRun(runs_ / "pp_easy_marl_s0", 0, 30.0, "0,0,0,,20,0\n");
+  FinishedRun(runs_ / "pp_easy_marl_s1", 1, 30.5, "0,0,0,,20,0\n");
+  for (int s : {0, 1}) {  // FinishedRun names the method mixture: make these marl
+    const fs::path f = runs_ / ("pp_easy_marl_s" + std::to_string(s)) / "summary.json";
+    std::string text = *ReadFile(f.string());
+    text.replace(text.find("\"mixture\""), 9, "\"marl\"");
+    Write(f, text);
+  }
+  fs::remove_all(runs_ / "pp_easy_mixture_s2");
+  auto cells = LoadCells({runs_.string()});
+  ASSERT_TRUE(cells.ok()) << cells.status().ToString();
+  const std::string md = ComparisonMarkdown(*cells);
+  // MixTURE 10 / 12 (mean 11) against MARL 30 / 30.5 (30.25): +19.25 with a half-width of about
+  // 10.8 (df 1.12), MixTURE better; the paper too (15.57 - 11.16 = 4.41).
+  EXPECT_NE(md.find("| pp_easy | marl | 11.00 (2) | 30.25 (2) | 19.25 ± "), std::string::npos) << md;
+  EXPECT_NE(md.find("| MixTURE better | MixTURE better (4.41) |"), std::string::npos) << md;
+  const WelchDifference w = WelchInterval95({10, 12}, {30, 30.5});
+  EXPECT_GT(w.half_width, 5);
+  EXPECT_LT(w.half_width, w.difference);
+  // Two seeds 10 / 12 against 11 / 13: the interval holds 0: not distinguishable.
+  const WelchDifference close = WelchInterval95({10, 12}, {11, 13});
+  EXPECT_LT(close.difference - close.half_width, 0);
+  EXPECT_NE(ResultsMarkdown(*cells, {}, "").find("baseline − MixTURE"), std::string::npos);
+}
+
 TEST_F(ResultsTest, CurvesPng) {
   auto cells = LoadCells({runs_.string()});
   ASSERT_TRUE(cells.ok());
