@@ -51,24 +51,26 @@ int main(int argc, char** argv) {
   mixture::tools::RegisterWatchCommand(app, &result);
   mixture::tools::RegisterStudyCommands(app, &result);
   mixture::tools::RegisterResultsCommand(app, &result);
+  // A word that is no subcommand is left over (CLI11 would report "A subcommand is required", or
+  // print the main help for `mixture bogus --help` and exit 0): named, and a non-zero exit.
+  auto unknown_subcommand = [&app]() -> int {
+    if (!app.get_subcommands().empty() || app.remaining().empty()) return 0;
+    std::string names;
+    auto named = [](CLI::App* a) { return !a->get_name().empty(); };
+    for (const CLI::App* sub : app.get_subcommands(named)) names += (names.empty() ? "" : ", ") + sub->get_name();
+    std::fprintf(stderr, "mixture: unknown subcommand '%s' (subcommands: %s; see --help)\n",
+                 app.remaining().front().c_str(), names.c_str());
+    return 2;
+  };
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
+    if (const int rc = unknown_subcommand()) return rc;
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    // A word that is no subcommand is left over (CLI11 would report "A subcommand is required").
-    if (app.get_subcommands().empty() && !app.remaining().empty()) {
-      std::string names;
-      auto named = [](CLI::App* a) { return !a->get_name().empty(); };
-      for (const CLI::App* sub : app.get_subcommands(named)) {
-        names += (names.empty() ? "" : ", ") + sub->get_name();
-      }
-      std::fprintf(stderr, "mixture: unknown subcommand '%s' (subcommands: %s; see --help)\n",
-                   app.remaining().front().c_str(), names.c_str());
-      return 2;
-    }
+    if (const int rc = unknown_subcommand()) return rc;
     std::fprintf(stderr, "mixture: %s (see --help)\n", e.what());
     return 2;
   } catch (const std::exception& e) {

@@ -264,6 +264,11 @@ TEST(Cli, AnUnknownSubcommandIsNamedWithTheList) {
   }
   EXPECT_NE(RunCli("--log-level warn frobnicate").err.find("unknown subcommand 'frobnicate'"),
             std::string::npos);
+  // `mixture frobnicate --help` printed the main help and exited 0 (issue 33 §7).
+  Result help = RunCli("frobnicate --help");
+  EXPECT_EQ(help.code, 2);
+  EXPECT_NE(help.err.find("unknown subcommand 'frobnicate'"), std::string::npos) << help.err;
+  EXPECT_EQ(RunCli("--help").code, 0);
 }
 
 TEST(Cli, ResumeRefusesAMissingRunDirectory) {
