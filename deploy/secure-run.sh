@@ -105,6 +105,7 @@ done
 if [ -n "$run_id" ] && ! [[ "$run_id" =~ ^[A-Za-z0-9._-]{1,48}$ ]]; then
   die "--run-id '$run_id' must have 1-48 letters, digits, '-', '_', '.'"
 fi
+# 232: kMaxDomainId of common/dds/runtime.h
 [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ] || die "--domain must be a number 0-232"
 [[ "$days" =~ ^[0-9]+$ ]] && [ "$days" -ge 1 ] || die "--days must be a number >= 1"
 case "$protection" in ENCRYPT|SIGN) ;; *) die "--protection must be ENCRYPT or SIGN" ;; esac

@@ -221,7 +221,7 @@ Status CheckDistributedOptions(const DistributedOptions& d) {
   if (d.envs_per_actor < 0 || d.envs_per_actor > 4096) {
     return InvalidArgumentError("--envs-per-actor must be in [0, 4096]");
   }
-  if (d.domain < -1 || d.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  RETURN_IF_ERROR(dds::CheckDomain(d.domain));
   if (d.max_policy_lag < 0 || d.max_policy_lag > 1000000) {
     return InvalidArgumentError("--max-policy-lag must be in [0, 1000000]");
   }

@@ -43,7 +43,7 @@ struct IngestFlags {
 // inherit CYCLONEDDS_URI) joins with the `all` identity: the bench's run ids are its own, so
 // the permissions must cover every run (made without --run-id).
 Status JoinBench(const std::string& secure_dir, const std::string& run, int domain) {
-  if (domain < -1 || domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  RETURN_IF_ERROR(dds::CheckDomain(domain));
   Status st = JoinSecurely(secure_dir, "all", run, domain);
   if (st.ok() || st.code() == StatusCode::kNotFound) return st;
   return Status(st.code(), st.message() + " (bench: deploy/secure-run.sh DIR --roles all, without --run-id)");

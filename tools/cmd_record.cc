@@ -41,7 +41,7 @@ class LivePublisher {
   static StatusOr<std::unique_ptr<LivePublisher>> Create(const RecordFlags& f,
                                                          const proto::DemoHeader& header) {
     RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
-    if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+    RETURN_IF_ERROR(dds::CheckDomain(f.domain));
     RETURN_IF_ERROR(JoinSecurely(f.secure_dir, "demos", f.run_id, f.domain));
     auto p = std::make_unique<LivePublisher>();
     p->header_ = header;

@@ -44,9 +44,7 @@ Status ValidateWatchFlags(const CLI::App& cmd, const WatchFlags& f) {
     if (f.dir.empty() && f.config.empty()) {
       return InvalidArgumentError("--run-id needs --dir RUN_DIR or --config FILE");
     }
-    if (f.domain < -1 || f.domain > 232) {
-      return InvalidArgumentError("--domain must be in [-1, 232]");
-    }
+    RETURN_IF_ERROR(dds::CheckDomain(f.domain));
     if (!(f.wait > 0)) return InvalidArgumentError("--wait must be > 0");
   } else if (!f.dir.empty() || !f.config.empty() || !f.secure_dir.empty()) {
     return InvalidArgumentError("--dir, --config and --secure apply to --run-id only");

@@ -16,7 +16,7 @@ void AddRunFlags(CLI::App* cmd, RunFlags* f, bool required) {
 
 StatusOr<dds::RunAddress> Address(const RunFlags& f) {
   RETURN_IF_ERROR(dds::ValidateRunId(f.run_id));
-  if (f.domain < -1 || f.domain > 232) return InvalidArgumentError("--domain must be in [-1, 232]");
+  RETURN_IF_ERROR(dds::CheckDomain(f.domain));
   return dds::RunAddress{f.run_id, f.domain};
 }
 

@@ -14,6 +14,13 @@ std::atomic<bool> g_stop{false};
 extern "C" void OnStopSignal(int) { g_stop.store(true); }
 }  // namespace
 
+Status CheckDomain(int domain) {
+  if (domain < -1 || domain > kMaxDomainId) {
+    return InvalidArgumentError("--domain must be in [-1, " + std::to_string(kMaxDomainId) + "]");
+  }
+  return Status::Ok();
+}
+
 Status ValidateRunId(const std::string& id) {
   if (id.empty() || id.size() > 48) return InvalidArgumentError("--run-id must have 1-48 characters");
   for (char c : id) {

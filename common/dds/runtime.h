@@ -20,6 +20,13 @@ struct RunAddress {
   int domain = -1;  // -1: the configured default domain
 };
 
+// The largest DDS domain id (the RTPS port mapping of the shipped profiles: 7400 + 250 * domain
+// must stay below 65536 with the participant ports above it).
+inline constexpr int kMaxDomainId = 232;
+
+// OK for -1 (the profile's default) and 0..kMaxDomainId; else "--domain must be in [-1, 232]".
+Status CheckDomain(int domain);
+
 // Checks a run id (letters, digits, '-', '_', '.'; 1-48 characters).
 Status ValidateRunId(const std::string& run_id);
 
