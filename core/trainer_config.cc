@@ -107,6 +107,8 @@ StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method
     c.combined = false;
     c.bc_weight = 1.0;
   }
+  if (preset == "fc_medium") c.demo_n_fires = 2;
+  if (preset == "fc_hard") c.demo_n_fires = 3, c.demo_max_steps = 800;
   return c;
 }
 
@@ -170,6 +172,13 @@ Status ApplyArchitecture(const proto::TrainConfig& p, TrainerConfig* c) {
 
 }  // namespace
 
+EnvOptions DemoEnvOptions(const TrainerConfig& c) {
+  EnvOptions o;
+  o.n_fires = c.demo_n_fires;
+  o.max_steps = c.demo_max_steps;
+  return o;
+}
+
 Status ValidateTrainerConfig(const TrainerConfig& c) {
   // Sizes: bounded so that a typo cannot exhaust memory before the first iteration.
   RETURN_IF_ERROR(InRange("num_envs", c.num_envs, 1, 4096));
@@ -185,6 +194,14 @@ Status ValidateTrainerConfig(const TrainerConfig& c) {
   RETURN_IF_ERROR(InRange("eval_every", c.eval_every, 1, 10000000));
   RETURN_IF_ERROR(InRange("final_repeats", c.final_repeats, 1, 1000));
   RETURN_IF_ERROR(InRange("demo_steps", c.demo_steps, 1, int64_t{1} << 30));
+  RETURN_IF_ERROR(InRange("demo_n_fires", c.demo_n_fires, 0, 64));
+  RETURN_IF_ERROR(InRange("demo_max_steps", c.demo_max_steps, 0, 100000));
+  if (c.demo_n_fires != 0 || c.demo_max_steps != 0) {
+    auto demo_env = MakeEnvSpec(c.preset, DemoEnvOptions(c));
+    if (!demo_env.ok()) {
+      return InvalidArgumentError("demo_n_fires / demo_max_steps: " + demo_env.status().message());
+    }
+  }
   RETURN_IF_ERROR(InRange("update_threads", c.update_threads, 1, 64));
   // Rates and weights: finite, in the ranges that make sense.
   RETURN_IF_ERROR(FiniteIn("lr", c.lr, 0, 1, /*open_lo=*/true));
@@ -254,6 +271,8 @@ StatusOr<TrainerConfig> ResolveTrainerConfig(const proto::TrainConfig& p,
   MIXTURE_APPLY(seed, seed);
   MIXTURE_APPLY(demo_file, demo_file);
   MIXTURE_APPLY(demo_steps, demo_steps);
+  MIXTURE_APPLY(demo_n_fires, demo_n_fires);
+  MIXTURE_APPLY(demo_max_steps, demo_max_steps);
   MIXTURE_APPLY(combined, combined);
   MIXTURE_APPLY(fused_update, fused_update);
   MIXTURE_APPLY(update_threads, update_threads);
@@ -296,6 +315,8 @@ void ToProto(const TrainerConfig& c, proto::TrainConfig* p) {
   p->set_seed(c.seed);
   p->set_demo_file(c.demo_file);
   p->set_demo_steps(c.demo_steps);
+  p->set_demo_n_fires(c.demo_n_fires);
+  p->set_demo_max_steps(c.demo_max_steps);
   p->set_combined(c.combined);
   p->set_fused_update(c.fused_update);
   p->set_update_threads(c.update_threads);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "common/status.h"
+#include "core/env_spec.h"
 #include "core/model_config.h"
 
 namespace mixture::proto {
@@ -73,6 +74,10 @@ struct TrainerConfig {
   uint64_t seed = 0;
   std::string demo_file;               // empty = generate heuristic demos at start
   int64_t demo_steps = 10000;          // when generating
+  // The generated demonstrations' env (0 = the preset's): the reference's training files,
+  // 2 fires at fc_medium, 3 fires and an 800-step cap at fc_hard.
+  int demo_n_fires = 0;
+  int demo_max_steps = 0;
 };
 
 Difficulty DifficultyOf(const std::string& preset);
@@ -82,6 +87,9 @@ const char* MethodName(Method method);
 // The reference settings for `method` on `preset` (§8.1-§8.3): trainer, width, minibatches,
 // learning rates and BC weights of the per-environment table, iteration counts.
 StatusOr<TrainerConfig> ReferenceTrainerConfig(const std::string& preset, Method method);
+
+// The env options of the demonstrations `train` generates (demo_n_fires, demo_max_steps).
+EnvOptions DemoEnvOptions(const TrainerConfig& config);
 
 // Checks ranges; errors name the field.
 Status ValidateTrainerConfig(const TrainerConfig& config);

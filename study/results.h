@@ -144,6 +144,7 @@ struct ResultsOptions {
   std::string archive_dir;   // archive every finished cell here (optional)
   std::string commit;        // for --archive: the commit of runs that do not record one
   std::string set = "table1";  // the set run directories belong to (archived with it)
+  std::string summary_png;   // the Table 1 summary figure (optional)
   std::string gnuplot = "gnuplot";
 };
 struct ResultsReport {
@@ -151,5 +152,27 @@ struct ResultsReport {
   std::vector<std::string> written;
 };
 StatusOr<ResultsReport> WriteResults(const ResultsOptions& options);
+
+// The files `options` generates (curves, summary figure, --out, --update: the whole markdown file
+// with its block replaced), in memory; nothing is archived or written.
+struct GeneratedFile {
+  std::string path, bytes;
+};
+StatusOr<std::vector<GeneratedFile>> GenerateResultFiles(const ResultsOptions& options);
+
+// The gnuplot script of the summary figure: per preset (3 x 3 panels) each method's mean over
+// seeds with its 95 % t interval, beside the paper's value.
+StatusOr<std::string> SummaryScript(const std::vector<ResultCell>& cells);
+
+// `mixture results --regenerate DOCS`: every generated results file from the archives under
+// DOCS/results/ — cells/ (set table1) into DOCS/results.md, DOCS/img/curves_*.png and
+// DOCS/img/table1_summary.png; bc_dc_reference/ into DOCS/results_bc_dc.md; readme/ into
+// DOCS/results_readme.md and DOCS/img/readme/. With `check` nothing is written: every file is
+// compared byte for byte with what is there, and the differing ones listed.
+struct RegenerateReport {
+  std::vector<std::string> written, compared, differing;
+};
+StatusOr<RegenerateReport> RegenerateResults(const std::string& docs, const std::string& gnuplot,
+                                             bool check);
 
 }  // namespace mixture::study

@@ -76,6 +76,9 @@ foreach(t serve_test report_test)
 endforeach()
 
 # A participant at another machine joins over TLS (network namespaces; skipped without root).
+# The committed results files equal what `mixture results` generates from docs/results/ (issue 31 §1).
+add_test(NAME results_regenerated
+         COMMAND $<TARGET_FILE:mixture> results --regenerate ${PROJECT_SOURCE_DIR}/docs --check)
 add_test(NAME study_tls_netns
          COMMAND ${PROJECT_SOURCE_DIR}/tests/study/tls_netns_test.sh $<TARGET_FILE:mixture>
                  ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/study_tls_out)

@@ -72,5 +72,42 @@ TEST(TrainerConfigRanges, BadValuesAreRefusedNamingTheField) {
   }
 }
 
+// The Table 1 protocol's demonstrations (docs/results.md): the reference's training files have 2
+// fires at fc_medium and 3 fires with an 800-step cap at fc_hard; elsewhere the preset's env.
+TEST(TrainerConfigDemoEnv, ReferenceTrainingFilesPerPreset) {
+  for (const char* method : {"mixture", "ma_gail", "nc_ma_gail", "bc_dc", "marl"}) {
+    const auto m = *ParseMethod(method);
+    EXPECT_EQ(ReferenceTrainerConfig("fc_medium", m)->demo_n_fires, 2) << method;
+    EXPECT_EQ(ReferenceTrainerConfig("fc_medium", m)->demo_max_steps, 0) << method;
+    EXPECT_EQ(ReferenceTrainerConfig("fc_hard", m)->demo_n_fires, 3) << method;
+    EXPECT_EQ(ReferenceTrainerConfig("fc_hard", m)->demo_max_steps, 800) << method;
+    for (const char* preset : {"fc_easy", "pp_easy", "pp_medium", "pcp_hard"}) {
+      EXPECT_EQ(ReferenceTrainerConfig(preset, m)->demo_n_fires, 0) << preset;
+      EXPECT_EQ(ReferenceTrainerConfig(preset, m)->demo_max_steps, 0) << preset;
+    }
+  }
+}
+
+TEST(TrainerConfigDemoEnv, AnEnvThePresetRefusesNamesTheFields) {
+  TrainerConfig c = *ReferenceTrainerConfig("pp_easy", Method::kMixture);
+  c.demo_n_fires = 2;  // predator-prey has no fires
+  Status st = ValidateTrainerConfig(c);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.message().rfind("demo_n_fires / demo_max_steps: ", 0), 0u) << st.message();
+  EXPECT_NE(st.message().find("FireCommander"), std::string::npos) << st.message();
+  c = *ReferenceTrainerConfig("fc_medium", Method::kMixture);
+  c.demo_n_fires = 65;
+  st = ValidateTrainerConfig(c);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.message().rfind("demo_n_fires", 0), 0u) << st.message();
+  c.demo_n_fires = 60;  // 60 fires + 5 robots do not fit... 10x10 holds them: a legal, odd env
+  EXPECT_TRUE(ValidateTrainerConfig(c).ok()) << ValidateTrainerConfig(c).ToString();
+  c.demo_n_fires = 0;
+  c.demo_max_steps = -1;
+  st = ValidateTrainerConfig(c);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.message().rfind("demo_max_steps", 0), 0u) << st.message();
+}
+
 }  // namespace
 }  // namespace mixture::core

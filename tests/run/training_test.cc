@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "core/env_spec.h"
+#include "envs/demos/demo_io.h"
 #include "envs/heuristics/policy_stats.h"
 #include "learner/threads.h"
 #include "run/trainer.h"
@@ -89,6 +90,34 @@ TEST(Training, ResumeContinuesExactlyWhereItStopped) {
     return std::string(std::istreambuf_iterator<char>(in), {});
   };
   EXPECT_EQ(read(base + "/straight/best/weights.bin"), read(base + "/split/best/weights.bin"));
+  std::filesystem::remove_all(base);
+}
+
+// The Table 1 protocol's FC demonstrations (docs/results.md): `train` at fc_medium generates the
+// reference's 2-fire training file and at fc_hard 3 fires with an 800-step cap, while the run's
+// own env (evaluation) stays the preset's; a demo_file given in the config is used as it is.
+TEST(Training, GeneratedFcDemonstrationsFollowTheReferenceTrainingFiles) {
+  const std::string base = (std::filesystem::temp_directory_path() /
+                            ("mixture_demo_env_" + std::to_string(getpid()))).string();
+  std::filesystem::remove_all(base);
+  struct Case { const char* preset; int fires, cap; };
+  for (const Case& k : {Case{"fc_easy", 1, 80}, Case{"fc_medium", 2, 80}, Case{"fc_hard", 3, 800}}) {
+    core::TrainerConfig c = *core::ReferenceTrainerConfig(k.preset, core::Method::kMixture);
+    c.demo_steps = 300;
+    const std::string dir = base + "/" + k.preset;
+    std::filesystem::create_directories(dir);
+    auto spec = *core::MakeEnvSpec(k.preset);
+    auto path = run::PrepareDemoFile(c, spec, dir);
+    ASSERT_TRUE(path.ok()) << path.status().ToString();
+    auto demos = envs::ReadDemoFile(*path);
+    ASSERT_TRUE(demos.ok()) << demos.status().ToString();
+    EXPECT_EQ(demos->header.n_fires(), k.fires) << k.preset;
+    EXPECT_EQ(demos->header.max_steps(), k.cap) << k.preset;
+    EXPECT_EQ(spec->n_fires, 1) << "the run's own env keeps the preset's fires";
+    int64_t steps = 0;
+    for (const auto& e : demos->episodes) steps += e.length();
+    EXPECT_GE(steps, 300);
+  }
   std::filesystem::remove_all(base);
 }
 

@@ -331,5 +331,68 @@ TEST_F(ResultsTest, CurvesPng) {
             std::string::npos);
 }
 
+// The summary figure: per preset each method's mean over seeds with its interval and the paper's.
+TEST_F(ResultsTest, SummaryFigureScript) {
+  auto cells = LoadCells({runs_.string()});
+  ASSERT_TRUE(cells.ok());
+  auto script = SummaryScript(*cells);
+  ASSERT_TRUE(script.ok()) << script.status().ToString();
+  // MixTURE at pp_easy: seeds 10 and 12, mean 11, 95 % half-width 12.71; the paper's 11.16.
+  EXPECT_NE(script->find("\n0 11 12.7062 11.16 mixture(2)\n"), std::string::npos) << *script;
+  EXPECT_NE(script->find("\n1 NaN 0 11.68 ma_gail(0)\n"), std::string::npos) << *script;
+  EXPECT_FALSE(SummaryScript({}).ok());
+}
+
+// `mixture results --regenerate DOCS [--check]`: every generated file from the archives, and a
+// check that names each committed file that differs from what the archives generate.
+TEST_F(ResultsTest, RegenerateAndCheck) {
+  auto cells = LoadCells({runs_.string()});
+  ASSERT_TRUE(cells.ok());
+  const fs::path docs = root_ / "docs";
+  for (const char* set : {"cells", "bc_dc_reference", "readme"}) {
+    for (ResultCell c : *cells) {
+      if (!c.finished) continue;
+      c.set = std::string(set) == "cells" ? "table1" : set;
+      c.commit = "abc1234";
+      Write(docs / "results" / set / (c.preset + "_" + c.method + "_s" + std::to_string(c.seed) + ".json"),
+            ArchiveJson(c));
+    }
+  }
+  for (const char* md : {"results.md", "results_bc_dc.md", "results_readme.md"}) {
+    Write(docs / md, std::string("# ") + md + "\n\n<!-- results:begin -->\n<!-- results:end -->\nnotes\n");
+  }
+  auto written = RegenerateResults(docs.string(), "gnuplot", /*check=*/false);
+  if (!written.ok() && written.status().code() == StatusCode::kNotFound) GTEST_SKIP() << "no gnuplot";
+  ASSERT_TRUE(written.ok()) << written.status().ToString();
+  // 3 markdown files, pp_easy's curves twice (img/, img/readme/) and the summary figure.
+  EXPECT_EQ(written->written.size(), 6u);
+  EXPECT_NE(Slurp(docs / "results_bc_dc.md").find("**11.00** ± 12.71"), std::string::npos);
+  EXPECT_EQ(Slurp(docs / "img" / "table1_summary.png").substr(0, 4), "\x89PNG");
+  auto same = RegenerateResults(docs.string(), "gnuplot", /*check=*/true);
+  ASSERT_TRUE(same.ok()) << same.status().ToString();
+  EXPECT_EQ(same->compared.size(), 6u);
+  EXPECT_TRUE(same->differing.empty()) << same->differing[0] << ": the PNGs must be reproducible";
+  EXPECT_TRUE(same->written.empty());
+
+  // A number typed into a block, a redrawn figure and a missing file are each named.
+  std::string md = Slurp(docs / "results.md");
+  md.replace(md.find("**11.00**"), 9, "**10.50**");
+  Write(docs / "results.md", md);
+  Write(docs / "img" / "curves_pp_easy.png", "not the figure");
+  fs::remove(docs / "img" / "readme" / "curves_pp_easy.png");
+  auto differ = RegenerateResults(docs.string(), "gnuplot", /*check=*/true);
+  ASSERT_TRUE(differ.ok());
+  EXPECT_EQ(differ->differing,
+            (std::vector<std::string>{(docs / "img" / "curves_pp_easy.png").string(), (docs / "results.md").string(),
+                                      (docs / "img" / "readme" / "curves_pp_easy.png").string()}));
+  EXPECT_EQ(Slurp(docs / "img" / "curves_pp_easy.png"), "not the figure") << "--check writes nothing";
+
+  fs::remove_all(docs / "results" / "readme");
+  auto missing = RegenerateResults(docs.string(), "gnuplot", true);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("results/readme: no such archive folder"), std::string::npos)
+      << missing.status().message();
+}
+
 }  // namespace
 }  // namespace mixture::study

@@ -204,6 +204,73 @@ TEST(Cli, PlotTitlesAreTextNotCommands) {
   EXPECT_EQ(head.substr(1, 3), "PNG");
 }
 
+// JSON string literal of `text` (the test's hand-made archive).
+std::string JsonString(const std::string& text) {
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"' || c == '\\') out += '\\', out += c;
+    else if (c == '\n') out += "\\n";
+    else out += c;
+  }
+  return out + "\"";
+}
+
+// `mixture results --rerun CELL` (issue 31 §1): an archived cell is rerun from its record alone
+// (its resolved config, its command's threads, the demonstrations train generates again) and
+// the record is printed beside the rerun: a deterministic run reproduces every number.
+TEST(Cli, ResultsRerunReproducesAnArchivedCell) {
+  const std::string dir = TempDir() + "/rerun";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  Spit(dir + "/small.pbtxt", "rollout_steps: 256\neval_episodes: 10\nfinal_repeats: 2\ndemo_steps: 300\n");
+  const std::string run = dir + "/run";
+  Result t = RunCli("train --inprocess --preset pp_easy --method nc_ma_gail --iterations 2 --seed 3 --config " + dir +
+                    "/small.pbtxt --out " + run + " --blas-threads 1 --update-threads 1 --quiet");
+  ASSERT_EQ(t.code, 0) << t.err;
+  // The archive `results --archive` writes (built here: a test's build may be a modified tree,
+  // whose cells --archive refuses).
+  const std::string cell = dir + "/pp_easy_nc_ma_gail_s3.json";
+  const std::string curve = "{\"iteration\": [], \"env_steps\": [], \"eval_steps_to_win\": [], \"eval_win_rate\": []}";
+  Spit(cell, "{\"format\": \"mixture-results-cell/1\", \"set\": \"check\", \"commit\": \"abc1234\", \"summary\": " +
+                 Slurp(run + "/summary.json") + ", \"curve\": " + curve + ", \"config\": " +
+                 JsonString(Slurp(run + "/config.pbtxt")) + "}\n");
+  Result r = RunCli("results --rerun " + cell + " --out " + dir + "/again");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("rerunning pp_easy_nc_ma_gail_s3 (2 iterations)"), std::string::npos) << r.err;
+  for (const char* field : {"steps_to_win_mean", "steps_to_win_std", "win_rate", "best_eval", "iterations",
+                            "env_steps", "demos crc32"}) {
+    const size_t at = r.out.find(std::string("\n") + field + " ");
+    ASSERT_NE(at, std::string::npos) << field << " in " << r.out;
+    const std::string line = r.out.substr(at + 1, r.out.find('\n', at + 1) - at - 1);
+    EXPECT_EQ(line.find("(differs)"), std::string::npos) << line;
+  }
+  EXPECT_EQ(Slurp(run + "/summary.json").substr(0, 60), Slurp(dir + "/again/summary.json").substr(0, 60));
+
+  // Refused, one line each: no --out, an --out that exists, an archive without its config, a
+  // config whose demo_file is not the one the cell trained on.
+  std::string no_config = Slurp(cell);
+  no_config = no_config.substr(0, no_config.find(", \"config\"")) + "}\n";
+  Spit(dir + "/old_s3.json", no_config);
+  Spit(dir + "/other.demo", "not the demonstrations");
+  std::string other = Slurp(cell);
+  other.replace(other.find("demo_file: \\\"\\\""), 15, "demo_file: \\\"" + dir + "/other.demo\\\"");
+  Spit(dir + "/other_s3.json", other);
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"results --rerun " + cell, "--rerun needs --out DIR"},
+      {"results --rerun " + cell + " --out " + run, "exists: a rerun starts in a new directory"},
+      {"results --rerun " + dir + "/old_s3.json --out " + dir + "/x", "no 'config'"},
+      {"results --rerun " + dir + "/other_s3.json --out " + dir + "/y", "other.demo has CRC-32"},
+      {"results --rerun " + cell + " --runs " + dir + " --out " + dir + "/z", "exactly one of"},
+  };
+  for (const auto& [args, reason] : bad) {
+    Result b = RunCli(args);
+    EXPECT_NE(b.code, 0) << args;
+    EXPECT_EQ(Lines(b.err), 1) << args << ": " << b.err;
+    EXPECT_NE(b.err.find(reason), std::string::npos) << args << ": " << b.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x"));
+}
+
 TEST(Cli, TrainThenEvalTheBestCheckpoint) {
   const std::string dir = TempDir() + "/train";
   std::filesystem::remove_all(dir);
