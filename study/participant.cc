@@ -127,6 +127,12 @@ StatusOr<StudyRound> ParseRound(const json& j, const Where& w) {
   ASSIGN_OR_RETURN(r.fires_found, GetInt(j, "fires_found", 0, 1000000, w));
   ASSIGN_OR_RETURN(r.fires_extinguished, GetInt(j, "fires_extinguished", 0, 1000000, w));
   ASSIGN_OR_RETURN(r.seconds_per_step, GetNumber(j, "seconds_per_step", 0, 86400, w));
+  // Since issue 32: absent (older files) or null (no step had a choice) is NaN.
+  for (auto [key, out, hi] : {std::tuple<const char*, double*, double>{"decision_seconds", &r.decision_seconds, 86400},
+                              {"unchosen_share", &r.unchosen_share, 1}, {"away_seconds", &r.away_seconds, 1e7}}) {
+    if (!j.contains(key) || j[key].is_null()) continue;
+    ASSIGN_OR_RETURN(*out, GetNumber(j, key, 0, hi, w));
+  }
   return r;
 }
 

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <map>
 #include <string>
 #include <utility>
@@ -39,7 +40,13 @@ struct StudyRound {
   double score = 0;
   int fires_found = 0;
   int fires_extinguished = 0;  // "tasks completed"
-  double seconds_per_step = 0;
+  double seconds_per_step = 0;  // mean step seconds (wall clock, away time excluded)
+  // Issue 32 §1, from the round's choice times (NaN for rounds recorded before them): the mean
+  // over steps of the time from the step's start to the last robot's choice (steps where some
+  // robot chose), and the share of robot-steps left without a choice (tick mode: they stayed).
+  double decision_seconds = std::nan("");
+  double unchosen_share = std::nan("");
+  double away_seconds = 0;  // time the page was away during the round (excluded from all)
 };
 
 // The post-condition questionnaires of one condition: NASA-TLX first, then SUS. Between the

@@ -31,6 +31,8 @@ struct CellValue {
   double score = 0;
   double tasks = 0;             // fires extinguished
   double seconds_per_step = 0;
+  double decision_seconds = 0, unchosen_share = 0;  // NaN when no round of the cell has them
+  int decision_rounds = 0, unchosen_rounds = 0;
 };
 
 // Everything the tables and tests are computed from.
@@ -49,10 +51,14 @@ struct Measure {
   const char* label;  // axis label
   CellField field;
 };
-const Measure kMeasures[3] = {{"score", "Score", &CellValue::score},
+// Decision time and the share of robots left without a choice are what the paper's workload
+// argument needs in tick mode, where a step's wall time is the tick (issue 32 §1).
+const Measure kMeasures[5] = {{"score", "Score", &CellValue::score},
                               {"tasks", "Tasks completed (fires extinguished)", &CellValue::tasks},
-                              {"seconds_per_step", "Time per step (s)",
-                               &CellValue::seconds_per_step}};
+                              {"decision_seconds", "Decision time per step (s)", &CellValue::decision_seconds},
+                              {"unchosen_share", "Robots without a choice (share of robot-steps)",
+                               &CellValue::unchosen_share},
+                              {"seconds_per_step", "Time per step (s)", &CellValue::seconds_per_step}};
 
 // A number in a table: "NA" for NaN, else up to 10 significant digits.
 std::string Fmt(double v, const char* format = "%.10g") {
@@ -97,6 +103,8 @@ StudyData Aggregate(std::vector<Participant> participants) {
       c.score += r.score;
       c.tasks += r.fires_extinguished;
       c.seconds_per_step += r.seconds_per_step;
+      if (std::isfinite(r.decision_seconds)) c.decision_seconds += r.decision_seconds, ++c.decision_rounds;
+      if (std::isfinite(r.unchosen_share)) c.unchosen_share += r.unchosen_share, ++c.unchosen_rounds;
     }
   }
   for (auto& [condition, by_level] : d.cells) {
@@ -105,6 +113,8 @@ StudyData Aggregate(std::vector<Participant> participants) {
         c.score /= c.rounds;
         c.tasks /= c.rounds;
         c.seconds_per_step /= c.rounds;
+        c.decision_seconds = c.decision_rounds ? c.decision_seconds / c.decision_rounds : kNaN;
+        c.unchosen_share = c.unchosen_rounds ? c.unchosen_share / c.unchosen_rounds : kNaN;
       }
     }
   }
@@ -134,7 +144,9 @@ std::vector<double> Column(const std::map<std::string, Questionnaire>& by_id,
 
 std::vector<double> Column(const std::map<std::string, CellValue>& by_id, CellField field) {
   std::vector<double> out;
-  for (const auto& [id, c] : by_id) out.push_back(c.*field);
+  for (const auto& [id, c] : by_id) {
+    if (std::isfinite(c.*field)) out.push_back(c.*field);  // NaN: the cell's rounds lack it
+  }
   return out;
 }
 
@@ -171,9 +183,13 @@ std::string QuestionnairesCsv(const StudyData& d) {
 }
 
 std::string PerformanceCsv(const StudyData& d) {
-  std::string csv = CsvRow({"condition", "level", "participants", "rounds", "score_mean",
-                            "score_std", "tasks_mean", "tasks_std", "seconds_per_step_mean",
-                            "seconds_per_step_std", "win_rate"});
+  std::vector<std::string> header = {"condition", "level", "participants", "rounds"};
+  for (const Measure& m : kMeasures) {
+    header.push_back(std::string(m.name) + "_mean");
+    header.push_back(std::string(m.name) + "_std");
+  }
+  header.push_back("win_rate");
+  std::string csv = CsvRow(header);
   for (const char* condition : kConditions) {
     for (const std::string& level : d.levels) {
       const auto& by_id = Find(Find(d.cells, condition), level);
@@ -197,8 +213,9 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
   std::vector<std::string> header = {"participant", "done", "condition", "tlx", "sus"};
   for (const char* s : kTlxSubscaleNames) header.push_back(s);
   std::string csv = CsvRow(header);
-  *cells = CsvRow({"participant", "condition", "level", "rounds", "won", "score", "tasks",
-                   "seconds_per_step"});
+  std::vector<std::string> cell_header = {"participant", "condition", "level", "rounds", "won"};
+  for (const Measure& m : kMeasures) cell_header.push_back(m.name);
+  *cells = CsvRow(cell_header);
   for (const Participant& p : d.participants) {
     for (const char* condition : kConditions) {
       auto q = p.questionnaires.find(condition);
@@ -212,9 +229,10 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
         const auto& by_id = Find(Find(d.cells, condition), level);
         auto c = by_id.find(p.id);
         if (c == by_id.end()) continue;
-        *cells += CsvRow({p.id, condition, level, std::to_string(c->second.rounds),
-                          std::to_string(c->second.won), Fmt(c->second.score),
-                          Fmt(c->second.tasks), Fmt(c->second.seconds_per_step)});
+        std::vector<std::string> row = {p.id, condition, level, std::to_string(c->second.rounds),
+                                        std::to_string(c->second.won)};
+        for (const Measure& m : kMeasures) row.push_back(Fmt(c->second.*m.field));
+        *cells += CsvRow(row);
       }
     }
   }
@@ -222,6 +240,24 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
 }
 
 // ---- Tests ----------------------------------------------------------------------------------
+
+// A measure whose every value is the same up to 1e-3 of its size (a step's wall time in tick
+// mode: the tick) is constant by construction: reported, not tested.
+TestRow MeasureTestRow(const std::string& measure, const std::string& level, const PairedValues& pairs) {
+  std::vector<double> all = pairs.nocomm;
+  all.insert(all.end(), pairs.withcomm.begin(), pairs.withcomm.end());
+  if (all.size() >= 2) {
+    const auto [lo, hi] = std::minmax_element(all.begin(), all.end());
+    if (*hi - *lo <= 1e-3 * std::max(std::fabs(*hi), std::fabs(*lo))) {
+      TestRow row = WilcoxonRow(measure, level, pairs);  // its n, means and change
+      row.statistic = row.p = row.effect = kNaN;
+      row.test = "not_tested";
+      row.note = "constant by construction (every value " + Fmt(*lo, "%.4g") + "): not tested";
+      return row;
+    }
+  }
+  return WilcoxonRow(measure, level, pairs);
+}
 
 std::vector<TestRow> RunTests(const StudyData& d) {
   std::vector<TestRow> rows;
@@ -247,15 +283,15 @@ std::vector<TestRow> RunTests(const StudyData& d) {
       const auto& cw = Find(Find(d.cells, kWithComm), level);
       for (const auto& [id, c] : cn) {
         auto other = cw.find(id);
-        if (other == cw.end()) continue;
+        if (other == cw.end() || !std::isfinite(c.*m.field) || !std::isfinite(other->second.*m.field)) continue;
         pairs.nocomm.push_back(c.*m.field);
         pairs.withcomm.push_back(other->second.*m.field);
       }
-      rows.push_back(WilcoxonRow(m.name, level, pairs));
+      rows.push_back(MeasureTestRow(m.name, level, pairs));
       all.nocomm.insert(all.nocomm.end(), pairs.nocomm.begin(), pairs.nocomm.end());
       all.withcomm.insert(all.withcomm.end(), pairs.withcomm.begin(), pairs.withcomm.end());
     }
-    rows.push_back(WilcoxonRow(m.name, "all", all));
+    rows.push_back(MeasureTestRow(m.name, "all", all));
   }
   return rows;
 }
@@ -404,7 +440,11 @@ std::vector<BarPanel> Fig5Panels(const StudyData& d) {
       }
       panel.series.push_back(std::move(series));
     }
-    panels.push_back(std::move(panel));
+    bool any = false;  // rounds recorded before the choice times have no decision measures
+    for (const BarSeries& series : panel.series) {
+      for (double v : series.mean) any = any || std::isfinite(v);
+    }
+    if (any) panels.push_back(std::move(panel));
   }
   return panels;
 }
@@ -443,7 +483,7 @@ StatusOr<ReportSummary> WriteStudyReport(const ReportOptions& o) {
   std::string png4, png5;
   if (o.plots) {
     ASSIGN_OR_RETURN(png4, RenderBarChart(o.gnuplot, fig4, 900, 450));
-    ASSIGN_OR_RETURN(png5, RenderBarChart(o.gnuplot, fig5, 1500, 450));
+    ASSIGN_OR_RETURN(png5, RenderBarChart(o.gnuplot, fig5, 500 * static_cast<int>(std::max<size_t>(fig5.size(), 1)), 450));
   }
   const std::vector<TestRow> tests = RunTests(d);
   RETURN_IF_ERROR(MakeDirs((std::filesystem::path(o.out_dir) / "demos").string()));

@@ -197,7 +197,7 @@ Reply StudySite::Join(const json& body) {
   l.token = ui::NewSecret();  // 32 hex digits from std::random_device
   l.last_seen = Clock::now();
   // A resumed round: the time the participant was away is not demonstration time.
-  if (l.session) l.session->RestartStepClock();
+  if (l.session) l.session->NoteContact();
   return Reply::Ok({{"id", id}, {"token", l.token}, {"stage", l.stage}});
 }
 

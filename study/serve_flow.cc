@@ -1,4 +1,5 @@
 // StudySite: a participant's path through the protocol, its forms and its files.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -36,13 +37,37 @@ std::string PracticeLevel(const proto::StudyProtocol& p) {
   return p.practice_level().empty() ? p.levels(0).name() : p.practice_level();
 }
 
+// The round's decision measures from its per-robot choice times (issue 32 §1).
+void RoundDecisions(const proto::DemoEpisode& e, StudyRound* r) {
+  for (float a : e.away_seconds()) r->away_seconds += a;
+  if (e.length() == 0 || e.choice_seconds_size() % e.length() != 0 || e.choice_seconds_size() == 0) return;
+  const int n = e.choice_seconds_size() / e.length();
+  double decisions = 0;
+  int decided_steps = 0, unchosen = 0;
+  for (int t = 0; t < e.length(); ++t) {
+    float last = -1;
+    for (int i = 0; i < n; ++i) {
+      const float c = e.choice_seconds(t * n + i);
+      unchosen += c < 0;
+      last = std::max(last, c);
+    }
+    if (last >= 0) decisions += last, ++decided_steps;
+  }
+  r->unchosen_share = static_cast<double>(unchosen) / e.choice_seconds_size();
+  if (decided_steps > 0) r->decision_seconds = decisions / decided_steps;
+}
+
 bool Playing(const std::string& stage) { return stage == "practice" || stage == "round"; }
+
+json NumberOrNull(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
 
 json RoundJson(const StudyRound& r) {
   return {{"condition", r.condition}, {"level", r.level}, {"round", r.round},
           {"practice", r.practice}, {"file", r.file}, {"won", r.won}, {"steps", r.steps},
           {"score", r.score}, {"fires_found", r.fires_found},
-          {"fires_extinguished", r.fires_extinguished}, {"seconds_per_step", r.seconds_per_step}};
+          {"fires_extinguished", r.fires_extinguished}, {"seconds_per_step", r.seconds_per_step},
+          {"decision_seconds", NumberOrNull(r.decision_seconds)}, {"unchosen_share", NumberOrNull(r.unchosen_share)},
+          {"away_seconds", r.away_seconds}};
 }
 
 // A text answer: bounded, printable (no control characters).
@@ -187,6 +212,7 @@ void StudySite::RoundFinished(const std::string& id, const std::string& key,
   double seconds = 0;
   for (float s : e.step_seconds()) seconds += s;
   r.seconds_per_step = e.length() > 0 ? seconds / e.length() : 0;
+  RoundDecisions(e, &r);
   live.p.rounds.push_back(r);
   live.finished = std::move(live.session);
   live.finished_key = key;

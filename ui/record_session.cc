@@ -1,5 +1,6 @@
 #include "ui/record_session.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -79,6 +80,9 @@ StatusOr<std::unique_ptr<RecordSession>> RecordSession::Create(RecordOptions o) 
   if (o.episodes < 0 || o.episodes > kMaxEpisodes) {
     return InvalidArgumentError("--episodes must be in [0, " + std::to_string(kMaxEpisodes) + "]");
   }
+  if (!std::isfinite(o.absent_seconds) || o.absent_seconds > 3600) {
+    return InvalidArgumentError("the absence window must be < 0 (default), 0 (never away) or up to 3600 s");
+  }
   if (std::filesystem::is_directory(o.out)) return InvalidArgumentError(o.out + ": is a directory");
   std::unique_ptr<RecordSession> s(new RecordSession(std::move(o)));
   RETURN_IF_ERROR(LoadExisting(s->o_, s->header_, &s->episodes_));
@@ -95,6 +99,9 @@ RecordSession::RecordSession(RecordOptions options)
   header_.set_participant(o_.participant);
   header_.set_condition(o_.condition);
   header_.set_level(o_.level);
+  absent_seconds_ = o_.absent_seconds >= 0 ? o_.absent_seconds
+                    : o_.tick_seconds > 0  ? std::clamp(o_.tick_seconds / 2, 0.5, 2.0)
+                                           : 2.0;
 }
 
 RecordSession::~RecordSession() {
@@ -111,10 +118,27 @@ int64_t RecordSession::rounds_recorded() const {
   return static_cast<int64_t>(episodes_.size());
 }
 
-void RecordSession::RestartStepClock() {
+void RecordSession::NoteContact() {
   std::lock_guard<std::mutex> lock(mu_);
-  step_started_ = NowSeconds();
-  next_tick_ = step_started_ + o_.tick_seconds;
+  Touch(NowSeconds());
+}
+
+void RecordSession::Touch(double now) {
+  const double gap = now - last_contact_;
+  last_contact_ = now;
+  if (phase_ != Phase::kPlaying) return;
+  if (!paused_ && (absent_seconds_ == 0 || gap <= absent_seconds_)) return;
+  // Away for `gap` seconds: not the demonstrator's time on this step.
+  const double away = std::min(gap, now - step_started_);
+  step_started_ += away;
+  step_away_ += away;
+  round_away_ += away;
+  ++round_pauses_;
+  if (o_.tick_seconds > 0) next_tick_ = std::max(next_tick_, now + o_.tick_seconds);
+  if (paused_) LOG_INFO("record: the page is back after {:.1f} s away; the round goes on", away);
+  paused_ = false;
+  ++version_;
+  tick_cv_.notify_all();
 }
 
 Status RecordSession::write_status() const {
@@ -130,6 +154,11 @@ void RecordSession::BeginRound() {
   actions_.assign(n, -1);
   messages_.assign(n, -1);
   last_messages_.assign(n, 0);
+  choice_at_.assign(n, -1);
+  message_choice_at_.assign(n, -1);
+  step_away_ = round_away_ = 0;
+  round_pauses_ = 0;
+  paused_ = false;
   phase_ = Phase::kReady;
   ++version_;
 }
@@ -151,6 +180,11 @@ void RecordSession::StepTeam() {
     }
   }
   current_.add_step_seconds(static_cast<float>(now - step_started_));
+  current_.add_away_seconds(static_cast<float>(step_away_));
+  for (int i = 0; i < n; ++i) current_.add_choice_seconds(choice_at_[i]);
+  if (o_.with_comm) {
+    for (int i = 0; i < n; ++i) current_.add_message_choice_seconds(message_choice_at_[i]);
+  }
   current_.set_length(current_.length() + 1);
   view_.BeforeStep(*env_, acts.data());
   std::vector<float> rewards(n);
@@ -158,6 +192,9 @@ void RecordSession::StepTeam() {
   view_.AfterStep(*env_);
   actions_.assign(n, -1);
   messages_.assign(n, -1);
+  choice_at_.assign(n, -1);
+  message_choice_at_.assign(n, -1);
+  step_away_ = 0;
   step_started_ = now;
   next_tick_ = now + o_.tick_seconds;
   ++version_;
@@ -185,9 +222,16 @@ void RecordSession::TickLoop() {
       tick_cv_.wait_for(lock, std::chrono::milliseconds(100));
       continue;
     }
-    const double wait = next_tick_ - NowSeconds();
-    if (wait > 0) {
-      tick_cv_.wait_for(lock, std::chrono::duration<double>(wait));
+    const double now = NowSeconds(), wait = next_tick_ - now;
+    if (wait > 0 || paused_) {
+      tick_cv_.wait_for(lock, std::chrono::duration<double>(paused_ ? 0.1 : wait));
+      continue;
+    }
+    if (absent_seconds_ > 0 && now - last_contact_ > absent_seconds_) {
+      // Nobody is there to choose: the round waits (never a step of "stay" for the absence).
+      paused_ = true;
+      ++version_;
+      LOG_INFO("record: no request from the page for {:.1f} s; the round pauses", now - last_contact_);
       continue;
     }
     try {
@@ -214,7 +258,7 @@ Reply RecordSession::Start() {
                                  ", not ready");
   }
   phase_ = Phase::kPlaying;
-  step_started_ = NowSeconds();
+  step_started_ = last_contact_ = NowSeconds();
   next_tick_ = step_started_ + o_.tick_seconds;
   ++version_;
   tick_cv_.notify_all();
@@ -243,6 +287,7 @@ Reply RecordSession::Choose(const nlohmann::json& body, bool message) {
                                  std::to_string(limit) + ") for " + spec_.agent_ids[*robot]);
   }
   (message ? messages_ : actions_)[*robot] = *value;
+  (message ? message_choice_at_ : choice_at_)[*robot] = static_cast<float>(NowSeconds() - step_started_);
   ++version_;
   bool all = true;
   for (int i = 0; i < n; ++i) {
@@ -273,6 +318,7 @@ Reply RecordSession::Next() {
 
 Reply RecordSession::Post(const std::string& verb, const nlohmann::json& body) {
   std::unique_lock<std::mutex> lock(mu_);
+  Touch(NowSeconds());
   Reply reply;
   if (verb == "start") {
     reply = Start();
@@ -304,6 +350,7 @@ nlohmann::json RecordSession::RoundsJson() const {
 
 nlohmann::json RecordSession::State() {
   std::lock_guard<std::mutex> lock(mu_);
+  Touch(NowSeconds());
   nlohmann::json s = PageStateHeader("record", version_, spec_, o_.with_comm);
   s.update({{"tick_seconds", o_.tick_seconds},
             {"reveal", o_.reveal},
@@ -315,7 +362,9 @@ nlohmann::json RecordSession::State() {
             {"robots", RobotsJson(*env_, actions_.data(), o_.with_comm ? messages_.data() : nullptr,
                                   o_.with_comm ? last_messages_.data() : nullptr)},
             {"rounds", RoundsJson()},
-            {"write_error", write_status_.ok() ? "" : write_status_.message()}});
+            {"write_error", write_status_.ok() ? "" : write_status_.message()},
+            {"away_seconds", round_away_},
+            {"pauses", round_pauses_}});
   s.update(view_.Json(*env_, o_.reveal));
   const nlohmann::json rounds = s["rounds"];
   s["last_round"] = rounds.empty() ? nlohmann::json(nullptr) : rounds.back();

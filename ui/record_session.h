@@ -33,6 +33,12 @@ struct RecordOptions {
   bool reveal = false;       // show every prey / fire, not only what the robots have seen
   double tick_seconds = 0;   // 0 = step when every robot has chosen
   int episodes = 0;          // rounds to record (0 = until the server stops)
+  // The page is away (a closed tab, a lost connection) when it has sent no request for this
+  // long; a round pauses then (in tick mode no step is taken) and resumes at its next request,
+  // the time away stored per step apart from the step's seconds. < 0: the default, 2 s
+  // without a tick, else half the tick within [0.5, 2] s (a visible page polls every 150 ms
+  // while playing). 0: never away.
+  double absent_seconds = -1;
   uint64_t seed = 0;
   // Written into the file's header (user study); empty outside a study.
   std::string participant, condition, level;
@@ -55,9 +61,9 @@ class RecordSession : public PageSession {
   Reply Post(const std::string& verb, const nlohmann::json& body) override;
   std::string Mode() const override { return "record"; }
 
-  // The current step's clock (and tick) starts again now: the demonstrator was away (a closed
-  // tab resumed), so that time does not count as demonstration time.
-  void RestartStepClock();
+  // The page is back (a tab joined again): the time since its last request is stored as away
+  // time when it is longer than the absence window, and a paused round resumes.
+  void NoteContact();
 
   // Rounds in the file (earlier sessions' and this one's).
   int64_t rounds_recorded() const;
@@ -77,6 +83,9 @@ class RecordSession : public PageSession {
   void BeginRound();
   void EndRound(bool won);
   void TickLoop();
+  // Every request of the page: the time since the last one, when it is longer than the
+  // absence window (or the tick paused the round), is away time of the current step.
+  void Touch(double now);
   nlohmann::json RoundsJson() const;
 
   RecordOptions o_;
@@ -87,13 +96,14 @@ class RecordSession : public PageSession {
 
   // Guards *env_ and view_ (their state) and episodes_, first_round_, phase_, round_,
   // version_, current_, actions_, messages_, last_messages_, step_started_, next_tick_,
-  // write_status_, results_, unpublished_ and stopping_. Not o_, spec_ or header_ (set before
+  // last_contact_, paused_, the away and choice times, write_status_, results_, unpublished_
+  // and stopping_. Not o_, spec_ or header_ (set before
   // the ticker starts, then only read) or ticker_ (started by Create, joined by the destructor).
   // on_episode is called with it released.
   mutable std::mutex mu_;
   // TickLoop waits on it (with mu_) until stopping_, or phase_ == kPlaying && now >=
   // next_tick_: Start and the destructor notify it; it also wakes every 100 ms while not
-  // playing and at next_tick_ (so a RestartStepClock that moves next_tick_ is seen then).
+  // playing and at next_tick_ (so a Touch that moves next_tick_ is seen then).
   std::condition_variable tick_cv_;
   std::vector<proto::DemoEpisode> episodes_;  // the file's episodes
   int64_t first_round_ = 0;                   // rounds in the file when the session started
@@ -104,6 +114,13 @@ class RecordSession : public PageSession {
   std::vector<int32_t> actions_, messages_, last_messages_;
   double step_started_ = 0;   // wall-clock seconds (steady) when the current step began
   double next_tick_ = 0;
+  double absent_seconds_ = 0;  // the resolved absence window (0 = never away)
+  double last_contact_ = 0;    // the page's last request (steady seconds)
+  bool paused_ = false;        // tick mode: the page was away at a tick
+  double step_away_ = 0, round_away_ = 0;  // away seconds in the current step / round
+  int round_pauses_ = 0;
+  // Seconds from the step's start to each robot's last action / message choice; -1 = none.
+  std::vector<float> choice_at_, message_choice_at_;
   Status write_status_;
   struct RoundResult {
     int64_t round;

@@ -311,6 +311,40 @@ Status ValidateStepSeconds(const proto::DemoEpisode& episode) {
   return Status::Ok();
 }
 
+// Human episodes' per-step away seconds (T values in [0, 86400], or none) and per robot choice
+// seconds (T x n values, -1 or in [0, 86400], or none).
+Status ValidateHumanTiming(const proto::DemoHeader& header, const proto::DemoEpisode& episode) {
+  auto check = [](const google::protobuf::RepeatedField<float>& v, const char* name, float lo) {
+    for (int k = 0; k < v.size(); ++k) {
+      const float x = v.Get(k);
+      if (!std::isfinite(x) || x < lo || x > 86400 || (x < 0 && x != -1)) {
+        return InvalidArgumentError(std::string(name) + " [" + std::to_string(k) + "] is " + std::to_string(x) +
+                                    (lo < 0 ? ", neither -1 nor in [0, 86400]" : ", outside [0, 86400]"));
+      }
+    }
+    return Status::Ok();
+  };
+  int agents = 0;
+  for (const auto& c : header.classes()) agents += c.count();
+  const int64_t t = episode.length();
+  if (episode.away_seconds_size() != 0) {
+    RETURN_IF_ERROR(CheckSize(episode.away_seconds_size(), t, "away_seconds", "length (or none)"));
+    RETURN_IF_ERROR(check(episode.away_seconds(), "away_seconds", 0));
+  }
+  if (episode.choice_seconds_size() != 0) {
+    RETURN_IF_ERROR(CheckSize(episode.choice_seconds_size(), t * agents, "choice_seconds",
+                              "length x agents (or none)"));
+    RETURN_IF_ERROR(check(episode.choice_seconds(), "choice_seconds", -1));
+  }
+  if (episode.message_choice_seconds_size() != 0) {
+    if (!header.with_comm()) return InvalidArgumentError("message_choice_seconds without with_comm");
+    RETURN_IF_ERROR(CheckSize(episode.message_choice_seconds_size(), t * agents, "message_choice_seconds",
+                              "length x agents (or none)"));
+    RETURN_IF_ERROR(check(episode.message_choice_seconds(), "message_choice_seconds", -1));
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpisode& episode) {
@@ -342,7 +376,8 @@ Status ValidateDemoEpisode(const proto::DemoHeader& header, const proto::DemoEpi
                                   std::to_string(k % obs_size) + " outside the env's [-1, 1]");
     }
   }
-  return ValidateStepSeconds(episode);
+  RETURN_IF_ERROR(ValidateStepSeconds(episode));
+  return ValidateHumanTiming(header, episode);
 }
 
 Status CheckDemoHeaderMatchesSpec(const proto::DemoHeader& header, const core::EnvSpec& spec) {

@@ -398,6 +398,41 @@ TEST(StudyPlotTest, RunProgramReportsAMissingProgram) {
   EXPECT_EQ(cat->size(), 200000u);
 }
 
+// Issue 32 §1: in tick mode every round's time per step is the tick, so that measure is listed
+// but not tested ("constant by construction"); the decision time and the share of robots left
+// without a choice, from the rounds' choice times, are what the report tests.
+TEST_F(StudyReportTest, DecisionTimesAreTestedAndAConstantMeasureIsNot) {
+  for (size_t k = 0; k < kParticipants.size(); ++k) {
+    json j = ParticipantJson(kParticipants[k]);
+    for (json& r : j["rounds"]) {
+      const bool comm = r["condition"] == "withComm";
+      r["seconds_per_step"] = 2.0 + 1e-5 * static_cast<double>(k);  // the tick, up to float rounding
+      r["decision_seconds"] = (comm ? 1.5 : 1.0) + 0.1 * static_cast<double>(k);
+      r["unchosen_share"] = comm ? 0.25 : 0.0;
+      r["away_seconds"] = 8.8;
+    }
+    ASSERT_TRUE(WriteFileAtomically(
+                    (fs::path(study_) / "participants" / kParticipants[k].id / "participant.json").string(),
+                    j.dump()).ok());
+  }
+  const std::string out = (root_ / "tick").string();
+  auto summary = WriteStudyReport(Options("tick"));
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  auto constant = Row(out + "/tests.csv", {"seconds_per_step", "all", "not_tested"});
+  EXPECT_NE(constant["note"].find("constant by construction"), std::string::npos) << constant["note"];
+  EXPECT_EQ(constant["p"], "NA");
+  // noComm 1.0 / 1.1 / 1.2 against withComm 1.5 / 1.6 / 1.7 at each level: all 6 pairs
+  // negative (all -0.5: ties, so the normal approximation), V = 0.
+  auto d = Row(out + "/tests.csv", {"decision_seconds", "all", "wilcoxon_signed_rank"});
+  EXPECT_EQ(d["value"], "0");
+  EXPECT_LT(Num(d, "p"), 0.05);
+  auto u = Row(out + "/tests.csv", {"unchosen_share", "all", "wilcoxon_signed_rank"});
+  EXPECT_EQ(u["value"], "0");
+  auto ne = Row(out + "/performance.csv", {"noComm", "easy"});
+  EXPECT_NEAR(Num(ne, "decision_seconds_mean"), 1.1, 1e-9);
+  EXPECT_NEAR(Num(ne, "unchosen_share_mean"), 0.0, 0);
+}
+
 }  // namespace
 }  // namespace mixture::study
 

@@ -187,6 +187,101 @@ TEST(RecordSession, TickModeAdvancesWithoutInput) {
   for (float v : e.step_seconds()) EXPECT_GT(v, 0.02f);
 }
 
+// Polls the page's state every 20 ms for `seconds` (a visible page polls every 150 ms).
+void PollFor(RecordSession& s, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    s.State();
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+// Issue 32 §1: a tick-mode round whose page goes away (no request: a closed tab, a lost
+// connection) pauses instead of recording the absence as steps of "stay", and resumes where it
+// stopped at the page's next request; the time away is stored apart from the step's seconds,
+// and each robot's choice time is stored (-1 for none).
+TEST(RecordSession, TickModePausesWhileThePageIsAway) {
+  auto spec = Spec("pp_easy");
+  RecordOptions o = Fresh(spec, "away_tick.demo");
+  o.tick_seconds = 0.1;
+  o.absent_seconds = 0.3;
+  o.episodes = 1;
+  o.with_comm = true;
+  auto s = MakeSession(o);
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  ASSERT_EQ(Act(*s, 0, envs::kRight).status, 200);
+  ASSERT_EQ(s->Post("message", {{"robot", 1}, {"message", 3}}).status, 200);
+  PollFor(*s, 0.5);
+  const int before = s->State()["step"];
+  ASSERT_GE(before, 2);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the tab is closed
+  const nlohmann::json back = s->State();
+  const int after = back["step"];
+  EXPECT_LE(after - before, 4) << "at most the absence window's ticks (0.3 s / 0.1 s) pass before it pauses";
+  EXPECT_GE(back["away_seconds"].get<double>(), 1.0);
+  EXPECT_EQ(back["pauses"], 1);
+  EXPECT_EQ(back["status"], "playing");
+  PollFor(*s, 0.3);
+  EXPECT_GT(s->State()["step"].get<int>(), after) << "it resumes";
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (s->State()["status"] == "playing" && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  const auto& e = file->episodes[0];
+  const int n = spec->num_agents();
+  ASSERT_EQ(e.away_seconds_size(), e.length());
+  ASSERT_EQ(e.choice_seconds_size(), e.length() * n);
+  double away = 0;
+  for (int t = 0; t < e.length(); ++t) {
+    away += e.away_seconds(t);
+    EXPECT_LT(e.step_seconds(t), 0.45) << "step " << t << ": the time away is not the step's";
+  }
+  EXPECT_GE(away, 1.0);
+  EXPECT_GE(e.choice_seconds(0), 0.0f);  // robot 0 chose at step 0
+  EXPECT_LT(e.choice_seconds(0), 0.1f);
+  for (int i = 1; i < n; ++i) EXPECT_EQ(e.choice_seconds(i), -1.0f) << "robot " << i << " had no choice";
+  for (int k = n; k < e.choice_seconds_size(); ++k) EXPECT_EQ(e.choice_seconds(k), -1.0f);
+  // An idle robot's message is told apart from a chosen one: robot 1 chose 3, the others none
+  // (they repeat their last message, 0 at the start).
+  ASSERT_EQ(e.message_choice_seconds_size(), e.length() * n);
+  EXPECT_GE(e.message_choice_seconds(1), 0.0f);
+  EXPECT_EQ(e.message_choice_seconds(0), -1.0f);
+  EXPECT_EQ(e.messages(1), 3);
+  EXPECT_EQ(e.messages(n + 1), 3) << "repeated at step 1";
+  EXPECT_EQ(e.message_choice_seconds(n + 1), -1.0f);
+  EXPECT_EQ(e.messages(0), 0);
+}
+
+// Without a tick the team waits anyway; an absence is still not the step's decision time.
+TEST(RecordSession, AwayTimeIsNotDecisionTime) {
+  auto spec = Spec("pp_easy");
+  RecordOptions o = Fresh(spec, "away_wait.demo");
+  o.absent_seconds = 0.2;
+  o.episodes = 1;
+  auto s = MakeSession(o);
+  const int n = spec->num_agents();
+  ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
+  for (int i = 0; i < n; ++i) ASSERT_EQ(Act(*s, i, envs::kStay).status, 200);
+  // Step 1: robot 0 chooses, the page goes away for 0.6 s, then the others choose.
+  ASSERT_EQ(Act(*s, 0, envs::kStay).status, 200);
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  for (int i = 1; i < n; ++i) ASSERT_EQ(Act(*s, i, envs::kStay).status, 200);
+  ASSERT_EQ(s->State()["step"], 2);
+  for (int t = 2; t < spec->max_steps; ++t) {  // stay until the cap
+    for (int i = 0; i < n; ++i) ASSERT_EQ(Act(*s, i, envs::kStay).status, 200);
+  }
+  auto file = envs::ReadDemoFile(o.out, spec.get());
+  ASSERT_TRUE(file.ok()) << file.status().message();
+  const proto::DemoEpisode& e = file->episodes[0];
+  EXPECT_FLOAT_EQ(e.away_seconds(0), 0.0f);
+  EXPECT_GE(e.away_seconds(1), 0.55f);
+  EXPECT_LT(e.step_seconds(1), 0.3f);
+  EXPECT_LT(e.choice_seconds(n + 1), 0.3f) << "robot 1 chose after the absence, which is not counted";
+  EXPECT_EQ(e.message_choice_seconds_size(), 0) << "no comm";
+}
+
 // An exception in the tick thread (here: the callback that publishes a finished round) ends
 // the step clock with the error on the page; the process goes on (no std::terminate).
 TEST(RecordSession, TickThreadFailureIsReportedNotFatal) {
@@ -195,6 +290,7 @@ TEST(RecordSession, TickThreadFailureIsReportedNotFatal) {
   o.tick_seconds = 0.05;  // the smallest tick allowed
   o.episodes = 2;
   o.on_episode = [](const proto::DemoEpisode&) { throw std::runtime_error("publisher gone"); };
+  o.absent_seconds = 0;  // no page polls here: never away
   auto s = MakeSession(o);
   ASSERT_NE(s, nullptr);
   ASSERT_EQ(s->Post("start", nlohmann::json::object()).status, 200);
