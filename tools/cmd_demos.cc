@@ -201,6 +201,22 @@ Status RunExport(const std::string& path, bool with_obs) {
     if (e.step_seconds_size() > 0) {
       j["step_seconds"] = std::vector<float>(e.step_seconds().begin(), e.step_seconds().end());
     }
+    if (e.away_seconds_size() > 0) {
+      j["away_seconds"] = std::vector<float>(e.away_seconds().begin(), e.away_seconds().end());
+    }
+    if (e.choice_seconds_size() > 0) {
+      auto floats = [](const google::protobuf::RepeatedField<float>& v) { return std::vector<float>(v.begin(), v.end()); };
+      std::vector<float> c = floats(e.choice_seconds());
+      nlohmann::json per_step = nlohmann::json::array();
+      for (int64_t t = 0; t < e.length(); ++t) per_step.push_back(std::vector<float>(c.begin() + t * n, c.begin() + (t + 1) * n));
+      j["choice_seconds"] = std::move(per_step);
+      if (e.message_choice_seconds_size() > 0) {
+        std::vector<float> m = floats(e.message_choice_seconds());
+        nlohmann::json ms = nlohmann::json::array();
+        for (int64_t t = 0; t < e.length(); ++t) ms.push_back(std::vector<float>(m.begin() + t * n, m.begin() + (t + 1) * n));
+        j["message_choice_seconds"] = std::move(ms);
+      }
+    }
     if (with_obs) j["obs"] = rows(e.obs(), obs_size, e.length());
     episodes.push_back(std::move(j));
   }

@@ -337,7 +337,28 @@ async function scenarioTick() {
   check(secs > 0.5, '[c] ticks are not faster than 0.3 s', secs);
   await shot(page, 'c_tick');
   noPageErrors(page);
+  // Issue 32 §1: the tab is closed mid-round for 3 s (ten ticks). The round pauses instead of
+  // recording ten steps of "stay", and goes on where it stopped once a tab is open again.
+  const left = (await pageState(page)).step;
   await page.close();
+  await sleep(3000);
+  const again = await openPage(srv.url);
+  s = await pageState(again);
+  check(s.status === 'playing' && s.step - left <= 3, `[c] away for 3 s at a 0.3 s tick: step ${left} -> ${s.step}, the round paused`,
+    {left, step: s.step, status: s.status});
+  check(s.away_seconds >= 2.5 && s.pauses === 1, `[c] the page says the round was paused ${s.away_seconds.toFixed(1)} s`,
+    {away: s.away_seconds, pauses: s.pauses});
+  const notice = await again.$eval('#away-box', (el) => (el.hidden ? '' : el.textContent));
+  check(/paused while the page was away/.test(notice), '[c] the page tells the demonstrator the round paused', notice);
+  s = await waitState(again, (st) => st.status !== 'playing', null, 'the round ends at the cap', 20000);
+  const e = (await exportJson(rec)).episodes[0];
+  const away = e.away_seconds.reduce((a, b) => a + b, 0);
+  check(away >= 2.5, `[c] the file stores ${away.toFixed(2)} s away, apart from the steps`, e.away_seconds);
+  const longest = Math.max(...e.step_seconds);
+  check(longest < 0.3 + 0.5, `[c] no step holds the absence (longest ${longest.toFixed(2)} s)`, e.step_seconds);
+  check(e.choice_seconds.every((row) => row.every((c) => c === -1)), '[c] no robot chose: every choice time is -1');
+  noPageErrors(again);
+  await again.close();
   await stopServer(srv);
 }
 

@@ -832,6 +832,13 @@
       $('round-info').textContent = roundText() + (state.status === 'ready' && state.last_round && state.round > 0
         ? ` · last round: ${resultText(state.last_round)}` : '');
       $('tick-box').hidden = !(state.tick_seconds > 0 && state.status === 'playing');
+      // A round paused while this page was closed or unreachable (the server stores that time apart).
+      const away = state.pauses > 0 && state.status === 'playing';
+      $('away-box').hidden = !away;
+      if (away) {
+        $('away-box').textContent = `This round paused while the page was away (${state.away_seconds.toFixed(1)} s in all); ` +
+          'that time is not counted, and the round went on where it stopped.';
+      }
     } else {
       renderWatchPanel();
       $('tick-box').hidden = true;
