@@ -241,24 +241,6 @@ std::string ParticipantCsvs(const StudyData& d, std::string* cells) {
 
 // ---- Tests ----------------------------------------------------------------------------------
 
-// A measure whose every value is the same up to 1e-3 of its size (a step's wall time in tick
-// mode: the tick) is constant by construction: reported, not tested.
-TestRow MeasureTestRow(const std::string& measure, const std::string& level, const PairedValues& pairs) {
-  std::vector<double> all = pairs.nocomm;
-  all.insert(all.end(), pairs.withcomm.begin(), pairs.withcomm.end());
-  if (all.size() >= 2) {
-    const auto [lo, hi] = std::minmax_element(all.begin(), all.end());
-    if (*hi - *lo <= 1e-3 * std::max(std::fabs(*hi), std::fabs(*lo))) {
-      TestRow row = WilcoxonRow(measure, level, pairs);  // its n, means and change
-      row.statistic = row.p = row.effect = kNaN;
-      row.test = "not_tested";
-      row.note = "constant by construction (every value " + Fmt(*lo, "%.4g") + "): not tested";
-      return row;
-    }
-  }
-  return WilcoxonRow(measure, level, pairs);
-}
-
 std::vector<TestRow> RunTests(const StudyData& d) {
   std::vector<TestRow> rows;
   const auto& qn = Find(d.questionnaires, kNoComm);
@@ -287,11 +269,11 @@ std::vector<TestRow> RunTests(const StudyData& d) {
         pairs.nocomm.push_back(c.*m.field);
         pairs.withcomm.push_back(other->second.*m.field);
       }
-      rows.push_back(MeasureTestRow(m.name, level, pairs));
+      rows.push_back(PerformanceTestRow(m.name, level, pairs));
       all.nocomm.insert(all.nocomm.end(), pairs.nocomm.begin(), pairs.nocomm.end());
       all.withcomm.insert(all.withcomm.end(), pairs.withcomm.begin(), pairs.withcomm.end());
     }
-    rows.push_back(MeasureTestRow(m.name, "all", all));
+    rows.push_back(PerformanceTestRow(m.name, "all", all));
   }
   return rows;
 }

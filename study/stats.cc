@@ -438,4 +438,24 @@ TestRow WilcoxonRow(const std::string& measure, const std::string& level,
   return w;
 }
 
+// A measure whose every value is the same up to 1e-3 of its size (a step's wall time in tick
+// mode: the tick) is constant by construction: reported, not tested.
+TestRow PerformanceTestRow(const std::string& measure, const std::string& level, const PairedValues& pairs) {
+  std::vector<double> all = pairs.nocomm;
+  all.insert(all.end(), pairs.withcomm.begin(), pairs.withcomm.end());
+  if (all.size() >= 2) {
+    const auto [lo, hi] = std::minmax_element(all.begin(), all.end());
+    if (*hi - *lo <= 1e-3 * std::max(std::fabs(*hi), std::fabs(*lo))) {
+      TestRow row = WilcoxonRow(measure, level, pairs);  // its n, means and change
+      row.statistic = row.p = row.effect = TestRow::kNaN;
+      row.test = "not_tested";
+      char value[32];
+      std::snprintf(value, sizeof(value), "%.4g", *lo);
+      row.note = std::string("constant by construction (every value ") + value + "): not tested";
+      return row;
+    }
+  }
+  return WilcoxonRow(measure, level, pairs);
+}
+
 }  // namespace mixture::study

@@ -113,5 +113,8 @@ void QuestionnaireTests(const std::string& measure, const PairedValues& pairs,
 // H2 for one performance measure at one level: the paired Wilcoxon signed-rank test.
 TestRow WilcoxonRow(const std::string& measure, const std::string& level,
                     const PairedValues& pairs);
+// WilcoxonRow, unless every value of both conditions is the same up to 1e-3 of its size (a
+// step's wall time in tick mode is the tick): then a "not_tested" row, "constant by construction".
+TestRow PerformanceTestRow(const std::string& measure, const std::string& level, const PairedValues& pairs);
 
 }  // namespace mixture::study
