@@ -111,6 +111,11 @@ WelchDifference WelchInterval95(const std::vector<double>& a, const std::vector<
 // (the Welch interval of the baseline's minus MixTURE's steps-to-win, our verdict and the
 // paper's); "" when no preset has such a pair.
 std::string ComparisonMarkdown(const std::vector<ResultCell>& cells);
+// Per preset of `reference` (the bc_dc_reference set): its BC+DC beside the paper's, the fixed
+// BC+DC and MixTURE of `table1`, whether the paper's value is inside each 95 % interval, and the
+// reference BC+DC minus MixTURE with its Welch interval; "" without reference cells.
+std::string ReferenceComparisonMarkdown(const std::vector<ResultCell>& reference,
+                                        const std::vector<ResultCell>& table1);
 
 // The generated markdown: the table, the comparison table, the running seeds and, when `curve_files` (by preset) is not
 // empty, the curves' image links, relative to `markdown_dir` (the directory of the .md file).
@@ -145,6 +150,9 @@ struct ResultsOptions {
   std::string commit;        // for --archive: the commit of runs that do not record one
   std::string set = "table1";  // the set run directories belong to (archived with it)
   std::string summary_png;   // the Table 1 summary figure (optional)
+  // Table 1 cells (set table1) to compare the cells with: ReferenceComparisonMarkdown is added
+  // to the markdown (the bc_dc_reference set's page). Optional.
+  std::vector<std::string> compare_with;
   std::string gnuplot = "gnuplot";
 };
 struct ResultsReport {

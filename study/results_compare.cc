@@ -2,6 +2,7 @@
 // the difference of their seeds' final numbers with its 95 % Welch interval (study/results.h).
 #include <cmath>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -90,6 +91,47 @@ std::string ComparisonMarkdown(const std::vector<ResultCell>& cells) {
          "(positive: MixTURE needs fewer steps), and what the paper's Table 1 says of the same pair:\n\n"
          "| preset | baseline | MixTURE (seeds) | baseline (seeds) | baseline − MixTURE | our data | the paper |\n"
          "|---|---|---|---|---|---|---|\n" + md;
+}
+
+std::string ReferenceComparisonMarkdown(const std::vector<ResultCell>& reference,
+                                        const std::vector<ResultCell>& table1) {
+  std::map<std::string, std::vector<double>> ref, fixed, mixture;
+  std::vector<std::string> presets;
+  for (const ResultCell& c : reference) {
+    if (!c.finished || c.method != "bc_dc") continue;
+    if (!ref.count(c.preset)) presets.push_back(c.preset);
+    ref[c.preset].push_back(c.steps_to_win_mean);
+  }
+  for (const ResultCell& c : table1) {
+    if (!c.finished) continue;
+    if (c.method == "bc_dc") fixed[c.preset].push_back(c.steps_to_win_mean);
+    if (c.method == "mixture") mixture[c.preset].push_back(c.steps_to_win_mean);
+  }
+  auto cell = [](const std::vector<double>& v) {
+    if (v.empty()) return std::string("–");
+    const SeedInterval iv = MeanInterval95(v);
+    return Fixed2(iv.mean) + (v.size() > 1 ? " ± " + Fixed2(iv.half_width) : "") + " (" + std::to_string(v.size()) + ")";
+  };
+  auto inside = [](const std::vector<double>& v, std::optional<double> paper) {
+    if (!paper || v.size() < 2) return std::string("–");
+    const SeedInterval iv = MeanInterval95(v);
+    return std::string(std::fabs(*paper - iv.mean) <= iv.half_width ? "inside" : "outside");
+  };
+  std::string md;
+  for (const std::string& p : presets) {
+    const auto paper = PaperStepsToWin(p, "bc_dc");
+    const WelchDifference w = WelchInterval95(mixture[p], ref[p]);
+    const std::string diff = w.n_a >= 2 && w.n_b >= 2 ? Fixed2(w.difference) + " ± " + Fixed2(w.half_width) : "–";
+    md += "| " + p + " | " + (paper ? Fixed2(*paper) : "–") + " | " + cell(ref[p]) + " | " + inside(ref[p], paper) +
+          " | " + cell(fixed[p]) + " | " + inside(fixed[p], paper) + " | " + cell(mixture[p]) + " | " + diff + " |\n";
+  }
+  if (md.empty()) return "";
+  return "BC+DC as the reference ran it beside the paper's BC+DC, our fixed BC+DC and our MixTURE (Table 1 "
+         "cells, docs/results.md): mean ± 95 % t interval over seeds (seeds), whether the paper's value is inside "
+         "each interval, and the reference BC+DC's mean minus MixTURE's ± its 95 % Welch interval (positive: "
+         "MixTURE needs fewer steps):\n\n"
+         "| preset | paper BC+DC | BC+DC, reference (Q2) | paper inside | BC+DC, fixed | paper inside | MixTURE | "
+         "reference BC+DC − MixTURE |\n|---|---|---|---|---|---|---|---|\n" + md;
 }
 
 }  // namespace mixture::study

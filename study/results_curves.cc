@@ -168,12 +168,17 @@ StatusOr<std::vector<GeneratedFile>> Generate(const ResultsOptions& o, const std
     }
     files.push_back({o.summary_png, std::move(*png)});
   }
+  std::string extra;
+  if (!o.compare_with.empty()) {
+    ASSIGN_OR_RETURN(std::vector<ResultCell> table1, LoadCells(o.compare_with, "table1"));
+    if (const std::string md = ReferenceComparisonMarkdown(cells, table1); !md.empty()) extra = "\n" + md;
+  }
   if (!o.out.empty()) {
-    files.push_back({o.out, Header(finished, running) + ResultsMarkdown(cells, links, DirOf(o.out))});
+    files.push_back({o.out, Header(finished, running) + ResultsMarkdown(cells, links, DirOf(o.out)) + extra});
   }
   if (!o.update.empty()) {
     ASSIGN_OR_RETURN(std::string text, ReadFile(o.update));
-    const std::string md = Header(finished, running) + ResultsMarkdown(cells, links, DirOf(o.update));
+    const std::string md = Header(finished, running) + ResultsMarkdown(cells, links, DirOf(o.update)) + extra;
     ASSIGN_OR_RETURN(std::string updated, ReplaceResultsBlock(text, md, o.update));
     files.push_back({o.update, std::move(updated)});
   }

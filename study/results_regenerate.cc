@@ -29,11 +29,12 @@ struct Job {
   const char* markdown;  // under DOCS/: the file whose results block is replaced
   const char* curves;    // under DOCS/: curves_<preset>.png ("" = none)
   const char* summary;   // under DOCS/: the summary figure ("" = none)
+  const char* compare;   // under DOCS/results/: Table 1 cells to compare with ("" = none)
 };
 constexpr Job kJobs[] = {
-    {"cells", "table1", "results.md", "img", "img/table1_summary.png"},
-    {"bc_dc_reference", "bc_dc_reference", "results_bc_dc.md", "", ""},
-    {"readme", "readme", "results_readme.md", "img/readme", ""},
+    {"cells", "table1", "results.md", "img", "img/table1_summary.png", ""},
+    {"bc_dc_reference", "bc_dc_reference", "results_bc_dc.md", "", "", "cells"},
+    {"readme", "readme", "results_readme.md", "img/readme", "", ""},
 };
 
 const std::vector<std::string>& SummaryMethods() {
@@ -98,6 +99,7 @@ StatusOr<RegenerateReport> RegenerateResults(const std::string& docs, const std:
     o.update = (fs::path(docs) / job.markdown).string();
     if (*job.curves) o.curves_dir = (fs::path(docs) / job.curves).string();
     if (*job.summary) o.summary_png = (fs::path(docs) / job.summary).string();
+    if (*job.compare) o.compare_with = {(fs::path(docs) / "results" / job.compare).string()};
     o.gnuplot = gnuplot;
     ASSIGN_OR_RETURN(std::vector<GeneratedFile> files, GenerateResultFiles(o));
     for (const GeneratedFile& f : files) {

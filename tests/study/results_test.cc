@@ -394,5 +394,27 @@ TEST_F(ResultsTest, RegenerateAndCheck) {
       << missing.status().message();
 }
 
+// The BC+DC reference page's comparison: per preset the reference BC+DC, the paper's, the fixed
+// BC+DC and MixTURE, whether the paper's value is inside each interval, and the Welch difference.
+TEST_F(ResultsTest, ReferenceComparisonPutsBothBcDcBesideThePaper) {
+  auto make = [](const std::string& method, const std::string& set, std::vector<double> values) {
+    std::vector<ResultCell> out;
+    for (size_t k = 0; k < values.size(); ++k) {
+      ResultCell c;
+      c.preset = "pp_easy", c.method = method, c.seed = static_cast<int64_t>(k), c.finished = true;
+      c.steps_to_win_mean = values[k], c.set = set;
+      out.push_back(c);
+    }
+    return out;
+  };
+  const auto reference = make("bc_dc", "bc_dc_reference", {11.5, 12.0, 12.5});  // 12 ± 1.24
+  auto table1 = make("bc_dc", "table1", {9.0, 9.5, 10.0});                       // 9.5: outside 11.84
+  for (const ResultCell& c : make("mixture", "table1", {10.0, 11.0, 12.0})) table1.push_back(c);
+  const std::string md = ReferenceComparisonMarkdown(reference, table1);
+  EXPECT_NE(md.find("| pp_easy | 11.84 | 12.00 ± 1.24 (3) | inside | 9.50 ± 1.24 (3) | outside | 11.00 ± 2.48 (3) | 1.00 ± "),
+            std::string::npos) << md;
+  EXPECT_EQ(ReferenceComparisonMarkdown({}, table1), "");
+}
+
 }  // namespace
 }  // namespace mixture::study
