@@ -102,7 +102,7 @@ target_link_libraries(metrics_wait PRIVATE mixture_dds)
 mixture_add_folder_tests(common/dds mixture_replay mixture_dds)
 mixture_add_folder_tests(run mixture_run mixture_replay)
 foreach(t dds_roundtrip_test profile_test supervision_units_test distributed_test netns_test runtime_units_test stall_test training_test
-          protocol_contract_test defence_test faults_test liveness_test)
+          protocol_contract_test defence_test faults_test liveness_test watch_pin_test)
   if(TARGET ${t})
     target_compile_definitions(${t} PRIVATE MIXTURE_BIN="$<TARGET_FILE:mixture>"
       DDS_ECHO_BIN="$<TARGET_FILE:dds_echo>" METRICS_WAIT_BIN="$<TARGET_FILE:metrics_wait>"

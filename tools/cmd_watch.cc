@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "common/dds/dds.h"
@@ -13,6 +14,7 @@
 #include "core/policy_layout.h"
 #include "learner/threads.h"
 #include "run/trainer.h"
+#include "common/dds/writer_pin.h"
 #include "tools/commands.h"
 #include "tools/run_flags.h"
 #include "ui/http_server.h"
@@ -91,28 +93,39 @@ class WeightsFollower {
     }
     return u;
   }
-  // The newest valid sample since the last call (invalid ones are logged and dropped).
+  // The newest valid sample since the last call (invalid ones are logged and dropped), taken
+  // from one writer only, as the actor, eval and replay take theirs (dds::WriterPin: the first
+  // writer is pinned; others are held, refused while it lives, followed once it is gone; a
+  // version more than kMaxWeightsVersionJump above the last is refused).
   bool Poll(ui::PolicyUpdate* u) {
-    bool got = false;
     auto taken = reader_.Take(8, [&](const mixture_msg_PolicyWeights& m, const dds::SampleInfo& info) {
       if (!info.valid_data) return;
       const Status st = dds::ValidateWeights(m, layout_.layout_hash, layout_.num_values);
       if (!st.ok()) return LOG_WARN("watch: PolicyWeights dropped: {}", st.message());
-      if (got && m.version < u->version) return;
-      u->version = m.version;
-      u->iteration = m.iteration;
-      u->weights.layout_hash = m.layout_hash;
-      u->weights.values = dds::CopyOut<float>(m.values);
-      got = true;
+      pin_.Offer(info, m.version, [&] {
+        ui::PolicyUpdate p;
+        p.version = m.version;
+        p.iteration = m.iteration;
+        p.weights.layout_hash = m.layout_hash;
+        p.weights.values = dds::CopyOut<float>(m.values);
+        return p;
+      });
     });
     if (!taken.ok()) LOG_WARN("watch: {}", taken.status().message());
-    return got;
+    if (pin_.first_refusal()) {
+      LOG_WARN("watch: PolicyWeights of a writer other than the run's learner refused (docs/security.md)");
+    }
+    std::optional<ui::PolicyUpdate> newest = pin_.Resolve(reader_);
+    if (!newest) return false;
+    *u = std::move(*newest);
+    return true;
   }
 
  private:
   core::PolicyLayoutInfo layout_;
   std::unique_ptr<dds::Participant> participant_;
   dds::Reader<mixture_msg_PolicyWeights> reader_;
+  dds::WriterPin<ui::PolicyUpdate> pin_{dds::kMaxWeightsVersionJump};
 };
 
 StatusOr<std::unique_ptr<ui::WatchSession>> FollowRun(const CLI::App& cmd, const WatchFlags& f,
