@@ -1,7 +1,7 @@
 # The user study (§5, docs/user-study.md): statistics, participant files, `mixture study report`.
 find_package(Boost REQUIRED)  # Boost.Math distributions, header-only
 find_package(nlohmann_json REQUIRED)
-add_library(mixture_study STATIC stats.cc report.cc participant.cc plot.cc
+add_library(mixture_study STATIC stats.cc report.cc report_markdown.cc participant.cc plot.cc
             protocol.cc codes.cc serve.cc serve_flow.cc compare.cc training_sets.cc
             results_cells.cc results_table.cc results_curves.cc results_compare.cc
             results_regenerate.cc)

@@ -16,57 +16,52 @@
 #include "study/participant.h"
 #include "study/plot.h"
 #include "study/stats.h"
+#include "study/report_data.h"
 #include "study/training_sets.h"
 
 namespace mixture::study {
-namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-const char* const kConditions[2] = {kNoComm, kWithComm};
-
-// One participant's values in one condition x level: means over their non-practice rounds.
-struct CellValue {
-  int rounds = 0;
-  int won = 0;
-  double score = 0;
-  double tasks = 0;             // fires extinguished
-  double seconds_per_step = 0;
-  double decision_seconds = 0, unchosen_share = 0;  // NaN when no round of the cell has them
-  int decision_rounds = 0, unchosen_rounds = 0;
-};
-
-// Everything the tables and tests are computed from.
-struct StudyData {
-  std::vector<Participant> participants;
-  std::vector<std::string> levels;  // easy, medium, hard first, then other names sorted
-  // [condition][id]
-  std::map<std::string, std::map<std::string, Questionnaire>> questionnaires;
-  // [condition][level][id]
-  std::map<std::string, std::map<std::string, std::map<std::string, CellValue>>> cells;
-};
-
-using CellField = double CellValue::*;
-struct Measure {
-  const char* name;   // in CSV / report
-  const char* label;  // axis label
-  CellField field;
-};
-// Decision time and the share of robots left without a choice are what the paper's workload
-// argument needs in tick mode, where a step's wall time is the tick (issue 32 §1).
-const Measure kMeasures[5] = {{"score", "Score", &CellValue::score},
-                              {"tasks", "Tasks completed (fires extinguished)", &CellValue::tasks},
-                              {"decision_seconds", "Decision time per step (s)", &CellValue::decision_seconds},
-                              {"unchosen_share", "Robots without a choice (share of robot-steps)",
-                               &CellValue::unchosen_share},
-                              {"seconds_per_step", "Time per step (s)", &CellValue::seconds_per_step}};
+namespace report {
 
 // A number in a table: "NA" for NaN, else up to 10 significant digits.
-std::string Fmt(double v, const char* format = "%.10g") {
+std::string Fmt(double v, const char* format) {
   if (!std::isfinite(v)) return "NA";
   char buf[48];
   std::snprintf(buf, sizeof(buf), format, v);
   return buf;
 }
+
+// SUS of a questionnaire, NaN while its form is not answered.
+double SusOf(const Questionnaire& q) { return q.has_sus ? q.sus_score : kNaN; }
+double TlxOf(const Questionnaire& q) { return q.tlx_score; }
+
+// The values of `get` over participants, leaving out unanswered ones (NaN).
+std::vector<double> Column(const std::map<std::string, Questionnaire>& by_id,
+                           const std::function<double(const Questionnaire&)>& get) {
+  std::vector<double> out;
+  for (const auto& [id, q] : by_id) {
+    if (std::isfinite(get(q))) out.push_back(get(q));
+  }
+  return out;
+}
+
+std::vector<double> Column(const std::map<std::string, CellValue>& by_id, CellField field) {
+  std::vector<double> out;
+  for (const auto& [id, c] : by_id) {
+    if (std::isfinite(c.*field)) out.push_back(c.*field);  // NaN: the cell's rounds lack it
+  }
+  return out;
+}
+
+std::string MeanSd(const std::vector<double>& v) {
+  return Fmt(Mean(v), "%.2f") + " ± " + Fmt(SampleStd(v), "%.2f");
+}
+
+}  // namespace report
+
+namespace {
+
+using namespace report;  // NOLINT: the report's own helpers
+
 
 std::string CsvField(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
@@ -127,35 +122,6 @@ StudyData Aggregate(std::vector<Participant> participants) {
 }
 
 // ---- Summary tables -------------------------------------------------------------------------
-
-// SUS of a questionnaire, NaN while its form is not answered.
-double SusOf(const Questionnaire& q) { return q.has_sus ? q.sus_score : kNaN; }
-double TlxOf(const Questionnaire& q) { return q.tlx_score; }
-
-// The values of `get` over participants, leaving out unanswered ones (NaN).
-std::vector<double> Column(const std::map<std::string, Questionnaire>& by_id,
-                           const std::function<double(const Questionnaire&)>& get) {
-  std::vector<double> out;
-  for (const auto& [id, q] : by_id) {
-    if (std::isfinite(get(q))) out.push_back(get(q));
-  }
-  return out;
-}
-
-std::vector<double> Column(const std::map<std::string, CellValue>& by_id, CellField field) {
-  std::vector<double> out;
-  for (const auto& [id, c] : by_id) {
-    if (std::isfinite(c.*field)) out.push_back(c.*field);  // NaN: the cell's rounds lack it
-  }
-  return out;
-}
-
-template <typename Map>
-const typename Map::mapped_type& Find(const Map& m, const typename Map::key_type& key) {
-  static const typename Map::mapped_type empty{};
-  auto it = m.find(key);
-  return it == m.end() ? empty : it->second;
-}
 
 std::string QuestionnairesCsv(const StudyData& d) {
   std::vector<std::string> header = {"condition", "participants", "tlx_mean", "tlx_std"};
@@ -292,103 +258,6 @@ std::string TestsCsv(const std::vector<TestRow>& rows) {
 }
 
 // ---- report.md and figures ------------------------------------------------------------------
-
-std::string MeanSd(const std::vector<double>& v) {
-  return Fmt(Mean(v), "%.2f") + " ± " + Fmt(SampleStd(v), "%.2f");
-}
-
-std::string PValue(double p) {
-  if (!std::isfinite(p)) return "NA";
-  return p < 0.001 ? "< 0.001" : Fmt(p, "%.3f");
-}
-
-std::string TestsMarkdown(const std::vector<TestRow>& rows) {
-  std::string md =
-      "| measure | level | test | n | statistic | df | p | effect size | noComm | withComm | "
-      "change |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (const TestRow& r : rows) {
-    std::string df = Fmt(r.df1);
-    if (std::isfinite(r.df2)) df += ", " + Fmt(r.df2);
-    const bool comparison = r.test == "paired_t" || r.test == "wilcoxon_signed_rank";
-    md += "| " + r.measure + " | " + r.level + " | " + r.test + " | " + std::to_string(r.n) +
-          " | " +
-          (r.note.empty() || std::isfinite(r.statistic)
-               ? r.statistic_name + " = " + Fmt(r.statistic, "%.4g")
-               : "not run: " + r.note) +
-          " | " + (std::isfinite(r.df1) ? df : "") + " | " + PValue(r.p) + " | " +
-          (r.effect_name.empty() ? "" : r.effect_name + " = " + Fmt(r.effect, "%.3f")) + " | " +
-          (comparison ? Fmt(r.nocomm_mean, "%.2f") + " | " + Fmt(r.withcomm_mean, "%.2f") +
-                            " | " + Fmt(r.change_percent, "%+.1f") + " %"
-                      : " | | ") +
-          " |\n";
-  }
-  return md;
-}
-
-std::string Demographics(const std::vector<Participant>& ps) {
-  std::map<std::string, std::map<std::string, int>> counts;
-  for (const Participant& p : ps) {
-    for (const auto& [field, value] : p.demographics) ++counts[field][value];
-  }
-  std::string md;
-  for (const auto& [field, values] : counts) {
-    md += "- " + field + ":";
-    for (const auto& [value, n] : values) md += " " + value + " (" + std::to_string(n) + ")";
-    md += "\n";
-  }
-  return md;
-}
-
-std::string ReportMarkdown(const ReportOptions& o, const StudyData& d,
-                           const std::vector<TestRow>& tests,
-                           const std::vector<TrainingSet>& sets) {
-  int done = 0;
-  for (const Participant& p : d.participants) done += p.done;
-  std::string md = "# User study report\n\n";
-  md += "Study: `" + o.study_dir + "`. Participants: " + std::to_string(d.participants.size()) +
-        " (" + std::to_string(done) + " done). Levels: ";
-  for (size_t i = 0; i < d.levels.size(); ++i) md += (i ? ", " : "") + d.levels[i];
-  md += ".\n\n" + Demographics(d.participants);
-  md += "\n## H1: workload (raw NASA-TLX) and usability (SUS), mean ± sd\n\n";
-  md += "| condition | participants | TLX | SUS |\n|---|---|---|---|\n";
-  for (const char* condition : kConditions) {
-    const auto& by_id = Find(d.questionnaires, condition);
-    md += std::string("| ") + condition + " | " + std::to_string(by_id.size()) + " | " +
-          MeanSd(Column(by_id, TlxOf)) + " | " + MeanSd(Column(by_id, SusOf)) + " |\n";
-  }
-  md += "\n## H2: performance by level, mean ± sd over participants\n\n";
-  md += "| condition | level | participants | score | tasks completed | time per step (s) | "
-        "win rate |\n|---|---|---|---|---|---|---|\n";
-  for (const char* condition : kConditions) {
-    for (const std::string& level : d.levels) {
-      const auto& by_id = Find(Find(d.cells, condition), level);
-      int rounds = 0, won = 0;
-      for (const auto& [id, c] : by_id) rounds += c.rounds, won += c.won;
-      md += std::string("| ") + condition + " | " + level + " | " +
-            std::to_string(by_id.size());
-      for (const Measure& m : kMeasures) md += " | " + MeanSd(Column(by_id, m.field));
-      md += " | " + Fmt(rounds ? 100.0 * won / rounds : kNaN, "%.0f") + " % |\n";
-    }
-  }
-  md += "\n## Tests (differences noComm - withComm; change = (noComm - withComm) / withComm)"
-        "\n\n" + TestsMarkdown(tests);
-  if (o.plots) {
-    md += "\n![Fig. 4: TLX and SUS](fig4_workload_sus.png)\n\n"
-          "![Fig. 5: performance](fig5_performance.png)\n";
-  }
-  md += "\n## Training sets (non-practice rounds";
-  md += o.wins_only ? ", won rounds only" : "";
-  md += o.min_rating ? ", participants rated >= " + Fmt(*o.min_rating) : "";
-  md += ")\n\n| file | participants | rounds | episodes | steps |\n|---|---|---|---|---|\n";
-  for (const TrainingSet& s : sets) {
-    int64_t steps = 0;
-    for (const auto& e : s.episodes) steps += e.length();
-    md += "| " + (s.files ? s.path : s.path + " (none, not written)") + " | " +
-          std::to_string(s.participants.size()) + " | " + std::to_string(s.files) + " | " +
-          std::to_string(s.episodes.size()) + " | " + std::to_string(steps) + " |\n";
-  }
-  return md;
-}
 
 std::vector<BarPanel> Fig4Panels(const StudyData& d) {
   std::vector<BarPanel> panels;

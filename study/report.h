@@ -44,6 +44,10 @@ struct ReportOptions {
   std::string ratings_file;          // JSON {"<id>": rating}
   bool plots = true;
   std::string gnuplot = "gnuplot";   // program name or path (execvp, no shell)
+  // report.md lists the answers of free-text demographic fields (those without choices in
+  // STUDY/protocol.pbtxt; every field when it is missing) only when this is set; they are in
+  // participant.json either way. Listed answers are escaped.
+  bool free_text = false;
 };
 
 struct ReportSummary {

@@ -48,6 +48,9 @@ void RegisterStudyReportCommand(CLI::App* study, Status* result) {
                                 "JSON file {\"<participant id>\": rating} for --min-rating");
   min_rating->needs(ratings);
   ratings->needs(min_rating);
+  r->add_flag("--free-text", flags->options.free_text,
+              "list the answers of free-text demographic questions in report.md (escaped; they "
+              "are in participant.json either way)");
   r->add_flag("--no-plots", [flags](int64_t) { flags->options.plots = false; },
               "skip the PNG figures (no gnuplot needed)");
   r->add_option("--gnuplot", flags->options.gnuplot,

@@ -426,11 +426,45 @@ TEST_F(StudyReportTest, DecisionTimesAreTestedAndAConstantMeasureIsNot) {
   auto d = Row(out + "/tests.csv", {"decision_seconds", "all", "wilcoxon_signed_rank"});
   EXPECT_EQ(d["value"], "0");
   EXPECT_LT(Num(d, "p"), 0.05);
-  auto u = Row(out + "/tests.csv", {"unchosen_share", "all", "wilcoxon_signed_rank"});
-  EXPECT_EQ(u["value"], "0");
+  EXPECT_EQ(Row(out + "/tests.csv", {"unchosen_share", "all", "wilcoxon_signed_rank"})["value"], "0");
   auto ne = Row(out + "/performance.csv", {"noComm", "easy"});
   EXPECT_NEAR(Num(ne, "decision_seconds_mean"), 1.1, 1e-9);
   EXPECT_NEAR(Num(ne, "unchosen_share_mean"), 0.0, 0);
+}
+
+// Issue 32 §1, report hygiene: a participant's free text is escaped and, unless asked for, kept
+// out of report.md; a participant who joined but never played is in no count and is named.
+TEST_F(StudyReportTest, FreeTextIsEscapedOrLeftOutAndIdleParticipantsAreListed) {
+  json j = ParticipantJson(kParticipants[0]);
+  j["demographics"]["comment"] = "<script>alert(1)</script> | **loud**";
+  ASSERT_TRUE(WriteFileAtomically((fs::path(study_) / "participants" / "p01" / "participant.json").string(),
+                                  j.dump()).ok());
+  json idle = ParticipantJson(kParticipants[1]);
+  idle["id"] = "p09", idle["rounds"] = json::array(), idle["questionnaires"] = json::object(), idle["done"] = false;
+  ASSERT_TRUE(MakeDirs((fs::path(study_) / "participants" / "p09").string()).ok());
+  ASSERT_TRUE(WriteFileAtomically((fs::path(study_) / "participants" / "p09" / "participant.json").string(),
+                                  idle.dump()).ok());
+  // The protocol: age and gaming are multiple choice, comment is free text.
+  ASSERT_TRUE(WriteFileAtomically(study_ + "/protocol.pbtxt",
+                                  "name: \"t\"\nlevels { name: \"easy\" preset: \"sfc_easy\" }\n"
+                                  "demographics { name: \"age\" label: \"Age\" choices: \"25-34\" }\n"
+                                  "demographics { name: \"gaming\" label: \"Games\" choices: \"weekly\" }\n"
+                                  "demographics { name: \"comment\" label: \"Anything else?\" }\n").ok());
+  ReportOptions o = Options("hygiene");
+  o.plots = false;
+  ASSERT_TRUE(WriteStudyReport(o).ok());
+  std::string md = *ReadFile((root_ / "hygiene" / "report.md").string());
+  EXPECT_EQ(md.find("alert"), std::string::npos) << md;
+  EXPECT_NE(md.find("free-text answers (comment)"), std::string::npos) << md;
+  EXPECT_NE(md.find("- gaming: weekly (3)"), std::string::npos) << md;
+  EXPECT_NE(md.find("Participants: 3 who played"), std::string::npos) << md;
+  EXPECT_NE(md.find("Joined but never played a round (in no count, table or test): p09."), std::string::npos) << md;
+  EXPECT_NE(md.find("| Decision time per step (s) |"), std::string::npos) << md;
+  o.free_text = true;
+  ASSERT_TRUE(WriteStudyReport(o).ok());
+  md = *ReadFile((root_ / "hygiene" / "report.md").string());
+  EXPECT_EQ(md.find("<script>"), std::string::npos) << md;
+  EXPECT_NE(md.find("&lt;script&gt;alert\\(1\\)&lt;/script&gt; \\| \\*\\*loud\\*\\* (1)"), std::string::npos) << md;
 }
 
 }  // namespace
