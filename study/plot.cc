@@ -154,9 +154,12 @@ std::string BarChartScript(const std::vector<BarPanel>& panels, int width, int h
       }
       s += "\"" + label + "\"";
       for (const BarSeries& series : panel.series) {
-        const double err = c < series.err.size() ? series.err[c] : NAN;
-        s += " " + DataNumber(c < series.mean.size() ? series.mean[c] : NAN) + " " +
-             DataNumber(std::isfinite(err) ? err : 0.0);
+        const double mean = c < series.mean.size() ? series.mean[c] : NAN;
+        const double err = c < series.err.size() && std::isfinite(series.err[c]) ? series.err[c] : 0.0;
+        double lo = mean - err, hi = mean + err;  // the whisker, clipped to the scale
+        if (std::isfinite(panel.ymin)) lo = std::max(lo, panel.ymin);
+        if (std::isfinite(panel.ymax)) hi = std::min(hi, panel.ymax);
+        s += " " + DataNumber(mean) + " " + DataNumber(lo) + " " + DataNumber(hi);
       }
       s += "\n";
     }
@@ -171,11 +174,14 @@ std::string BarChartScript(const std::vector<BarPanel>& panels, int width, int h
         negative |= series.mean[c] - (has_err ? series.err[c] : 0.0) < 0;
       }
     }
-    s += negative ? "set yrange [*:*]\n" : "set yrange [0:*]\n";
+    const std::string lo = std::isfinite(panel.ymin) ? DataNumber(panel.ymin) : negative ? "*" : "0";
+    const std::string hi = std::isfinite(panel.ymax) ? DataNumber(panel.ymax) : "*";
+    s += "set yrange [" + lo + ":" + hi + "]\n";
     s += "plot ";
     for (size_t k = 0; k < panel.series.size(); ++k) {
       if (k > 0) s += ", ";
-      s += block + " using " + std::to_string(2 + 2 * k) + ":" + std::to_string(3 + 2 * k) +
+      s += block + " using " + std::to_string(2 + 3 * k) + ":" + std::to_string(3 + 3 * k) + ":" +
+           std::to_string(4 + 3 * k) +
            (k == 0 ? ":xtic(1)" : "") + " title " + GnuplotString(panel.series[k].name);
     }
     s += "\n";

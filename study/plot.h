@@ -3,6 +3,7 @@
 // stdout, so no path or user text reaches a command line; every string in a script is escaped.
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -28,6 +29,9 @@ struct BarPanel {
   std::string ylabel;
   std::vector<std::string> categories;
   std::vector<BarSeries> series;
+  // The scale's bounds (NaN = none): the axis is fixed to them where set, and whiskers are
+  // clipped to them (a count's whisker does not go below 0, a 0-100 score's not above 100).
+  double ymin = std::nan(""), ymax = std::nan("");
 };
 
 // A gnuplot script drawing `panels` side by side into one width x height PNG on stdout.

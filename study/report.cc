@@ -266,6 +266,7 @@ std::vector<BarPanel> Fig4Panels(const StudyData& d) {
     panel.title = tlx ? "Workload (raw NASA-TLX)" : "System usability (SUS)";
     panel.ylabel = tlx ? "TLX (0-100, lower is better)" : "SUS (0-100, higher is better)";
     panel.categories = {"all levels"};
+    panel.ymin = 0, panel.ymax = 100;  // both scales are 0-100
     for (const char* condition : kConditions) {
       const std::vector<double> v = Column(Find(d.questionnaires, condition), tlx ? TlxOf : SusOf);
       panel.series.push_back({condition, {Mean(v)}, {SampleStd(v)}});
@@ -281,6 +282,8 @@ std::vector<BarPanel> Fig5Panels(const StudyData& d) {
     BarPanel panel;
     panel.title = m.label;
     panel.ylabel = m.label;
+    if (std::string(m.name) != "score") panel.ymin = 0;  // counts, seconds, shares (a score can be < 0)
+    if (std::string(m.name) == "unchosen_share") panel.ymax = 1;
     panel.categories = d.levels;
     for (const char* condition : kConditions) {
       BarSeries series{condition, {}, {}};
