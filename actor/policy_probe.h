@@ -1,5 +1,5 @@
 // PolicyProbe: a team policy stepped one team step at a time for viewing (`mixture watch`):
-// the same TeamPolicy forward pass as training and evaluation (learner/team_policy.h), with the
+// the same TeamPolicy forward pass as training and evaluation (model/team_policy.h), with the
 // sampled actions (always sampled, §5.1) and what the page shows of the communication — the
 // attention weights (receiver x sender, mean over the heads, as nn.MultiheadAttention reports
 // them) and each agent's outgoing message vector. This header does not include torch, so that

@@ -248,7 +248,7 @@ void FusedPpo::State::GruStepsForward(const FusedBatch& b, int c, int rows) {
 }
 
 // The gates of one step block (rows q0 .. q0 + cnt: gi, gh hold the input and hidden
-// products) at once (learner/gru_gates.h): r, z, n and the new state y.
+// products) at once (kernels/gru_gates.h): r, z, n and the new state y.
 void FusedPpo::State::GruGatesForward(ClassBuffers& cb, const ClassNets& net, int q0, int cnt) {
   const int H = h;
   const size_t e0 = static_cast<size_t>(q0) * H, g0 = e0 * 3;

@@ -9,7 +9,7 @@
 //   FusedCriticValues   the critic values GAE needs.
 // Each computes what the LibTorch path computes, with the same permutation draws from the same
 // permuters in the same order (tests/learner/fused_ppo_test.cc compares losses and every
-// parameter's gradient). Small matrix products go to SmallGemm (learner/small_gemm.h), large
+// parameter's gradient). Small matrix products go to SmallGemm (kernels/small_gemm.h), large
 // ones to the BLAS LibTorch loads; the rest is vectorised loops over preallocated buffers, so a
 // minibatch costs a few dozen products instead of the autograd graph's hundreds of small
 // operators.

@@ -21,7 +21,7 @@ const char* const kPresets[] = {"pp_easy",   "pp_medium",  "pp_hard",  "pcp_easy
 const char* const kMethods[] = {"mixture", "ma_gail", "nc_ma_gail", "bc_dc", "marl"};
 
 // Table 1 of the paper (Seraj et al., "Mixed-Initiative Multiagent Apprenticeship Learning for
-// Human Training of Robot Teams", NeurIPS 2023; /work/shared/seeds/000_d5c43099e2f29b47.txt):
+// Human Training of Robot Teams", NeurIPS 2023; the seeds file of the paper):
 // steps to win, rows kMethods, columns kPresets (PP easy / medium / hard, PCP ..., FC ...).
 const double kPaper[5][9] = {
     {11.16, 13.15, 28.73, 13.08, 17.27, 36.41, 22.31, 34.82, 56.49},  // MixTURE

@@ -158,7 +158,7 @@ Status RunInspect(const std::string& path, bool json) {
   return Status::Ok();
 }
 
-// The file's episodes under the eight symmetries of the grid (envs/demo_augment.h).
+// The file's episodes under the eight symmetries of the grid (envs/demos/demo_augment.h).
 Status RunAugment(const std::string& in, const std::string& out) {
   ASSIGN_OR_RETURN(auto demos, envs::ReadDemoFile(in));
   const auto& h = demos.header;

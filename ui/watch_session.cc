@@ -292,7 +292,7 @@ nlohmann::json WatchSession::EpisodesJson() const {
   return rounds;
 }
 
-// The watch-mode fields. steps_to_win_so_far: the evaluation metric (§2.8, learner/evaluator.h)
+// The watch-mode fields. steps_to_win_so_far: the evaluation metric (§2.8, actor/evaluator.h)
 // over the finished episodes, a lost episode counting the cap; null before the first ends.
 nlohmann::json WatchSession::WatchJson() const {
   nlohmann::json so_far = nullptr;

@@ -1,5 +1,5 @@
 // WatchSession: the viewing side of the page (`mixture watch`, docs/human-demos.md "Watch
-// mode"). It plays episodes of a checkpoint's policy (learner/policy_probe.h: the training
+// mode"). It plays episodes of a checkpoint's policy (actor/policy_probe.h: the training
 // model's forward pass, sampled actions), or replays a demonstration file's episodes by their
 // actions, in an env the page draws with everything revealed. A background thread advances
 // one team step every 0.5 s / speed while playing; POST /api/control plays, pauses, steps and

@@ -1,6 +1,6 @@
 // The Predator-Prey (§4.1) and Predator-Capture-Prey (§4.2) experts. Both remember which
 // cells the predators have seen and where prey is known, chase the nearest known prey and
-// otherwise explore (envs/explore.h). Each owns its RNG and memory; not thread-safe.
+// otherwise explore (envs/heuristics/explore.h). Each owns its RNG and memory; not thread-safe.
 #pragma once
 
 #include <cstdint>

@@ -2,7 +2,8 @@
 // LibTorch and DDS headers stay in the rooms that may use them, no file over 500 lines, no
 // function over 60 lines except a role's main loop that lists its steps ("Steps:" in the comment
 // above it). The link rules (replay without LibTorch, envs without LibTorch or DDS) are checked
-// by CMake when the build is configured (cmake/architecture.cmake).
+// by CMake when the build is configured (cmake/architecture.cmake). Comments name only files
+// that exist.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -150,6 +151,30 @@ TEST(Architecture, NoFunctionOverSixtyLinesExceptMainLoopsThatListTheirSteps) {
     }
   }
   EXPECT_GT(functions, 500) << "the function scan found too few definitions";
+}
+
+// A comment that points the reader to a file of the tree (`see learner/fused_ppo.h`) names a
+// file that exists: moved files left 8 such pointers behind once (issue 33).
+TEST(Architecture, CommentsNameOnlyFilesThatExist) {
+  const std::regex path(
+      R"re((?:^|[^A-Za-z0-9_./-])((?:common|core|envs|kernels|model|actor|replay|learner|run|ui|study|tools|tests|)re"
+      R"re(deploy|docs|configs|idl|cmake)/[A-Za-z0-9_./-]*\.(?:h|cc|md|sh|mjs|js|proto|pbtxt|html|css|c|idl))(?![A-Za-z0-9_]))re");
+  int named = 0;
+  for (const std::string& rel : SourceFiles(true)) {
+    const std::vector<std::string> lines = Lines(rel);
+    for (size_t k = 0; k < lines.size(); ++k) {
+      const size_t comment = lines[k].find("//");
+      if (comment == std::string::npos || lines[k].rfind("#include", 0) == 0) continue;
+      const std::string text = lines[k].substr(comment);
+      for (std::sregex_iterator m(text.begin(), text.end(), path), end; m != end; ++m) {
+        std::string file = (*m)[1];
+        while (!file.empty() && file.back() == '.') file.pop_back();
+        ++named;
+        EXPECT_TRUE(fs::exists(kSource + "/" + file)) << rel << ":" << k + 1 << " names " << file;
+      }
+    }
+  }
+  EXPECT_GT(named, 100) << "the comment scan found too few file names";
 }
 
 }  // namespace

@@ -40,7 +40,7 @@ const CLASS_RGB = {
   predator: [0x1f, 0x6f, 0xd1], capture: [0x7b, 0x3f, 0xb3],
   perception: [0x23, 0x98, 0x4a], action: [0x0b, 0x72, 0x85],
 };
-// Vision channels after the per-class agent channels (envs/env_spec.cc): the entity channel
+// Vision channels after the per-class agent channels (core/env_spec.cc): the entity channel
 // (prey for pp/pcp, burning cells for fc/sfc), then "outside the map".
 const MOVES = [[0, -1], [1, 0], [0, 1], [-1, 0]];
 // The page's speed slider positions (ui/assets/app.js SPEEDS).
